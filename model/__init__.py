@@ -1,0 +1,1 @@
+"""The symbolic model: parameters, scenario files and the CasADi equations of motion."""

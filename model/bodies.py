@@ -1,0 +1,149 @@
+"""Kinematics and inertias of the hub, each gimbal and each wheel, in the body frame B.
+
+Everything the equations of motion and the mass properties need about one body: its mass, the
+position of its centre of mass relative to B, the body-frame (Prime) rate of that position split into
+the part that multiplies the generalised accelerations and the part that does not, its inertia about
+its own centre of mass in B components and the rate of that inertia, and its angular velocity
+relative to B. Notation: docs/notation.md; seed section "Model Description".
+
+Frames (REFERENCE.md, seed Figure 1):
+  gsHat = cos(gamma) gsHat0 + sin(gamma) gtHat0,  gtHat = -sin(gamma) gsHat0 + cos(gamma) gtHat0,
+  w2Hat = cos(theta) gtHat + sin(theta) ggHat,     w3Hat = -sin(theta) gtHat + cos(theta) ggHat.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as cs
+
+from .linalg import tilde
+from .params import Mode
+from .pview import ParamView
+
+
+@dataclass(frozen=True)
+class Body:
+    """One rigid body of the system, all vectors in B components.
+
+    r_cB_B:       centre of mass from B.
+    dr_dgamma:    d r_cB_B / d gamma (multiplies gammaDot in r', gammaDDot in r'').
+    dr_dtheta:    d r_cB_B / d theta (multiplies Omega in r', OmegaDot in r'').
+    rPrime:       body-frame velocity of the centre of mass, r'_cB_B.
+    rPPrime_vel:  the part of r''_cB_B that does not multiply an acceleration.
+    I_c_B:        inertia about the centre of mass.
+    IPrime_c_B:   body-frame derivative of I_c_B.
+    omega_rel:    angular velocity relative to B.
+    omegaPrime_gdd, omegaPrime_odd: coefficients of gammaDDot and OmegaDot in omega_rel'.
+    omegaPrime_vel: the rest of omega_rel'.
+    device:       index of the device the body belongs to (None for the hub).
+    """
+
+    name: str
+    mass: cs.SX
+    r_cB_B: cs.SX
+    dr_dgamma: cs.SX
+    dr_dtheta: cs.SX
+    rPrime: cs.SX
+    rPPrime_vel: cs.SX
+    I_c_B: cs.SX
+    IPrime_c_B: cs.SX
+    omega_rel: cs.SX
+    omegaPrime_gdd: cs.SX
+    omegaPrime_odd: cs.SX
+    omegaPrime_vel: cs.SX
+    device: int | None
+
+
+@dataclass(frozen=True)
+class DeviceFrame:
+    """The gimbal and wheel frames of one device at the current state (B components)."""
+
+    gsHat: cs.SX
+    gtHat: cs.SX
+    ggHat: cs.SX
+    w2Hat: cs.SX
+    w3Hat: cs.SX
+    dcm_BG: cs.SX  # columns gsHat, gtHat, ggHat
+    dcm_BW: cs.SX  # columns gsHat, w2Hat, w3Hat
+    cos_theta: cs.SX
+    sin_theta: cs.SX
+
+
+def device_frame(pv: ParamView, i: int, gamma: cs.SX, theta: cs.SX) -> DeviceFrame:
+    gs0, gt0, gg = pv.dev(i, "gsHat0_B"), pv.dev(i, "gtHat0_B"), pv.dev(i, "ggHat_B")
+    cg, sg = cs.cos(gamma), cs.sin(gamma)
+    gs = cg * gs0 + sg * gt0
+    gt = -sg * gs0 + cg * gt0
+    ct, st = cs.cos(theta), cs.sin(theta)
+    w2 = ct * gt + st * gg
+    w3 = -st * gt + ct * gg
+    return DeviceFrame(gs, gt, gg, w2, w3, cs.horzcat(gs, gt, gg), cs.horzcat(gs, w2, w3), ct, st)
+
+
+def hub_body(pv: ParamView) -> Body:
+    z3, z33 = cs.SX.zeros(3), cs.SX.zeros(3, 3)
+    return Body("hub", pv.mHub, pv.r_BcB_B, z3, z3, z3, z3, pv.IHubPntBc_B, z33, z3, z3, z3, z3, None)
+
+
+def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, theta) -> tuple[Body, Body]:
+    """The gimbal and the wheel of device ``i``.
+
+    Balanced and simple jitter (seed eqs. 14-17, REFERENCE.md "Where the seed ... differ"): gimbal and
+    wheel masses both sit at G (rGB_B); the wheel inertia diag(IW1, IW2, IW3) is held in the gimbal
+    frame (it does not turn with theta).
+    Fully coupled (seed eqs. 25-37): gimbal centre at rGcG from G (in G), wheel centre at
+    L ggHat + l gsHat + d w2Hat from G with d = U_s / massW; wheel inertia in W with J13 = U_d.
+    """
+    f = device_frame(pv, i, gamma, theta)
+    gs, gt, gg, w2, w3 = f.gsHat, f.gtHat, f.ggHat, f.w2Hat, f.w3Hat
+    rGB = pv.dev(i, "rGB_B")
+    mG, mW = pv.dev(i, "massG"), pv.dev(i, "massW")
+    IW1, IW2, IW3 = pv.dev(i, "IW1"), pv.dev(i, "IW2"), pv.dev(i, "IW3")
+    IG1, IG2, IG3 = pv.dev(i, "IG1"), pv.dev(i, "IG2"), pv.dev(i, "IG3")
+    z3 = cs.SX.zeros(3)
+    ggt = tilde(gg)
+
+    # gimbal angular velocity relative to B is gammaDot ggHat; ggHat is fixed in B
+    if mode is Mode.JITTER_FULLY_COUPLED:
+        IG12, IG13, IG23 = pv.dev(i, "IG12"), pv.dev(i, "IG13"), pv.dev(i, "IG23")
+        IG_G = cs.vertcat(cs.horzcat(IG1, IG12, IG13), cs.horzcat(IG12, IG2, IG23),
+                          cs.horzcat(IG13, IG23, IG3))
+        rGcG_B = f.dcm_BG @ pv.dev(i, "rGcG_G")
+    else:
+        IG_G = cs.diag(cs.vertcat(IG1, IG2, IG3))
+        rGcG_B = z3
+    IG_B = f.dcm_BG @ IG_G @ f.dcm_BG.T
+    IGPrime = gammaDot * (ggt @ IG_B - IG_B @ ggt)
+    rGc = rGB + rGcG_B
+    dGc_dgamma = ggt @ rGcG_B  # d(G rGcG_G)/d gamma = ggHat x rGcG_B
+    rGcPrime = gammaDot * dGc_dgamma
+    rGcPP = gammaDot * (ggt @ rGcPrime)  # seed: m_G gammaDot [gg~] r'_GcB
+    gimbal = Body(f"gimbal[{i}]", mG if mode is Mode.JITTER_FULLY_COUPLED else mG, rGc, dGc_dgamma, z3,
+                  rGcPrime, rGcPP, IG_B, IGPrime, gammaDot * gg, gg, z3, z3, i)
+
+    if mode is Mode.JITTER_FULLY_COUPLED:
+        d, l, L, J13 = pv.dev(i, "U_s") / mW, pv.dev(i, "l"), pv.dev(i, "L"), pv.dev(i, "U_d")
+        IW_W = cs.vertcat(cs.horzcat(IW1, 0, J13), cs.horzcat(0, IW2, 0), cs.horzcat(J13, 0, IW3))
+        IW_B = f.dcm_BW @ IW_W @ f.dcm_BW.T
+        rWcG = L * gg + l * gs + d * w2
+        dW_dgamma = l * gt - d * f.cos_theta * gs  # = ggHat x r_WcG
+        dW_dtheta = d * w3
+        rWcPrime = gammaDot * dW_dgamma + Omega * dW_dtheta
+        # seed eq. 25, k_r: m_W[(2 d gammaDot Omega s(theta) - l gammaDot^2) gs - d gammaDot^2 c(theta) gt
+        #                       - d Omega^2 w2]
+        rWcPP = ((2 * d * gammaDot * Omega * f.sin_theta - l * gammaDot ** 2) * gs
+                 - d * gammaDot ** 2 * f.cos_theta * gt - d * Omega ** 2 * w2)
+        frame_rate = gammaDot * gg + Omega * gs  # W turns relative to B
+    else:
+        IW_B = f.dcm_BG @ cs.diag(cs.vertcat(IW1, IW2, IW3)) @ f.dcm_BG.T
+        rWcG = z3
+        dW_dgamma, dW_dtheta, rWcPrime, rWcPP = z3, z3, z3, z3
+        frame_rate = gammaDot * gg  # the axisymmetric wheel's inertia turns with the gimbal only
+    frt = tilde(frame_rate)
+    IWPrime = frt @ IW_B - IW_B @ frt
+    omega_WB = gammaDot * gg + Omega * gs
+    # (gammaDot gg + Omega gs)' = gammaDDot gg + OmegaDot gs + Omega gammaDot gt
+    wheel = Body(f"wheel[{i}]", mW, rGB + rWcG, dW_dgamma, dW_dtheta, rWcPrime, rWcPP, IW_B, IWPrime,
+                 omega_WB, gg, gs, Omega * gammaDot * gt, i)
+    return gimbal, wheel

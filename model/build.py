@@ -1,0 +1,170 @@
+"""Build the symbolic model: CasADi Functions with named inputs and outputs.
+
+:func:`build_model` returns a :class:`Model` whose Functions all take the state ``x`` (and the
+controls ``u``) and, in the ``ParamMode.VECTOR`` build, the parameter vector ``p`` last. In the
+``ParamMode.BAKED`` build the numbers of one spacecraft are constants in the expression graph.
+
+Functions (names are also the generated C names, ``<name>_<quantity>``):
+
+=================  =====================  ===============================================
+name               inputs                 outputs
+=================  =====================  ===============================================
+mass_properties    x [, p]                m_sc, c_B, cPrime_B, ISCPntB_B, ISCPntBPrime_B
+mass_matrix        x [, p]                M (nq x nq, symmetric positive definite)
+rhs                x, u [, p]             f (nq)
+accel              x, u [, p]             a = M^-1 f, by a sparse LDL^T factorisation
+accel_backsub      x, u [, p]             a by the seed's back-substitution (6x6 solve)
+xdot               x, u [, p]             xdot (state derivative, MRP kinematics)
+energy             x [, p]                totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N,
+                                          totRotAngMomPntC_N
+condition          x, u [, p]             u_applied (Basilisk's command conditioning)
+rk4_step           x, u, dt [, p]         x_next (u conditioned once, held; MRP switch)
+=================  =====================  ===============================================
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import casadi as cs
+import numpy as np
+
+from . import eom
+from .conditioning import condition
+from .energy import energy_momentum
+from .layout import Layout
+from .params import ParamMode, Shape, Spacecraft, n_params, pack
+from .pview import ParamView
+
+FUNCTION_NAMES = ("mass_properties", "mass_matrix", "rhs", "accel", "accel_backsub", "xdot", "energy",
+                  "condition", "rk4_step")
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Choices that change the equations (used by verification's deliberately wrong models too)."""
+
+    gimbal_gravity_of_wheel: bool = False
+    """Whether gravity's torque on the wheel's offset mass enters the gimbal equation. The reference
+    (REFERENCE.md) torques the gimbal only through the gimbal's own mass (lever rGcG)."""
+    mutate: object = None
+    """Test-only hook: a callable (name, expr) -> expr applied to the named intermediate results
+    ("M", "f"); None in every real build."""
+
+
+@dataclass
+class Model:
+    """The symbolic model of one spacecraft shape."""
+
+    shape: Shape
+    param_mode: ParamMode
+    functions: dict[str, cs.Function]
+    p: np.ndarray  # the spacecraft's parameter vector (also kept for the baked build)
+    options: ModelOptions = field(default_factory=ModelOptions)
+
+    @property
+    def layout(self) -> Layout:
+        return Layout(self.shape)
+
+    def __getitem__(self, name: str) -> cs.Function:
+        return self.functions[name]
+
+    def extra_args(self) -> list:
+        """Trailing arguments for calling a Function numerically (the parameter vector, if any)."""
+        return [self.p] if self.param_mode is ParamMode.VECTOR else []
+
+    def call(self, name: str, *args):
+        """Evaluate Function ``name`` numerically on (x [, u] [, dt]), supplying ``p`` if needed."""
+        out = self.functions[name](*args, *self.extra_args())
+        return out
+
+    @property
+    def hash(self) -> str:
+        """Digest of the model: its shape, build mode, numbers (baked) and every Function's text."""
+        h = hashlib.sha256()
+        h.update(self.shape.key.encode())
+        h.update(self.param_mode.value.encode())
+        if self.param_mode is ParamMode.BAKED:
+            h.update(np.asarray(self.p, dtype=float).tobytes())
+        for name in sorted(self.functions):
+            h.update(name.encode())
+            h.update(self.functions[name].serialize().encode())
+        return h.hexdigest()[:16]
+
+
+def symbolic_expressions(shape: Shape, x: cs.SX, u: cs.SX, p: cs.SX,
+                         options: ModelOptions = ModelOptions()) -> dict[str, cs.SX]:
+    """Every quantity of the model as SX expressions of (x, u, p)."""
+    lay = Layout(shape)
+    pv = ParamView(shape, p)
+    s = eom.unpack(lay, x)
+    bl = eom.bodies(pv, shape, s)
+    mp = eom.mass_properties(bl)
+    M, f = eom.mass_matrix_and_rhs(pv, shape, s, u, gimbal_gravity_of_wheel=options.gimbal_gravity_of_wheel)
+    if options.mutate is not None:
+        M, f = options.mutate("M", M), options.mutate("f", f)
+    D, LT, perm = cs.ldl(M)
+    a = cs.ldl_solve(f, D, LT, perm)
+    a_bs = eom.back_substitution(M, f, shape.n)
+    n = shape.n
+
+    def xdot_of(acc):
+        return eom.kinematics(lay, s, acc[0:3], acc[3:6], acc[6:6 + n], acc[6 + n:6 + 2 * n])
+
+    em = energy_momentum(bl, s.r_BN_N, s.v_BN_N, s.sigma_BN, s.omega_BN_B, mp, pv.mu)
+    return {"mp": mp, "M": M, "f": f, "a": a, "a_bs": a_bs, "xdot": xdot_of(a), "em": em,
+            "u_applied": condition(pv, shape, s, u)}
+
+
+def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
+                options: ModelOptions = ModelOptions()) -> Model:
+    """The symbolic model of ``sc`` (numbers baked in, or a parameter vector for its shape)."""
+    shape = sc.shape
+    lay = Layout(shape)
+    x = cs.SX.sym("x", lay.nx)
+    u = cs.SX.sym("u", lay.nu)
+    dt = cs.SX.sym("dt")
+    p = cs.SX.sym("p", n_params(shape))
+    ex = symbolic_expressions(shape, x, u, p, options)
+
+    xdot_fun = cs.Function("xdot_p", [x, u, p], [ex["xdot"]])
+    cond_fun = cs.Function("cond_p", [x, u, p], [ex["u_applied"]])
+    ua = cond_fun(x, u, p)
+    k1 = xdot_fun(x, ua, p)
+    k2 = xdot_fun(x + dt / 2 * k1, ua, p)
+    k3 = xdot_fun(x + dt / 2 * k2, ua, p)
+    k4 = xdot_fun(x + dt * k3, ua, p)
+    xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    sg = xn[lay.sigma_BN]
+    s2 = cs.dot(sg, sg)
+    xn[lay.sigma_BN] = cs.if_else(s2 > 1, -sg / s2, sg)  # MRP shadow set after the step
+
+    mp, em = ex["mp"], ex["em"]
+    specs = {
+        "mass_properties": ([("x", x)], [(k, mp[k]) for k in ("m_sc", "c_B", "cPrime_B", "ISCPntB_B",
+                                                             "ISCPntBPrime_B")]),
+        "mass_matrix": ([("x", x)], [("M", ex["M"])]),
+        "rhs": ([("x", x), ("u", u)], [("f", ex["f"])]),
+        "accel": ([("x", x), ("u", u)], [("a", ex["a"])]),
+        "accel_backsub": ([("x", x), ("u", u)], [("a", ex["a_bs"])]),
+        "xdot": ([("x", x), ("u", u)], [("xdot", ex["xdot"])]),
+        "energy": ([("x", x)], [(k, em[k]) for k in ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N",
+                                                    "totRotAngMomPntC_N")]),
+        "condition": ([("x", x), ("u", u)], [("u_applied", ex["u_applied"])]),
+        "rk4_step": ([("x", x), ("u", u), ("dt", dt)], [("x_next", xn)]),
+    }
+    pval = pack(sc)
+    functions = {}
+    for name, (ins, outs) in specs.items():
+        in_syms = [s for _, s in ins]
+        out_exprs = [e for _, e in outs]
+        if param_mode is ParamMode.BAKED:
+            # substitute the numbers: SX folds constant subexpressions
+            out_exprs = [cs.substitute(e, p, cs.DM(pval)) for e in out_exprs]
+            fn = cs.Function(name, in_syms, out_exprs, [k for k, _ in ins], [k for k, _ in outs])
+        else:
+            fn = cs.Function(name, in_syms + [p], out_exprs, [k for k, _ in ins] + ["p"],
+                             [k for k, _ in outs])
+        functions[name] = fn
+    return Model(shape, param_mode, functions, pval, options)

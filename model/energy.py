@@ -1,0 +1,47 @@
+"""Energy and momentum as Basilisk's spacecraft reports them (REFERENCE.md).
+
+totOrbEnergy       = 1/2 m |v_CN|^2 - mu m / |r_CN|       (no potential term without gravity)
+totOrbAngMomPntN_N = m r_CN x v_CN
+totRotAngMomPntC_N = sum over hub, gimbals, wheels of I_c w_b + m (r_c - c) x (rDot_c - cDot), in N
+totRotEnergy       = sum of 1/2 w_b . I_c w_b + 1/2 m |rDot_c - cDot|^2
+"""
+
+from __future__ import annotations
+
+import casadi as cs
+
+from .bodies import Body
+from .linalg import dcm_BN
+
+
+def centre_of_mass_state(r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp):
+    """r_CN_N and v_CN_N from the hub state and the mass properties."""
+    dcm_NB = dcm_BN(sigma_BN).T
+    c, cp = mp["c_B"], mp["cPrime_B"]
+    r_CN_N = r_BN_N + dcm_NB @ c
+    v_CN_N = v_BN_N + dcm_NB @ (cp + cs.cross(omega_BN_B, c))
+    return r_CN_N, v_CN_N
+
+
+def energy_momentum(bl: list[Body], r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp, mu) -> dict:
+    m, c, cp = mp["m_sc"], mp["c_B"], mp["cPrime_B"]
+    r_CN_N, v_CN_N = centre_of_mass_state(r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp)
+    orb_e = 0.5 * m * cs.dot(v_CN_N, v_CN_N)
+    if mu is not None:
+        orb_e -= mu * m / cs.norm_2(r_CN_N)
+    orb_h = m * cs.cross(r_CN_N, v_CN_N)
+    w = omega_BN_B
+    H = cs.SX.zeros(3)
+    E = 0
+    for b in bl:
+        rel = b.r_cB_B - c
+        vrel = cs.cross(w, rel) + b.rPrime - cp
+        wb = w + b.omega_rel
+        H += b.I_c_B @ wb + b.mass * cs.cross(rel, vrel)
+        E += 0.5 * cs.dot(wb, b.I_c_B @ wb) + 0.5 * b.mass * cs.dot(vrel, vrel)
+    return {
+        "totOrbEnergy": orb_e,
+        "totRotEnergy": E,
+        "totOrbAngMomPntN_N": orb_h,
+        "totRotAngMomPntC_N": dcm_BN(sigma_BN).T @ H,
+    }

@@ -1,0 +1,88 @@
+"""State and control layouts: the order of every entry of x, u and the generalised accelerations."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .params import Shape
+
+
+@dataclass(frozen=True)
+class Layout:
+    """x = [r_BN_N, v_BN_N, sigma_BN, omega_BN_B, gamma(N), gammaDot(N), Omega(N), theta(J)].
+
+    theta is kept only for the J devices in a jitter mode (file order). u = [u_g(N), u_s(N)].
+    The generalised accelerations are a = [rDDot_BN_B, omegaDot_BN_B, gammaDDot(N), OmegaDot(N)].
+    """
+
+    shape: Shape
+
+    @property
+    def n(self) -> int:
+        return self.shape.n
+
+    @property
+    def n_theta(self) -> int:
+        return len(self.shape.jitter_indices)
+
+    @property
+    def nx(self) -> int:
+        return 12 + 3 * self.n + self.n_theta
+
+    @property
+    def nu(self) -> int:
+        return 2 * self.n
+
+    @property
+    def nq(self) -> int:
+        """Number of generalised accelerations (degrees of freedom)."""
+        return 6 + 2 * self.n
+
+    r_BN_N = slice(0, 3)
+    v_BN_N = slice(3, 6)
+    sigma_BN = slice(6, 9)
+    omega_BN_B = slice(9, 12)
+
+    @property
+    def gamma(self) -> slice:
+        return slice(12, 12 + self.n)
+
+    @property
+    def gammaDot(self) -> slice:
+        return slice(12 + self.n, 12 + 2 * self.n)
+
+    @property
+    def Omega(self) -> slice:
+        return slice(12 + 2 * self.n, 12 + 3 * self.n)
+
+    @property
+    def theta(self) -> slice:
+        return slice(12 + 3 * self.n, self.nx)
+
+    @property
+    def u_g(self) -> slice:
+        return slice(0, self.n)
+
+    @property
+    def u_s(self) -> slice:
+        return slice(self.n, 2 * self.n)
+
+    def theta_index(self, device: int) -> int | None:
+        """Index into x of device's theta, or None for a balanced device."""
+        jit = self.shape.jitter_indices
+        return 12 + 3 * self.n + jit.index(device) if device in jit else None
+
+    def state_names(self) -> list[str]:
+        names = [f"{k}[{j}]" for k in ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B") for j in range(3)]
+        for k in ("gamma", "gammaDot", "Omega"):
+            names += [f"{k}[{i}]" for i in range(self.n)]
+        names += [f"theta[{i}]" for i in self.shape.jitter_indices]
+        return names
+
+    def control_names(self) -> list[str]:
+        return [f"u_g[{i}]" for i in range(self.n)] + [f"u_s[{i}]" for i in range(self.n)]
+
+    def accel_names(self) -> list[str]:
+        names = [f"rDDot_BN_B[{j}]" for j in range(3)] + [f"omegaDot_BN_B[{j}]" for j in range(3)]
+        names += [f"gammaDDot[{i}]" for i in range(self.n)] + [f"OmegaDot[{i}]" for i in range(self.n)]
+        return names

@@ -1,0 +1,37 @@
+"""Small symbolic helpers: skew matrices and MRP kinematics (CasADi SX)."""
+
+from __future__ import annotations
+
+import casadi as cs
+
+
+def tilde(v):
+    """Skew-symmetric cross-product matrix: tilde(a) @ b = a x b."""
+    return cs.vertcat(
+        cs.horzcat(0, -v[2], v[1]),
+        cs.horzcat(v[2], 0, -v[0]),
+        cs.horzcat(-v[1], v[0], 0),
+    )
+
+
+def cross(a, b):
+    return cs.cross(a, b)
+
+
+def dcm_BN(sigma):
+    """Direction cosine matrix [BN] from the MRP sigma_BN (maps N components to B)."""
+    s2 = cs.dot(sigma, sigma)
+    st = tilde(sigma)
+    return cs.SX.eye(3) + (8 * st @ st - 4 * (1 - s2) * st) / (1 + s2) ** 2
+
+
+def mrp_B(sigma):
+    """[B(sigma)] with sigma_dot = 1/4 [B(sigma)] omega."""
+    s2 = cs.dot(sigma, sigma)
+    return (1 - s2) * cs.SX.eye(3) + 2 * tilde(sigma) + 2 * sigma @ sigma.T
+
+
+def axis_rotation(a, b, angle):
+    """(cos, sin) rotation of the pair (a, b) about a x b: returns (a', b')."""
+    c, s = cs.cos(angle), cs.sin(angle)
+    return c * a + s * b, -s * a + c * b

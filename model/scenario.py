@@ -1,0 +1,238 @@
+"""Scenario files (TOML, Basilisk key names): load and validate into immutable parameters.
+
+Every problem is reported as a :class:`InputError` naming the file, the key and what is wrong, so that
+the command line can print one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .params import Hub, Integrator, Mode, Scenario, Spacecraft, Vscmg
+
+ORTHONORMAL_TOL = 1e-6  # gimbal frames are given to ~1e-16; 1e-6 catches real mistakes only
+
+
+class InputError(ValueError):
+    """Bad input: ``file: key: problem``."""
+
+    def __init__(self, source: str, key: str, problem: str):
+        self.source, self.key, self.problem = source, key, problem
+        super().__init__(f"{source}: {key}: {problem}")
+
+
+HUB_KEYS = {
+    "mHub": "scalar", "r_BcB_B": "vec3", "IHubPntBc_B": "mat3", "r_CN_NInit": "vec3",
+    "v_CN_NInit": "vec3", "sigma_BNInit": "vec3", "omega_BN_BInit": "vec3",
+}
+VSCMG_REQUIRED = {
+    "model": "str", "rGB_B": "vec3", "gsHat0_B": "vec3", "gtHat0_B": "vec3", "ggHat_B": "vec3",
+    "rGcG_G": "vec3", "Omega": "scalar", "gamma": "scalar", "gammaDot": "scalar",
+    "IW1": "scalar", "IW2": "scalar", "IW3": "scalar", "IG1": "scalar", "IG2": "scalar",
+    "IG3": "scalar", "U_s": "scalar", "U_d": "scalar", "l": "scalar", "L": "scalar",
+    "massW": "scalar", "massG": "scalar",
+}
+VSCMG_OPTIONAL = {
+    "u_s": "scalar", "u_g": "scalar", "IG12": "scalar", "IG13": "scalar", "IG23": "scalar",
+    "u_s_max": "scalar", "u_g_max": "scalar", "u_s_min": "scalar", "u_g_min": "scalar",
+    "Omega_max": "scalar", "u_s_f": "scalar", "u_g_f": "scalar",
+    "wheelLinearFrictionRatio": "scalar", "gimbalLinearFrictionRatio": "scalar",
+    "gammaDot_max": "scalar",
+}
+INTEGRATOR_KEYS = {"method": "str", "dt": "scalar", "duration": "scalar"}
+NONNEGATIVE = ("IW1", "IW2", "IW3", "IG1", "IG2", "IG3", "l", "L", "U_s", "U_d")
+
+
+class Reader:
+    """Typed access to one TOML table with file/key context for errors."""
+
+    def __init__(self, source: str, prefix: str, table: Any):
+        self.source, self.prefix = source, prefix
+        if not isinstance(table, dict):
+            raise InputError(source, prefix, "must be a table")
+        self.table = table
+
+    def err(self, key: str, problem: str) -> InputError:
+        return InputError(self.source, f"{self.prefix}.{key}" if key else self.prefix, problem)
+
+    def check_keys(self, required: dict[str, str], optional: dict[str, str]) -> None:
+        for k in self.table:
+            if k not in required and k not in optional:
+                raise self.err(k, "unknown key")
+        for k in required:
+            if k not in self.table:
+                raise self.err(k, "missing")
+
+    def get(self, key: str, kind: str):
+        value = self.table[key]
+        if kind == "str":
+            if not isinstance(value, str):
+                raise self.err(key, f"expected a string, got {value!r}")
+            return value
+        if kind == "scalar":
+            return self._number(key, value)
+        shape = (3,) if kind == "vec3" else (3, 3)
+        arr = self._array(key, value, shape)
+        return tuple(arr.tolist()) if kind == "vec3" else tuple(tuple(r) for r in arr.tolist())
+
+    def _number(self, key: str, value) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.err(key, f"expected a number, got {value!r}")
+        if not math.isfinite(float(value)):
+            raise self.err(key, f"must be finite, got {value!r}")
+        return float(value)
+
+    def _array(self, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
+        what = "a 3-vector" if shape == (3,) else "a 3x3 matrix"
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise self.err(key, f"expected {what} of numbers, got {value!r}") from None
+        if arr.shape != shape or any(isinstance(v, bool) for v in np.ravel(np.array(value, dtype=object))):
+            raise self.err(key, f"expected {what}, got shape {list(arr.shape)}")
+        if not np.all(np.isfinite(arr)):
+            raise self.err(key, "must be finite (NaN or inf found)")
+        return arr
+
+
+def _check_spd(r: Reader, key: str, m: np.ndarray) -> None:
+    if not np.allclose(m, m.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(m).max())):
+        raise r.err(key, "inertia must be symmetric")
+    if np.linalg.eigvalsh(m).min() <= 0.0:
+        raise r.err(key, "inertia must be positive definite")
+
+
+def parse_hub(source: str, table: Any) -> Hub:
+    r = Reader(source, "hub", table)
+    r.check_keys(HUB_KEYS, {})
+    vals = {k: r.get(k, kind) for k, kind in HUB_KEYS.items()}
+    if vals["mHub"] <= 0:
+        raise r.err("mHub", f"mass must be positive, got {vals['mHub']}")
+    _check_spd(r, "IHubPntBc_B", np.array(vals["IHubPntBc_B"]))
+    return Hub(**vals)
+
+
+def parse_vscmg(source: str, index: int, table: Any) -> Vscmg:
+    r = Reader(source, f"vscmg[{index}]", table)
+    r.check_keys(VSCMG_REQUIRED, VSCMG_OPTIONAL)
+    vals = {k: r.get(k, kind) for k, kind in {**VSCMG_REQUIRED, **VSCMG_OPTIONAL}.items() if k in table}
+    name = vals.pop("model")
+    try:
+        mode = Mode(name)
+    except ValueError:
+        known = ", ".join(m.value for m in Mode)
+        raise r.err("model", f"unknown model {name!r} (expected one of {known})") from None
+    for k in ("massW", "massG"):
+        if vals[k] <= 0:
+            raise r.err(k, f"mass must be positive, got {vals[k]}")
+    for k in NONNEGATIVE:
+        if vals[k] < 0:
+            raise r.err(k, f"must not be negative, got {vals[k]}")
+    for k in ("IW1", "IW2", "IW3", "IG1", "IG2", "IG3"):
+        if vals[k] <= 0:
+            raise r.err(k, f"inertia must be positive, got {vals[k]}")
+    _check_frame(r, vals)
+    _check_device_inertias(r, mode, vals)
+    return Vscmg(mode=mode, **vals)
+
+
+def _check_frame(r: Reader, vals: dict) -> None:
+    gs, gt, gg = (np.array(vals[k]) for k in ("gsHat0_B", "gtHat0_B", "ggHat_B"))
+    for key, v in (("gsHat0_B", gs), ("gtHat0_B", gt), ("ggHat_B", gg)):
+        if abs(np.linalg.norm(v) - 1.0) > ORTHONORMAL_TOL:
+            raise r.err(key, f"must be a unit vector (norm {np.linalg.norm(v):.9g})")
+    pairs = (("gsHat0_B", "gtHat0_B", gs, gt), ("gsHat0_B", "ggHat_B", gs, gg),
+             ("gtHat0_B", "ggHat_B", gt, gg))
+    for ka, kb, a, b in pairs:
+        if abs(float(a @ b)) > ORTHONORMAL_TOL:
+            raise r.err(kb, f"gimbal frame is not orthonormal: {ka} . {kb} = {float(a @ b):.6g}")
+    if float(np.cross(gs, gt) @ gg) < 0.0:
+        raise r.err("ggHat_B", "gimbal frame is left-handed: gsHat0 x gtHat0 must equal ggHat")
+
+
+def _check_device_inertias(r: Reader, mode: Mode, vals: dict) -> None:
+    ig = np.array([[vals["IG1"], vals.get("IG12", 0.0), vals.get("IG13", 0.0)],
+                   [vals.get("IG12", 0.0), vals["IG2"], vals.get("IG23", 0.0)],
+                   [vals.get("IG13", 0.0), vals.get("IG23", 0.0), vals["IG3"]]])
+    if np.linalg.eigvalsh(ig).min() <= 0:
+        raise r.err("IG12", "gimbal inertia with its products of inertia is not positive definite")
+    if mode is Mode.JITTER_FULLY_COUPLED:
+        iw = np.diag([vals["IW1"], vals["IW2"], vals["IW3"]])
+        iw[0, 2] = iw[2, 0] = vals["U_d"]
+        if np.linalg.eigvalsh(iw).min() <= 0:
+            raise r.err("U_d", "wheel inertia with J13 = U_d is not positive definite")
+
+
+def parse_integrator(source: str, table: Any) -> Integrator:
+    r = Reader(source, "integrator", table)
+    r.check_keys(INTEGRATOR_KEYS, {})
+    method = r.get("method", "str")
+    if method != "rk4":
+        raise r.err("method", f"unknown method {method!r} (expected 'rk4')")
+    dt, duration = r.get("dt", "scalar"), r.get("duration", "scalar")
+    if dt <= 0:
+        raise r.err("dt", f"must be positive, got {dt}")
+    if duration < 0:
+        raise r.err("duration", f"must not be negative, got {duration}")
+    steps = duration / dt
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        raise r.err("duration", f"must be a whole number of steps of dt = {dt} (got {steps:.6g})")
+    return Integrator(method=method, dt=dt, duration=duration)
+
+
+def parse_gravity(source: str, table: Any) -> float:
+    r = Reader(source, "gravity", table)
+    r.check_keys({"mu": "scalar"}, {})
+    mu = r.get("mu", "scalar")
+    if mu <= 0:
+        raise r.err("mu", f"must be positive, got {mu}")
+    return mu
+
+
+def read_toml(path: str | Path) -> tuple[str, dict]:
+    source = str(path)
+    try:
+        with open(path, "rb") as fh:
+            return source, tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError(source, "-", "file not found") from None
+    except IsADirectoryError:
+        raise InputError(source, "-", "is a directory, not a file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(source, "-", f"not valid TOML ({exc})") from None
+
+
+def parse_spacecraft(source: str, data: dict, allowed_tables: set[str]) -> Spacecraft:
+    for k in data:
+        if k not in allowed_tables:
+            raise InputError(source, k, "unknown table")
+    if "hub" not in data:
+        raise InputError(source, "hub", "missing")
+    if "vscmg" not in data:
+        raise InputError(source, "vscmg", "missing: at least one [[vscmg]] table is needed")
+    devs = data["vscmg"]
+    if not isinstance(devs, list) or not devs:
+        raise InputError(source, "vscmg", "must be one or more [[vscmg]] tables")
+    hub = parse_hub(source, data["hub"])
+    vscmgs = tuple(parse_vscmg(source, i, t) for i, t in enumerate(devs))
+    mu = parse_gravity(source, data["gravity"]) if "gravity" in data else None
+    return Spacecraft(hub=hub, vscmgs=vscmgs, mu=mu)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario file (schema: docs/scenario.md)."""
+    source, data = read_toml(path)
+    return scenario_from_dict(data, source)
+
+
+def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "integrator"})
+    if "integrator" not in data:
+        raise InputError(source, "integrator", "missing")
+    integ = parse_integrator(source, data["integrator"])
+    return Scenario(spacecraft=sc, integrator=integ, source=source, name=Path(source).stem)

@@ -1,0 +1,241 @@
+"""Basilisk oracle: run a :class:`~vscmg.model.params.Spacecraft` through Basilisk's ``vscmgStateEffector``.
+
+Basilisk (PyPI ``bsk``) is an optional extra (``pip install -e .[oracle]``). It is imported lazily, inside
+the functions that need it; :func:`available` says whether it can be imported.
+
+The set-up mirrors Basilisk's own ``test_VSCMGStateEffector_integrated.py``:
+
+* one ``spacecraft.Spacecraft`` hub with the scenario's mass properties and initial conditions
+  (``r_CN_NInit`` and ``v_CN_NInit`` are those of the total centre of mass C; Basilisk moves the hub
+  point B to ``r_CN - c`` when it initialises, so the final ``r_BN_N`` is of B);
+* one ``VSCMGStateEffector`` holding one ``VSCMGConfigMsgPayload`` per device, in file order;
+* one stand-alone ``VSCMGArrayTorqueMsg`` with the constant commanded torques ``u_s`` (wheel) and
+  ``u_g`` (gimbal), subscribed to by the effector;
+* optional point-mass gravity: one central ``GravBodyData`` with ``mu`` (planet at the origin, no
+  ephemeris message);
+* Basilisk's RK4 integrator (``svIntegratorRK4``, also its default) with a task period ``dt``; the effector is
+  scheduled before the spacecraft, so in every step the effector first conditions the commands
+  (``ConfigureVSCMGRequests``) and the spacecraft then integrates one step with them.
+
+The output follows the JSON contract of ``REFERENCE.md`` ("Command-line contract").
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from vscmg.model.params import Mode, Spacecraft, Vscmg
+
+MISSING = "Basilisk (bsk) is not installed: pip install -e .[oracle]"
+
+#: Basilisk's ``VSCMGModel`` enumeration value for each mode.
+MODE_CODE = {Mode.BALANCED: 0, Mode.JITTER_SIMPLE: 1, Mode.JITTER_FULLY_COUPLED: 2}
+
+#: Vector fields of ``VSCMGConfigMsgPayload`` copied from :class:`Vscmg` (Basilisk wants 3x1 columns).
+VECTOR_FIELDS = ("rGB_B", "gsHat0_B", "gtHat0_B", "ggHat_B", "rGcG_G")
+#: Scalar fields copied as they are (same names in Basilisk and in :class:`Vscmg`).
+SCALAR_FIELDS = (
+    "Omega", "gamma", "gammaDot", "IW1", "IW2", "IW3", "IG1", "IG2", "IG3", "IG12", "IG13", "IG23",
+    "U_s", "U_d", "l", "L", "massW", "massG",
+    "u_s_max", "u_g_max", "u_s_min", "u_g_min", "Omega_max", "u_s_f", "u_g_f",
+    "wheelLinearFrictionRatio", "gimbalLinearFrictionRatio", "gammaDot_max",
+)
+
+ENERGY_KEYS = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
+
+
+def available() -> bool:
+    """Whether Basilisk's ``vscmgStateEffector`` and ``spacecraft`` can be imported."""
+    try:
+        _modules()
+    except ImportError:
+        return False
+    return True
+
+
+def _modules() -> dict[str, Any]:
+    """Import the Basilisk modules the driver needs, or raise a clear ImportError."""
+    try:
+        from Basilisk.architecture import messaging
+        from Basilisk.simulation import gravityEffector, spacecraft, svIntegrators, vscmgStateEffector
+        from Basilisk.utilities import SimulationBaseClass, macros
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(MISSING) from exc
+    return {
+        "messaging": messaging, "gravityEffector": gravityEffector, "spacecraft": spacecraft,
+        "svIntegrators": svIntegrators, "vscmgStateEffector": vscmgStateEffector,
+        "SimulationBaseClass": SimulationBaseClass, "macros": macros,
+    }
+
+
+def _col(v) -> list[list[float]]:
+    return [[float(x)] for x in v]
+
+
+def config_payload(dev: Vscmg, messaging=None):
+    """One Basilisk ``VSCMGConfigMsgPayload`` holding every field of ``dev``.
+
+    Fields the installed payload does not have (older Basilisk versions lack ``gimbalLinearFrictionRatio``
+    and the gimbal products of inertia) are skipped.
+    """
+    if messaging is None:
+        messaging = _modules()["messaging"]
+    cfg = messaging.VSCMGConfigMsgPayload()
+    cfg.VSCMGModel = MODE_CODE[dev.mode]
+    for name in VECTOR_FIELDS:
+        setattr(cfg, name, _col(getattr(dev, name)))
+    for name in SCALAR_FIELDS:
+        if hasattr(cfg, name):
+            setattr(cfg, name, float(getattr(dev, name)))
+    return cfg
+
+
+class _Sim:
+    """A built (not yet initialised) Basilisk simulation of one spacecraft."""
+
+    def __init__(self, sc: Spacecraft, dt: float, steps: int, log_every: int = 0):
+        m = _modules()
+        self.m, self.sc, self.dt, self.steps = m, sc, float(dt), int(steps)
+        macros = m["macros"]
+        self.dt_ns = int(macros.sec2nano(self.dt))
+        if self.dt_ns <= 0:
+            raise ValueError(f"dt = {dt} s is below Basilisk's 1 ns clock resolution")
+        if abs(self.dt_ns * 1e-9 - self.dt) > 1e-12 * self.dt:
+            raise ValueError(f"dt = {dt!r} s is not a whole number of nanoseconds (Basilisk's clock)")
+
+        self.sim = m["SimulationBaseClass"].SimBaseClass()
+        proc = self.sim.CreateNewProcess("oracleProcess")
+        proc.addTask(self.sim.CreateNewTask("oracleTask", self.dt_ns))
+
+        scObject = m["spacecraft"].Spacecraft()
+        scObject.ModelTag = "spacecraftBody"
+        hub = sc.hub
+        scObject.hub.mHub = float(hub.mHub)
+        scObject.hub.r_BcB_B = _col(hub.r_BcB_B)
+        scObject.hub.IHubPntBc_B = [[float(x) for x in row] for row in hub.IHubPntBc_B]
+        scObject.hub.r_CN_NInit = _col(hub.r_CN_NInit)
+        scObject.hub.v_CN_NInit = _col(hub.v_CN_NInit)
+        scObject.hub.sigma_BNInit = _col(hub.sigma_BNInit)
+        scObject.hub.omega_BN_BInit = _col(hub.omega_BN_BInit)
+        self.integrator = m["svIntegrators"].svIntegratorRK4(scObject)
+        scObject.setIntegrator(self.integrator)
+
+        eff = m["vscmgStateEffector"].VSCMGStateEffector()
+        eff.ModelTag = "VSCMGs"
+        self.configs = [config_payload(dev, m["messaging"]) for dev in sc.vscmgs]
+        for cfg in self.configs:
+            eff.AddVSCMG(cfg)
+        scObject.addStateEffector(eff)
+
+        cmd = m["messaging"].VSCMGArrayTorqueMsgPayload()
+        # The payload holds fixed-size arrays (MAX_EFF_CNT); pad with zeros.
+        n_max = len(cmd.wheelTorque)
+        if sc.n > n_max:
+            raise ValueError(f"Basilisk supports at most {n_max} VSCMGs per effector, got {sc.n}")
+        pad = [0.0] * (n_max - sc.n)
+        cmd.wheelTorque = [float(d.u_s) for d in sc.vscmgs] + pad
+        cmd.gimbalTorque = [float(d.u_g) for d in sc.vscmgs] + pad
+        self.cmdMsg = m["messaging"].VSCMGArrayTorqueMsg().write(cmd)
+        eff.cmdsInMsg.subscribeTo(self.cmdMsg)
+
+        # Effector first, then the spacecraft (as Basilisk's integrated test does).
+        self.sim.AddModelToTask("oracleTask", eff)
+        self.sim.AddModelToTask("oracleTask", scObject)
+
+        if sc.mu is not None:
+            grav = m["gravityEffector"].GravBodyData()
+            grav.planetName = "earth_planet_data"
+            grav.mu = float(sc.mu)
+            grav.isCentralBody = True
+            self.grav = grav
+            scObject.gravField.gravBodies = m["spacecraft"].GravBodyVector([grav])
+
+        # Energy and momentum: logged every step would cost memory and time; log at t = 0 and at the end
+        # only (recording period = the whole run; a period of 0 would log every step).
+        period = self.dt_ns * self.steps if self.steps > 0 else 0
+        self.energyLog = scObject.logger(list(ENERGY_KEYS), period)
+        self.sim.AddModelToTask("oracleTask", self.energyLog)
+
+        self.stateLog = None
+        if log_every > 0:
+            self.stateLog = scObject.scStateOutMsg.recorder(self.dt_ns * int(log_every))
+            self.sim.AddModelToTask("oracleTask", self.stateLog)
+
+        self.scObject, self.eff = scObject, eff
+        self.sim.ConfigureStopTime(self.dt_ns * self.steps)
+
+    def initialize(self) -> None:
+        self.sim.InitializeSimulation()
+
+    def execute(self) -> float:
+        """Run the simulation; return the wall time of ``ExecuteSimulation`` alone."""
+        t0 = time.perf_counter()
+        self.sim.ExecuteSimulation()
+        return time.perf_counter() - t0
+
+    def state(self, name: str) -> np.ndarray:
+        return np.asarray(self.scObject.dynManager.getStateObject(name).getState(), dtype=float).ravel()
+
+
+def _energy_entry(values) -> dict[str, Any]:
+    arr = np.asarray(values, dtype=float)
+    first, last = arr[0], arr[-1]
+    if arr.ndim == 1:
+        return {"initial": float(first), "final": float(last)}
+    return {"initial": first.tolist(), "final": last.tolist()}
+
+
+def run(sc: Spacecraft, dt: float, steps: int, log_every: int = 0) -> dict:
+    """Simulate ``sc`` with Basilisk for ``steps`` RK4 steps of ``dt`` seconds.
+
+    Returns the JSON contract of ``REFERENCE.md``: ``r_BN_N``, ``v_BN_N``, ``sigma_BN``, ``omega_BN_B``
+    (final 3-lists, of the hub point B), ``gamma``, ``gammaDot``, ``Omega`` (final, one per device, in
+    file order), ``theta`` (an extra: final wheel angles of the jitter devices only, in file order),
+    ``totOrbEnergy``, ``totRotEnergy``, ``totOrbAngMomPntN_N``, ``totRotAngMomPntC_N`` (each
+    ``{"initial": ..., "final": ...}``, Basilisk's spacecraft outputs at t = 0 and at the end), ``steps``
+    and ``wall_s`` (seconds in ``ExecuteSimulation`` only). With ``log_every > 0`` also ``"log"``: numpy
+    arrays ``t`` [s], ``sigma_BN``, ``omega_BN_B``, ``r_BN_N`` (one row every ``log_every`` steps,
+    starting at t = 0).
+    """
+    s = _Sim(sc, dt, steps, log_every)
+    s.initialize()
+    wall = s.execute()
+    hub = s.scObject.hub
+    eff = s.eff
+    out: dict[str, Any] = {
+        "r_BN_N": s.state(hub.nameOfHubPosition).tolist(),
+        "v_BN_N": s.state(hub.nameOfHubVelocity).tolist(),
+        "sigma_BN": s.state(hub.nameOfHubSigma).tolist(),
+        "omega_BN_B": s.state(hub.nameOfHubOmega).tolist(),
+        "gamma": s.state(eff.nameOfVSCMGGammasState).tolist(),
+        "gammaDot": s.state(eff.nameOfVSCMGGammaDotsState).tolist(),
+        "Omega": s.state(eff.nameOfVSCMGOmegasState).tolist(),
+        # Extra (not in the CLI contract): wheel angles of the devices that carry theta, in file order.
+        "theta": (s.state(eff.nameOfVSCMGThetasState).tolist()
+                  if any(d.mode.has_theta for d in sc.vscmgs) else []),
+    }
+    for key in ENERGY_KEYS:
+        out[key] = _energy_entry(getattr(s.energyLog, key))
+    out["steps"] = int(steps)
+    out["wall_s"] = wall
+    if s.stateLog is not None:
+        rec = s.stateLog
+        out["log"] = {
+            "t": np.asarray(rec.times(), dtype=float) * 1e-9,
+            "sigma_BN": np.asarray(rec.sigma_BN, dtype=float),
+            "omega_BN_B": np.asarray(rec.omega_BN_B, dtype=float),
+            "r_BN_N": np.asarray(rec.r_BN_N, dtype=float),
+        }
+    return out
+
+
+def time_per_step(sc: Spacecraft, dt: float, steps: int) -> float:
+    """Seconds per step of Basilisk's ``ExecuteSimulation`` alone (building and initialising excluded)."""
+    if steps <= 0:
+        raise ValueError("steps must be positive")
+    s = _Sim(sc, dt, steps)
+    s.initialize()
+    return s.execute() / steps
