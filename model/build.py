@@ -168,3 +168,10 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
                              [k for k, _ in outs])
         functions[name] = fn
     return Model(shape, param_mode, functions, pval, options)
+
+
+def model_initial_state(model: Model, sc: Spacecraft) -> np.ndarray:
+    """x0 of ``sc`` (REFERENCE.md conventions), using the model's own mass properties."""
+    from .initial import initial_state
+
+    return initial_state(sc, lambda x: model.call("mass_properties", x))
