@@ -153,11 +153,8 @@ class _Sim:
             self.grav = grav
             scObject.gravField.gravBodies = m["spacecraft"].GravBodyVector([grav])
 
-        # Energy and momentum: logged every step would cost memory and time; log at t = 0 and at the end
-        # only (recording period = the whole run; a period of 0 would log every step).
-        period = self.dt_ns * self.steps if self.steps > 0 else 0
-        self.energyLog = scObject.logger(list(ENERGY_KEYS), period)
-        self.sim.AddModelToTask("oracleTask", self.energyLog)
+        # Energy and momentum are read from the spacecraft's attributes after the t = 0 pass and at the end
+        # (a ``scObject.logger`` is a Python module called every step: it would slow the run down).
 
         self.stateLog = None
         if log_every > 0:
@@ -165,27 +162,38 @@ class _Sim:
             self.sim.AddModelToTask("oracleTask", self.stateLog)
 
         self.scObject, self.eff = scObject, eff
-        self.sim.ConfigureStopTime(self.dt_ns * self.steps)
+        self.initial: dict[str, Any] = {}
+        self.final: dict[str, Any] = {}
 
     def initialize(self) -> None:
         self.sim.InitializeSimulation()
 
+    def energy(self) -> dict[str, Any]:
+        """The spacecraft's current energy and momentum outputs (valid once a task pass has run)."""
+        sc = self.scObject
+        return {k: (float(getattr(sc, k)) if k.endswith("Energy")
+                    else np.asarray(getattr(sc, k), dtype=float).ravel().tolist()) for k in ENERGY_KEYS}
+
     def execute(self) -> float:
-        """Run the simulation; return the wall time of ``ExecuteSimulation`` alone."""
+        """Run the simulation; return the wall time of ``ExecuteSimulation`` alone.
+
+        Two calls: the pass at t = 0 (which integrates nothing but computes the initial energy and
+        momentum, stored in :attr:`initial`), then the ``steps`` steps (final values in :attr:`final`).
+        """
+        self.sim.ConfigureStopTime(0)
         t0 = time.perf_counter()
         self.sim.ExecuteSimulation()
-        return time.perf_counter() - t0
+        wall = time.perf_counter() - t0
+        self.initial = self.energy()
+        self.sim.ConfigureStopTime(self.dt_ns * self.steps)
+        t0 = time.perf_counter()
+        self.sim.ExecuteSimulation()
+        wall += time.perf_counter() - t0
+        self.final = self.energy()
+        return wall
 
     def state(self, name: str) -> np.ndarray:
         return np.asarray(self.scObject.dynManager.getStateObject(name).getState(), dtype=float).ravel()
-
-
-def _energy_entry(values) -> dict[str, Any]:
-    arr = np.asarray(values, dtype=float)
-    first, last = arr[0], arr[-1]
-    if arr.ndim == 1:
-        return {"initial": float(first), "final": float(last)}
-    return {"initial": first.tolist(), "final": last.tolist()}
 
 
 def run(sc: Spacecraft, dt: float, steps: int, log_every: int = 0) -> dict:
@@ -218,7 +226,7 @@ def run(sc: Spacecraft, dt: float, steps: int, log_every: int = 0) -> dict:
                   if any(d.mode.has_theta for d in sc.vscmgs) else []),
     }
     for key in ENERGY_KEYS:
-        out[key] = _energy_entry(getattr(s.energyLog, key))
+        out[key] = {"initial": s.initial[key], "final": s.final[key]}
     out["steps"] = int(steps)
     out["wall_s"] = wall
     if s.stateLog is not None:

@@ -1,0 +1,51 @@
+"""Writing trajectories: CSV and NPZ, written to a temporary file and moved into place (never half-written)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from vscmg.model.scenario import InputError
+
+from .simulator import SimResult
+
+FORMATS = (".csv", ".npz")
+
+
+def check_output_path(path: str, key: str = "--out", formats: tuple[str, ...] = FORMATS) -> Path:
+    """Refuse an output path before any work is done: unknown suffix or missing folder."""
+    p = Path(path)
+    if p.suffix.lower() not in formats:
+        raise InputError(path, key, f"unknown format {p.suffix or '(none)'!r} (expected {', '.join(formats)})")
+    if not p.parent.exists() if str(p.parent) else False:
+        raise InputError(path, key, f"folder {str(p.parent)!r} does not exist")
+    return p
+
+
+def atomic_write(path: Path, write) -> None:
+    """Call ``write(tmp_path)`` then rename onto ``path``."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", suffix=path.suffix + ".part")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_trajectory(res: SimResult, path: str) -> None:
+    p = check_output_path(path)
+    names, table = res.columns()
+    if p.suffix.lower() == ".csv":
+        atomic_write(p, lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(names),
+                                               comments="", fmt="%.17g"))
+    else:
+        def w(tmp):
+            with open(tmp, "wb") as fh:
+                np.savez(fh, t=res.t, x=res.x, state_names=np.array(res.layout.state_names()),
+                         **{k: v for k, v in res.energy.items()})
+        atomic_write(p, w)
