@@ -5,17 +5,24 @@ the functions that need it; :func:`available` says whether it can be imported.
 
 The set-up mirrors Basilisk's own ``test_VSCMGStateEffector_integrated.py``:
 
-* one ``spacecraft.Spacecraft`` hub with the scenario's mass properties and initial conditions
-  (``r_CN_NInit`` and ``v_CN_NInit`` are those of the total centre of mass C; Basilisk moves the hub
-  point B to ``r_CN - c`` when it initialises, so the final ``r_BN_N`` is of B);
+* one ``spacecraft.Spacecraft`` hub with the scenario's mass properties and initial conditions.
+  ``r_CN_NInit`` and ``v_CN_NInit`` are those of the total centre of mass C (hub plus devices, with the
+  devices' initial gimbal angles); Basilisk starts the hub point B at ``r_BN = r_CN - [NB] c_B`` and
+  ``v_BN = v_CN - [NB] (omega_BN_B x c_B + c'_B)``, where ``c'_B`` is the body-frame rate of the centre
+  of mass (non-zero for fully coupled devices with gimbal rate or wheel speed). All outputs are of B;
 * one ``VSCMGStateEffector`` holding one ``VSCMGConfigMsgPayload`` per device, in file order;
 * one stand-alone ``VSCMGArrayTorqueMsg`` with the constant commanded torques ``u_s`` (wheel) and
   ``u_g`` (gimbal), subscribed to by the effector;
 * optional point-mass gravity: one central ``GravBodyData`` with ``mu`` (planet at the origin, no
   ephemeris message);
-* Basilisk's RK4 integrator (``svIntegratorRK4``, also its default) with a task period ``dt``; the effector is
-  scheduled before the spacecraft, so in every step the effector first conditions the commands
-  (``ConfigureVSCMGRequests``) and the spacecraft then integrates one step with them.
+* Basilisk's RK4 integrator (``svIntegratorRK4``, also its default) with a task period ``dt`` (on
+  Basilisk's nanosecond clock, so ``dt`` must be a whole number of ns). The effector is scheduled
+  before the spacecraft: at each task pass the effector conditions the commands
+  (``ConfigureVSCMGRequests``, see :mod:`vscmg.oracle.requests`) from the states at the start of the
+  step, then the spacecraft integrates one step with those torques held constant.
+
+Energy and momentum are the spacecraft's own outputs (``totOrbEnergy``, ``totRotEnergy``,
+``totOrbAngMomPntN_N``, ``totRotAngMomPntC_N``), read after the pass at t = 0 and at the end.
 
 The output follows the JSON contract of ``REFERENCE.md`` ("Command-line contract").
 """

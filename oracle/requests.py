@@ -36,6 +36,8 @@ Conditioning rules of Basilisk 2.12.1, as observed with the numbers of :data:`CO
        elif wheelLinearFrictionRatio > 0: u_s_applied = u_s - u_s_f * Omega / Oc   (|Omega| <= Oc)
        else:             u_s_applied = u_s      (Omega == 0 exactly and no band: no friction)
 
+   Bit-exact evaluation order (checked on random values): ``u_s - ((u_s_f * Omega) / Oc)`` with
+   ``Oc = Omega_max * wheelLinearFrictionRatio`` (``u_s_f * (Omega / Oc)`` differs in the last bit).
    The band is continuous (at ``|Omega| == Oc`` the linear formula gives ``-/+ u_s_f``). Friction is
    applied after saturation, so ``|u_s_applied|`` can exceed ``u_s_max`` (by ``u_s_f``), and a command
    zeroed by the deadband or the speed cut-off still yields the friction torque.
