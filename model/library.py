@@ -106,8 +106,8 @@ def random_spacecraft(rng: np.random.Generator, n: int, modes: Mode | tuple[Mode
         modes = tuple(rng.choice(list(Mode)) for _ in range(n))
     elif isinstance(modes, Mode):
         modes = (modes,) * n
-    A = rng.normal(size=(3, 3))
-    I = A @ A.T * 50 + np.diag(rng.uniform(400, 900, 3))
+    R = random_rotation(rng)
+    I = R @ np.diag(rng.uniform(500, 900, 3)) @ R.T  # any two principal moments outweigh the third
     sig = rng.uniform(-0.3, 0.3, 3)
     hub = Hub(
         mHub=float(rng.uniform(300, 1000)), r_BcB_B=tuple(rng.uniform(-0.1, 0.1, 3)),

@@ -103,8 +103,11 @@ class Reader:
 def _check_spd(r: Reader, key: str, m: np.ndarray) -> None:
     if not np.allclose(m, m.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(m).max())):
         raise r.err(key, "inertia must be symmetric")
-    if np.linalg.eigvalsh(m).min() <= 0.0:
+    ev = np.linalg.eigvalsh(m)
+    if ev.min() <= 0.0:
         raise r.err(key, "inertia must be positive definite")
+    if ev[2] > ev[0] + ev[1] + 1e-9 * ev[2]:
+        raise r.err(key, f"principal moments {ev.round(9).tolist()} break the triangle inequality (no rigid body has them)")
 
 
 def parse_hub(source: str, table: Any) -> Hub:
@@ -138,6 +141,9 @@ def parse_vscmg(source: str, index: int, table: Any) -> Vscmg:
             raise r.err(k, f"inertia must be positive, got {vals[k]}")
     _check_frame(r, vals)
     _check_device_inertias(r, mode, vals)
+    for ratio, rate_max in (("wheelLinearFrictionRatio", "Omega_max"), ("gimbalLinearFrictionRatio", "gammaDot_max")):
+        if vals.get(ratio, -1.0) > 0 and not vals.get(rate_max, -1.0) * vals[ratio] > 0:
+            raise r.err(ratio, f"a linear friction band needs {rate_max} > 0")
     return Vscmg(mode=mode, **vals)
 
 

@@ -1,0 +1,95 @@
+"""Bad input (REFERENCE.md "Command-line contract"): exit status 2, one line on stderr naming the file,
+the key and what is wrong, no traceback, and nothing written."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vscmg.cli.main import main
+
+from conftest import scenario_path
+
+BASE = scenario_path("balanced_wheels").read_text()
+
+
+def edit(text: str, table: str, key: str, value: str | None, nth: int = 0) -> str:
+    """Set (or delete, value None) ``key`` in the nth occurrence of ``[table]`` / ``[[table]]``."""
+    heads = [m for m in re.finditer(r"^\[\[?([a-z]+)\]\]?\s*$", text, flags=re.M) if m.group(1) == table]
+    start = heads[nth].end()
+    nxt = re.search(r"^\[", text[start:], flags=re.M)
+    end = start + nxt.start() if nxt else len(text)
+    body = text[start:end]
+    pat = re.compile(rf"^{re.escape(key)}\s*=.*$", flags=re.M)
+    if value is None:
+        body = pat.sub("", body, count=1)
+    elif pat.search(body):
+        body = pat.sub(f"{key} = {value}", body, count=1)
+    else:
+        body = f"\n{key} = {value}" + body
+    return text[:start] + body + text[end:]
+
+
+CASES = {
+    # name: (edited text, key named in the message, words of the problem)
+    "missing_key": (edit(BASE, "hub", "mHub", None), "hub.mHub", "missing"),
+    "unknown_key": (edit(BASE, "vscmg", "massWheel", "6.0", 1), "vscmg[1].massWheel", "unknown key"),
+    "wrong_shape": (edit(BASE, "vscmg", "rGB_B", "[0.1, 0.2]"), "vscmg[0].rGB_B", "3-vector"),
+    "not_orthonormal": (edit(BASE, "vscmg", "gtHat0_B", "[0.0, 0.6, 0.8]"), "vscmg[0]", "orthonormal"),
+    "left_handed": (edit(BASE, "vscmg", "ggHat_B", "[0.0, 0.0, -1.0]"), "vscmg[0].ggHat_B", "left-handed"),
+    "nonpositive_mass": (edit(BASE, "vscmg", "massG", "0.0", 2), "vscmg[2].massG", "positive"),
+    "nonpositive_hub_mass": (edit(BASE, "hub", "mHub", "-750.0"), "hub.mHub", "positive"),
+    "nonpositive_dt": (edit(BASE, "integrator", "dt", "0.0"), "integrator.dt", "positive"),
+    "inertia_not_spd": (edit(BASE, "hub", "IHubPntBc_B", "[[900.0, 0.0, 0.0], [0.0, -800.0, 0.0], [0.0, 0.0, 600.0]]"),
+                        "hub.IHubPntBc_B", "positive definite"),
+    "inertia_not_symmetric": (edit(BASE, "hub", "IHubPntBc_B", "[[900.0, 5.0, 0.0], [0.0, 800.0, 0.0], [0.0, 0.0, 600.0]]"),
+                              "hub.IHubPntBc_B", "symmetric"),
+    "nan": (edit(BASE, "vscmg", "Omega", "nan"), "vscmg[0].Omega", "finite"),
+    "inf_in_vector": (edit(BASE, "hub", "omega_BN_BInit", "[0.08, inf, 0.0]"), "hub.omega_BN_BInit", "finite"),
+    "unknown_model": (edit(BASE, "vscmg", "model", '"jitter_complex"'), "vscmg[0].model", "unknown model"),
+    # the seed's own Table 6: VSCMG 3 gsHat0 = [0, 0, 1] is not perpendicular to its ggHat
+    "seed_table6_frame": (edit(BASE, "vscmg", "gsHat0_B", "[0.0, 0.0, 1.0]", 2), "vscmg[2]", "orthonormal"),
+    "not_toml": ("[hub\nmHub = 1", "-", "not valid TOML"),
+    "unknown_table": (BASE + "\n[thrusters]\nn = 2\n", "thrusters", "unknown table"),
+    "partial_steps": (edit(BASE, "integrator", "duration", "1.0005"), "integrator.duration", "whole number"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_scenario_exits_2_with_one_line(case, tmp_path, capsys):
+    text, key, words = CASES[case]
+    f = tmp_path / f"{case}.toml"
+    f.write_text(text)
+    out = tmp_path / "traj.csv"
+    status = main(["simulate", str(f), "--backend", "casadi", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert str(f) in lines[0] and key in lines[0] and words in lines[0], lines[0]
+    assert not out.exists()
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["simulate", str(tmp_path / "nope.toml"), "--backend", "casadi"]) == 2
+    assert "file not found" in capsys.readouterr().err
+
+
+def test_bad_output_suffix_is_refused_before_running(tmp_path, capsys):
+    out = tmp_path / "traj.xlsx"
+    assert main(["simulate", str(scenario_path("balanced_wheels")), "--out", str(out), "--backend", "casadi"]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "unknown format" in err and not out.exists()
+
+
+def test_console_script_prints_no_traceback(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text(CASES["seed_table6_frame"][0])
+    p = subprocess.run([sys.executable, "-m", "vscmg.cli.main", "simulate", str(f)], capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and p.stdout == ""
+    assert p.stderr.count("\n") == 1 and "vscmg[2]" in p.stderr
