@@ -119,7 +119,7 @@ def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, the
     dGc_dgamma = ggt @ rGcG_B  # d(G rGcG_G)/d gamma = ggHat x rGcG_B
     rGcPrime = gammaDot * dGc_dgamma
     rGcPP = gammaDot * (ggt @ rGcPrime)  # seed: m_G gammaDot [gg~] r'_GcB
-    gimbal = Body(f"gimbal[{i}]", mG if mode is Mode.JITTER_FULLY_COUPLED else mG, rGc, dGc_dgamma, z3,
+    gimbal = Body(f"gimbal[{i}]", mG, rGc, dGc_dgamma, z3,
                   rGcPrime, rGcPP, IG_B, IGPrime, gammaDot * gg, gg, z3, z3, i)
 
     if mode is Mode.JITTER_FULLY_COUPLED:
