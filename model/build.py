@@ -14,6 +14,8 @@ mass_matrix        x [, p]                M (nq x nq, symmetric positive definit
 rhs                x, u [, p]             f (nq)
 accel              x, u [, p]             a = M^-1 f, by a sparse LDL^T factorisation
 accel_backsub      x, u [, p]             a by the seed's back-substitution (6x6 solve)
+backsub_matrices   x, u [, p]             A, B, C, D, v_trans, v_rot: [A B; C D][rDDot; omegaDot]
+                                          = [v_trans; v_rot] (seed eqs. 39-62)
 xdot               x, u [, p]             xdot (state derivative, MRP kinematics)
 energy             x [, p]                totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N,
                                           totRotAngMomPntC_N
@@ -37,8 +39,8 @@ from .layout import Layout
 from .params import ParamMode, Shape, Spacecraft, n_params, pack
 from .pview import ParamView
 
-FUNCTION_NAMES = ("mass_properties", "mass_matrix", "rhs", "accel", "accel_backsub", "xdot", "energy",
-                  "condition", "rk4_step")
+FUNCTION_NAMES = ("mass_properties", "mass_matrix", "rhs", "accel", "accel_backsub", "backsub_matrices", "xdot",
+                  "energy", "condition", "rk4_step")
 
 
 @dataclass(frozen=True)
@@ -106,14 +108,14 @@ def symbolic_expressions(shape: Shape, x: cs.SX, u: cs.SX, p: cs.SX,
         M, f = options.mutate("M", M), options.mutate("f", f)
     D, LT, perm = cs.ldl(M)
     a = cs.ldl_solve(f, D, LT, perm)
-    a_bs = eom.back_substitution(M, f, shape.n)
+    a_bs, bs = eom.back_substitution_system(M, f, shape.n)
     n = shape.n
 
     def xdot_of(acc):
         return eom.kinematics(lay, s, acc[0:3], acc[3:6], acc[6:6 + n], acc[6 + n:6 + 2 * n])
 
     em = energy_momentum(bl, s.r_BN_N, s.v_BN_N, s.sigma_BN, s.omega_BN_B, mp, pv.mu)
-    return {"mp": mp, "M": M, "f": f, "a": a, "a_bs": a_bs, "xdot": xdot_of(a), "em": em,
+    return {"mp": mp, "M": M, "f": f, "a": a, "a_bs": a_bs, "backsub": bs, "xdot": xdot_of(a), "em": em,
             "u_applied": condition(pv, shape, s, u)}
 
 
@@ -148,6 +150,8 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
         "rhs": ([("x", x), ("u", u)], [("f", ex["f"])]),
         "accel": ([("x", x), ("u", u)], [("a", ex["a"])]),
         "accel_backsub": ([("x", x), ("u", u)], [("a", ex["a_bs"])]),
+        "backsub_matrices": ([("x", x), ("u", u)], [(k, ex["backsub"][k]) for k in ("A", "B", "C", "D", "v_trans",
+                                                                                   "v_rot")]),
         "xdot": ([("x", x), ("u", u)], [("xdot", ex["xdot"])]),
         "energy": ([("x", x)], [(k, em[k]) for k in ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N",
                                                     "totRotAngMomPntC_N")]),

@@ -194,6 +194,11 @@ def kinematics(layout: Layout, s: State, rDDot_BN_B: cs.SX, omegaDot: cs.SX, gam
 
 
 def back_substitution(M: cs.SX, f: cs.SX, n: int) -> cs.SX:
+    """Accelerations by the seed's back-substitution (see :func:`back_substitution_system`)."""
+    return back_substitution_system(M, f, n)[0]
+
+
+def back_substitution_system(M: cs.SX, f: cs.SX, n: int) -> tuple[cs.SX, dict[str, cs.SX]]:
     """Accelerations by the seed's back-substitution (eqs. 1-13, 19-24, 39-62).
 
     Per device the gimbal and wheel rows give
@@ -236,4 +241,5 @@ def back_substitution(M: cs.SX, f: cs.SX, n: int) -> cs.SX:
         Od = cs.dot(p, rDDot) + cs.dot(q, omegaDot) + s
         gdd.append(cs.dot(a_g, rDDot) + cs.dot(b_g, omegaDot) + c_g * Od + d_g)
         odd.append(Od)
-    return cs.vertcat(rDDot, omegaDot, *gdd, *odd)
+    mats = {"A": A, "B": B, "C": C, "D": D, "v_trans": vt, "v_rot": vr}
+    return cs.vertcat(rDDot, omegaDot, *gdd, *odd), mats
