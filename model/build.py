@@ -52,7 +52,9 @@ class ModelOptions:
     (REFERENCE.md) torques the gimbal only through the gimbal's own mass (lever rGcG)."""
     mutate: object = None
     """Test-only hook: a callable (name, expr) -> expr applied to the named intermediate results
-    ("M", "f"); None in every real build."""
+    ("M", "f", and the named terms of ``eom.residual``, ``eom._body_terms``, ``eom.external`` and
+    ``eom.back_substitution_system``); it must return unknown names' terms unchanged. None in every
+    real build (the model is then exactly what it is without the hook)."""
 
 
 @dataclass
@@ -103,12 +105,13 @@ def symbolic_expressions(shape: Shape, x: cs.SX, u: cs.SX, p: cs.SX,
     s = eom.unpack(lay, x)
     bl = eom.bodies(pv, shape, s)
     mp = eom.mass_properties(bl)
-    M, f = eom.mass_matrix_and_rhs(pv, shape, s, u, gimbal_gravity_of_wheel=options.gimbal_gravity_of_wheel)
+    M, f = eom.mass_matrix_and_rhs(pv, shape, s, u, gimbal_gravity_of_wheel=options.gimbal_gravity_of_wheel,
+                                   mutate=options.mutate)
     if options.mutate is not None:
         M, f = options.mutate("M", M), options.mutate("f", f)
     D, LT, perm = cs.ldl(M)
     a = cs.ldl_solve(f, D, LT, perm)
-    a_bs, bs = eom.back_substitution_system(M, f, shape.n)
+    a_bs, bs = eom.back_substitution_system(M, f, shape.n, options.mutate)
     n = shape.n
 
     def xdot_of(acc):

@@ -39,6 +39,11 @@ from .params import Mode, Shape
 from .pview import ParamView
 
 
+def _hook(mutate, name: str, expr):
+    """Test-only hook (ModelOptions.mutate): the named term, or what ``mutate(name, term)`` makes of it."""
+    return expr if mutate is None else mutate(name, expr)
+
+
 @dataclass(frozen=True)
 class State:
     """Symbolic views of the entries of x (names: docs/notation.md)."""
@@ -92,7 +97,7 @@ def mass_properties(bl: list[Body]) -> dict[str, cs.SX]:
     return {"m_sc": m, "c_B": mc / m, "cPrime_B": mcp / m, "ISCPntB_B": I, "ISCPntBPrime_B": Ip}
 
 
-def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX]) -> External:
+def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX], mutate=None) -> External:
     """Gravity at C (REFERENCE.md) and the simple-jitter force and torque."""
     dcm = dcm_BN(s.sigma_BN)
     c = mp["c_B"]
@@ -109,39 +114,52 @@ def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX]) -> Ext
         if mode is Mode.JITTER_SIMPLE:
             f = device_frame(pv, i, s.gamma[i], s.theta[i])
             W2 = s.Omega[i] ** 2 * f.w2Hat
-            Fj = pv.dev(i, "U_s") * W2
+            Fj = _hook(mutate, f"jitter.force[{i}]", pv.dev(i, "U_s") * W2)
             F += Fj
-            L += cs.cross(pv.dev(i, "rGB_B"), Fj) + pv.dev(i, "U_d") * W2
+            L += _hook(mutate, f"jitter.moment[{i}]", cs.cross(pv.dev(i, "rGB_B"), Fj)) \
+                + _hook(mutate, f"jitter.torque[{i}]", pv.dev(i, "U_d") * W2)
     return External(F, L, g_B)
 
 
-def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int):
-    """Centre-of-mass acceleration and angular-momentum rate of body b, linear in the accelerations."""
+def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int, mutate=None):
+    """Centre-of-mass acceleration and angular-momentum rate of body b, linear in the accelerations.
+
+    ``mutate`` (test-only) sees each term as "<term>:<body>", term one of acc.euler, acc.centripetal,
+    acc.coriolis, acc.vel, acc.gdd, acc.odd, hdot.Iprime, hdot.inertia, hdot.gyro.
+    """
+    H = lambda t, e: _hook(mutate, f"{t}:{b.name}", e)  # noqa: E731
     wt = tilde(w)
     r = b.r_cB_B
-    acc = a["rDDot"] + cs.cross(a["omegaDot"], r) + wt @ (wt @ r) + 2 * wt @ b.rPrime + b.rPPrime_vel
+    acc = a["rDDot"] + H("acc.euler", cs.cross(a["omegaDot"], r)) + H("acc.centripetal", wt @ (wt @ r)) \
+        + H("acc.coriolis", 2 * wt @ b.rPrime) + H("acc.vel", b.rPPrime_vel)
     if b.device is not None:
-        acc += b.dr_dgamma * a["gammaDDot"][b.device] + b.dr_dtheta * a["OmegaDot"][b.device]
+        acc += H("acc.gdd", b.dr_dgamma * a["gammaDDot"][b.device]) \
+            + H("acc.odd", b.dr_dtheta * a["OmegaDot"][b.device])
     wb = w + b.omega_rel
     wrel_prime = b.omegaPrime_vel
     if b.device is not None:
         wrel_prime = wrel_prime + b.omegaPrime_gdd * a["gammaDDot"][b.device] \
             + b.omegaPrime_odd * a["OmegaDot"][b.device]
-    hdot = b.IPrime_c_B @ wb + b.I_c_B @ (a["omegaDot"] + wrel_prime) + wt @ (b.I_c_B @ wb)
+    hdot = H("hdot.Iprime", b.IPrime_c_B @ wb) + H("hdot.inertia", b.I_c_B @ (a["omegaDot"] + wrel_prime)) \
+        + H("hdot.gyro", wt @ (b.I_c_B @ wb))
     return acc, hdot
 
 
 def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
-             gimbal_gravity_of_wheel: bool = False) -> cs.SX:
-    """R(q, v, u, a) = M a - f: seed eqs. 25, 27, 29, 37 (14-17) as residuals, rows in a's order."""
+             gimbal_gravity_of_wheel: bool = False, mutate=None) -> cs.SX:
+    """R(q, v, u, a) = M a - f: seed eqs. 25, 27, 29, 37 (14-17) as residuals, rows in a's order.
+
+    ``mutate`` (test-only, ModelOptions.mutate) also sees the rows "trans", "rot", "gim[i]", "whl[i]"
+    and the gravity torques "gravity.gimbal[i]", "gravity.wheel[i]" (see also :func:`_body_terms`).
+    """
     n = shape.n
     a = {"rDDot": a_vec[0:3], "omegaDot": a_vec[3:6], "gammaDDot": a_vec[6:6 + n],
          "OmegaDot": a_vec[6 + n:6 + 2 * n]}
     bl = bodies(pv, shape, s)
     mp = mass_properties(bl)
-    ext = external(pv, shape, s, mp)
+    ext = external(pv, shape, s, mp, mutate)
     w = s.omega_BN_B
-    terms = [_body_terms(b, w, a, n) for b in bl]
+    terms = [_body_terms(b, w, a, n, mutate) for b in bl]
     # translation (eq. 25): sum m rDDot_c = F
     trans = sum(b.mass * acc for b, (acc, _) in zip(bl, terms)) - ext.F_B
     # rotation about B (eq. 27): sum [h_dot + m r x rDDot_c] = L_B
@@ -157,10 +175,10 @@ def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
         mom = hg + bg.mass * cs.cross(rGcG, ag) + hw + bw.mass * cs.cross(rWcG, aw)
         tq = u[i]
         if mode is Mode.JITTER_FULLY_COUPLED and shape.gravity:
-            tq += cs.dot(f.ggHat, bg.mass * cs.cross(rGcG, ext.g_B))
+            tq += _hook(mutate, f"gravity.gimbal[{i}]", cs.dot(f.ggHat, bg.mass * cs.cross(rGcG, ext.g_B)))
             if gimbal_gravity_of_wheel:
                 tq += cs.dot(f.ggHat, bw.mass * cs.cross(rWcG, ext.g_B))
-        gim.append(cs.dot(f.ggHat, mom) - tq)
+        gim.append(_hook(mutate, f"gim[{i}]", cs.dot(f.ggHat, mom) - tq))
         # wheel (eq. 37): gsHat . [moments of the wheel about its spin axis] = u_s + gravity
         # wheel centre from its spin axis: d w2Hat (fully coupled), zero otherwise
         rWcAxis = cs.SX.zeros(3)
@@ -169,9 +187,9 @@ def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
         momw = hw + bw.mass * cs.cross(rWcAxis, aw)
         tqw = u[n + i]
         if mode is Mode.JITTER_FULLY_COUPLED and shape.gravity:
-            tqw += cs.dot(f.gsHat, bw.mass * cs.cross(rWcAxis, ext.g_B))
-        whl.append(cs.dot(f.gsHat, momw) - tqw)
-    return cs.vertcat(trans, rot, *gim, *whl)
+            tqw += _hook(mutate, f"gravity.wheel[{i}]", cs.dot(f.gsHat, bw.mass * cs.cross(rWcAxis, ext.g_B)))
+        whl.append(_hook(mutate, f"whl[{i}]", cs.dot(f.gsHat, momw) - tqw))
+    return cs.vertcat(_hook(mutate, "trans", trans), _hook(mutate, "rot", rot), *gim, *whl)
 
 
 def mass_matrix_and_rhs(pv: ParamView, shape: Shape, s: State, u: cs.SX, **kw):
@@ -198,7 +216,7 @@ def back_substitution(M: cs.SX, f: cs.SX, n: int) -> cs.SX:
     return back_substitution_system(M, f, n)[0]
 
 
-def back_substitution_system(M: cs.SX, f: cs.SX, n: int) -> tuple[cs.SX, dict[str, cs.SX]]:
+def back_substitution_system(M: cs.SX, f: cs.SX, n: int, mutate=None) -> tuple[cs.SX, dict[str, cs.SX]]:
     """Accelerations by the seed's back-substitution (eqs. 1-13, 19-24, 39-62).
 
     Per device the gimbal and wheel rows give
@@ -220,7 +238,8 @@ def back_substitution_system(M: cs.SX, f: cs.SX, n: int) -> tuple[cs.SX, dict[st
         c_g, d_g = -M[ig, iw] / mg, f[ig] / mg
         a_O, b_O = -M[iw, 0:3].T / mw, -M[iw, 3:6].T / mw
         c_O, d_O = -M[iw, ig] / mw, f[iw] / mw
-        den = 1 - c_O * c_g
+        d_g, d_O = _hook(mutate, f"bs.d_g[{i}]", d_g), _hook(mutate, f"bs.d_O[{i}]", d_O)
+        den = _hook(mutate, f"bs.den[{i}]", 1 - c_O * c_g)
         p, q, s = (a_O + c_O * a_g) / den, (b_O + c_O * b_g) / den, (c_O * d_g + d_O) / den
         u_r, v_r = M[0:3, ig], M[0:3, iw]
         u_w, v_w = M[3:6, ig], M[3:6, iw]

@@ -1,0 +1,40 @@
+"""The model's test-only mutate hook: off by default, an identity mutation changes nothing, names exist.
+
+The verification's failure tests inject wrong models through ModelOptions.mutate; this file makes sure
+the hook cannot alter a real build (bit-identical Functions) and that the names the tests use exist.
+"""
+
+from __future__ import annotations
+
+import casadi as cs
+
+from vscmg.model.build import ModelOptions, build_model, symbolic_expressions
+from vscmg.model.layout import Layout
+from vscmg.model.library import seed_spacecraft
+from vscmg.model.params import Mode, ParamMode, n_params
+
+
+def test_identity_mutation_gives_a_bit_identical_model():
+    for mode in Mode:
+        sc = seed_spacecraft(mode, gravity=True)
+        plain = build_model(sc, ParamMode.VECTOR)
+        hooked = build_model(sc, ParamMode.VECTOR, ModelOptions(mutate=lambda n, e: e))
+        assert plain.hash == hooked.hash, mode
+
+
+def test_hook_sees_the_named_terms():
+    seen = set()
+
+    def record(name, e):
+        seen.add(name)
+        return e
+
+    modes = (Mode.BALANCED, Mode.JITTER_SIMPLE, Mode.JITTER_FULLY_COUPLED)
+    sc = seed_spacecraft(modes, gravity=True)
+    lay = Layout(sc.shape)
+    symbolic_expressions(sc.shape, cs.SX.sym("x", lay.nx), cs.SX.sym("u", lay.nu),
+                         cs.SX.sym("p", n_params(sc.shape)), ModelOptions(mutate=record))
+    expected = {"M", "f", "trans", "rot", "gim[0]", "whl[2]", "hdot.gyro:wheel[0]", "acc.euler:hub",
+                "acc.vel:wheel[2]", "hdot.Iprime:gimbal[1]", "jitter.force[1]", "jitter.moment[1]",
+                "jitter.torque[1]", "gravity.gimbal[2]", "gravity.wheel[2]", "bs.d_g[0]", "bs.den[2]"}
+    assert expected <= seen, expected - seen
