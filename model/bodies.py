@@ -31,8 +31,9 @@ class Body:
     dr_dtheta:    d r_cB_B / d theta (multiplies Omega in r', OmegaDot in r'').
     rPrime:       body-frame velocity of the centre of mass, r'_cB_B.
     rPPrime_vel:  the part of r''_cB_B that does not multiply an acceleration.
-    I_c_B:        inertia about the centre of mass.
-    IPrime_c_B:   body-frame derivative of I_c_B.
+    frame_B:      columns of the frame E the inertia is constant in (B components).
+    J_E:          inertia about the centre of mass in E components (I_c = E J E^T).
+    frame_rate:   angular velocity of E relative to B.
     omega_rel:    angular velocity relative to B.
     omegaPrime_gdd, omegaPrime_odd: coefficients of gammaDDot and OmegaDot in omega_rel'.
     omegaPrime_vel: the rest of omega_rel'.
@@ -46,13 +47,50 @@ class Body:
     dr_dtheta: cs.SX
     rPrime: cs.SX
     rPPrime_vel: cs.SX
-    I_c_B: cs.SX
-    IPrime_c_B: cs.SX
+    frame_B: cs.SX
+    J_E: cs.SX
+    frame_rate: cs.SX
     omega_rel: cs.SX
     omegaPrime_gdd: cs.SX
     omegaPrime_odd: cs.SX
     omegaPrime_vel: cs.SX
     device: int | None
+    fixed_third_axis: bool = False  # E's third column is fixed in B (ggHat of the gimbal frame)
+
+    def inertia_times(self, v: cs.SX) -> cs.SX:
+        """I_c v = E (J (E^T v)), without forming I_c in B (the same maths, fewer operations).
+
+        For a J diagonal in a frame whose third axis is ggHat (the gimbal frame, fixed axis), with
+        e1 e1^T + e2 e2^T = 1 - e3 e3^T: I v = J2 v + (J3 - J2) e3 (e3.v) + (J1 - J2) e1 (e1.v).
+        """
+        E, J = self.frame_B, self.J_E
+        if self.device is None:
+            return J @ v  # the hub: E = 1
+        e1, e2, e3 = E[:, 0], E[:, 1], E[:, 2]
+        off = [J[i, j] for i in range(3) for j in range(3) if i != j]
+        if all(x.is_zero() for x in off):
+            if self.fixed_third_axis:
+                return J[1, 1] * v + (J[2, 2] - J[1, 1]) * cs.dot(e3, v) * e3 \
+                    + (J[0, 0] - J[1, 1]) * cs.dot(e1, v) * e1
+            return J[0, 0] * cs.dot(e1, v) * e1 + J[1, 1] * cs.dot(e2, v) * e2 + J[2, 2] * cs.dot(e3, v) * e3
+        if (J[0, 1].is_zero() and J[1, 2].is_zero() and J[1, 1].is_constant() and J[2, 2].is_constant()
+                and float(J[1, 1]) == float(J[2, 2])):
+            # axisymmetric rotor with J13 (baked numbers): J2 v + (J1 - J2) e1 (e1.v) + J13 (e1 e3^T + e3 e1^T) v
+            d1, d3 = cs.dot(e1, v), cs.dot(e3, v)
+            return J[1, 1] * v + (J[0, 0] - J[1, 1]) * d1 * e1 + J[0, 2] * (d3 * e1 + d1 * e3)
+        return E @ (J @ (E.T @ v))
+
+    @property
+    def I_c_B(self) -> cs.SX:
+        """Inertia about the centre of mass, in B."""
+        return self.frame_B @ self.J_E @ self.frame_B.T
+
+    @property
+    def IPrime_c_B(self) -> cs.SX:
+        """Body-frame derivative of I_c_B: [w_E~] I - I [w_E~] (J is constant in E)."""
+        wt = tilde(self.frame_rate)
+        I = self.I_c_B
+        return wt @ I - I @ wt
 
 
 @dataclass(frozen=True)
@@ -82,8 +120,9 @@ def device_frame(pv: ParamView, i: int, gamma: cs.SX, theta: cs.SX) -> DeviceFra
 
 
 def hub_body(pv: ParamView) -> Body:
-    z3, z33 = cs.SX.zeros(3), cs.SX.zeros(3, 3)
-    return Body("hub", pv.mHub, pv.r_BcB_B, z3, z3, z3, z3, pv.IHubPntBc_B, z33, z3, z3, z3, z3, None)
+    z3 = cs.SX.zeros(3)
+    return Body("hub", pv.mHub, pv.r_BcB_B, z3, z3, z3, z3, cs.SX.eye(3), pv.IHubPntBc_B, z3, z3, z3, z3, z3,
+                None)
 
 
 def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, theta) -> tuple[Body, Body]:
@@ -113,19 +152,17 @@ def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, the
     else:
         IG_G = cs.diag(cs.vertcat(IG1, IG2, IG3))
         rGcG_B = z3
-    IG_B = f.dcm_BG @ IG_G @ f.dcm_BG.T
-    IGPrime = gammaDot * (ggt @ IG_B - IG_B @ ggt)
     rGc = rGB + rGcG_B
     dGc_dgamma = ggt @ rGcG_B  # d(G rGcG_G)/d gamma = ggHat x rGcG_B
     rGcPrime = gammaDot * dGc_dgamma
     rGcPP = gammaDot * (ggt @ rGcPrime)  # seed: m_G gammaDot [gg~] r'_GcB
     gimbal = Body(f"gimbal[{i}]", mG, rGc, dGc_dgamma, z3,
-                  rGcPrime, rGcPP, IG_B, IGPrime, gammaDot * gg, gg, z3, z3, i)
+                  rGcPrime, rGcPP, f.dcm_BG, IG_G, gammaDot * gg, gammaDot * gg, gg, z3, z3, i, True)
 
     if mode is Mode.JITTER_FULLY_COUPLED:
         d, l, L, J13 = pv.dev(i, "U_s") / mW, pv.dev(i, "l"), pv.dev(i, "L"), pv.dev(i, "U_d")
-        IW_W = cs.vertcat(cs.horzcat(IW1, 0, J13), cs.horzcat(0, IW2, 0), cs.horzcat(J13, 0, IW3))
-        IW_B = f.dcm_BW @ IW_W @ f.dcm_BW.T
+        IW_E = cs.vertcat(cs.horzcat(IW1, 0, J13), cs.horzcat(0, IW2, 0), cs.horzcat(J13, 0, IW3))
+        wheel_frame = f.dcm_BW
         rWcG = L * gg + l * gs + d * w2
         dW_dgamma = l * gt - d * f.cos_theta * gs  # = ggHat x r_WcG
         dW_dtheta = d * w3
@@ -136,14 +173,13 @@ def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, the
                  - d * gammaDot ** 2 * f.cos_theta * gt - d * Omega ** 2 * w2)
         frame_rate = gammaDot * gg + Omega * gs  # W turns relative to B
     else:
-        IW_B = f.dcm_BG @ cs.diag(cs.vertcat(IW1, IW2, IW3)) @ f.dcm_BG.T
+        IW_E = cs.diag(cs.vertcat(IW1, IW2, IW3))
+        wheel_frame = f.dcm_BG
         rWcG = z3
         dW_dgamma, dW_dtheta, rWcPrime, rWcPP = z3, z3, z3, z3
         frame_rate = gammaDot * gg  # the axisymmetric wheel's inertia turns with the gimbal only
-    frt = tilde(frame_rate)
-    IWPrime = frt @ IW_B - IW_B @ frt
     omega_WB = gammaDot * gg + Omega * gs
     # (gammaDot gg + Omega gs)' = gammaDDot gg + OmegaDot gs + Omega gammaDot gt
-    wheel = Body(f"wheel[{i}]", mW, rGB + rWcG, dW_dgamma, dW_dtheta, rWcPrime, rWcPP, IW_B, IWPrime,
-                 omega_WB, gg, gs, Omega * gammaDot * gt, i)
+    wheel = Body(f"wheel[{i}]", mW, rGB + rWcG, dW_dgamma, dW_dtheta, rWcPrime, rWcPP, wheel_frame, IW_E,
+                 frame_rate, omega_WB, gg, gs, Omega * gammaDot * gt, i)
     return gimbal, wheel

@@ -130,16 +130,22 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
     x = cs.SX.sym("x", lay.nx)
     u = cs.SX.sym("u", lay.nu)
     dt = cs.SX.sym("dt")
-    p = cs.SX.sym("p", n_params(shape))
+    pval = pack(sc)
+    if param_mode is ParamMode.BAKED:
+        # the numbers enter as constants from the start: SX folds them as the graph is built, and the
+        # model can use what it then knows (a zero product of inertia, an axisymmetric rotor)
+        p = cs.SX(cs.DM(pval))
+    else:
+        p = cs.SX.sym("p", n_params(shape))
     ex = symbolic_expressions(shape, x, u, p, options)
 
-    xdot_fun = cs.Function("xdot_p", [x, u, p], [ex["xdot"]])
-    cond_fun = cs.Function("cond_p", [x, u, p], [ex["u_applied"]])
-    ua = cond_fun(x, u, p)
-    k1 = xdot_fun(x, ua, p)
-    k2 = xdot_fun(x + dt / 2 * k1, ua, p)
-    k3 = xdot_fun(x + dt / 2 * k2, ua, p)
-    k4 = xdot_fun(x + dt * k3, ua, p)
+    pin = [] if param_mode is ParamMode.BAKED else [p]
+    xdot_fun = cs.Function("xdot_x", [x, u, *pin], [ex["xdot"]])
+    ua = ex["u_applied"]
+    k1 = xdot_fun(x, ua, *pin)
+    k2 = xdot_fun(x + dt / 2 * k1, ua, *pin)
+    k3 = xdot_fun(x + dt / 2 * k2, ua, *pin)
+    k4 = xdot_fun(x + dt * k3, ua, *pin)
     xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     sg = xn[lay.sigma_BN]
     s2 = cs.dot(sg, sg)
@@ -161,15 +167,13 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
         "condition": ([("x", x), ("u", u)], [("u_applied", ex["u_applied"])]),
         "rk4_step": ([("x", x), ("u", u), ("dt", dt)], [("x_next", xn)]),
     }
-    pval = pack(sc)
     functions = {}
     for name, (ins, outs) in specs.items():
         in_syms = [s for _, s in ins]
         out_exprs = [e for _, e in outs]
         if param_mode is ParamMode.BAKED:
-            # substitute the numbers: SX folds constant subexpressions
-            out_exprs = [cs.substitute(e, p, cs.DM(pval)) for e in out_exprs]
-            fn = cs.Function(name, in_syms, out_exprs, [k for k, _ in ins], [k for k, _ in outs])
+            # common-subexpression elimination: the baked graph repeats constant-folded products
+            fn = cs.Function(name, in_syms, out_exprs, [k for k, _ in ins], [k for k, _ in outs], {"cse": True})
         else:
             fn = cs.Function(name, in_syms + [p], out_exprs, [k for k, _ in ins] + ["p"],
                              [k for k, _ in outs])

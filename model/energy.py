@@ -37,8 +37,9 @@ def energy_momentum(bl: list[Body], r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp, mu
         rel = b.r_cB_B - c
         vrel = cs.cross(w, rel) + b.rPrime - cp
         wb = w + b.omega_rel
-        H += b.I_c_B @ wb + b.mass * cs.cross(rel, vrel)
-        E += 0.5 * cs.dot(wb, b.I_c_B @ wb) + 0.5 * b.mass * cs.dot(vrel, vrel)
+        Iwb = b.inertia_times(wb)
+        H += Iwb + b.mass * cs.cross(rel, vrel)
+        E += 0.5 * cs.dot(wb, Iwb) + 0.5 * b.mass * cs.dot(vrel, vrel)
     return {
         "totOrbEnergy": orb_e,
         "totRotEnergy": E,

@@ -121,7 +121,7 @@ def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX], mutate
     return External(F, L, g_B)
 
 
-def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int, mutate=None):
+def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int, mutate=None, merged: bool = False):
     """Centre-of-mass acceleration and angular-momentum rate of body b, linear in the accelerations.
 
     ``mutate`` (test-only) sees each term as "<term>:<body>", term one of acc.euler, acc.centripetal,
@@ -140,8 +140,14 @@ def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int, mutate=None):
     if b.device is not None:
         wrel_prime = wrel_prime + b.omegaPrime_gdd * a["gammaDDot"][b.device] \
             + b.omegaPrime_odd * a["OmegaDot"][b.device]
-    hdot = H("hdot.Iprime", b.IPrime_c_B @ wb) + H("hdot.inertia", b.I_c_B @ (a["omegaDot"] + wrel_prime)) \
-        + H("hdot.gyro", wt @ (b.I_c_B @ wb))
+    # [I]' w_b = w_E x (I w_b) - I (w_E x w_b), with I applied in its own frame (J constant there)
+    Iwb = b.inertia_times(wb)
+    if merged:  # the same sum with one product by I fewer (no hook can reach the parts)
+        return acc, cs.cross(b.frame_rate + w, Iwb) \
+            + b.inertia_times(a["omegaDot"] + wrel_prime - cs.cross(b.frame_rate, wb))
+    Iprime_wb = cs.cross(b.frame_rate, Iwb) - b.inertia_times(cs.cross(b.frame_rate, wb))
+    hdot = H("hdot.Iprime", Iprime_wb) + H("hdot.inertia", b.inertia_times(a["omegaDot"] + wrel_prime)) \
+        + H("hdot.gyro", cs.cross(w, Iwb))
     return acc, hdot
 
 
@@ -192,11 +198,118 @@ def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
     return cs.vertcat(_hook(mutate, "trans", trans), _hook(mutate, "rot", rot), *gim, *whl)
 
 
+def _balanced_device(pv: ParamView, i: int, s: State, u: cs.SX, a: dict, n: int):
+    """Seed eqs. 15-17 of one balanced (or simple-jitter) device, in the seed's own explicit form.
+
+    Returns (hdot, gimbal row, wheel row): hdot is the rate of the gimbal-and-wheel angular momentum
+    about their common centre (at G) without its gyroscopic part [w~] [I_V] w, which the rotational row
+    adds for the whole spacecraft at once:
+      hdot = [I_V] omegaDot + I_Vg gg gammaDDot + I_Ws gs OmegaDot
+             + w_t gammaDot (I_Vs - I_Vt + I_Vg) gs
+             + (w_s gammaDot (I_Vs - I_Vt - I_Vg) + I_Ws Omega (gammaDot + w_g)) gt - w_t I_Ws Omega gg
+    gimbal (eq. 16): I_Vg (gg.omegaDot + gammaDDot) - u_g - (I_Vs - I_Vt) w_s w_t - I_Ws Omega w_t
+    wheel  (eq. 17): I_Ws (gs.omegaDot + OmegaDot) + I_Ws w_t gammaDot - u_s
+    """
+    f = device_frame(pv, i, s.gamma[i], s.theta[i])
+    gs, gt, gg = f.gsHat, f.gtHat, f.ggHat
+    d = lambda k: pv.dev(i, k)  # noqa: E731
+    IVs, IVt, IVg = d("IG1") + d("IW1"), d("IG2") + d("IW2"), d("IG3") + d("IW3")
+    IWs = d("IW1")
+    w = s.omega_BN_B
+    ws, wt_, wg = cs.dot(gs, w), cs.dot(gt, w), cs.dot(gg, w)
+    gd, Om = s.gammaDot[i], s.Omega[i]
+    wd, gdd, Odd = a["omegaDot"], a["gammaDDot"][i], a["OmegaDot"][i]
+    IV_wd = IVt * wd + (IVg - IVt) * cs.dot(gg, wd) * gg + (IVs - IVt) * cs.dot(gs, wd) * gs
+    hdot = IV_wd + IVg * gdd * gg + IWs * Odd * gs + (wt_ * gd * (IVs - IVt + IVg)) * gs \
+        + (ws * gd * (IVs - IVt - IVg) + IWs * Om * (gd + wg)) * gt - (wt_ * IWs * Om) * gg
+    IV_w = IVt * w + (IVg - IVt) * wg * gg + (IVs - IVt) * ws * gs
+    gim = IVg * (cs.dot(gg, wd) + gdd) - u[i] - (IVs - IVt) * ws * wt_ - IWs * Om * wt_
+    whl = IWs * (cs.dot(gs, wd) + Odd) + IWs * wt_ * gd - u[n + i]
+    return hdot, IV_w, gim, whl
+
+
+def residual_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
+                       gimbal_gravity_of_wheel: bool = False) -> cs.SX:
+    """R = M a - f in the seed's lumped form (the production build; same equations as :func:`residual`).
+
+    The point-mass parts of every body are summed once, as the seed does with m_sc, c and [I_sc,B]:
+      translation (eq. 25): m rDDot + omegaDot x S + w x (w x S) + 2 w x S' + sum m (r''_acc + r''_vel) - F
+      rotation (eq. 27):    S x rDDot + I_par(omegaDot) + w x (I_par(w) + sum I w_b)
+                            + sum m r x (2 w x r' + r''_acc + r''_vel) + sum (hdot without gyro) - L
+    with S = sum m r (= m_sc c), I_par(v) = sum m r x (v x r). Balanced and simple-jitter devices use the
+    seed's explicit eqs. 15-17 (:func:`_balanced_device`); fully coupled devices the terms of eqs. 27,
+    29 and 37 per body (:func:`_body_terms`).
+    """
+    n = shape.n
+    a = {"rDDot": a_vec[0:3], "omegaDot": a_vec[3:6], "gammaDDot": a_vec[6:6 + n],
+         "OmegaDot": a_vec[6 + n:6 + 2 * n]}
+    bl = bodies(pv, shape, s)
+    mp = mass_properties(bl)
+    ext = external(pv, shape, s, mp)
+    w = s.omega_BN_B
+    wd = a["omegaDot"]
+    hub = bl[0]
+    # point masses fixed in B: (mass, r); a balanced device's gimbal and wheel lump at G
+    pts = [(hub.mass, hub.r_cB_B, None, None)]
+    gyro_h = hub.inertia_times(w)  # sum of I w_b, for w x (...)
+    rot = hub.inertia_times(wd)
+    gim, whl = [], []
+    fc_terms, fc_trans = {}, []
+    for i, mode in enumerate(shape.modes):
+        bg, bw = bl[1 + 2 * i], bl[2 + 2 * i]
+        if mode is Mode.JITTER_FULLY_COUPLED:
+            # per body, as in :func:`residual` (their centres move: nothing to lump); the moment about
+            # G is shared by the gimbal row and the rotational row (about B: add rGB x the force)
+            (ag, hg), (aw, hw) = fc_terms[i] = (_body_terms(bg, w, a, n, merged=True),
+                                                _body_terms(bw, w, a, n, merged=True))
+            rGB = pv.dev(i, "rGB_B")
+            force = bg.mass * ag + bw.mass * aw
+            mom_G = hg + bg.mass * cs.cross(bg.r_cB_B - rGB, ag) + hw + bw.mass * cs.cross(bw.r_cB_B - rGB, aw)
+            fc_trans.append(force)
+            rot += mom_G + cs.cross(rGB, force)
+        else:
+            pts.append((bg.mass + bw.mass, pv.dev(i, "rGB_B"), None, None))
+            hdot, IV_w, g_row, w_row = _balanced_device(pv, i, s, u, a, n)
+            rot += hdot
+            gyro_h += IV_w
+            gim.append(g_row)
+            whl.append(w_row)
+            continue
+        f = device_frame(pv, i, s.gamma[i], s.theta[i])
+        rGcG, rWcG = bg.r_cB_B - rGB, bw.r_cB_B - rGB
+        mom = mom_G
+        tq = u[i]
+        if shape.gravity:
+            tq += cs.dot(f.ggHat, bg.mass * cs.cross(rGcG, ext.g_B))
+            if gimbal_gravity_of_wheel:
+                tq += cs.dot(f.ggHat, bw.mass * cs.cross(rWcG, ext.g_B))
+        gim.append(cs.dot(f.ggHat, mom) - tq)
+        rWcAxis = pv.dev(i, "U_s") / bw.mass * f.w2Hat
+        tqw = u[n + i]
+        if shape.gravity:
+            tqw += cs.dot(f.gsHat, bw.mass * cs.cross(rWcAxis, ext.g_B))
+        whl.append(cs.dot(f.gsHat, hw + bw.mass * cs.cross(rWcAxis, aw)) - tqw)
+    # the hub and the balanced devices: point masses fixed in B, lumped (m, S = sum m r, I_par)
+    m = sum(p[0] for p in pts)
+    S = sum(p[0] * p[1] for p in pts)
+    trans = m * a["rDDot"] + cs.cross(wd, S) + cs.cross(w, cs.cross(w, S)) + sum(fc_trans) - ext.F_B
+
+    def I_par(v):
+        return sum(mm * (cs.dot(r, r) * v - cs.dot(r, v) * r) for mm, r, _, _ in pts)
+
+    rot += cs.cross(S, a["rDDot"]) + I_par(wd) + cs.cross(w, I_par(w) + gyro_h) - ext.L_B
+    return cs.vertcat(trans, rot, *gim, *whl)
+
+
 def mass_matrix_and_rhs(pv: ParamView, shape: Shape, s: State, u: cs.SX, **kw):
     """M (symmetric) and f with M a = f."""
     a = cs.SX.sym("a", 6 + 2 * shape.n)
-    R = residual(pv, shape, s, u, a, **kw)
-    M = cs.jacobian(R, a)  # R is linear in a: M does not depend on a
+    if kw.get("mutate") is None:
+        kw.pop("mutate", None)
+        R = residual_seed_form(pv, shape, s, u, a, **kw)  # the production build
+    else:
+        R = residual(pv, shape, s, u, a, **kw)  # per-body terms, each reachable by the test-only hook
+    M = cs.jacobian(R, a)  # R is linear in a: its coefficients, exactly
     f = -cs.substitute(R, a, cs.SX.zeros(a.shape))
     return M, f
 

@@ -83,6 +83,10 @@ def random_cases():
     sc = random_spacecraft(np.random.default_rng(7), 4, None)
     sc = dataclasses.replace(sc, hub=dataclasses.replace(sc.hub, omega_BN_BInit=(1.5, -0.8, 0.6)))
     cases.append(pytest.param(sc, 1e-3, 2000, id="tumble-mrp-switch"))
+    # a rotor that is not axisymmetric (IW2 != IW3): Basilisk follows the seed's eq. 17 literally
+    for mode in (Mode.BALANCED, Mode.JITTER_SIMPLE):
+        sc = random_spacecraft(np.random.default_rng(8), 3, mode).with_devices(IW2=0.05, IW3=0.12)
+        cases.append(pytest.param(sc, 1e-3, 1000, id=f"non-axisymmetric-{mode.value}"))
     return cases
 
 
