@@ -39,7 +39,7 @@ def prepare_model(scenario: Scenario, backend: Backend = Backend.AUTO,
     if backend is Backend.COMPILED:
         from vscmg.codegen import compile_model
 
-        model = compile_model(model)
+        model = compile_model(model, jacobians=False)  # the simulator never calls the Jacobians
     return model, backend
 
 

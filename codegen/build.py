@@ -1,0 +1,328 @@
+"""Build and load: compile the generated C into a cached shared library, load it as casadi Functions.
+
+Three steps, each callable on its own: :func:`vscmg.codegen.generate` writes the C;
+:func:`build_library` compiles it into ``<cache>/<model hash>-<key>/`` (or finds it there);
+:func:`load_library` loads every function with ``casadi.external`` into a :class:`Model` that consumers
+call exactly like the symbolic one. :func:`compile_model` does all three.
+
+The cache key is a digest of everything that changes the library: the model hash, the generation
+options, the compiler and its version, the flags (``-march=native`` resolved to the CPU it names),
+and the casadi and vscmg versions. A build is written to a fresh folder and renamed into place when
+complete, so an interrupted or concurrent build never leaves a half-written entry behind.
+
+:func:`measure` compiles generated files once more with ``-fstack-usage -fcallgraph-info=su`` to
+report the code size (.text) of each object and the deepest stack of one RK4 step through the API
+(``vscmg_api_step``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as cs
+
+import vscmg
+from vscmg.model.build import Model
+
+from .generate import FORMAT_VERSION, Options, generate
+
+WARNINGS = ("-Wall", "-Wextra", "-Wno-unused-parameter")
+"""Warnings of a library build (no -Werror there: a user's compiler may warn more; tests add it)."""
+STRICT = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
+"""The flags the generated code and the API are tested with (generated code: -Wno-unused-parameter)."""
+
+
+class CompilerNotFound(RuntimeError):
+    """No C compiler: set CC, or install gcc (or any cc)."""
+
+
+class CompileError(RuntimeError):
+    """The compiler failed; the message holds the command and the end of its output."""
+
+
+@dataclass(frozen=True)
+class Build:
+    """One compiled library in the cache."""
+
+    directory: Path
+    library: Path
+    manifest: dict  # the generation manifest plus "build": flags, compiler, times, key
+    key: str
+    reused: bool  # True: found in the cache, nothing was generated or compiled
+
+    @property
+    def functions(self) -> list[dict]:
+        return self.manifest["functions"]
+
+
+def find_compiler() -> str | None:
+    """The C compiler: $CC if set (a name or path), else gcc, else cc; None when none is found."""
+    env = os.environ.get("CC")
+    for cand in ([env] if env else ["gcc", "cc"]):
+        path = shutil.which(cand)
+        if path:
+            return path
+    return None
+
+
+def compiler_available() -> bool:
+    """Whether a C compiler is on the PATH (see :func:`find_compiler`)."""
+    return find_compiler() is not None
+
+
+def _require_compiler() -> str:
+    cc = find_compiler()
+    if cc is None:
+        raise CompilerNotFound("no C compiler found: set CC or install gcc")
+    return cc
+
+
+@functools.lru_cache(maxsize=None)
+def compiler_version(cc: str) -> str:
+    """The first line of `cc --version` (part of every build key)."""
+    out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True)
+    return out.stdout.splitlines()[0].strip()
+
+
+@functools.lru_cache(maxsize=None)
+def native_arch(cc: str) -> str | None:
+    """What -march=native means here (e.g. "rocketlake"), or None if the compiler does not take it."""
+    probe = subprocess.run([cc, "-march=native", "-Q", "--help=target"], capture_output=True, text=True)
+    if probe.returncode != 0:
+        return None
+    m = re.search(r"^\s*-march=\s*(\S+)", probe.stdout, re.MULTILINE)
+    return m.group(1) if m else "native"
+
+
+def cache_root(cache_dir=None) -> Path:
+    """The cache folder: ``cache_dir``, else $VSCMG_CACHE_DIR, else ~/.cache/vscmg."""
+    if cache_dir is not None:
+        return Path(cache_dir)
+    env = os.environ.get("VSCMG_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "vscmg"
+
+
+@functools.lru_cache(maxsize=None)
+def _accepts(cc: str, flag: str) -> bool:
+    """Whether the compiler takes ``flag`` (compiles an empty file with it)."""
+    with tempfile.TemporaryDirectory(prefix="vscmg-probe-") as tmp:
+        src = Path(tmp) / "probe.c"
+        src.write_text("int vscmg_probe;\n")
+        res = subprocess.run([cc, flag, "-c", str(src), "-o", str(Path(tmp) / "probe.o")], capture_output=True)
+        return res.returncode == 0
+
+
+def library_flags(opt: str = "-O2", native: bool = True, cc: str | None = None) -> list[str]:
+    """Compiler flags of a library build. ``native``: tune for this CPU (-march=native) when possible.
+
+    -std=c99 also keeps -ffp-contract=off (GCC's default in ISO mode): no fused multiply-adds, so the
+    compiled code does the symbolic Function's operations in the same order with the same rounding.
+    -fno-semantic-interposition lets the compiler inline CasADi's helpers (casadi_sq...) in the shared
+    library instead of calling each through the PLT.
+    """
+    cc = cc or _require_compiler()
+    flags = ["-std=c99", *opt.split(), *WARNINGS, "-fPIC"]
+    if _accepts(cc, "-fno-semantic-interposition"):
+        flags.append("-fno-semantic-interposition")
+    if native and native_arch(cc) is not None:
+        flags.append("-march=native")
+    return flags
+
+
+def _library_name(model: Model) -> str:
+    # unique per model, so two compiled models loaded in one process never share a symbol name
+    return f"vscmg_{model.hash[:8]}"
+
+
+def build_key(model: Model, flags: list[str], cc: str, opts: Options) -> str:
+    record = {
+        "model": model.hash, "flags": flags, "cc": cc, "cc_version": compiler_version(cc),
+        "march": native_arch(cc) if "-march=native" in flags else None,
+        "casadi": cs.__version__, "vscmg": vscmg.__version__, "format": FORMAT_VERSION,
+        "options": opts.as_dict(),
+    }
+    return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _run(cmd: list[str], cwd: Path) -> None:
+    res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    if res.returncode != 0:
+        tail = "\n".join((res.stderr or res.stdout).splitlines()[-30:])
+        raise CompileError(f"{' '.join(cmd)} failed (exit {res.returncode}):\n{tail}")
+
+
+def compile_objects(src_dir: Path, name: str, flags: list[str], cc: str, extra: tuple[str, ...] = ()) -> list[Path]:
+    """Compile ``<name>.c`` and ``vscmg_api.c`` of a generated folder into objects beside them."""
+    objs = []
+    for stem in (name, "vscmg_api"):
+        obj = src_dir / f"{stem}.o"
+        _run([cc, *flags, *extra, "-c", f"{stem}.c", "-o", obj.name], src_dir)
+        objs.append(obj)
+    return objs
+
+
+def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: bool = True,
+                  native: bool = True, avoid_stack: bool = False) -> Build:
+    """The compiled library of ``model``: from the cache when its key is there, else built now."""
+    cc = _require_compiler()
+    flags = library_flags(opt, native, cc)
+    name = _library_name(model)
+    opts = Options(name=name, jacobians=jacobians, avoid_stack=avoid_stack)
+    key = build_key(model, flags, cc, opts)
+    root = cache_root(cache_dir)
+    final = root / f"{model.hash}-{key}"
+    found = _read_build(final, key)
+    if found is not None:
+        return found
+
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{model.hash}-", dir=root))
+    try:
+        t0 = time.perf_counter()
+        manifest = generate(model, tmp, name, jacobians=jacobians, avoid_stack=avoid_stack)
+        t1 = time.perf_counter()
+        objs = compile_objects(tmp, name, flags, cc)
+        lib = tmp / f"lib{name}.so"
+        _run([cc, "-shared", "-o", lib.name, *[o.name for o in objs], "-lm"], tmp)
+        t2 = time.perf_counter()
+        manifest["build"] = {"key": key, "cc": cc, "cc_version": compiler_version(cc), "flags": flags,
+                             "library": lib.name, "seconds_generate": t1 - t0, "seconds_compile": t2 - t1}
+        (tmp / "build.json").write_text(json.dumps(manifest, indent=1) + "\n")
+        if final.exists() and _read_build(final, key) is None:
+            shutil.rmtree(final)  # an entry made unusable (a library deleted by hand): replace it
+        try:
+            tmp.rename(final)
+        except OSError:  # another process finished the same build first: use its result
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    found = _read_build(final, key, reused=False)
+    if found is None:
+        raise CompileError(f"build folder {final} is incomplete")
+    return found
+
+
+def _read_build(folder: Path, key: str, reused: bool = True) -> Build | None:
+    record = folder / "build.json"
+    if not record.is_file():
+        return None
+    manifest = json.loads(record.read_text())
+    lib = folder / manifest["build"]["library"]
+    if manifest["build"]["key"] != key or not lib.is_file():
+        return None
+    return Build(folder, lib, manifest, key, reused)
+
+
+def load_library(model: Model, build: Build) -> Model:
+    """``model`` with every Function replaced by the compiled one (``casadi.external``).
+
+    The Functions keep their input and output names and order, so consumers are unchanged; each one's
+    own name is its C symbol, ``vscmg_<hash>_<quantity>``. The Jacobians (``xdot_jac``) are added when
+    the library has them. External Functions have no derivatives: differentiate the symbolic model.
+    """
+    functions = {}
+    for entry in build.functions:
+        ext = cs.external(entry["name"], str(build.library))
+        ref = model.functions.get(entry["quantity"])
+        if ref is not None and (ext.name_in() != ref.name_in() or ext.name_out() != ref.name_out()):
+            raise RuntimeError(f"{build.library}: {entry['name']} does not match the model's "
+                               f"{entry['quantity']} (inputs {ext.name_in()}, outputs {ext.name_out()})")
+        functions[entry["quantity"]] = ext
+    missing = set(model.functions) - set(functions)
+    if missing:
+        raise RuntimeError(f"{build.library} lacks {sorted(missing)}")
+    return dataclasses.replace(model, functions=functions)
+
+
+def compile_model(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: bool = True,
+                  native: bool = True, avoid_stack: bool = False) -> Model:
+    """``model`` running on compiled C: generated, compiled (or found in the cache) and loaded."""
+    return load_library(model, build_library(model, cache_dir, opt, jacobians=jacobians, native=native,
+                                             avoid_stack=avoid_stack))
+
+
+# --------------------------------------------------------------------------------------------------
+# Measurement: code size and stack
+
+def text_size(obj: Path) -> int:
+    """Bytes of the .text section(s) of an object file (``size -A``)."""
+    out = subprocess.run(["size", "-A", str(obj)], capture_output=True, text=True, check=True).stdout
+    return sum(int(parts[1]) for parts in (ln.split() for ln in out.splitlines())
+               if len(parts) >= 2 and (parts[0] == ".text" or parts[0].startswith(".text.")))
+
+
+_CI_NODE = re.compile(r'node: \{ title: "([^"]+)" label: "[^"]*?\\n[^"]*?\\n(\d+) bytes \((\w+)\)')
+_CI_EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
+
+
+def _call_graph(ci_files: list[Path]) -> tuple[dict[str, tuple[int, str]], dict[str, list[str]]]:
+    nodes: dict[str, tuple[int, str]] = {}
+    edges: dict[str, list[str]] = {}
+    for f in ci_files:
+        text = f.read_text()
+        for title, size, kind in _CI_NODE.findall(text):
+            nodes[title] = (int(size), kind)
+        for src, dst in _CI_EDGE.findall(text):
+            edges.setdefault(src, []).append(dst)
+    return nodes, edges
+
+
+def deepest_stack(ci_files: list[Path], root: str, indirect: dict[str, str]) -> dict:
+    """Deepest stack (bytes) below ``root`` in GCC's call-graph files, ``indirect`` resolving
+    ``__indirect_call`` per caller. Library calls (libm) are not counted; they are listed."""
+    nodes, edges = _call_graph(ci_files)
+    external: set[str] = set()
+    bounded = True
+
+    def depth(title: str, seen: tuple[str, ...]) -> tuple[int, list[str]]:
+        nonlocal bounded
+        if title not in nodes:
+            external.add(title)
+            return 0, []
+        size, kind = nodes[title]
+        bounded = bounded and kind == "static"
+        best, path = 0, []
+        for dst in edges.get(title, []):
+            if dst == "__indirect_call":
+                dst = indirect[title]
+            if dst in seen:
+                bounded = False
+                continue
+            d, p = depth(dst, seen + (dst,))
+            if d > best:
+                best, path = d, p
+        return size + best, [title] + path
+
+    total, path = depth(root, (root,))
+    return {"bytes": total, "path": path, "bounded": bounded, "not_counted": sorted(external)}
+
+
+def measure(src_dir, name: str, opt: str = "-O2", cc: str | None = None) -> dict:
+    """Compile a generated folder (copied to a temporary one) and report .text sizes and the stack of
+    one vscmg_api_step (API + ``<name>_rk4_increment`` + what it calls), with portable flags (no -march)."""
+    cc = cc or _require_compiler()
+    src = Path(src_dir)
+    with tempfile.TemporaryDirectory(prefix="vscmg-measure-") as tmp:
+        t = Path(tmp)
+        for f in (f"{name}.c", f"{name}.h", "vscmg_api.c", "vscmg_api.h"):
+            shutil.copy(src / f, t / f)
+        real = "float" if "#define casadi_real float" in (src / f"{name}.h").read_text() else "double"
+        flags = ["-std=c99", *opt.split(), *WARNINGS, f"-DVSCMG_API_REAL={real}"]
+        objs = compile_objects(t, name, flags, cc, ("-fstack-usage", "-fcallgraph-info=su"))
+        stack = deepest_stack([t / f"{name}.ci", t / "vscmg_api.ci"], "vscmg_api_step",
+                              {"vscmg_api_step": f"{name}_rk4_increment"})
+        return {"flags": flags, "cc_version": compiler_version(cc),
+                "text_bytes": {o.stem: text_size(o) for o in objs},
+                "stack_step_via_api": stack}

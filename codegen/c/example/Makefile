@@ -1,0 +1,47 @@
+# Build the example: integrate a generated scenario with the vscmg C API, no Python.
+#
+#   vscmg codegen examples/scenarios/balanced_wheels.toml -o out
+#   make -C codegen/c/example GEN=$PWD/out BUILD=$PWD/out/build
+#   out/build/example
+#
+# Variables:
+#   GEN    folder written by `vscmg codegen` (holds NAME.c, NAME.h, vscmg_api.c, vscmg_api.h)
+#   NAME   the --name given to vscmg codegen (default vscmg)
+#   BUILD  where objects and the program go (default: GEN/build)
+#   OPT    optimisation flags (default -O2)
+#   REAL   double or float; read from the generated header when not given
+#   CC     the C compiler (make's default, cc)
+GEN ?= .
+NAME ?= vscmg
+BUILD ?= $(GEN)/build
+OPT ?= -O2
+NAME_UC := $(shell echo '$(NAME)' | tr '[:lower:]' '[:upper:]')
+REAL ?= $(shell grep -q '^\#define casadi_real float' '$(GEN)/$(NAME).h' && echo float || echo double)
+
+WARN = -std=c99 -Wall -Wextra -Wpedantic -Werror
+# CasADi's generated functions do not use all of their arguments (iw, w, mem): the only warning
+# turned off, and only for the generated file.
+GENWARN = $(WARN) -Wno-unused-parameter
+CPPFLAGS = -I'$(GEN)' -DVSCMG_API_REAL=$(REAL)
+SRCDIR := $(dir $(lastword $(MAKEFILE_LIST)))
+
+.PHONY: all clean
+all: $(BUILD)/example
+
+$(BUILD):
+	mkdir -p '$(BUILD)'
+
+$(BUILD)/$(NAME).o: $(GEN)/$(NAME).c $(GEN)/$(NAME).h | $(BUILD)
+	$(CC) $(GENWARN) $(OPT) $(CPPFLAGS) -c '$(GEN)/$(NAME).c' -o '$@'
+
+$(BUILD)/vscmg_api.o: $(GEN)/vscmg_api.c $(GEN)/vscmg_api.h | $(BUILD)
+	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -c '$(GEN)/vscmg_api.c' -o '$@'
+
+$(BUILD)/main.o: $(SRCDIR)main.c $(GEN)/$(NAME).h $(GEN)/vscmg_api.h | $(BUILD)
+	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -DMODEL=$(NAME) -DMODEL_UC=$(NAME_UC) -c '$(SRCDIR)main.c' -o '$@'
+
+$(BUILD)/example: $(BUILD)/main.o $(BUILD)/$(NAME).o $(BUILD)/vscmg_api.o
+	$(CC) -o '$@' $^ -lm
+
+clean:
+	rm -f '$(BUILD)/example' '$(BUILD)/main.o' '$(BUILD)/$(NAME).o' '$(BUILD)/vscmg_api.o'

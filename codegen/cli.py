@@ -1,0 +1,67 @@
+"""``vscmg codegen SCENARIO.toml -o DIR [--name NAME] [--float] [--params baked|vector]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from vscmg.model.build import build_model
+from vscmg.model.params import ParamMode
+from vscmg.model.scenario import InputError, load_scenario
+
+from .functions import check_name
+
+SOURCE = "vscmg codegen"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "codegen", help="write embeddable C of a scenario's spacecraft",
+        description="Write <NAME>.c, <NAME>.h, <NAME>_manifest.json and the C API (vscmg_api.[ch]) "
+                    "for the spacecraft of SCENARIO.toml. The header also holds the scenario's initial "
+                    "state, commands and step, for the example program (docs/embedding.md).")
+    p.add_argument("scenario", metavar="SCENARIO.toml")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write (created if needed)")
+    p.add_argument("--name", default="vscmg", help="prefix of every C symbol and file (default: vscmg)")
+    p.add_argument("--float", dest="float_", action="store_true", help="single precision (default: double)")
+    p.add_argument("--params", choices=[m.value for m in ParamMode], default=ParamMode.BAKED.value,
+                   help="baked: the spacecraft's numbers are constants in the code (default); "
+                        "vector: they are the input p of every function")
+    p.add_argument("--no-jacobians", dest="jacobians", action="store_false",
+                   help="leave out <NAME>_xdot_jac (faster to compile)")
+    p.add_argument("--functions", metavar="LIST",
+                   help="comma-separated quantities to generate (e.g. rk4_step,xdot_jac); what the C API "
+                        "needs (rk4_increment, energy) always comes too. Default: all")
+    p.add_argument("--avoid-stack", action="store_true",
+                   help="keep the generated functions' locals in the work array w instead of the stack")
+    p.add_argument("--measure", action="store_true",
+                   help="compile once (-O2) and add .text sizes and the stack of one step to the manifest")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import generate, measure
+
+    try:
+        check_name(args.name)
+    except ValueError as exc:
+        raise InputError(SOURCE, "--name", str(exc)) from None
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise InputError(SOURCE, "-o", f"{out} exists and is not a folder")
+    only = [q.strip() for q in args.functions.split(",") if q.strip()] if args.functions else None
+    scenario = load_scenario(args.scenario)
+    model = build_model(scenario.spacecraft, ParamMode(args.params))
+    try:
+        manifest = generate(model, out, args.name, args.float_, jacobians=args.jacobians,
+                            avoid_stack=args.avoid_stack, functions=only, scenario=scenario)
+    except ValueError as exc:  # an unknown function name
+        raise InputError(SOURCE, "--functions", str(exc)) from None
+    if args.measure:
+        manifest["measured"] = measure(out, args.name)
+        (out / f"{args.name}_manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    step = next(f for f in manifest["functions"] if f["quantity"] == "rk4_increment")
+    print(f"{out}: {', '.join(manifest['files'])} ({len(manifest['functions'])} functions; "
+          f"{step['name']}: {step['instructions']} instructions)")
+    return 0

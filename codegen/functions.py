@@ -1,0 +1,268 @@
+"""Which Functions go into the generated C, under which names, and what each argument means.
+
+Pure functions of a :class:`~vscmg.model.build.Model`: nothing here writes files or compiles.
+
+Every Function of the model is generated (``<name>_<quantity>``, e.g. ``vscmg_rk4_step``), plus
+
+* ``<name>_rk4_increment``: (x, u, dt [, p]) -> dx, the model's ``rk4_step`` minus x, simplified by
+  CasADi to the RK4 increment itself (no cancellation against x), so that the C API can add it to the
+  state with compensated summation: a float build then keeps a 7e6 m position to its last bit
+  instead of losing up to half a float spacing (0.25 m) per step;
+* the Jacobians of the state derivative, ``<name>_xdot_jac``: (x, u [, p]) -> (dxdot_dx, dxdot_du),
+  built from the model's own ``xdot`` Function. For the C user every output is dense and column-major
+(CasADi's symbolic ``M`` is sparse; the generated code writes all nq x nq entries, zeros included).
+The generated code performs the symbolic Function's operations, so compiled results equal it.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import casadi as cs
+
+from vscmg.model.build import Model
+from vscmg.model.layout import Layout
+from vscmg.model.params import ParamMode, param_names
+
+JACOBIAN = "xdot_jac"
+"""Quantity name of the generated Jacobians of xdot (outputs ``dxdot_dx``, ``dxdot_du``)."""
+INCREMENT = "rk4_increment"
+"""Quantity name of the generated RK4 increment dx = x_next - x (what the C API integrates)."""
+
+C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,39}\Z")
+
+
+@dataclass(frozen=True)
+class Argument:
+    """One input or output of a generated function, as documented in the header and manifest."""
+
+    name: str
+    rows: int
+    cols: int
+    units: str
+    meaning: str
+
+    @property
+    def size(self) -> int:
+        return self.rows * self.cols
+
+    def shape_text(self) -> str:
+        return f"[{self.rows}]" if self.cols == 1 else f"[{self.rows}x{self.cols}]"
+
+
+@dataclass(frozen=True)
+class Generated:
+    """One function of the generated code."""
+
+    quantity: str  # the model's name, e.g. "rk4_step" (the key in Model.functions)
+    function: cs.Function  # named <name>_<quantity>, dense outputs: what is generated
+    reference: cs.Function  # the symbolic Function it must equal (the model's, or the Jacobian's)
+    inputs: tuple[Argument, ...]
+    outputs: tuple[Argument, ...]
+    summary: str
+    instructions: int  # scalar operations of one call (SX instructions)
+
+    @property
+    def c_name(self) -> str:
+        return self.function.name()
+
+
+# What each named argument is: (units, meaning). Matrices of mixed units say so.
+ARGUMENT_DOCS = {
+    "x": ("", "state (layout: STATE)"),
+    "u": ("N m", "commanded torques [u_g (gimbal, per device), u_s (wheel, per device)]"),
+    "dt": ("s", "step size"),
+    "p": ("", "parameter vector (layout: PARAMETERS)"),
+    "m_sc": ("kg", "total mass of the spacecraft"),
+    "c_B": ("m", "centre of mass C relative to B, in B"),
+    "cPrime_B": ("m/s", "body-frame derivative of c_B"),
+    "ISCPntB_B": ("kg m^2", "inertia of the spacecraft about B, in B"),
+    "ISCPntBPrime_B": ("kg m^2/s", "body-frame derivative of ISCPntB_B"),
+    "M": ("kg | kg m | kg m^2 (by block)", "mass matrix, symmetric positive definite, rows and columns "
+          "in the order of the accelerations a"),
+    "f": ("N | N m", "generalised forces: M a = f, rows in the order of a"),
+    "a": ("m/s^2 | rad/s^2", "generalised accelerations [rDDot_BN_B (in B), omegaDot_BN_B, "
+          "gammaDDot (per device), OmegaDot (per device)]"),
+    "A": ("kg", "back-substitution system [A B; C D][rDDot_BN_B; omegaDot_BN_B] = [v_trans; v_rot]"),
+    "B": ("kg m", "back-substitution system, block B"),
+    "C": ("kg m", "back-substitution system, block C"),
+    "D": ("kg m^2", "back-substitution system, block D"),
+    "v_trans": ("N", "back-substitution system, translational right-hand side"),
+    "v_rot": ("N m", "back-substitution system, rotational right-hand side"),
+    "xdot": ("units of x per s", "time derivative of the state (layout: STATE)"),
+    "totOrbEnergy": ("J", "orbital energy 1/2 m |v_CN|^2 - mu m / |r_CN|"),
+    "totRotEnergy": ("J", "rotational energy of hub, gimbals and wheels about C"),
+    "totOrbAngMomPntN_N": ("kg m^2/s", "orbital angular momentum about N, in N"),
+    "totRotAngMomPntC_N": ("kg m^2/s", "rotational angular momentum about C, in N"),
+    "u_applied": ("N m", "torques after Basilisk's command conditioning (saturation, deadband, "
+                  "speed cut-off, friction), same order as u"),
+    "x_next": ("", "state after one RK4 step (layout: STATE; commands conditioned once at the start "
+               "and held; MRP switched to its shadow set when |sigma| > 1 after the step)"),
+    "dx": ("", "x_next - x of rk4_step (layout: STATE)"),
+    "dxdot_dx": ("", "d xdot[i] / d x[j] at index i + nx*j"),
+    "dxdot_du": ("", "d xdot[i] / d u[j] at index i + nx*j"),
+}
+
+SUMMARIES = {
+    "mass_properties": "mass, centre of mass and inertia of the whole spacecraft and their rates",
+    "mass_matrix": "the mass matrix M of the equations of motion M a = f",
+    "rhs": "the right-hand side f of M a = f",
+    "accel": "generalised accelerations a = M^-1 f by a sparse LDL^T factorisation (fill-reducing order)",
+    "accel_backsub": "generalised accelerations by the seed's back-substitution (a 6x6 hub solve)",
+    "backsub_matrices": "the seed's back-substitution system for the hub accelerations",
+    "xdot": "state derivative",
+    "energy": "energy and angular momentum figures (Basilisk's names)",
+    "condition": "Basilisk's actuator command conditioning",
+    "rk4_step": "one classical RK4 step of dt seconds, commands held",
+    INCREMENT: "rk4_step(x, u, dt) - x, computed without cancellation (what vscmg_api_step adds to x)",
+    JACOBIAN: "Jacobians of the state derivative with respect to state and controls",
+}
+
+# Units of the entries of the parameter vector, by field name.
+PARAM_UNITS = {
+    "mHub": "kg", "r_BcB_B": "m", "IHubPntBc_B": "kg m^2 (row-major)", "mu": "m^3/s^2",
+    "rGB_B": "m", "gsHat0_B": "-", "gtHat0_B": "-", "ggHat_B": "-", "rGcG_G": "m",
+    "IW1": "kg m^2", "IW2": "kg m^2", "IW3": "kg m^2", "IG1": "kg m^2", "IG2": "kg m^2", "IG3": "kg m^2",
+    "IG12": "kg m^2", "IG13": "kg m^2", "IG23": "kg m^2", "U_s": "kg m", "U_d": "kg m^2", "l": "m", "L": "m",
+    "massW": "kg", "massG": "kg", "u_s_max": "N m", "u_g_max": "N m", "u_s_min": "N m", "u_g_min": "N m",
+    "Omega_max": "rad/s", "u_s_f": "N m", "u_g_f": "N m", "wheelLinearFrictionRatio": "-",
+    "gimbalLinearFrictionRatio": "-", "gammaDot_max": "rad/s",
+}
+
+STATE_UNITS = {"r_BN_N": "m", "v_BN_N": "m/s", "sigma_BN": "-", "omega_BN_B": "rad/s", "gamma": "rad",
+               "gammaDot": "rad/s", "Omega": "rad/s", "theta": "rad"}
+STATE_MEANING = {
+    "r_BN_N": "position of the hub point B relative to N, in N",
+    "v_BN_N": "inertial velocity of B, in N",
+    "sigma_BN": "MRP attitude of B relative to N",
+    "omega_BN_B": "body rate of B relative to N, in B",
+    "gamma": "gimbal angle, per device",
+    "gammaDot": "gimbal rate, per device",
+    "Omega": "wheel speed relative to the gimbal, per device",
+    "theta": "wheel angle, per jitter-mode device (file order)",
+}
+
+
+def check_name(name: str) -> None:
+    """A generated name must be a C identifier (it prefixes every symbol and file), not in the API's
+    own namespace (``vscmg_api*``: its files and symbols)."""
+    if not C_NAME.match(name):
+        raise ValueError(f"name {name!r} is not a C identifier of at most 40 characters")
+    if name.lower().startswith("vscmg_api"):
+        raise ValueError(f"name {name!r} is reserved for the C API (vscmg_api.[ch])")
+
+
+def param_unit(entry: str) -> str:
+    """Units of one parameter-vector entry named as in ``param_names`` (e.g. ``vscmg[0].rGB_B[1]``)."""
+    field = entry.split(".")[-1].split("[")[0]
+    return PARAM_UNITS.get(field, "")
+
+
+def state_groups(lay: Layout) -> list[tuple[str, slice]]:
+    """(name, slice of x) for each named group of the state, in order; empty groups left out."""
+    groups = [(k, getattr(lay, k)) for k in ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma",
+                                            "gammaDot", "Omega", "theta")]
+    return [(k, s) for k, s in groups if s.stop > s.start]
+
+
+def xdot_jacobian(model: Model) -> cs.Function:
+    """(x, u [, p]) -> (dxdot_dx, dxdot_du) of the model's ``xdot`` (symbolic, sparse outputs)."""
+    return _derived(model)[JACOBIAN].function(JACOBIAN)
+
+
+@dataclass(frozen=True)
+class _Expressions:
+    ins: list
+    outs: list
+    in_names: list
+    out_names: list
+
+    def function(self, name: str, dense: bool = False) -> cs.Function:
+        outs = [cs.densify(o) for o in self.outs] if dense else self.outs
+        return cs.Function(name, self.ins, outs, self.in_names, self.out_names)
+
+
+def _derived(model: Model) -> dict[str, _Expressions]:
+    """The functions built here from the model's ones, as expressions: the increment
+    rk4_step(x, ...) - x (SX folds (x + d) - x to d) and the Jacobians of xdot."""
+    xd = model["xdot"]
+    ins = xd.sx_in()
+    xdot = xd.call(ins)[0]
+    step = model["rk4_step"]
+    sins = step.sx_in()
+    return {
+        INCREMENT: _Expressions(sins, [step.call(sins)[0] - sins[0]], step.name_in(), ["dx"]),
+        JACOBIAN: _Expressions(ins, [cs.jacobian(xdot, ins[0]), cs.jacobian(xdot, ins[1])], xd.name_in(),
+                               ["dxdot_dx", "dxdot_du"]),
+    }
+
+
+def _argument(name: str, sp: cs.Sparsity) -> Argument:
+    units, meaning = ARGUMENT_DOCS.get(name, ("", "see the model's documentation (vscmg.model.build)"))
+    return Argument(name, sp.size1(), sp.size2(), units, meaning)
+
+
+def _for_c(fn: cs.Function, c_name: str) -> cs.Function:
+    """A model Function named ``c_name``, its outputs dense. (Calling an SX Function on its own inputs
+    rebuilds the same operations. CasADi's ``cse`` option is not used: it changes some results in the
+    last bits, and GCC merges common subexpressions anyway.)"""
+    ins = fn.sx_in()
+    return _Expressions(ins, fn.call(ins), fn.name_in(), fn.name_out()).function(c_name, dense=True)
+
+
+API_NEEDS = (INCREMENT, "energy")
+"""What the C API calls: always generated."""
+
+
+def generated_functions(model: Model, name: str, jacobians: bool = True,
+                        only: tuple[str, ...] | None = None) -> list[Generated]:
+    """The functions of the generated code: the model's, in its order, then the increment and the Jacobians.
+
+    ``only``: generate just these quantities (and what the C API needs, :data:`API_NEEDS`): smaller
+    code for an embedded target.
+
+    ``rk4_step`` is generated as x + ``rk4_increment`` (one call of the increment's code, which the
+    C holds once): the same operations outside sigma_BN, and sigma_BN = x + (sigma_next - x), within
+    an ulp of the symbolic step's. This halves the RK4 code and its compile time.
+    """
+    check_name(name)
+    derived = _derived(model)
+    increment = derived[INCREMENT].function(f"{name}_{INCREMENT}", dense=True)
+    built = []
+    for q, ref in model.functions.items():
+        if q == "rk4_step":
+            built.append((q, ref, _sum_with_state(increment, f"{name}_{q}", ref),
+                          increment.n_instructions() + model.layout.nx))
+        else:
+            fn = _for_c(ref, f"{name}_{q}")
+            built.append((q, ref, fn, fn.n_instructions()))
+    built.append((INCREMENT, derived[INCREMENT].function(INCREMENT), increment, increment.n_instructions()))
+    if jacobians:
+        jac = derived[JACOBIAN].function(f"{name}_{JACOBIAN}", dense=True)
+        built.append((JACOBIAN, derived[JACOBIAN].function(JACOBIAN), jac, jac.n_instructions()))
+    if only is not None:
+        unknown = set(only) - {q for q, *_ in built}
+        if unknown:
+            raise ValueError(f"no function {', '.join(sorted(unknown))} (there are: "
+                             f"{', '.join(q for q, *_ in built)})")
+        built = [b for b in built if b[0] in set(only) | set(API_NEEDS)]
+    out = []
+    for quantity, ref, fn, n_instr in built:
+        ins = tuple(_argument(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in()))
+        outs = tuple(_argument(fn.name_out(i), fn.sparsity_out(i)) for i in range(fn.n_out()))
+        out.append(Generated(quantity, fn, ref, ins, outs, SUMMARIES.get(quantity, quantity), int(n_instr)))
+    return out
+
+
+def _sum_with_state(increment: cs.Function, c_name: str, ref: cs.Function) -> cs.Function:
+    """(x, ...) -> x + increment(x, ...), with ``ref``'s input and output names (an MX Function)."""
+    ins = [cs.MX.sym(increment.name_in(i), increment.sparsity_in(i)) for i in range(increment.n_in())]
+    return cs.Function(c_name, ins, [ins[0] + increment(*ins)], ref.name_in(), ref.name_out())
+
+
+def param_table(model: Model) -> list[tuple[str, str]]:
+    """(entry name, units) of the parameter vector of a VECTOR build; empty for a baked build."""
+    if model.param_mode is not ParamMode.VECTOR:
+        return []
+    return [(n, param_unit(n)) for n in param_names(model.shape)]

@@ -1,0 +1,342 @@
+"""Generate one C99 translation unit, its documented header and a JSON manifest from a model.
+
+:func:`render` turns a model into file texts (pure: nothing is written); :func:`generate` writes them,
+with the hand-written API (``c/vscmg_api.[ch]``, copied verbatim) beside them.
+
+Files of ``generate(model, out_dir, name)``:
+
+* ``<name>.c``        every function of :func:`vscmg.codegen.functions.generated_functions`
+* ``<name>.h``        their prototypes, each argument's order, units and size, the work-array sizes,
+                      the state layout, the binding for the C API (``<NAME>_MODEL``) and, given a
+                      scenario, its initial state, commands, step and parameter vector
+* ``<name>_manifest.json``  function names, inputs and outputs with sizes, instruction counts, work
+                      sizes, the model hash, the casadi and vscmg versions
+* ``vscmg_api.h``, ``vscmg_api.c``  the hand-written API (same for every model)
+
+The single-precision variant (``float_=True``) declares ``casadi_real`` as float and, beyond CasADi's
+own float output, writes every literal as a float constant and calls the float maths functions
+(``sinf``, ``sqrtf``...), so that no double arithmetic is left (checked with -Wdouble-promotion).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import tempfile
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+
+import vscmg
+from vscmg.model.build import Model
+from vscmg.model.params import ParamMode, Scenario, initial_command
+
+from .functions import (JACOBIAN, STATE_MEANING, STATE_UNITS, Argument, Generated, generated_functions,
+                        param_table, state_groups)
+
+C_DIR = Path(__file__).resolve().parent / "c"
+"""The hand-written C: the API (``vscmg_api.[ch]``) and the example (``example/``)."""
+API_FILES = ("vscmg_api.h", "vscmg_api.c")
+API_FUNCTIONS = ("rk4_increment", "energy")
+"""Generated functions the API calls: its work arrays are sized for the larger of the two."""
+
+FORMAT_VERSION = 2
+"""Bumped whenever the generated text changes for the same model (part of the build cache key)."""
+
+FLOAT_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
+              "log10", "sqrt", "cbrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "fmod", "erf",
+              "expm1", "log1p", "hypot", "copysign")
+_FLOAT_CALL = re.compile(r"\b(" + "|".join(FLOAT_MATH) + r")\(")
+_LITERAL = re.compile(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][-+]?\d+)?|\d+[eE][-+]?\d+)(?![\w.])")
+LAYOUT_FIELDS = ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega", "theta")
+"""State groups, in order; ``<NAME>_X_<group>`` is each one's offset in x (theta's is nx when absent)."""
+_SZ = re.compile(r"#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)")
+
+
+@dataclass(frozen=True)
+class Options:
+    """What changes the generated text besides the model."""
+
+    name: str = "vscmg"
+    float_: bool = False
+    jacobians: bool = True
+    avoid_stack: bool = False  # CasADi's option: locals in the caller's work array w instead of the stack
+    functions: tuple[str, ...] | None = None  # only these (and what the C API needs); None: all
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "precision": "float" if self.float_ else "double",
+                "jacobians": self.jacobians, "avoid_stack": self.avoid_stack,
+                "functions": list(self.functions) if self.functions is not None else None}
+
+
+def generate(model: Model, out_dir, name: str = "vscmg", float_: bool = False, *, jacobians: bool = True,
+             avoid_stack: bool = False, functions=None, scenario: Scenario | None = None) -> dict:
+    """Write ``<name>.c``, ``<name>.h``, ``<name>_manifest.json`` and the C API to ``out_dir``.
+
+    ``functions`` (optional): generate only these quantities (e.g. ``["rk4_step", "xdot_jac"]``) and
+    what the C API needs (``rk4_increment``, ``energy``). ``scenario`` (optional) adds its initial
+    state, commands, step size and step count (and, for a vector build, its parameter vector) to the
+    header, for the example program. Returns the manifest.
+    """
+    only = tuple(functions) if functions is not None else None
+    files = render(model, Options(name, float_, jacobians, avoid_stack, only), scenario)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for fname, text in files.items():
+        (out / fname).write_text(text)
+    return json.loads(files[f"{name}_manifest.json"])
+
+
+def render(model: Model, opts: Options, scenario: Scenario | None = None) -> dict[str, str]:
+    """File name -> text of everything :func:`generate` writes."""
+    gen = generated_functions(model, opts.name, opts.jacobians, opts.functions)
+    c_text, h_text = _casadi_text(gen, opts)
+    work = _work_sizes(h_text)
+    scen = _scenario_constants(model, scenario) if scenario is not None else None
+    manifest = _manifest(model, opts, gen, work, scen)
+    files = {
+        f"{opts.name}.c": c_text,
+        f"{opts.name}.h": _header(model, opts, gen, work, h_text, scen),
+        f"{opts.name}_manifest.json": json.dumps(manifest, indent=1) + "\n",
+    }
+    for f in API_FILES:
+        files[f] = (C_DIR / f).read_text()
+    manifest["files"] = sorted(files)
+    files[f"{opts.name}_manifest.json"] = json.dumps(manifest, indent=1) + "\n"
+    return files
+
+
+def _casadi_text(gen: list[Generated], opts: Options) -> tuple[str, str]:
+    """CasADi's .c and .h for the functions (float variant post-processed)."""
+    cg_opts = {"with_header": True, "casadi_real": "float" if opts.float_ else "double",
+               "avoid_stack": opts.avoid_stack, "verbose": False}
+    cg = cs.CodeGenerator(opts.name, cg_opts)
+    for g in gen:
+        cg.add(g.function)
+    tmp = Path(tempfile.mkdtemp(prefix="vscmg-cg-"))
+    try:
+        cg.generate(str(tmp) + "/")
+        c_text = (tmp / f"{opts.name}.c").read_text()
+        h_text = (tmp / f"{opts.name}.h").read_text()
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if opts.float_:
+        c_text = to_single_precision(c_text)
+    return c_text, h_text
+
+
+def to_single_precision(c_text: str) -> str:
+    """Float literals and float maths calls in the code lines of a CasADi float build."""
+    out = []
+    for line in c_text.splitlines(keepends=True):
+        s = line.lstrip()
+        if s.startswith(("/*", "*", "#", "//")):
+            out.append(line)
+            continue
+        line = _FLOAT_CALL.sub(lambda m: m.group(1) + "f(", line)
+        out.append(_LITERAL.sub(lambda m: m.group(1) + "f", line))
+    return "".join(out)
+
+
+def _work_sizes(h_text: str) -> dict[str, dict[str, int]]:
+    """Work-array sizes of each generated function, as the generated code declares them."""
+    sizes: dict[str, dict[str, int]] = {}
+    for fn, kind, val in _SZ.findall(h_text):
+        sizes.setdefault(fn, {})[f"sz_{kind.lower()}"] = int(val)
+    return sizes
+
+
+def _api_work(opts: Options, work: dict) -> dict[str, int]:
+    """Work of one API call (max over the functions it calls), each at least 1 (C has no empty arrays)."""
+    fns = [work[f"{opts.name}_{q}"] for q in API_FUNCTIONS]
+    return {k: max(1, *(w[k] for w in fns)) for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
+
+
+def _scenario_constants(model: Model, scenario: Scenario) -> dict:
+    from vscmg.model.build import model_initial_state
+
+    sc = scenario.spacecraft
+    if sc.shape != model.shape:
+        raise ValueError(f"scenario {scenario.source} has shape {sc.shape.key}, the model {model.shape.key}")
+    return {"source": scenario.source, "x0": model_initial_state(model, sc).tolist(),
+            "u": initial_command(sc).tolist(), "dt": scenario.integrator.dt,
+            "steps": scenario.integrator.steps}
+
+
+def _arg_dict(a: Argument) -> dict:
+    return {"name": a.name, "rows": a.rows, "cols": a.cols, "units": a.units}
+
+
+def _manifest(model: Model, opts: Options, gen: list[Generated], work: dict, scen: dict | None) -> dict:
+    lay = model.layout
+    m = {
+        "name": opts.name,
+        "model_hash": model.hash,
+        "vscmg_version": vscmg.__version__,
+        "casadi_version": cs.__version__,
+        "format_version": FORMAT_VERSION,
+        "options": opts.as_dict(),
+        "param_mode": model.param_mode.value,
+        "shape": {"modes": [md.value for md in model.shape.modes], "gravity": model.shape.gravity},
+        "sizes": {"nx": lay.nx, "nu": lay.nu, "nq": lay.nq, "np": len(param_table(model)),
+                  "n_devices": lay.n, "n_theta": lay.n_theta},
+        "state": lay.state_names(),
+        "controls": lay.control_names(),
+        "accelerations": lay.accel_names(),
+        "parameters": [n for n, _ in param_table(model)],
+        "functions": [
+            {"name": g.c_name, "quantity": g.quantity, "summary": g.summary,
+             "inputs": [_arg_dict(a) for a in g.inputs], "outputs": [_arg_dict(a) for a in g.outputs],
+             "instructions": g.instructions, "work": work[g.c_name]}
+            for g in gen
+        ],
+        "api_work": _api_work(opts, work),
+    }
+    if scen is not None:
+        m["scenario"] = scen
+    return m
+
+
+# --------------------------------------------------------------------------------------------------
+# The header
+
+def _c_number(v: float, float_: bool) -> str:
+    if float_:
+        return str(np.float32(v)) + "f"  # the shortest text that rounds to the same float
+    return repr(float(v))
+
+
+def _initializer(values, float_: bool) -> str:
+    vals = [_c_number(v, float_) for v in values]
+    lines, line = [], []
+    for v in vals:
+        line.append(v)
+        if len(line) == 4:
+            lines.append(", ".join(line))
+            line = []
+    if line:
+        lines.append(", ".join(line))
+    return "{ \\\n    " + ", \\\n    ".join(lines) + " }"
+
+
+def _table(rows: list[tuple[str, ...]], indent: str = " *   ", width: int = 110) -> list[str]:
+    """Aligned columns; the last column wraps at ``width`` characters."""
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
+    out = []
+    for r in rows:
+        head = indent + "  ".join(c.ljust(w) for c, w in zip(r[:-1], widths)) + "  "
+        pad = " *" + " " * (len(head) - 2)
+        out += [ln.rstrip() for ln in textwrap.wrap(r[-1], width=max(len(head) + 40, width),
+                                                     initial_indent=head, subsequent_indent=pad,
+                                                     break_on_hyphens=False)
+                or [head.rstrip()]]
+    return out
+
+
+def _index_text(s: slice) -> str:
+    return f"{s.start}" if s.stop - s.start == 1 else f"{s.start}..{s.stop - 1}"
+
+
+def _doc_comment(model: Model, opts: Options, gen: list[Generated], work: dict) -> str:
+    lay = model.layout
+    name, NAME = opts.name, opts.name.upper()
+    vector = model.param_mode is ParamMode.VECTOR
+    modes = ", ".join(f"{i}: {m.value}" for i, m in enumerate(model.shape.modes))
+    L = [
+        f"/* {name}.h: embeddable C of a spacecraft with variable-speed CMGs.",
+        f" * Generated by vscmg {vscmg.__version__} with CasADi {cs.__version__}; model hash {model.hash}.",
+        " * Do not edit: regenerate with `vscmg codegen`.",
+        " *",
+        f" * Devices: {lay.n} ({modes}); gravity: {'point mass at C' if model.shape.gravity else 'none'}.",
+        " * Parameters: " + (f"passed as the vector p [{NAME}_NP], the last input of every function."
+                             if vector else "baked in (the numbers of one spacecraft are constants in the code)."),
+        f" * Precision: {'float' if opts.float_ else 'double'} (casadi_real); integers: casadi_int (long long int).",
+        " * Units: SI, angles in rad, rates in rad/s. Matrices: dense, column-major (entry (i,j) at i + rows*j).",
+        " *",
+        " * CALLING CONVENTION (CasADi's, the same for every function F below)",
+        " *   int F(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);",
+        " *   arg[i] points to input i, res[j] to output j, in the order listed; returns 0 on success.",
+        " *   A NULL arg[i] reads as zeros; a NULL res[j] skips output j. arg must have at least F_SZ_ARG",
+        " *   entries and res F_SZ_RES (entries past the inputs/outputs are scratch); iw and w at least",
+        " *   F_SZ_IW and F_SZ_W elements (NULL when 0); mem: pass 0. Inputs and outputs must not overlap.",
+        " *   No function allocates memory, keeps state between calls or writes global or static data:",
+        " *   all are reentrant. Locals live on the stack"
+        + (" (avoid_stack build: in w instead)." if opts.avoid_stack else " (see the manifest for measured use)."),
+        " *",
+        f" * STATE x [{NAME}_NX = {lay.nx}]",
+    ]
+    L += _table([(_index_text(s), k, STATE_UNITS[k], STATE_MEANING[k]) for k, s in state_groups(lay)])
+    L += [" *", f" * CONTROLS u [{NAME}_NU = {lay.nu}], N m"]
+    L += _table([(_index_text(lay.u_g), "u_g", "gimbal torque, per device"),
+                 (_index_text(lay.u_s), "u_s", "wheel torque, per device")])
+    n = lay.n
+    L += [" *", f" * ACCELERATIONS a [{NAME}_NQ = {lay.nq}] (the order of the rows and columns of M, f and a)"]
+    L += _table([("0..2", "rDDot_BN_B", "m/s^2", "inertial acceleration of B, in B"),
+                 ("3..5", "omegaDot_BN_B", "rad/s^2", "angular acceleration of B, in B"),
+                 (_index_text(slice(6, 6 + n)), "gammaDDot", "rad/s^2", "gimbal acceleration, per device"),
+                 (_index_text(slice(6 + n, 6 + 2 * n)), "OmegaDot", "rad/s^2", "wheel acceleration, per device")])
+    if vector:
+        L += [" *", f" * PARAMETERS p [{NAME}_NP = {len(param_table(model))}] (vscmg.model.params.param_names)"]
+        L += _table([(str(i), pname, unit or "-") for i, (pname, unit) in enumerate(param_table(model))]
+                    if param_table(model) else [("", "", "")])
+    L += [" *", " * FUNCTIONS (SX instructions: operations of one call; work sizes: F_SZ_ARG/RES/IW/W below)"]
+    for g in gen:
+        w = work[g.c_name]
+        L += [" *", f" * {g.c_name}: {g.summary}.",
+              f" *   {g.instructions} instructions; SZ_ARG {w['sz_arg']}, SZ_RES {w['sz_res']}, "
+              f"SZ_IW {w['sz_iw']}, SZ_W {w['sz_w']}."]
+        rows = [(f"arg[{i}]", a.name, a.shape_text(), a.units, a.meaning) for i, a in enumerate(g.inputs)]
+        rows += [(f"res[{j}]", a.name, a.shape_text(), a.units, a.meaning) for j, a in enumerate(g.outputs)]
+        L += _table([r[:3] + (f"[{r[3]}] {r[4]}" if r[3] else r[4],) for r in rows], " *     ")
+    if any(g.quantity == JACOBIAN for g in gen):
+        L += [" *", f" * {name}_{JACOBIAN} is built by CasADi's algorithmic differentiation of {name}_xdot; "
+              "its outputs are", " * written dense (structural zeros included)."]
+    L += [" *", " * The hand-written API (vscmg_api.h) runs these functions one step per call: bind it with",
+          f" *   const vscmg_api_model model = {NAME}_MODEL;   and size its work with {NAME}_WORK_*.", " */"]
+    return "\n".join(L) + "\n"
+
+
+def _constants(model: Model, opts: Options, work: dict, scen: dict | None) -> str:
+    lay = model.layout
+    name, NAME = opts.name, opts.name.upper()
+    npar = len(param_table(model))
+    aw = _api_work(opts, work)
+    offsets = {k: getattr(lay, k).start for k in LAYOUT_FIELDS}
+    L = ["", f"/* ---- {name}: sizes, state layout and the binding of the C API (vscmg_api.h) ---- */",
+         f"#define {NAME}_NX {lay.nx}", f"#define {NAME}_NU {lay.nu}", f"#define {NAME}_NQ {lay.nq}",
+         f"#define {NAME}_NP {npar}  /* 0: parameters baked in */",
+         f"#define {NAME}_N_DEVICES {lay.n}", f"#define {NAME}_N_THETA {lay.n_theta}",
+         f"#define {NAME}_FLOAT {1 if opts.float_ else 0}  /* 1: casadi_real is float */",
+         "/* offset in x of each state group (groups are contiguous, see STATE above) */"]
+    L += [f"#define {NAME}_X_{k} {v}" for k, v in offsets.items()]
+    L += [f"/* work arrays of one vscmg_api call (max over {', '.join(name + '_' + q for q in API_FUNCTIONS)}),"
+          " at least 1 */"]
+    L += [f"#define {NAME}_WORK_{k[3:].upper()} {v}" for k, v in aw.items()]
+    L += ["/* initialiser of a vscmg_api_model (vscmg_api.h) for this code */",
+          f"#define {NAME}_MODEL {{ \\",
+          f"    .name = \"{name}\", .nx = {NAME}_NX, .nu = {NAME}_NU, .np = {NAME}_NP, \\",
+          f"    .n_devices = {NAME}_N_DEVICES, .n_theta = {NAME}_N_THETA, .is_float = {NAME}_FLOAT, \\",
+          "    .x = { " + ", ".join(f".{k} = {NAME}_X_{k}" for k in LAYOUT_FIELDS[:4]) + ", \\",
+          "           " + ", ".join(f".{k} = {NAME}_X_{k}" for k in LAYOUT_FIELDS[4:]) + " }, \\",
+          f"    .sz_arg = {NAME}_WORK_ARG, .sz_res = {NAME}_WORK_RES, .sz_iw = {NAME}_WORK_IW, \\",
+          f"    .sz_w = {NAME}_WORK_W, .rk4_increment = {name}_rk4_increment, .energy = {name}_energy }}"]
+    if scen is not None:
+        L += ["", f"/* ---- the scenario {scen['source']}: initial state (model_initial_state), commands, step ---- */",
+              f"#define {NAME}_SCENARIO_X0 {_initializer(scen['x0'], opts.float_)}",
+              f"#define {NAME}_SCENARIO_U {_initializer(scen['u'], opts.float_)}",
+              f"#define {NAME}_SCENARIO_DT {_c_number(scen['dt'], opts.float_)}",
+              f"#define {NAME}_SCENARIO_STEPS {scen['steps']}L"]
+        if npar:
+            L.append(f"#define {NAME}_SCENARIO_P {_initializer(model.p, opts.float_)}")
+    return "\n".join(L) + "\n"
+
+
+def _header(model: Model, opts: Options, gen: list[Generated], work: dict, h_text: str,
+            scen: dict | None) -> str:
+    guard = f"{opts.name.upper()}_H_INCLUDED"
+    return (_doc_comment(model, opts, gen, work) + f"#ifndef {guard}\n#define {guard}\n\n" + h_text
+            + _constants(model, opts, work, scen) + f"\n#endif /* {guard} */\n")

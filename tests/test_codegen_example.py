@@ -1,0 +1,107 @@
+"""The C example and the C API with no Python in the loop: `vscmg codegen` output built with the shipped
+Makefile (strict flags, -Werror), run, and compared with the seed's truth values.
+
+Tolerances:
+* balanced_wheels final r_BN_N and sigma_BN: 1e-7 relative, the seed's own tolerance (the model meets
+  it with ~1e-12 to spare; the C runs the same operations as the symbolic model).
+* conservation over the run: 1e-10 relative, the seed's tolerance (Basilisk keeps ~1e-14).
+* vector build against baked build: 1e-10 relative; the two fold constants differently, so their
+  round-off differs by ~1e-16 per operation, and this 1 s run is well conditioned (REFERENCE.md).
+* float build against double build, 1000 steps: 1e-5 relative per state group (the issue's bound).
+  A float keeps ~6e-8 relative. Plain float addition x + dx would lose up to half a float spacing per
+  step (0.25 m at a 7e6 m radius; 9e-6 on r_BN_N and 2.5e-5 on v_BN_N were measured); the API's
+  compensated summation keeps that, so what remains is the dynamics evaluated in float (~1e-8 on
+  r_BN_N and v_BN_N, ~4e-7 on sigma_BN here).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vscmg.cli.main import main
+from vscmg.codegen import compiler_available, measure
+from vscmg.codegen.build import find_compiler
+
+from codegen_support import EXAMPLE_DIR, ROOT, STRICT, parse_example_output, run_checked
+from conftest import SEED_TRUTH, scenario_path
+
+pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+
+SEED_TOL = 1e-7
+CONSERVATION_TOL = 1e-10
+VECTOR_TOL = 1e-10
+FLOAT_TOL = 1e-5
+GROUPS = ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega")
+VARIANTS = {"double": [], "float": ["--float"], "vector": ["--params", "vector"]}
+
+
+def _rel(a, b) -> float:
+    return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(b))
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """variant -> generated folder, each with the example built by the shipped Makefile and run."""
+    out = {}
+    for variant, flags in VARIANTS.items():
+        gen = tmp_path_factory.mktemp(f"example-{variant}")
+        assert main(["codegen", str(scenario_path("balanced_wheels")), "-o", str(gen), "--no-jacobians",
+                     *flags]) == 0
+        run_checked(["make", "-s", "-j2", "-C", str(EXAMPLE_DIR), f"GEN={gen}", f"BUILD={gen / 'build'}",
+                     "OPT=-O1", f"CC={find_compiler()}"])
+        out[variant] = gen
+    return out
+
+
+@pytest.fixture(scope="module")
+def outputs(built):
+    return {v: parse_example_output(run_checked([str(gen / "build" / "example")]).stdout)
+            for v, gen in built.items()}
+
+
+@pytest.mark.parametrize("variant", ["double", "vector"])
+@pytest.mark.parametrize("key, truth_index", [("r_BN_N", 0), ("sigma_BN", 1)])
+def test_example_prints_the_seed_truth(outputs, variant, key, truth_index):
+    out = outputs[variant]
+    assert out["steps"][0] == 1000
+    assert _rel(out[key], SEED_TRUTH["balanced_wheels"][truth_index]) < SEED_TOL
+
+
+@pytest.mark.parametrize("key", ["totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N"])
+def test_example_conserves_energy_and_momentum(outputs, key):
+    vals = outputs["double"][key]
+    first, last = vals[: len(vals) // 2], vals[len(vals) // 2:]
+    assert _rel(last, first) < CONSERVATION_TOL
+
+
+@pytest.mark.parametrize("group", GROUPS)
+def test_vector_build_agrees_with_baked(outputs, group):
+    assert _rel(outputs["vector"][group], outputs["double"][group]) < VECTOR_TOL
+
+
+@pytest.mark.parametrize("group", GROUPS)
+def test_float_build_agrees_with_double_over_1000_steps(outputs, group):
+    assert outputs["float"]["precision"] == "float"
+    assert _rel(outputs["float"][group], outputs["double"][group]) < FLOAT_TOL
+
+
+def test_api_errors_and_reentrancy(built):
+    """tests/c/api_harness.c against the double build: error codes, unchanged state on a failed step,
+    two interleaved simulations equal to one run alone, one API step equal to the generated rk4_step."""
+    gen = built["double"]
+    exe = gen / "build" / "api_harness"
+    run_checked([find_compiler(), *STRICT, "-O1", f"-I{gen}", str(ROOT / "tests" / "c" / "api_harness.c"),
+                 str(gen / "build" / "vscmg.o"), str(gen / "build" / "vscmg_api.o"), "-o", str(exe), "-lm"])
+    lines = run_checked([str(exe)]).stdout.splitlines()
+    assert lines and all(ln.endswith(": ok") for ln in lines), lines
+    assert {"short work", "precision", "nonfinite step", "state unchanged", "reentrant", "equals rk4_step"} <= \
+        {ln.split(":")[0] for ln in lines}
+
+
+def test_stack_of_one_step_is_static_and_measured(built):
+    m = measure(built["double"], "vscmg", "-O1")
+    stack = m["stack_step_via_api"]
+    assert stack["bounded"] and stack["path"][:2] == ["vscmg_api_step", "vscmg_rk4_increment"]
+    assert 0 < stack["bytes"] < 64 * 1024
+    assert m["text_bytes"]["vscmg"] > m["text_bytes"]["vscmg_api"] > 0
