@@ -1,0 +1,155 @@
+"""``vscmg slew PROBLEM.toml``: solve a minimum-torque slew, replay it through the servo, report.
+
+Exit status: 0 solved; 1 IPOPT found no solution (one line on stderr saying why, no traceback);
+2 bad input (the problem file, an option or an output path; one line naming the file and the key).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import sys
+
+FAILURE_HINTS = {
+    "Infeasible_Problem_Detected": "no slew meets every limit: the limits are probably too tight for the "
+                                   "duration; try a longer duration or wider limits",
+    "Restoration_Failed": "IPOPT could not get back to a feasible point: the limits may be too tight for the "
+                          "duration",
+    "Maximum_Iterations_Exceeded": "IPOPT did not converge within its iteration limit",
+}
+
+
+def register(sub) -> None:
+    ap = sub.add_parser("slew", help="solve a minimum-torque slew (multiple shooting, IPOPT) and replay it",
+                        description="Solve the minimum-gimbal-torque rest-to-rest slew of a slew problem file "
+                                    "(spacecraft tables plus [slew]) and fly it through the servo replay.")
+    ap.add_argument("problem", help="slew problem TOML file (examples/problems/slew_pyramid.toml)")
+    ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    ap.add_argument("--out", metavar="FILE", help="write the trajectory (.csv: the nodes; .npz: nodes and replay)")
+    ap.add_argument("--plot", metavar="FILE.png", help="plot the slew (attitude error, rates, gimbals, wheels, "
+                                                       "torques with bounds, manipulability)")
+    ap.add_argument("--verbose", action="store_true", help="show IPOPT's own log instead of the progress line")
+    ap.add_argument("--backend", choices=["auto", "compiled", "casadi"], default="auto",
+                    help="compiled C (default when a compiler is found) or the CasADi VM")
+    ap.add_argument("--opt", default="-O2",
+                    help="C optimisation flags of the compiled backend, e.g. --opt=-O1 (default -O2)")
+    ap.add_argument("--no-replay", action="store_true", help="skip the servo replay")
+    ap.add_argument("--coupled", action="store_true",
+                    help="also replay on the fully coupled model (wheel imbalance as internal forces)")
+    ap.add_argument("--open-loop", action="store_true", help="replay the feedforward alone (no servo)")
+    ap.add_argument("--substeps", type=int, default=20, metavar="K",
+                    help="replay steps per control interval (default 20)")
+    ap.add_argument("--gimbal-bandwidth", type=float, default=10.0, metavar="W",
+                    help="gimbal servo natural frequency [rad/s] (default 10)")
+    ap.add_argument("--gimbal-damping", type=float, default=1.0, metavar="Z",
+                    help="gimbal servo damping ratio (default 1)")
+    ap.add_argument("--wheel-bandwidth", type=float, default=5.0, metavar="W",
+                    help="wheel-speed loop bandwidth [rad/s] (default 5)")
+    ap.add_argument("--no-progress", action="store_true", help="never show the progress line")
+    ap.set_defaults(func=run)
+
+
+def _check_args(args) -> None:
+    from vscmg.model.scenario import InputError
+    from vscmg.sim.output import check_output_path
+
+    if args.out:
+        check_output_path(args.out)
+    if args.plot:
+        check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
+    if args.substeps < 1:
+        raise InputError(args.problem, "--substeps", f"must be >= 1, got {args.substeps}")
+    for key in ("gimbal_bandwidth", "gimbal_damping", "wheel_bandwidth"):
+        v = getattr(args, key)
+        if not (math.isfinite(v) and v >= 0):
+            raise InputError(args.problem, "--" + key.replace("_", "-"), f"must be a finite number >= 0, got {v}")
+
+
+def run(args) -> int:
+    from vscmg.sim.run import Backend
+
+    from .problem import load_problem
+    from .replay import ServoGains, replay
+    from .transcription import MultipleShooting
+
+    problem = load_problem(args.problem)
+    _check_args(args)
+    def notice(message: str) -> None:
+        print(f"vscmg slew: {message}", file=sys.stderr, flush=True)
+
+    show = sys.stderr.isatty() and not args.no_progress  # a compile notice on a terminal only
+    method = MultipleShooting(Backend(args.backend), opt=args.opt, notice=notice if show else None)
+    progress = False if args.no_progress else None
+    if args.verbose and args.json:  # IPOPT's log goes to stderr: stdout is the JSON object
+        with contextlib.redirect_stdout(sys.stderr):
+            sol = method.solve(problem, progress=progress, verbose=True)
+    else:
+        sol = method.solve(problem, progress=progress, verbose=args.verbose)
+    summary = {"problem": problem.source, **sol.summary()}
+    if not sol.success:
+        kind, worst = sol.max_violation()
+        hint = FAILURE_HINTS.get(sol.status, "IPOPT stopped without a solution")
+        print(f"vscmg slew: {problem.source}: no solution: {hint} (IPOPT status {sol.status} after "
+              f"{sol.iterations} iterations; largest constraint violation {worst:.3g}, {kind})", file=sys.stderr)
+        if args.json:
+            json.dump(summary, sys.stdout)
+            sys.stdout.write("\n")
+        return 1
+    flown = []
+    if not args.no_replay:
+        gains = ServoGains(args.gimbal_bandwidth, args.gimbal_damping, args.wheel_bandwidth)
+        flown.append(replay(problem, sol, gains, args.substeps, servo=not args.open_loop))
+        if args.coupled:
+            flown.append(replay(problem, sol, gains, args.substeps, servo=not args.open_loop, coupled=True))
+        summary["replay"] = flown[0].summary()
+        if args.coupled:
+            summary["replay_coupled"] = flown[1].summary()
+    if args.out:
+        from .output import write_solution
+
+        write_solution(sol, args.out, flown[0] if flown else None)
+    if args.plot:
+        from .plot import plot_slew
+
+        plot_slew(sol, args.plot, flown[0] if flown else None)
+    if args.json:
+        json.dump(summary, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    _print_summary(problem, sol, flown, args)
+    return 0
+
+
+def _print_summary(problem, sol, flown, args) -> None:
+    from .attitude import attitude_error
+
+    angle = math.degrees(attitude_error(problem.spacecraft.hub.sigma_BNInit, problem.sigma_BN_final))
+    kind, worst = sol.max_violation()
+    print(f"{problem.source}: {angle:.2f} deg rest-to-rest slew in {problem.duration:g} s, {problem.intervals} "
+          f"intervals x {problem.steps_per_interval} RK4 steps, {sol.backend}")
+    print(f"  status                        {sol.status} ({sol.iterations} iterations, from the {sol.guess} guess)")
+    print(f"  objective                     {sol.objective:.12g} N^2 m^2 s")
+    print(f"  solve time                    {sol.solve_s:.3f} s (construction {sol.construction_s:.3f} s, "
+          f"of which compiling {sol.compile_s:.3f} s)")
+    print(f"  final attitude error          {sol.final_attitude_error():.3e} rad")
+    print(f"  largest constraint violation  {worst:.3e} ({kind})")
+    print(f"  smallest manipulability       {sol.manipulability().min():.3e}")
+    for r in flown:
+        model = "fully coupled" if r.coupled else "balanced"
+        loop = "servo" if r.servo else "open loop"
+        print(f"  replay ({model} model, {loop}, {r.u_ff.shape[0]} steps of {r.dt:g} s):")
+        print(f"    final attitude error        {r.final_attitude_error():.3e} rad")
+        print(f"    final rate error            {r.final_rate_error():.3e} rad/s (body), "
+              f"{r.final_gimbal_rate_error():.3e} rad/s (gimbals)")
+        for kind_, s in r.torque_stats().items():
+            ratio = s["feedback_peak_ratio"]
+            share = f"{100 * ratio:.2f} % of its peak" if ratio is not None else "no feedforward"
+            print(f"    {kind_ + ' torque feedback':<28}peak {s['feedback_peak']:.3e}, RMS {s['feedback_rms']:.3e} N m "
+                  f"(feedforward peak {s['feedforward_peak']:.3e}, RMS {s['feedforward_rms']:.3e}; {share})")
+        k, v = r.largest_bound_excess()
+        print(f"    largest bound excess        {100 * v:.2f} % ({k})")
+    if args.out:
+        print(f"  trajectory: {args.out}")
+    if args.plot:
+        print(f"  plot: {args.plot}")

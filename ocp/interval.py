@@ -1,0 +1,146 @@
+"""The interval map of the multiple-shooting transcription and its exact first and second derivatives.
+
+One control interval of length h is ``m`` classical RK4 steps of the model's ``xdot`` with the torques
+held (the model's own RK4 without command conditioning, which slews do not use, and without the MRP
+switch, which the transcription's choice of MRP set makes unnecessary):
+
+    F(x, u, h) = x_m,   x_{j+1} = x_j + dt/6 (k1 + 2 k2 + 2 k3 + k4),  dt = h / m.
+
+Differentiating F symbolically as one expression is hopeless (2 RK4 steps of the 4-device pyramid:
+23 k instructions for F, 0.73 M for its Jacobian, 2.2 M for the Hessian). The only nonlinear
+operations of F are the 4 m calls of xdot, so its derivatives are assembled from three small SX
+Functions of one call (CasADi AD, sparsity-exploiting):
+
+* ``ode(x, u)``           xdot
+* ``ode_jac(x, u)``       xdot and its Jacobian J = d xdot / d(x, u)
+* ``ode_hess(x, u, mu)``  the Hessian of mu' xdot in (x, u)
+
+Forward sensitivities through the stages give dF/d(x, u). For the Hessian of lam' F: a reverse sweep
+gives each stage's output adjoint kbar_i (the total derivative of lam' F with respect to that stage's
+xdot value), and, the stage inputs being affine in earlier stage outputs,
+
+    d^2 (lam' F) / d z^2 = sum over stages i of W_i' ode_hess(a_i, u, kbar_i) W_i,
+
+where z = (x, u) and W_i = d(a_i, u)/dz is the stage input's sensitivity. This is the exact Hessian
+(tests compare it with CasADi's on the whole expression). The glue is MX, and code generation emits it
+together with the three SX Functions it calls, so one small C file holds everything IPOPT needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as cs
+
+from vscmg.model.build import Model
+
+
+@dataclass(frozen=True)
+class IntervalFunctions:
+    """The interval map and its derivatives (symbolic, or compiled with the same names and IO)."""
+
+    F: cs.Function  # (x, u, h) -> x_next
+    JF: cs.Function  # (x, u, h) -> x_next, jac (nx x (nx + nu))
+    HF: cs.Function  # (x, u, h, lam) -> hess (upper triangle, (nx + nu)^2) of lam' x_next
+    ode: cs.Function  # (x, u) -> xdot, the SX Function the others call
+
+    def all(self) -> list[cs.Function]:
+        return [self.F, self.JF, self.HF]
+
+
+def ode_functions(model: Model, name: str) -> tuple[cs.Function, cs.Function, cs.Function]:
+    """xdot, its Jacobian and the Hessian of mu' xdot as SX Functions of (x, u [, mu])."""
+    lay = model.layout
+    x = cs.SX.sym("x", lay.nx)
+    u = cs.SX.sym("u", lay.nu)
+    mu = cs.SX.sym("mu", lay.nx)
+    e = model["xdot"](x, u, *model.extra_args())
+    z = cs.vertcat(x, u)
+    opts = {"cse": True}
+    ode = cs.Function(f"{name}_ode", [x, u], [e], ["x", "u"], ["xdot"], opts)
+    jac = cs.Function(f"{name}_ode_jac", [x, u], [e, cs.jacobian(e, z)], ["x", "u"], ["xdot", "jac"], opts)
+    hess = cs.Function(f"{name}_ode_hess", [x, u, mu], [cs.hessian(cs.dot(mu, e), z)[0]], ["x", "u", "mu"],
+                       ["hess"], opts)
+    return ode, jac, hess
+
+
+def interval_functions(model: Model, steps: int, name: str = "slew") -> IntervalFunctions:
+    """F, JF and HF of one interval of ``steps`` RK4 steps of ``model``'s xdot."""
+    lay = model.layout
+    nx, nu = lay.nx, lay.nu
+    ode, ode_jac, ode_hess = ode_functions(model, name)
+    X = cs.MX.sym("x", nx)
+    U = cs.MX.sym("u", nu)
+    h = cs.MX.sym("h")
+    lam = cs.MX.sym("lam", nx)
+    dt = h / steps
+    coef = (0, dt / 2, dt / 2, dt)  # stage input a_i = y + coef_i k_{i-1}
+    weights = (dt / 6, dt / 3, dt / 3, dt / 6)
+
+    # F alone: the plain RK4 steps
+    y = X
+    for _ in range(steps):
+        k1 = ode(y, U)
+        k2 = ode(y + coef[1] * k1, U)
+        k3 = ode(y + coef[2] * k2, U)
+        k4 = ode(y + coef[3] * k3, U)
+        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    F = cs.Function(f"{name}_F", [X, U, h], [y], ["x", "u", "h"], ["x_next"])
+
+    # forward sensitivities, keeping every stage's input, its sensitivity and the stage Jacobian
+    Eu = cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu))  # d u / d z
+    y = X
+    Y = cs.horzcat(cs.MX.eye(nx), cs.MX(nx, nu))  # d y / d z
+    stages = []
+    for _ in range(steps):
+        ks, Ks, step = [], [], []
+        for i in range(4):
+            a, A = (y, Y) if i == 0 else (y + coef[i] * ks[-1], Y + coef[i] * Ks[-1])
+            k, J = ode_jac(a, U)
+            W = cs.vertcat(A, Eu)
+            ks.append(k)
+            Ks.append(cs.mtimes(J, W))
+            step.append((a, W, J))
+        y = y + sum(w * k for w, k in zip(weights, ks))
+        Y = Y + sum(w * K for w, K in zip(weights, Ks))
+        stages.append(step)
+    JF = cs.Function(f"{name}_JF", [X, U, h], [y, Y], ["x", "u", "h"], ["x_next", "jac"])
+
+    # reverse sweep: the adjoint of each stage's output, and the Hessian of lam' F
+    ybar = lam
+    H = cs.MX(nx + nu, nx + nu)
+    for step in reversed(stages):
+        kbar = [w * ybar for w in weights]
+        y_adj = ybar
+        for i in (3, 2, 1, 0):
+            a, W, J = step[i]
+            abar = cs.mtimes(J[:, :nx].T, kbar[i])
+            y_adj = y_adj + abar
+            if i > 0:
+                kbar[i - 1] = kbar[i - 1] + coef[i] * abar
+            H = H + cs.mtimes([W.T, ode_hess(a, U, kbar[i]), W])
+        ybar = y_adj
+    HF = cs.Function(f"{name}_HF", [X, U, h, lam], [cs.triu(H)], ["x", "u", "h", "lam"], ["hess"])
+    return IntervalFunctions(F, JF, HF, ode)
+
+
+@dataclass(frozen=True)
+class NodeFunctions:
+    """Constraints at a node, c(x), with their Jacobian and the Hessian of mu' c."""
+
+    C: cs.Function  # (x) -> c
+    JC: cs.Function  # (x) -> c, jac
+    HC: cs.Function  # (x, mu) -> hess (upper triangle)
+    size: int
+
+    def all(self) -> list[cs.Function]:
+        return [self.C, self.JC, self.HC]
+
+
+def node_functions(exprs: list[cs.SX], x: cs.SX, name: str) -> NodeFunctions:
+    c = cs.vertcat(*exprs)
+    mu = cs.SX.sym("mu", c.numel())
+    C = cs.Function(f"{name}_C", [x], [c], ["x"], ["c"])
+    JC = cs.Function(f"{name}_JC", [x], [c, cs.jacobian(c, x)], ["x"], ["c", "jac"])
+    HC = cs.Function(f"{name}_HC", [x, mu], [cs.triu(cs.hessian(cs.dot(mu, c), x)[0])], ["x", "mu"], ["hess"])
+    return NodeFunctions(C, JC, HC, c.numel())

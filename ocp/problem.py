@@ -1,0 +1,280 @@
+"""The slew problem: what is asked, not how it is solved (the transcription is ``vscmg.ocp.transcription``).
+
+A slew problem is a spacecraft whose file state is the start (scenario tables ``[hub]``, ``[[vscmg]]``,
+optional ``[gravity]``) and a ``[slew]`` table (examples/problems/slew_pyramid.toml):
+
+======================  =======  ===============================================================
+key                     unit     meaning
+======================  =======  ===============================================================
+sigma_BN_final          -        target attitude (MRP; beyond 180 deg is taken by its shadow set)
+duration                s        fixed final time
+intervals               -        control intervals (piecewise-constant torques)
+steps_per_interval      -        RK4 steps inside each interval
+wheel_torque_weight     -        objective: integral of sum(u_g^2) + weight * sum(u_s^2) dt
+u_g_max                 N m      |gimbal torque| bound
+u_s_max                 N m      |wheel torque| bound
+gammaDot_max            rad/s    |gimbal rate| bound
+Omega_min, Omega_max    rad/s    wheel speed band
+manipulability_min      -        optional: lower bound on det(A A^T) at every node (off if absent)
+======================  =======  ===============================================================
+
+End conditions (rest to rest): ``sigma_BN = sigma_BN_final``, ``omega_BN_B = 0``, ``gammaDot = 0``;
+gimbal angles and wheel speeds are free. Devices must be ``balanced`` (the imbalance of the jitter
+modes turns at wheel speed, far faster than a slew's time step; the servo replay can still fly the
+slew on the fully coupled model) and carry no command conditioning (the bounds are the slew's own).
+
+:class:`SlewProblem` is the same problem built from objects; :meth:`SlewProblem.with_constraint` adds
+constraints evaluated at the nodes, such as :func:`manipulability_bound`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import casadi as cs
+import numpy as np
+
+from vscmg.model.layout import Layout
+from vscmg.model.params import CONDITIONING_FIELDS, Mode, Spacecraft
+from vscmg.model.scenario import InputError, Reader, parse_spacecraft, read_toml
+
+Vec3 = tuple[float, float, float]
+
+SLEW_KEYS = {
+    "sigma_BN_final": "vec3", "duration": "scalar", "intervals": "int", "steps_per_interval": "int",
+    "wheel_torque_weight": "scalar", "u_g_max": "scalar", "u_s_max": "scalar", "gammaDot_max": "scalar",
+    "Omega_min": "scalar", "Omega_max": "scalar",
+}
+SLEW_OPTIONAL = {"manipulability_min": "scalar"}
+MAX_INTERVALS = 100_000
+MAX_STEPS_PER_INTERVAL = 1000
+
+
+# ---------------------------------------------------------------------------------------------------
+# Constraints at the nodes
+
+
+@dataclass(frozen=True)
+class NodeConstraint:
+    """``lower <= c(x) <= upper`` at every node after the first (the first is the fixed start state).
+
+    ``function(x, spacecraft)`` returns c as a CasADi SX column from the SX state ``x`` (layout:
+    docs/notation.md). ``key`` names the constraint in messages (e.g. ``slew.manipulability_min``).
+    Changing only the bounds of a constraint does not rebuild the NLP: they are NLP bounds.
+    """
+
+    name: str
+    function: Callable[[cs.SX, Spacecraft], cs.SX]
+    lower: float | tuple[float, ...] = -math.inf
+    upper: float | tuple[float, ...] = math.inf
+    key: str = ""
+
+    def expression(self, x: cs.SX, sc: Spacecraft) -> cs.SX:
+        c = cs.SX(self.function(x, sc))
+        return cs.vec(c)
+
+    def bounds(self, size: int) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.broadcast_to(np.asarray(self.lower, dtype=float), (size,)).copy()
+        hi = np.broadcast_to(np.asarray(self.upper, dtype=float), (size,)).copy()
+        return lo, hi
+
+
+def gimbal_torque_axes(x, sc: Spacecraft):
+    """A = [gtHat_1 ... gtHat_N] (3 x N, B components): the directions of the gimbal-rate torques.
+
+    gtHat = -sin(gamma) gsHat0 + cos(gamma) gtHat0 (docs/notation.md); works on SX and on numbers.
+    """
+    lay = Layout(sc.shape)
+    num = not isinstance(x, (cs.SX, cs.MX))
+    cols = []
+    for i, v in enumerate(sc.vscmgs):
+        g = x[lay.gamma][i]
+        s, c = (math.sin(g), math.cos(g)) if num else (cs.sin(g), cs.cos(g))
+        cols.append(-s * np.asarray(v.gsHat0_B) + c * np.asarray(v.gtHat0_B) if num
+                    else -s * cs.DM(v.gsHat0_B) + c * cs.DM(v.gtHat0_B))
+    return np.column_stack(cols) if num else cs.horzcat(*cols)
+
+
+def manipulability(x, sc: Spacecraft):
+    """Gimbal-array manipulability det(A A^T), A from :func:`gimbal_torque_axes` (0 at a singularity).
+
+    For the reference pyramid it is 1.185 at gamma = 0 and at most (N/3)^3.
+    """
+    A = gimbal_torque_axes(x, sc)
+    if isinstance(A, np.ndarray):
+        return float(np.linalg.det(A @ A.T))
+    return cs.det(A @ A.T)
+
+
+def manipulability_bound(minimum: float) -> NodeConstraint:
+    """The singularity-avoidance constraint det(A A^T) >= minimum at every node (default: not used)."""
+    return NodeConstraint("manipulability", manipulability, lower=float(minimum), upper=math.inf,
+                          key="slew.manipulability_min")
+
+
+# ---------------------------------------------------------------------------------------------------
+# The problem
+
+
+@dataclass(frozen=True)
+class SlewProblem:
+    """A fixed-time, rest-to-rest, minimum-torque slew of ``spacecraft`` from its own initial state."""
+
+    spacecraft: Spacecraft
+    sigma_BN_final: Vec3  # [-] target attitude (MRP, either set)
+    duration: float  # [s]
+    u_g_max: float  # [N m]
+    u_s_max: float  # [N m]
+    gammaDot_max: float  # [rad/s]
+    Omega_min: float  # [rad/s]
+    Omega_max: float  # [rad/s]
+    intervals: int = 100
+    steps_per_interval: int = 2
+    wheel_torque_weight: float = 1.0  # [-]
+    constraints: tuple[NodeConstraint, ...] = ()
+    source: str = "<memory>"
+
+    def __post_init__(self):
+        object.__setattr__(self, "sigma_BN_final", tuple(float(v) for v in self.sigma_BN_final))
+        object.__setattr__(self, "constraints", tuple(self.constraints))
+        validate(self)
+
+    @property
+    def layout(self) -> Layout:
+        return Layout(self.spacecraft.shape)
+
+    @property
+    def interval(self) -> float:
+        """[s] length of one control interval."""
+        return self.duration / self.intervals
+
+    def replace(self, **changes) -> "SlewProblem":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_constraint(self, constraint: NodeConstraint) -> "SlewProblem":
+        return dataclasses.replace(self, constraints=self.constraints + (constraint,))
+
+    def limits(self) -> dict[str, float]:
+        return {k: getattr(self, k) for k in ("u_g_max", "u_s_max", "gammaDot_max", "Omega_min", "Omega_max")}
+
+
+def _err(p: SlewProblem, key: str, problem: str) -> InputError:
+    return InputError(p.source, key, problem)
+
+
+def validate(p: SlewProblem) -> None:
+    """Raise :class:`InputError` (file, key, problem) for anything a solve could not honour."""
+    if not isinstance(p.spacecraft, Spacecraft):
+        raise _err(p, "spacecraft", "must be a vscmg.model.params.Spacecraft")
+    s = np.asarray(p.sigma_BN_final, dtype=float)
+    if s.shape != (3,) or not np.all(np.isfinite(s)):
+        raise _err(p, "slew.sigma_BN_final", "must be a finite 3-vector")
+    for key in ("duration", "wheel_torque_weight", "u_g_max", "u_s_max", "gammaDot_max", "Omega_min", "Omega_max"):
+        v = getattr(p, key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise _err(p, f"slew.{key}", f"must be a finite number, got {v!r}")
+    for key in ("duration", "u_g_max", "u_s_max", "gammaDot_max"):
+        if getattr(p, key) <= 0:
+            raise _err(p, f"slew.{key}", f"must be positive, got {getattr(p, key)}")
+    if p.wheel_torque_weight <= 0:
+        raise _err(p, "slew.wheel_torque_weight",
+                   f"must be positive (with 0 the wheel torques are not determined), got {p.wheel_torque_weight}")
+    if not p.Omega_min < p.Omega_max:
+        raise _err(p, "slew.Omega_max", f"the wheel speed band is empty: Omega_min = {p.Omega_min} >= "
+                                        f"Omega_max = {p.Omega_max}")
+    for key, top in (("intervals", MAX_INTERVALS), ("steps_per_interval", MAX_STEPS_PER_INTERVAL)):
+        v = getattr(p, key)
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise _err(p, f"slew.{key}", f"must be a whole number, got {v!r}")
+        if not 1 <= v <= top:
+            raise _err(p, f"slew.{key}", f"must be between 1 and {top}, got {v}")
+    sc = p.spacecraft
+    for i, v in enumerate(sc.vscmgs):
+        if v.mode is not Mode.BALANCED:
+            raise _err(p, f"vscmg[{i}].model",
+                       f"slews are planned on balanced devices, got {v.mode.value!r} (the servo replay can "
+                       "fly the slew on the fully coupled model: --coupled)")
+        for f in CONDITIONING_FIELDS:
+            if getattr(v, f) > 0:
+                raise _err(p, f"vscmg[{i}].{f}", "command conditioning is not used by slews: the torque and "
+                                                 "rate limits are the [slew] table's")
+        for f in ("u_g", "u_s"):
+            if getattr(v, f) != 0:
+                raise _err(p, f"vscmg[{i}].{f}", "a slew's torques are what it solves for: leave out the "
+                                                 "constant command")
+        if abs(v.gammaDot) > p.gammaDot_max:
+            raise _err(p, f"vscmg[{i}].gammaDot",
+                       f"initial gimbal rate {v.gammaDot} is beyond slew.gammaDot_max = {p.gammaDot_max}")
+        if not p.Omega_min <= v.Omega <= p.Omega_max:
+            raise _err(p, f"vscmg[{i}].Omega", f"initial wheel speed {v.Omega} is outside the band "
+                                               f"[slew.Omega_min, slew.Omega_max] = [{p.Omega_min}, {p.Omega_max}]")
+    for c in p.constraints:
+        if not isinstance(c, NodeConstraint):
+            raise _err(p, "constraints", f"expected NodeConstraint objects, got {type(c).__name__}")
+        _check_constraint_at_start(p, c)
+
+
+def _check_constraint_at_start(p: SlewProblem, c: NodeConstraint) -> None:
+    """The start state is fixed: a constraint it breaks can never be met."""
+    lay = p.layout
+    x = cs.SX.sym("x", lay.nx)
+    try:
+        expr = c.expression(x, p.spacecraft)
+    except Exception as exc:  # a user's function: report it as bad input, naming the constraint
+        raise _err(p, c.key or c.name, f"cannot be built: {exc}") from None
+    x0 = np.zeros(lay.nx)
+    x0[lay.sigma_BN] = p.spacecraft.hub.sigma_BNInit
+    x0[lay.omega_BN_B] = p.spacecraft.hub.omega_BN_BInit
+    x0[lay.gamma] = [v.gamma for v in p.spacecraft.vscmgs]
+    x0[lay.gammaDot] = [v.gammaDot for v in p.spacecraft.vscmgs]
+    x0[lay.Omega] = [v.Omega for v in p.spacecraft.vscmgs]
+    val = np.array(cs.Function("c", [x], [expr])(x0), dtype=float).ravel()
+    lo, hi = c.bounds(val.size)
+    if np.any(val < lo) or np.any(val > hi):
+        raise _err(p, c.key or c.name, f"the start state breaks it: value {val.tolist()} outside "
+                                       f"[{lo.tolist()}, {hi.tolist()}]")
+
+
+# ---------------------------------------------------------------------------------------------------
+# Files
+
+
+def _get_int(r: Reader, key: str) -> int:
+    v = r.table[key]
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise r.err(key, f"expected a whole number, got {v!r}")
+    return v
+
+
+def parse_slew(source: str, table: Any, sc: Spacecraft) -> SlewProblem:
+    r = Reader(source, "slew", table)
+    r.check_keys(SLEW_KEYS, SLEW_OPTIONAL)
+    vals: dict[str, Any] = {}
+    for k, kind in {**SLEW_KEYS, **SLEW_OPTIONAL}.items():
+        if k in r.table:
+            vals[k] = _get_int(r, k) if kind == "int" else r.get(k, kind)
+    mmin = vals.pop("manipulability_min", None)
+    constraints = ()
+    if mmin is not None:
+        if mmin < 0:
+            raise r.err("manipulability_min", f"must not be negative, got {mmin}")
+        constraints = (manipulability_bound(mmin),)
+    return SlewProblem(spacecraft=sc, constraints=constraints, source=source, **vals)
+
+
+def problem_from_dict(data: dict, source: str = "<dict>") -> SlewProblem:
+    sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "slew"})
+    if "slew" not in data:
+        raise InputError(source, "slew", "missing: a slew problem needs a [slew] table")
+    return parse_slew(source, data["slew"], sc)
+
+
+def load_problem(path: str | Path) -> SlewProblem:
+    """Load and validate a slew problem file (keys: this module's docstring)."""
+    source, data = read_toml(path)
+    return problem_from_dict(data, source)

@@ -1,0 +1,265 @@
+"""Fly a solved slew as flight software would: feedforward torques plus servo loops, on a fine step.
+
+Torque-driven gimbals are open-loop unstable on this spacecraft (a real eigenvalue near 3 /s on the
+reference slew), so the optimal torques alone, replayed open loop, miss the target by tens of degrees.
+The replay therefore closes two loops around the optimal trajectory, per device and per fine step
+(the feedback is computed from the state at the step's start and held over the step):
+
+    u_g = u_g_ff + k_gammaDot (gammaDot_ref - gammaDot) + k_gamma (gamma_ref - gamma)   gimbal servo
+    u_s = u_s_ff + k_Omega (Omega_ref - Omega)                                          wheel-speed loop
+
+``u_ff`` is the optimal torque of the interval the step lies in; the reference is the optimal
+trajectory on the fine step (each interval integrated from its node with its torque). The steps are
+the model's own ``rk4_step`` (the simulator's step), folded into one call per block of steps
+(``mapaccum``), never one Python call per step. ``coupled=True`` flies the same slew on the fully
+coupled model of the same spacecraft (every device's wheel imbalance as internal forces; the step is
+shortened to resolve the wheel's turn), to show what the imbalance does to the slew's end.
+
+Default gains (:class:`ServoGains`) come from bandwidths and each device's inertia about its gimbal
+axis, J_g = IG3 + IW3: a critically damped gimbal loop at 10 rad/s (k_gammaDot = 2 zeta w J_g,
+k_gamma = w^2 J_g, well above the 3 /s instability) and a 5 rad/s wheel-speed loop (k_Omega = w IW1).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as cs
+import numpy as np
+
+from vscmg.model.build import Model, build_model, model_initial_state
+from vscmg.model.layout import Layout
+from vscmg.model.params import Mode, Spacecraft
+
+from .attitude import attitude_error
+from .problem import SlewProblem, manipulability
+from .solution import SlewSolution
+
+BLOCK_STEPS = 2000  # steps per call (as the simulator): keeps the per-call overhead negligible
+COUPLED_STEPS_PER_TURN = 16  # fully coupled replays: at least this many steps per wheel revolution
+
+
+@dataclass(frozen=True)
+class ServoGains:
+    """Gains of the replay's servo loops (see the module docstring); explicit gains override the
+    bandwidth-derived ones (a number for every device, or one per device)."""
+
+    gimbal_bandwidth: float = 10.0  # [rad/s] natural frequency of the gimbal-angle loop
+    gimbal_damping: float = 1.0  # [-] its damping ratio
+    wheel_bandwidth: float = 5.0  # [rad/s] bandwidth of the wheel-speed loop
+    k_gammaDot: float | tuple[float, ...] | None = None  # [N m s/rad]
+    k_gamma: float | tuple[float, ...] | None = None  # [N m/rad]
+    k_Omega: float | tuple[float, ...] | None = None  # [N m s/rad]
+
+    def gains(self, sc: Spacecraft) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(k_gammaDot, k_gamma, k_Omega), one entry per device."""
+        Jg = np.array([v.IG3 + v.IW3 for v in sc.vscmgs])
+        Jw = np.array([v.IW1 for v in sc.vscmgs])
+        w, z, ww = self.gimbal_bandwidth, self.gimbal_damping, self.wheel_bandwidth
+
+        def pick(given, default):
+            return default if given is None else np.broadcast_to(np.asarray(given, dtype=float), default.shape).copy()
+
+        return pick(self.k_gammaDot, 2 * z * w * Jg), pick(self.k_gamma, w * w * Jg), pick(self.k_Omega, ww * Jw)
+
+    def as_dict(self, sc: Spacecraft) -> dict:
+        kd, kp, ko = self.gains(sc)
+        return {"k_gammaDot": kd.tolist(), "k_gamma": kp.tolist(), "k_Omega": ko.tolist(),
+                "gimbal_bandwidth": self.gimbal_bandwidth, "gimbal_damping": self.gimbal_damping,
+                "wheel_bandwidth": self.wheel_bandwidth}
+
+
+@dataclass
+class ReplayResult:
+    """The flown slew, sampled at every fine step."""
+
+    problem: SlewProblem
+    layout: Layout  # of the model flown (the fully coupled one has theta states)
+    t: np.ndarray  # (K + 1,)
+    x: np.ndarray  # (K + 1, nx)
+    x_ref: np.ndarray  # (K + 1, nx of the balanced model): the optimal trajectory on the fine step
+    u_ff: np.ndarray  # (K, nu) feedforward
+    u_fb: np.ndarray  # (K, nu) feedback (zero when the servo is off)
+    dt: float
+    servo: bool
+    coupled: bool
+    gains: dict
+    wall_s: float  # seconds integrating
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def u(self) -> np.ndarray:
+        """Torques applied: feedforward plus feedback."""
+        return self.u_ff + self.u_fb
+
+    def series(self, name: str) -> np.ndarray:
+        return self.x[:, getattr(self.layout, name)]
+
+    def attitude_errors(self) -> np.ndarray:
+        """[rad] principal angle to the target at every sample."""
+        s = self.series("sigma_BN")
+        return np.array([attitude_error(v, self.problem.sigma_BN_final) for v in s])
+
+    def final_attitude_error(self) -> float:
+        return attitude_error(self.x[-1, self.layout.sigma_BN], self.problem.sigma_BN_final)
+
+    def final_rate_error(self) -> float:
+        """[rad/s] |omega_BN_B| at the end (the target is rest)."""
+        return float(np.linalg.norm(self.x[-1, self.layout.omega_BN_B]))
+
+    def final_gimbal_rate_error(self) -> float:
+        return float(np.max(np.abs(self.x[-1, self.layout.gammaDot])))
+
+    def torque_stats(self) -> dict[str, dict[str, float]]:
+        """Peak and RMS of the feedforward and the feedback, gimbal and wheel torques [N m]."""
+        n = self.layout.n
+        out = {}
+        for kind, sl in (("gimbal", slice(0, n)), ("wheel", slice(n, 2 * n))):
+            ff, fb = self.u_ff[:, sl], self.u_fb[:, sl]
+            out[kind] = {"feedforward_peak": float(np.max(np.abs(ff))), "feedforward_rms": _rms(ff),
+                         "feedback_peak": float(np.max(np.abs(fb))), "feedback_rms": _rms(fb)}
+            out[kind]["feedback_peak_ratio"] = (out[kind]["feedback_peak"] / out[kind]["feedforward_peak"]
+                                                if out[kind]["feedforward_peak"] > 0 else None)
+        return out
+
+    def bound_excess(self) -> dict[str, float]:
+        """Largest excess over each bound along the replay, relative to the bound (0.04 = 4 %)."""
+        p = self.problem
+        n = self.layout.n
+        u = self.u
+        Om = self.series("Omega")
+
+        def rel(excess, scale):
+            return float(max(excess, 0.0) / scale)
+
+        band = p.Omega_max - p.Omega_min
+        return {"u_g_max": rel(np.max(np.abs(u[:, :n])) - p.u_g_max, p.u_g_max),
+                "u_s_max": rel(np.max(np.abs(u[:, n:])) - p.u_s_max, p.u_s_max),
+                "gammaDot_max": rel(np.max(np.abs(self.series("gammaDot"))) - p.gammaDot_max, p.gammaDot_max),
+                "Omega_min": rel(p.Omega_min - Om.min(), abs(p.Omega_min) or band),
+                "Omega_max": rel(Om.max() - p.Omega_max, abs(p.Omega_max) or band)}
+
+    def largest_bound_excess(self) -> tuple[str, float]:
+        b = self.bound_excess()
+        k = max(b, key=b.get)
+        return k, b[k]
+
+    def manipulability(self) -> np.ndarray:
+        sc = self.problem.spacecraft
+        lay = Layout(sc.shape)
+        return np.array([manipulability(x[: lay.nx], sc) for x in self.x])
+
+    def summary(self) -> dict:
+        k, v = self.largest_bound_excess()
+        return {"model": "fully coupled" if self.coupled else "balanced", "servo": self.servo, "dt": self.dt,
+                "steps": int(self.u_ff.shape[0]), "final_attitude_error": self.final_attitude_error(),
+                "final_rate_error": self.final_rate_error(),
+                "final_gimbal_rate_error": self.final_gimbal_rate_error(), "torques": self.torque_stats(),
+                "bound_excess": self.bound_excess(), "largest_bound_excess": v, "largest_bound_excess_kind": k,
+                "gains": self.gains, "wall_s": self.wall_s}
+
+
+def _rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(a)))) if a.size else 0.0
+
+
+def reference(problem: SlewProblem, solution: SlewSolution, substeps: int, model: Model) -> np.ndarray:
+    """The optimal trajectory on the fine step, (N substeps + 1, nx): each interval integrated with
+    RK4 on xdot from its node with its torque (all intervals in one mapped call)."""
+    lay = model.layout
+    nx, nu, N = lay.nx, lay.nu, problem.intervals
+    x = cs.SX.sym("x", nx)
+    u = cs.SX.sym("u", nu)
+    dt = cs.SX.sym("dt")
+    xd = model["xdot"]
+    extra = model.extra_args()
+    k1 = xd(x, u, *extra)
+    k2 = xd(x + dt / 2 * k1, u, *extra)
+    k3 = xd(x + dt / 2 * k2, u, *extra)
+    k4 = xd(x + dt * k3, u, *extra)
+    step = cs.Function("ref_step", [x, u, dt], [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    xm, um, dm = cs.MX.sym("x", nx), cs.MX.sym("u", nu), cs.MX.sym("dt")
+    acc = step.mapaccum(substeps)
+    seg = cs.Function("ref_interval", [xm, um, dm], [acc(xm, cs.repmat(um, 1, substeps), cs.repmat(dm, 1, substeps))])
+    X = solution.x
+    R = np.array(seg.map(N)(X[:-1].T, solution.u.T, problem.interval / substeps), dtype=float)  # nx x N*S
+    ref = np.empty((N * substeps + 1, nx))
+    for k in range(N):
+        ref[k * substeps] = X[k]
+        ref[k * substeps + 1:(k + 1) * substeps] = R[:, k * substeps:(k + 1) * substeps - 1].T
+    ref[-1] = R[:, -1]
+    return ref
+
+
+def closed_loop_step(model: Model, gains: tuple[np.ndarray, np.ndarray, np.ndarray], servo: bool) -> cs.Function:
+    """(x, x_ref, u_ff, dt) -> (x_next, u_fb): the servo, then one step of the model's rk4_step."""
+    lay = model.layout
+    n = lay.n
+    nref = 12 + 3 * n  # the balanced layout's entries, which every model's layout starts with
+    x = cs.MX.sym("x", lay.nx)
+    xr = cs.MX.sym("x_ref", nref)
+    uff = cs.MX.sym("u_ff", lay.nu)
+    dt = cs.MX.sym("dt")
+    kd, kp, ko = (cs.DM(k) for k in gains)
+    if servo:
+        fb_g = kd * (xr[lay.gammaDot] - x[lay.gammaDot]) + kp * (xr[lay.gamma] - x[lay.gamma])
+        fb_s = ko * (xr[lay.Omega] - x[lay.Omega])
+        fb = cs.vertcat(fb_g, fb_s)
+    else:
+        fb = cs.MX.zeros(lay.nu)
+    xn = model["rk4_step"](x, uff + fb, dt, *model.extra_args())
+    return cs.Function("servo_step", [x, xr, uff, dt], [xn, fb], ["x", "x_ref", "u_ff", "dt"], ["x_next", "u_fb"])
+
+
+def replay(problem: SlewProblem, solution: SlewSolution, gains: ServoGains = ServoGains(), substeps: int = 20,
+           servo: bool = True, coupled: bool = False, model: Model | None = None) -> ReplayResult:
+    """Fly ``solution`` with ``substeps`` fine steps per interval (more when ``coupled`` needs them).
+
+    ``model``: the model to fly (default: the problem's spacecraft, or its fully coupled twin, built
+    symbolically; pass a compiled one from ``vscmg.codegen.compile_model`` to run on C).
+    """
+    if substeps < 1:
+        raise ValueError("substeps must be >= 1")
+    sc = problem.spacecraft
+    N = problem.intervals
+    balanced = build_model(sc)
+    if coupled:
+        om = float(np.max(np.abs(solution.series("Omega"))))
+        per_turn = problem.interval * om / (2 * math.pi) * COUPLED_STEPS_PER_TURN
+        substeps = max(substeps, int(math.ceil(per_turn)))
+    ref = reference(problem, solution, substeps, balanced)
+    fly_sc = sc.with_devices(mode=Mode.JITTER_FULLY_COUPLED) if coupled else sc
+    if model is None:
+        model = build_model(fly_sc) if coupled else balanced
+    lay = model.layout
+    x0 = np.asarray(model_initial_state(model, fly_sc), dtype=float)
+    x0[lay.sigma_BN] = solution.x[0, lay.sigma_BN]  # the MRP set the slew was planned on
+    if not coupled:
+        x0 = solution.x[0].copy()
+    k = gains.gains(sc)
+    step = closed_loop_step(model, k, servo)
+    dt = problem.interval / substeps
+    K = N * substeps
+    uff = np.repeat(solution.u, substeps, axis=0)  # (K, nu)
+    nref = 12 + 3 * lay.n
+    blocks: dict[int, cs.Function] = {}
+    xs, fbs = [], []
+    x = cs.DM(x0)
+    done = 0
+    wall = 0.0
+    while done < K:
+        m = min(BLOCK_STEPS, K - done)
+        if m not in blocks:
+            blocks[m] = step.mapaccum(m)
+        t0 = time.perf_counter()
+        X, FB = blocks[m](x, ref[done:done + m, :nref].T, uff[done:done + m].T, dt)
+        wall += time.perf_counter() - t0
+        xs.append(np.array(X, dtype=float).T)
+        fbs.append(np.array(FB, dtype=float).T)
+        x = X[:, -1]
+        done += m
+    xall = np.vstack([x0[None, :]] + xs)
+    return ReplayResult(problem, lay, np.linspace(0.0, problem.duration, K + 1), xall, ref, uff, np.vstack(fbs), dt,
+                        servo, coupled, gains.as_dict(sc) if servo else {}, wall)

@@ -1,0 +1,131 @@
+"""A solved slew: the trajectory at the nodes, IPOPT's outcome, checks, and plain CasADi Functions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as cs
+import numpy as np
+
+from vscmg.model.layout import Layout
+
+from .attitude import attitude_error
+from .guess import Trajectory
+from .problem import SlewProblem, manipulability
+
+
+@dataclass
+class SlewSolution:
+    """The optimum found (or IPOPT's last iterate when ``success`` is False)."""
+
+    problem: SlewProblem
+    layout: Layout
+    t: np.ndarray  # (N + 1,) node times [s]
+    trajectory: Trajectory  # x (N + 1, nx) at the nodes, u (N, nu) held over each interval
+    objective: float  # [N^2 m^2 s] integral of sum(u_g^2) + weight sum(u_s^2)
+    status: str  # IPOPT's return status, e.g. "Solve_Succeeded"
+    success: bool
+    iterations: int
+    solve_s: float  # wall seconds inside IPOPT
+    construction_s: float  # wall seconds before IPOPT started (NLP, compile when not cached, solver)
+    compile_s: float  # the part of construction_s spent compiling
+    backend: str
+    guess: str  # "eigen-axis", "given trajectory" or "warm start"
+    sigma_final: np.ndarray  # the target on the MRP set the slew ran on
+    w: np.ndarray  # NLP variables, constraints and multipliers (a warm start's input)
+    g: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    gap: float  # largest shooting gap |F(x_k, u_k) - x_{k+1}|
+    node_constraint_excess: float  # largest excess of a node constraint over its bounds
+    sigma_bound: float
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.trajectory.x
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.trajectory.u
+
+    def series(self, name: str) -> np.ndarray:
+        """A state group at the nodes, e.g. ``series("gamma")`` (N + 1, n)."""
+        return self.x[:, getattr(self.layout, name)]
+
+    def final_attitude_error(self) -> float:
+        """[rad] principal angle between the final attitude and the target."""
+        return attitude_error(self.x[-1, self.layout.sigma_BN], self.problem.sigma_BN_final)
+
+    def end_condition_errors(self) -> dict[str, float]:
+        lay = self.layout
+        xN = self.x[-1]
+        return {"sigma_BN": float(np.max(np.abs(xN[lay.sigma_BN] - self.sigma_final))),
+                "omega_BN_B": float(np.max(np.abs(xN[lay.omega_BN_B]))),
+                "gammaDot": float(np.max(np.abs(xN[lay.gammaDot])))}
+
+    def bound_excess(self) -> dict[str, float]:
+        """Largest absolute excess over each bound at the nodes (0 when it holds)."""
+        p, lay = self.problem, self.layout
+        n = lay.n
+        ug, us = self.u[:, :n], self.u[:, n:]
+        Om = self.series("Omega")
+
+        def over(v, b):
+            return float(max(np.max(np.abs(v)) - b, 0.0))
+
+        return {"u_g_max": over(ug, p.u_g_max), "u_s_max": over(us, p.u_s_max),
+                "gammaDot_max": over(self.series("gammaDot"), p.gammaDot_max),
+                "Omega_min": float(max(p.Omega_min - Om.min(), 0.0)),
+                "Omega_max": float(max(Om.max() - p.Omega_max, 0.0))}
+
+    def violations(self) -> dict[str, float]:
+        """Every kind of constraint violation: shooting gaps, bounds, end conditions, node constraints."""
+        out = {"dynamics_gap": self.gap}
+        out.update({f"bound {k}": v for k, v in self.bound_excess().items()})
+        out.update({f"end {k}": v for k, v in self.end_condition_errors().items()})
+        if self.problem.constraints:
+            out["node constraints"] = self.node_constraint_excess
+        return out
+
+    def max_violation(self) -> tuple[str, float]:
+        """(name, value) of the largest entry of :meth:`violations`."""
+        v = self.violations()
+        k = max(v, key=v.get)
+        return k, v[k]
+
+    def manipulability(self) -> np.ndarray:
+        """det(A A^T) of the gimbal array at the nodes."""
+        return np.array([manipulability(x, self.problem.spacecraft) for x in self.x])
+
+    def functions(self) -> dict[str, cs.Function]:
+        """The solution as plain CasADi Functions of time t [s]:
+
+        ``controls``: t -> (u_g, u_s), piecewise constant (the value of the interval t falls in);
+        ``states``: t -> x, linear between the nodes (the nodes are exact; in between it is an
+        interpolation, not the dynamics: integrate ``controls`` through the model for that).
+        """
+        t = cs.SX.sym("t")
+        n = self.layout.n
+        tk = self.t.tolist()
+        u_rows = []
+        for j in range(self.layout.nu):
+            vals = self.u[:, j].tolist()
+            u_rows.append(cs.pw_const(t, cs.DM(tk[1:-1]), cs.DM(vals)))
+        u = cs.vertcat(*u_rows)
+        controls = cs.Function("slew_controls", [t], [u[:n], u[n:]], ["t"], ["u_g", "u_s"])
+        interp = cs.interpolant("slew_states_interp", "linear", [self.t], self.x.T.ravel(order="F").tolist())
+        states = cs.Function("slew_states", [t], [interp(t)], ["t"], ["x"])
+        return {"controls": controls, "states": states}
+
+    def summary(self) -> dict:
+        """The solve's figures as one JSON-ready object."""
+        kind, worst = self.max_violation()
+        return {
+            "status": self.status, "success": self.success, "objective": self.objective,
+            "iterations": self.iterations, "solve_s": self.solve_s, "construction_s": self.construction_s,
+            "compile_s": self.compile_s, "backend": self.backend, "guess": self.guess,
+            "final_attitude_error": self.final_attitude_error(), "max_violation": worst,
+            "max_violation_kind": kind, "violations": self.violations(),
+            "sigma_BN_final": self.x[-1, self.layout.sigma_BN].tolist(),
+            "manipulability_min": float(self.manipulability().min()),
+        }

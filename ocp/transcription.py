@@ -1,0 +1,389 @@
+"""Multiple shooting for :class:`~vscmg.ocp.problem.SlewProblem`, solved by IPOPT through casadi.nlpsol.
+
+Decision variables, interval by interval: w = [x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N], the
+torques u_k = [u_g, u_s] held over interval k. Constraints: the shooting gaps F(x_k, u_k, h) - x_{k+1}
+= 0 (:mod:`vscmg.ocp.interval`) and the problem's node constraints at x_1..x_N. Objective:
+h sum_k (|u_g,k|^2 + weight |u_s,k|^2), the integral of the problem's running cost.
+
+Everything a solve may change is data, not structure: the interval length h and the wheel-torque
+weight are NLP parameters; the start state, the target, the end conditions, the torque, gimbal-rate
+and wheel-speed limits and the node constraints' bounds are variable or constraint bounds. So one
+:class:`Transcription` serves every problem of the same shape (spacecraft, intervals, RK4 steps per
+interval, node constraints), and :class:`MultipleShooting` keeps one per shape: a second solve with a
+new target, new limits or a new duration builds and compiles nothing.
+
+The NLP's derivatives are handed to IPOPT ready-made (``jac_g`` and ``hess_lag``): the interval
+Jacobians and Hessians of all intervals come from one mapped call each of the interval Functions,
+compiled C (the ``compiled`` backend) or the CasADi virtual machine (``casadi``), and are placed
+block-diagonally. IPOPT options: tolerance 1e-8, exact Hessian, ``bound_relax_factor`` 0 so that every
+bound holds exactly at the nodes.
+
+MRPs: the start and the target are put on the MRP sets of the eigen-axis path
+(:func:`vscmg.ocp.attitude.eigen_axis_path`), so a target beyond 180 deg is reached by its shadow set,
+the short way round, and the MRPs along the slew stay continuous and away from their singularity;
+every node's |sigma_i| is also bounded by :data:`SIGMA_BOUND`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+
+import casadi as cs
+import numpy as np
+
+from vscmg.model.build import Model, build_model, model_initial_state
+from vscmg.model.layout import Layout
+from vscmg.sim.run import Backend
+
+from .attitude import EigenAxisPath, eigen_axis_path
+from .guess import Trajectory, eigen_axis_guess
+from .interval import IntervalFunctions, NodeFunctions, interval_functions, node_functions
+from .problem import SlewProblem
+from .progress import IterationCallback, ProgressLine
+from .solution import SlewSolution
+
+SIGMA_BOUND = 3.0
+"""[-] bound on every MRP component at the nodes: |sigma| = 3 is 4 atan(3) = 287 deg from N, far from
+the singularity at 360 deg; a slew on the sets chosen here needs at most 2.414."""
+
+IPOPT_DEFAULTS = {
+    "tol": 1e-8,
+    "bound_relax_factor": 0.0,
+    "max_iter": 1000,
+}
+WARM_START = {
+    "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-9,
+    "warm_start_bound_frac": 1e-9,
+    "warm_start_slack_bound_push": 1e-9,
+    "warm_start_slack_bound_frac": 1e-9,
+    "warm_start_mult_bound_push": 1e-9,
+    "mu_init": 1e-9,
+}
+
+
+def _digest(*parts: str) -> str:
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(p.encode())
+    return h.hexdigest()[:12]
+
+
+@dataclass
+class Transcription:
+    """The NLP of one problem shape, built once; :meth:`solver` makes IPOPT instances on it."""
+
+    model: Model
+    intervals: int
+    steps: int
+    backend: Backend
+    functions: IntervalFunctions
+    nodes: NodeFunctions | None
+    nlp: dict
+    jac_g: cs.Function
+    hess_lag: cs.Function
+    build_s: float  # seconds spent building the NLP (not compiling)
+    compile_s: float  # seconds spent compiling (0 when the libraries came from the cache)
+    _solvers: dict = field(default_factory=dict)
+
+    @property
+    def layout(self) -> Layout:
+        return self.model.layout
+
+    @property
+    def nz(self) -> int:
+        return self.layout.nx + self.layout.nu
+
+    @property
+    def nw(self) -> int:
+        return self.nz * self.intervals + self.layout.nx
+
+    @property
+    def n_gaps(self) -> int:
+        return self.layout.nx * self.intervals
+
+    @property
+    def ng(self) -> int:
+        return self.n_gaps + (self.nodes.size * self.intervals if self.nodes else 0)
+
+    def pack(self, traj: Trajectory) -> np.ndarray:
+        z = np.hstack([traj.x[:-1], traj.u])  # (N, nz)
+        return np.concatenate([z.ravel(), traj.x[-1]])
+
+    def unpack(self, w) -> Trajectory:
+        w = np.asarray(w, dtype=float).ravel()
+        nx, N = self.layout.nx, self.intervals
+        z = w[: self.nz * N].reshape(N, self.nz)
+        x = np.vstack([z[:, :nx], w[self.nz * N:]])
+        return Trajectory(x, z[:, nx:].copy())
+
+    def solver(self, verbose: bool, warm: bool, ipopt: dict) -> tuple[cs.Function, IterationCallback]:
+        """An IPOPT instance on this NLP (cached per set of options: creating one builds nothing)."""
+        key = (verbose, warm, tuple(sorted(ipopt.items())))
+        if key not in self._solvers:
+            cb = IterationCallback(f"progress_{len(self._solvers)}", self.nw, self.ng, 2)
+            opts = {**IPOPT_DEFAULTS, **(WARM_START if warm else {}), **ipopt,
+                    "print_level": 5 if verbose else 0}
+            if not verbose:
+                opts["sb"] = "yes"
+            s = cs.nlpsol("slew", "ipopt", self.nlp, {
+                "ipopt": opts, "print_time": verbose, "jac_g": self.jac_g, "hess_lag": self.hess_lag,
+                "calc_lam_p": False, "no_nlp_grad": True, "iteration_callback": cb,
+                "error_on_fail": False})
+            self._solvers[key] = (s, cb)
+        return self._solvers[key]
+
+
+def build_transcription(model: Model, problem: SlewProblem, backend: Backend, opt: str = "-O2",
+                        cache_dir=None, threads: int | None = None, notice=None) -> Transcription:
+    """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs)."""
+    t0 = time.perf_counter()
+    lay = model.layout
+    nx, nu = lay.nx, lay.nu
+    nz = nx + nu
+    N, M = problem.intervals, problem.steps_per_interval
+    n = lay.n
+    name = f"slew_{_digest(model.hash, str(M))}"
+    fns = interval_functions(model, M, name)
+    xs = cs.SX.sym("x", nx)
+    exprs = [c.expression(xs, problem.spacecraft) for c in problem.constraints]
+    nodes = None
+    if exprs:
+        cname = f"slewc_{_digest(*(cs.Function('c', [xs], [e]).serialize() for e in exprs))}"
+        nodes = node_functions(exprs, xs, cname)
+    compile_s = 0.0
+    t_build = time.perf_counter() - t0
+    if backend is Backend.COMPILED:
+        from .compiled import compile_functions
+
+        lib = compile_functions(fns.all(), name, cache_dir, opt, notice=notice)
+        compile_s += lib.seconds
+        f = lib.functions
+        fns = IntervalFunctions(f[fns.F.name()], f[fns.JF.name()], f[fns.HF.name()], fns.ode)
+        if nodes is not None:
+            lib = compile_functions(nodes.all(), nodes.C.name(), cache_dir, opt, notice=notice)
+            compile_s += lib.seconds
+            f = lib.functions
+            nodes = NodeFunctions(f[nodes.C.name()], f[nodes.JC.name()], f[nodes.HC.name()], nodes.size)
+    t1 = time.perf_counter()
+    threads = threads or min(os.cpu_count() or 1, 8)
+
+    def mapped(fn: cs.Function, count: int) -> cs.Function:
+        return fn.map(count, "thread", threads) if threads > 1 else fn.map(count)
+
+    w = cs.MX.sym("w", nz * N + nx)
+    p = cs.MX.sym("p", 2)  # [h, wheel_torque_weight]
+    h, weight = p[0], p[1]
+    Z = cs.reshape(w[: nz * N], nz, N)
+    Xk, Uk = Z[:nx, :], Z[nx:, :]
+    XN = w[nz * N:]
+    Xnext = cs.horzcat(Xk[:, 1:], XN)
+    f = h * (cs.sumsqr(Uk[:n, :]) + weight * cs.sumsqr(Uk[n:, :]))
+
+    # constraints: gaps, then the node constraints at x_1..x_N
+    x_next, jac = mapped(fns.JF, N)(Xk, Uk, h)
+    g_parts = [cs.vec(mapped(fns.F, N)(Xk, Uk, h) - Xnext)]
+    J_gap = cs.horzcat(cs.diagcat(*cs.horzsplit(jac, nz)), cs.MX(nx * N, nx))
+    rows = [k * nx + i for k in range(N) for i in range(nx)]
+    cols = [(k + 1) * nz + i for k in range(N) for i in range(nx)]
+    J_gap = J_gap + cs.DM(cs.Sparsity.triplet(nx * N, nz * N + nx, rows, cols), -1.0)
+    J_parts = [J_gap]
+    lam_f = cs.MX.sym("lam_f")
+    lam_g = cs.MX.sym("lam_g", nx * N + (nodes.size * N if nodes else 0))
+    L_gap = cs.reshape(lam_g[: nx * N], nx, N)
+    H_blocks = cs.horzsplit(mapped(fns.HF, N)(Xk, Uk, h, L_gap), nz)
+    D = np.zeros(nz)
+    D[nx:nx + n] = 2.0
+    Dw = np.zeros(nz)
+    Dw[nx + n:] = 2.0
+    obj_hess = cs.diag(cs.DM(D)) + weight * cs.diag(cs.DM(Dw))
+    H_blocks = [b + lam_f * h * obj_hess for b in H_blocks]
+    H_final = cs.MX(nx, nx)
+    if nodes is not None:
+        nc = nodes.size
+        Xnodes = cs.horzcat(Xk[:, 1:], XN)  # x_1 .. x_N
+        c_val, c_jac = mapped(nodes.JC, N)(Xnodes)
+        g_parts.append(cs.vec(mapped(nodes.C, N)(Xnodes)))
+        jb = cs.horzsplit(c_jac, nx)
+        J_parts.append(cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nu)) for b in jb[:-1]], jb[-1]))
+        L_c = cs.reshape(lam_g[nx * N:], nc, N)
+        hb = cs.horzsplit(mapped(nodes.HC, N)(Xnodes, L_c), nx)
+        H_blocks = [H_blocks[0]] + [H_blocks[k] + cs.diagcat(hb[k - 1], cs.MX(nu, nu)) for k in range(1, N)]
+        H_final = hb[-1]
+    g = cs.vertcat(*g_parts)
+    J = cs.vertcat(*J_parts)
+    H = cs.diagcat(*H_blocks, H_final)
+    nlp = {"x": w, "p": p, "f": f, "g": g}
+    jac_g = cs.Function("jac_g", [w, p], [g, J], ["x", "p"], ["g", "jac_g_x"])
+    hess_lag = cs.Function("hess_lag", [w, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
+                           ["triu_hess_gamma_x_x"])
+    t2 = time.perf_counter()
+    return Transcription(model, N, M, backend, fns, nodes, nlp, jac_g, hess_lag, t_build + (t2 - t1), compile_s)
+
+
+def _shape_key(problem: SlewProblem, backend: Backend) -> tuple:
+    xs = cs.SX.sym("x", problem.layout.nx)
+    cons = tuple((c.name, cs.Function("c", [xs], [c.expression(xs, problem.spacecraft)]).serialize())
+                 for c in problem.constraints)
+    return (problem.spacecraft, problem.intervals, problem.steps_per_interval, cons, backend)
+
+
+def resolve(backend: Backend) -> Backend:
+    """AUTO: compiled when a C compiler is found (the CasADi VM otherwise, with a notice on stderr)."""
+    if backend is not Backend.AUTO:
+        return backend
+    from vscmg.codegen import compiler_available
+
+    if compiler_available():
+        return Backend.COMPILED
+    print("vscmg slew: no C compiler found; the slew runs in the CasADi virtual machine", file=sys.stderr)
+    return Backend.CASADI
+
+
+class MultipleShooting:
+    """The transcription method (problem-independent, rockit style): multiple shooting, IPOPT.
+
+    ``backend``: where the interval Functions run (compiled C, or the CasADi VM); ``opt``: the C
+    optimisation level; ``cache_dir``: the build cache (default $VSCMG_CACHE_DIR or ~/.cache/vscmg);
+    ``threads``: threads evaluating the intervals; ``ipopt``: extra IPOPT options; ``notice``: called
+    with a message before a compile starts.
+    """
+
+    def __init__(self, backend: Backend = Backend.AUTO, opt: str = "-O2", cache_dir=None,
+                 threads: int | None = None, ipopt: dict | None = None, notice=None):
+        self.backend = resolve(backend)
+        self.opt = opt
+        self.cache_dir = cache_dir
+        self.threads = threads
+        self.ipopt = dict(ipopt or {})
+        self.notice = notice
+        self._transcriptions: dict[tuple, Transcription] = {}
+        self._models: dict = {}
+
+    def model_of(self, problem: SlewProblem) -> Model:
+        sc = problem.spacecraft
+        if sc not in self._models:
+            self._models[sc] = build_model(sc)
+        return self._models[sc]
+
+    def transcribe(self, problem: SlewProblem) -> tuple[Transcription, bool]:
+        """The problem's NLP and whether it was built now (False: reused)."""
+        key = _shape_key(problem, self.backend)
+        if key in self._transcriptions:
+            return self._transcriptions[key], False
+        tr = build_transcription(self.model_of(problem), problem, self.backend, self.opt, self.cache_dir,
+                                 self.threads, self.notice)
+        self._transcriptions[key] = tr
+        return tr, True
+
+    @property
+    def transcriptions(self) -> int:
+        """How many NLPs have been built."""
+        return len(self._transcriptions)
+
+    def start_state(self, problem: SlewProblem) -> np.ndarray:
+        return model_initial_state(self.model_of(problem), problem.spacecraft)
+
+    def path(self, problem: SlewProblem) -> EigenAxisPath:
+        return eigen_axis_path(problem.spacecraft.hub.sigma_BNInit, problem.sigma_BN_final)
+
+    def initial_guess(self, problem: SlewProblem) -> Trajectory:
+        """The documented initial guess (:func:`vscmg.ocp.guess.eigen_axis_guess`)."""
+        return eigen_axis_guess(problem.layout, self.start_state(problem), self.path(problem), problem.intervals,
+                                problem.duration)
+
+    def bounds(self, tr: Transcription, problem: SlewProblem, x0: np.ndarray, path: EigenAxisPath):
+        lay = tr.layout
+        nx, n, N = lay.nx, lay.n, tr.intervals
+        lbz = np.full(tr.nz, -np.inf)
+        ubz = np.full(tr.nz, np.inf)
+        lbz[lay.sigma_BN], ubz[lay.sigma_BN] = -SIGMA_BOUND, SIGMA_BOUND
+        lbz[lay.gammaDot], ubz[lay.gammaDot] = -problem.gammaDot_max, problem.gammaDot_max
+        lbz[lay.Omega], ubz[lay.Omega] = problem.Omega_min, problem.Omega_max
+        lbz[nx:nx + n], ubz[nx:nx + n] = -problem.u_g_max, problem.u_g_max
+        lbz[nx + n:], ubz[nx + n:] = -problem.u_s_max, problem.u_s_max
+        lbN, ubN = lbz[:nx].copy(), ubz[:nx].copy()
+        for sl, val in ((lay.sigma_BN, path.sigma_final), (lay.omega_BN_B, 0.0), (lay.gammaDot, 0.0)):
+            lbN[sl] = ubN[sl] = val
+        lbx = np.concatenate([np.tile(lbz, N), lbN])
+        ubx = np.concatenate([np.tile(ubz, N), ubN])
+        lbx[:nx] = ubx[:nx] = x0
+        lbg, ubg = np.zeros(tr.ng), np.zeros(tr.ng)
+        if tr.nodes is not None:
+            lo = np.concatenate([c.bounds(int(c.expression(cs.SX.sym("x", nx), problem.spacecraft).numel()))[0]
+                                 for c in problem.constraints])
+            hi = np.concatenate([c.bounds(int(c.expression(cs.SX.sym("x", nx), problem.spacecraft).numel()))[1]
+                                 for c in problem.constraints])
+            lbg[tr.n_gaps:] = np.tile(lo, N)
+            ubg[tr.n_gaps:] = np.tile(hi, N)
+        return lbx, ubx, lbg, ubg
+
+    def solve(self, problem: SlewProblem, guess: Trajectory | None = None, *,
+              warm_start: SlewSolution | None = None, progress: bool | None = None,
+              verbose: bool = False) -> SlewSolution:
+        """Solve ``problem``; ``guess`` a trajectory to start from (e.g. ``earlier.trajectory`` for a new
+        target), or ``warm_start`` an earlier solution of the same shape, primal and dual, with IPOPT's
+        warm-start options (for re-solving the same or a barely changed problem: the barrier starts
+        at 1e-9, so a new target is better started from ``guess``).
+
+        ``progress``: the one-line progress on stderr (None: on a terminal only); ``verbose``: IPOPT's
+        own log on stdout instead. A solve that does not converge returns a solution with
+        ``success`` False and IPOPT's status; it does not raise.
+        """
+        t0 = time.perf_counter()
+        tr, built = self.transcribe(problem)
+        x0 = self.start_state(problem)
+        path = self.path(problem)
+        x0 = x0.copy()
+        x0[problem.layout.sigma_BN] = path.sigma_start
+        lbx, ubx, lbg, ubg = self.bounds(tr, problem, x0, path)
+        args = {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": [problem.interval, problem.wheel_torque_weight]}
+        if warm_start is not None:
+            if guess is not None:
+                raise ValueError("give a guess or a warm start, not both")
+            if warm_start.w.size != tr.nw or warm_start.lam_g.size != tr.ng:
+                raise ValueError(f"the warm start has {warm_start.w.size} variables and {warm_start.lam_g.size} "
+                                 f"constraints; this problem has {tr.nw} and {tr.ng}")
+            args.update(x0=warm_start.w, lam_x0=warm_start.lam_x, lam_g0=warm_start.lam_g)
+            guess_kind = "warm start"
+        else:
+            if guess is None:
+                guess = eigen_axis_guess(problem.layout, x0, path, problem.intervals, problem.duration)
+                guess_kind = "eigen-axis"
+            else:
+                guess_kind = "given trajectory"
+            guess.check(problem.layout, problem.intervals)
+            args["x0"] = np.clip(tr.pack(guess), lbx, ubx)
+        solver, cb = tr.solver(verbose, warm_start is not None, self.ipopt)
+        construction_s = time.perf_counter() - t0
+        cb.lbg, cb.ubg, cb.iterations = lbg, ubg, 0
+        line = ProgressLine(False if verbose else progress)
+        cb.report = line
+        t1 = time.perf_counter()
+        try:
+            res = solver(**args)
+        finally:
+            cb.report = None
+            line.close()
+        solve_s = time.perf_counter() - t1
+        stats = solver.stats()
+        w = np.array(res["x"], dtype=float).ravel()
+        g = np.array(res["g"], dtype=float).ravel()
+        return SlewSolution(
+            problem=problem, layout=problem.layout, t=np.linspace(0.0, problem.duration, problem.intervals + 1),
+            trajectory=tr.unpack(w), objective=float(res["f"]), status=str(stats["return_status"]),
+            success=bool(stats["success"]), iterations=int(stats["iter_count"]), solve_s=solve_s,
+            construction_s=construction_s, compile_s=tr.compile_s if built else 0.0, backend=tr.backend.value,
+            guess=guess_kind, sigma_final=path.sigma_final, w=w, g=g, lam_x=np.array(res["lam_x"]).ravel(),
+            lam_g=np.array(res["lam_g"]).ravel(), gap=float(np.max(np.abs(g[: tr.n_gaps]), initial=0.0)),
+            node_constraint_excess=float(np.max(np.maximum(lbg - g, g - ubg)[tr.n_gaps:], initial=0.0)),
+            sigma_bound=SIGMA_BOUND)
+
+
+def solve_slew(problem: SlewProblem, **kw) -> SlewSolution:
+    """One-shot: ``MultipleShooting(**kw).solve(problem)`` (keep a MultipleShooting to reuse the NLP)."""
+    return MultipleShooting(**kw).solve(problem)

@@ -1,0 +1,169 @@
+"""`vscmg slew`: the summary, --json, --out, --plot; infeasible problems exit 1, bad files exit 2."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import re
+
+import numpy as np
+import pytest
+
+from vscmg.cli.main import main
+from vscmg.codegen import compiler_available
+
+from ocp_common import PROBLEM, TEST_OPT
+
+BASE = PROBLEM.read_text()
+FAST = [f"--opt={TEST_OPT}", "--no-progress"]
+
+
+def edit(text: str, table: str, key: str, value: str | None, nth: int = 0) -> str:
+    """Set (or delete, value None) ``key`` in the nth ``[table]`` / ``[[table]]`` of ``text``."""
+    heads = [m for m in re.finditer(r"^\[\[?([a-z]+)\]\]?\s*$", text, flags=re.M) if m.group(1) == table]
+    start = heads[nth].end()
+    nxt = re.search(r"^\[", text[start:], flags=re.M)
+    end = start + nxt.start() if nxt else len(text)
+    body = text[start:end]
+    pat = re.compile(rf"^{re.escape(key)}\s*=.*$", flags=re.M)
+    if value is None:
+        body = pat.sub("", body, count=1)
+    elif pat.search(body):
+        body = pat.sub(f"{key} = {value}", body, count=1)
+    else:
+        body = f"\n{key} = {value}" + body
+    return text[:start] + body + text[end:]
+
+
+def run_cli(args: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(args)
+    return status, out.getvalue(), err.getvalue()
+
+
+BAD = {
+    "missing_key": (edit(BASE, "slew", "duration", None), "slew.duration", "missing"),
+    "unknown_key": (edit(BASE, "slew", "durration", "20.0"), "slew.durration", "unknown key"),
+    "fractional_intervals": (edit(BASE, "slew", "intervals", "100.5"), "slew.intervals", "whole number"),
+    "zero_intervals": (edit(BASE, "slew", "intervals", "0"), "slew.intervals", "between 1"),
+    "negative_duration": (edit(BASE, "slew", "duration", "-20.0"), "slew.duration", "positive"),
+    "zero_weight": (edit(BASE, "slew", "wheel_torque_weight", "0.0"), "slew.wheel_torque_weight", "positive"),
+    "empty_band": (edit(BASE, "slew", "Omega_min", "700.0"), "slew.Omega_max", "empty"),
+    "start_outside_band": (edit(BASE, "slew", "Omega_max", "400.0"), "vscmg[0].Omega", "outside"),
+    "start_too_fast": (edit(BASE, "vscmg", "gammaDot", "2.0", 2), "vscmg[2].gammaDot", "beyond"),
+    "target_shape": (edit(BASE, "slew", "sigma_BN_final", "[0.2, 0.0]"), "slew.sigma_BN_final", "3-vector"),
+    "target_nan": (edit(BASE, "slew", "sigma_BN_final", "[nan, 0.0, 0.0]"), "slew.sigma_BN_final", "finite"),
+    "jitter_device": (edit(BASE, "vscmg", "model", '"jitter_simple"', 1), "vscmg[1].model", "balanced"),
+    "conditioning_key": (edit(BASE, "vscmg", "u_g_max", "5.0", 3), "vscmg[3].u_g_max", "conditioning"),
+    "manipulability_negative": (edit(BASE, "slew", "manipulability_min", "-1.0"), "slew.manipulability_min",
+                                "negative"),
+    "manipulability_above_start": (edit(BASE, "slew", "manipulability_min", "2.0"), "slew.manipulability_min",
+                                   "start state breaks"),
+    "no_slew_table": (BASE.split("[slew]")[0], "slew", "missing"),
+    "integrator_table": (BASE + "\n[integrator]\nmethod = \"rk4\"\ndt = 0.1\nduration = 1.0\n", "integrator",
+                         "unknown table"),
+    "bad_hub": (edit(BASE, "hub", "mHub", "-1.0"), "hub.mHub", "positive"),
+    "not_toml": ("[slew\nduration = 1", "-", "not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_problem_file_exits_2(tmp_path, case):
+    text, key, words = BAD[case]
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    status, out, err = run_cli(["slew", str(f), "--json", *FAST])
+    assert status == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert str(f) in lines[0] and key in lines[0] and words in lines[0], lines[0]
+    assert "Traceback" not in err
+
+
+def test_missing_file_exits_2(tmp_path):
+    status, _, err = run_cli(["slew", str(tmp_path / "nope.toml"), *FAST])
+    assert status == 2 and "file not found" in err
+
+
+@pytest.mark.parametrize("flag, name", [("--out", "traj.txt"), ("--plot", "plot.gif")])
+def test_bad_output_path_exits_2_before_solving(tmp_path, flag, name):
+    status, _, err = run_cli(["slew", str(PROBLEM), flag, str(tmp_path / name), *FAST])
+    assert status == 2 and "unknown format" in err
+
+
+needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+
+
+@needs_cc
+def test_infeasible_problem_exits_1_with_a_message(tmp_path):
+    """60 deg in 2 s with these limits: IPOPT proves it infeasible; the user reads why, not a traceback."""
+    f = tmp_path / "too_fast.toml"
+    f.write_text(edit(edit(BASE, "slew", "duration", "2.0"), "slew", "intervals", "10"))
+    status, out, err = run_cli(["slew", str(f), *FAST])
+    assert status == 1 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert "no solution" in lines[0] and "Infeasible_Problem_Detected" in lines[0] and "too tight" in lines[0]
+
+
+@pytest.fixture(scope="module")
+def json_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("slew")
+    status, out, err = run_cli(["slew", str(PROBLEM), "--json", "--out", str(d / "slew.npz"),
+                                "--plot", str(d / "slew.png"), *FAST])
+    return status, out, err, d
+
+
+@needs_cc
+def test_json_summary(json_run):
+    status, out, _, _ = json_run
+    assert status == 0 and out.count("\n") == 1
+    s = json.loads(out)
+    for k in ("status", "objective", "iterations", "solve_s", "final_attitude_error", "max_violation", "replay"):
+        assert k in s, k
+    assert s["status"] == "Solve_Succeeded" and s["max_violation"] < 1e-8
+    r = s["replay"]
+    assert r["final_attitude_error"] < 1e-4 and r["largest_bound_excess"] < 0.1
+    assert r["torques"]["gimbal"]["feedback_peak_ratio"] < 0.05
+    for k in ("final_rate_error", "largest_bound_excess_kind", "gains"):
+        assert k in r
+
+
+@needs_cc
+def test_npz_and_plot_are_written(json_run):
+    _, out, _, d = json_run
+    z = np.load(d / "slew.npz")
+    assert z["x"].shape == (101, 24) and z["u"].shape == (100, 8)
+    assert list(z["state_names"])[6] == "sigma_BN[0]"
+    assert z["replay_x"].shape == (2001, 24) and z["replay_u_fb"].shape == (2000, 8)
+    assert json.loads(str(z["summary"]))["objective"] == pytest.approx(json.loads(out)["objective"])
+    png = (d / "slew.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50000
+    assert not list(d.glob("*.part"))
+
+
+@needs_cc
+def test_text_summary_and_csv(tmp_path):
+    csv = tmp_path / "slew.csv"
+    status, out, err = run_cli(["slew", str(PROBLEM), "--out", str(csv), "--no-replay", *FAST])
+    assert status == 0
+    for words in ("Solve_Succeeded", "objective", "iterations", "solve time", "final attitude error",
+                  "largest constraint violation"):
+        assert words in out, words
+    header = csv.read_text().splitlines()[0].split(",")
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert header[0] == "t" and "u_g[0]" in header and header[-1] == "manipulability"
+    assert data.shape == (101, len(header)) and data[-1, 0] == pytest.approx(20.0)
+    i = header.index("sigma_BN[0]")
+    assert data[-1, i] == pytest.approx(0.2679491924311227, abs=1e-12)
+
+
+@needs_cc
+def test_verbose_json_keeps_stdout_for_the_json(tmp_path):
+    """--verbose shows IPOPT's log; with --json it goes to stderr so stdout stays one JSON object."""
+    status, out, err = run_cli(["slew", str(PROBLEM), "--json", "--verbose", "--no-replay", *FAST])
+    assert status == 0
+    assert json.loads(out)["status"] == "Solve_Succeeded"
+    assert "EXIT: Optimal Solution Found" in err and "iter    objective" in err
