@@ -1,0 +1,309 @@
+"""Running a sweep on dask.distributed: one task per case, results journalled as they arrive.
+
+* Cluster: a :class:`distributed.LocalCluster` sized to the machine (one single-threaded worker process
+  per core) unless a running scheduler's address is given, or a :class:`distributed.Client` is passed.
+* Models: one per shape, built and compiled once here (:mod:`.modelcache`), shipped to every worker
+  (present and future) by a worker plugin; a worker loads each shape's model once.
+* Faults: a case that raises is a row with ``status = "error"`` and its error (it is not retried: the
+  same inputs fail the same way). A worker that dies (killed, out of memory) has its tasks rescheduled
+  by the scheduler onto the others; a case that kills ``distributed.scheduler.allowed-failures`` + 1
+  workers in a row comes back as a ``KilledWorker`` error row. Every case is one task keyed on its
+  hash, and a finished case is recorded once, by hash: nothing is lost or counted twice.
+* Resume: rows already in ``--out`` (or in its journal, after a run that was stopped) whose hash matches
+  a case of the sweep are kept and the case is not run again (errors are rerun with
+  ``retry_failed``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from vscmg.model.scenario import InputError, scenario_from_dict
+
+from . import modelcache
+from .cases import META_COLUMNS, Task, process_store, run_task
+from .results import Journal, check_results_path, journal_path, read_journal, read_results, write_results
+from .spec import Case, Sweep, shape_of
+
+PLUGIN_NAME = "vscmg-sweep-models"
+
+
+def make_task(sweep: Sweep, case: Case, backend: str = "auto") -> Task:
+    data, ref = sweep.case_tables(case.values)
+    return Task(index=case.index, case_hash=case.hash, draw=case.draw, values=dict(case.values), kind=sweep.kind,
+                data=data, reference=ref, collect=sweep.collect_spec(), source=f"{sweep.source} case {case.index}",
+                backend=modelcache.resolve_backend(backend))
+
+
+def _representatives(sweep: Sweep, cases: list[Case]) -> dict[str, object]:
+    """A valid spacecraft of every shape that the cases (and their references) need."""
+    reps: dict[str, object] = {}
+    for c in cases:
+        data, ref = sweep.case_tables(c.values)
+        for tables in (data, ref):
+            if tables is None:
+                continue
+            shape = shape_of(tables)
+            if shape is None or shape.key in reps:
+                continue
+            try:
+                sc = _spacecraft_of(sweep, tables)
+            except InputError:  # this case fails on its worker, with this message; another may do
+                continue
+            reps[shape.key] = sc
+    return reps
+
+
+def _spacecraft_of(sweep: Sweep, tables: dict):
+    if sweep.kind == "scenario":
+        return scenario_from_dict(tables, f"{sweep.source} (model build)").spacecraft
+    from . import slew
+
+    return slew.spacecraft_of(tables, f"{sweep.source} (model build)")
+
+
+def prepare_models(sweep: Sweep, cases: list[Case], backend: str = "auto",
+                   cache_dir=None) -> tuple[dict[str, modelcache.ModelSpec], dict]:
+    """Build (and compile) one model per shape that ``cases`` need. Returns the specs and counts."""
+    backend = modelcache.resolve_backend(backend)
+    calls0, compiles0 = modelcache.COUNTER.calls, modelcache.COUNTER.compiles
+    t0 = time.perf_counter()
+    specs = {}
+    reps = _representatives(sweep, cases)
+    if sweep.kind == "slew":  # the OCP builds (and caches) its own NLP per problem: see .slew
+        stats = {"backend": backend, "shapes": len(reps), "compile_calls": 0, "compiles": 0,
+                 "prepare_s": time.perf_counter() - t0}
+        return {}, stats
+    for key, sc in reps.items():
+        spec, _ = modelcache.prepare(sc, backend, cache_dir)
+        specs[key] = spec
+    stats = {"backend": backend, "shapes": len(specs), "compile_calls": modelcache.COUNTER.calls - calls0,
+             "compiles": modelcache.COUNTER.compiles - compiles0, "prepare_s": time.perf_counter() - t0}
+    return specs, stats
+
+
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # without distributed, sweeps still run alone (run_alone) but not on a cluster
+    _WorkerPlugin = object
+
+
+class SweepModels(_WorkerPlugin):
+    """Worker plugin: hands every worker (also those that join or restart later) the sweep's models."""
+
+    name = PLUGIN_NAME
+
+    def __init__(self, specs: dict):
+        self.specs = specs
+
+    def setup(self, worker):
+        cache = Path(worker.local_directory) / "vscmg-models"
+        cache.mkdir(parents=True, exist_ok=True)
+        for spec in self.specs.values():
+            if spec.files:
+                modelcache.install_files(spec.files, cache)
+        process_store().add_specs(self.specs, cache)
+
+    def teardown(self, worker):
+        pass
+
+
+def worker_count() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+WORKER_MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": "33554432", "MALLOC_TRIM_THRESHOLD_": "33554432"}
+"""glibc malloc settings for worker processes. Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536, which
+also freezes the mmap threshold at 128 KiB: every logged trajectory block (a few hundred KiB) is then
+mmapped and unmapped on each call, and a case costs about 30 % more CPU, all of it in the kernel.
+32 MiB for both keeps those blocks on the heap (measured: 0.092 -> 0.069 s per jitter case)."""
+
+
+def local_cluster(workers: int | None = None, dashboard: bool = False):
+    """A LocalCluster of ``workers`` single-threaded worker processes (default: one per core)."""
+    import warnings
+
+    import dask
+    from distributed import LocalCluster
+
+    n = workers or worker_count()
+    env = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC_ENV.items()}
+    with warnings.catch_warnings(), dask.config.set(env):  # nannies read it once, restarts included
+        # without a dashboard the scheduler's HTTP endpoint moves off a busy port 8787: nothing to say
+        warnings.filterwarnings("ignore", message="Port 8787 is already in use")
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            dashboard_address=":0" if dashboard else None, silence_logs=logging.ERROR)
+
+
+@dataclass
+class SweepOutcome:
+    rows: list[dict]  # one per case of the sweep, in case order (cases not reached are missing)
+    n_cases: int
+    ran: int  # cases run now
+    skipped: int  # cases found done in the results file or its journal
+    failed: int  # rows with status "error" (all rows, not only those run now)
+    wall_s: float  # seconds from first submission to last result
+    stats: dict = field(default_factory=dict)
+    dropped: int = 0  # rows of the old results file that are no case of this sweep
+
+    @property
+    def cases_per_s(self) -> float:
+        return self.ran / self.wall_s if self.wall_s > 0 else float("nan")
+
+
+def _error_row(task: Task, exc: BaseException) -> dict:
+    row = {"case": task.index, "case_hash": task.case_hash, "draw": task.draw, "status": "error",
+           "error": f"{type(exc).__name__}: {exc}"}
+    row.update(task.values)
+    return row
+
+
+def _normalise(row: dict) -> dict:
+    row = dict(row)
+    row.setdefault("error", "")
+    return row
+
+
+def run_sweep(sweep: Sweep, out: str | os.PathLike | None = None, *, client=None, scheduler: str | None = None,
+              workers: int | None = None, backend: str = "auto", progress: bool | None = None,
+              retry_failed: bool = False, on_row: Callable[[dict], None] | None = None,
+              cache_dir=None, window: int | None = None) -> SweepOutcome:
+    """Run every case of ``sweep`` not already in ``out``; write ``out`` (Parquet or CSV) at the end.
+
+    ``client``: a distributed Client to use as is; else ``scheduler`` (an address) is connected to; else
+    a LocalCluster of ``workers`` processes is started for this sweep and closed after it.
+    ``on_row(row)`` is called in this process for each case as it completes.
+    """
+    out_path = check_results_path(str(out)) if out is not None else None
+    cases = sweep.cases()
+    by_hash: dict[str, list[Case]] = {}
+    for c in cases:
+        by_hash.setdefault(c.hash, []).append(c)
+
+    # what is already done
+    old: dict[str, dict] = {}
+    if out_path is not None:
+        if out_path.exists():
+            for r in read_results(out_path):
+                if "case_hash" in r:
+                    old[r["case_hash"]] = _normalise(r)
+        for r in read_journal(journal_path(out_path)):
+            old[r["case_hash"]] = _normalise(r)
+    dropped = sum(1 for h in old if h not in by_hash)
+    done = {h: r for h, r in old.items() if h in by_hash and (r.get("status") == "ok" or not retry_failed)}
+    todo = [cs[0] for h, cs in by_hash.items() if h not in done]
+    todo.sort(key=lambda c: c.index)
+    skipped = sum(len(by_hash[h]) for h in done)
+
+    results: dict[str, dict] = dict(done)
+    stats: dict = {"backend": modelcache.resolve_backend(backend), "shapes": 0, "compile_calls": 0,
+                   "compiles": 0, "workers": 0}
+    t_start = time.perf_counter()
+    wall = 0.0
+    journal = Journal(journal_path(out_path)) if out_path is not None else None
+    try:
+        if todo:
+            specs, st = prepare_models(sweep, todo, backend, cache_dir)
+            stats.update(st)
+            with ExitStack() as stack:
+                if client is None:
+                    from distributed import Client
+
+                    if scheduler:
+                        client = stack.enter_context(Client(scheduler))
+                    else:
+                        cluster = stack.enter_context(local_cluster(workers))
+                        client = stack.enter_context(Client(cluster))
+                client.register_plugin(SweepModels(specs), name=PLUGIN_NAME)
+                stats["workers"] = len(client.nthreads())
+                t_run = time.perf_counter()
+                _run_on(client, sweep, todo, by_hash, results, journal, backend=stats["backend"],
+                        progress=progress, on_row=on_row, n_total=len(cases), n_done=skipped,
+                        window=window or max(256, 64 * max(stats["workers"], 1)))
+                wall = time.perf_counter() - t_run
+    finally:
+        rows = []
+        for c in cases:
+            r = results.get(c.hash)
+            if r is None:
+                continue
+            r = dict(r)
+            r["case"], r["draw"] = c.index, c.draw
+            rows.append(r)
+        if out_path is not None:
+            if rows or out_path.exists():
+                write_results(rows, out_path, [k.text for k in sweep.keys], META_COLUMNS)
+            journal.close(remove=True)
+    failed = sum(1 for r in rows if r.get("status") != "ok")
+    stats["total_s"] = time.perf_counter() - t_start
+    return SweepOutcome(rows=rows, n_cases=len(cases), ran=len(todo), skipped=skipped, failed=failed,
+                        wall_s=wall, stats=stats, dropped=dropped)
+
+
+def _progress_bar(total: int, initial: int, enabled: bool | None):
+    from tqdm import tqdm
+
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    return tqdm(total=total, initial=initial, unit="case", disable=not enabled, file=sys.stderr, leave=True,
+                dynamic_ncols=True)
+
+
+def _run_on(client, sweep: Sweep, todo: list[Case], by_hash: dict, results: dict, journal: Journal | None, *,
+            backend: str, progress, on_row, n_total: int, n_done: int, window: int) -> None:
+    from distributed import as_completed
+
+    tasks = iter(todo)
+    pending: dict = {}  # future -> task
+    ac = as_completed()
+
+    def submit_next() -> bool:
+        c = next(tasks, None)
+        if c is None:
+            return False
+        task = make_task(sweep, c, backend)
+        fut = client.submit(run_task, task, key=f"vscmg-case-{c.hash}", pure=False, retries=0)
+        pending[fut] = task
+        ac.add(fut)
+        return True
+
+    for _ in range(window):
+        if not submit_next():
+            break
+    errors = sum(1 for r in results.values() if r.get("status") != "ok")
+    with _progress_bar(n_total, n_done, progress) as bar:
+        for fut in ac:
+            task = pending.pop(fut)
+            if fut.status == "finished":
+                row = fut.result()
+            elif fut.status == "cancelled":
+                raise RuntimeError(f"case {task.index}: its task was cancelled (the scheduler went away?)")
+            else:
+                try:
+                    exc = fut.exception()
+                except Exception as e:  # noqa: BLE001
+                    exc = e
+                row = _error_row(task, exc)
+            fut.release()
+            if task.case_hash not in results or results[task.case_hash].get("status") != "ok":
+                results[task.case_hash] = row
+                if journal is not None:
+                    journal.append(row)
+            if row.get("status") != "ok":
+                errors += 1
+            bar.update(len(by_hash[task.case_hash]))
+            if errors:
+                bar.set_postfix(errors=errors, refresh=False)
+            if on_row is not None:
+                on_row(row)
+            submit_next()

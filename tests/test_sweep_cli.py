@@ -1,0 +1,88 @@
+"""`vscmg sweep`: the command line end to end (its own LocalCluster), resume, bad input, dry run."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import pytest
+
+pytest.importorskip("distributed", reason="sweeps need dask[distributed]: pip install -e .[test]")
+
+from vscmg.cli.main import main  # noqa: E402
+
+from conftest import scenario_path  # noqa: E402
+
+SWEEP = f"""
+scenario = "{scenario_path("jitter_fully_coupled").as_posix()}"
+name = "cli_test"
+[sweep]
+seed = 1
+N = 3
+log_every = 10
+[sweep.grid]
+"vscmg[*].model" = ["jitter_simple", "jitter_fully_coupled"]
+"integrator.dt" = [1e-4]
+"integrator.duration" = [0.1]
+[sweep.random]
+"vscmg[0].Omega" = {{ uniform = [150.0, 400.0] }}
+"vscmg[1].U_s" = {{ loguniform = [1e-4, 0.05] }}
+[collect]
+figures = ["final_state", "drift", "jitter"]
+reference = {{ "vscmg[*].U_s" = 0.0, "vscmg[*].U_d" = 0.0 }}
+spectrum_bins = 16
+[summary]
+compare = "vscmg[*].model"
+"""
+
+
+def run(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(argv)
+    return status, out.getvalue(), err.getvalue()
+
+
+def test_sweep_command_runs_summarises_plots_and_resumes(tmp_path):
+    sw = tmp_path / "s.toml"
+    sw.write_text(SWEEP)
+    res = tmp_path / "r.csv"
+    status, out, err = run(["sweep", str(sw), "--out", str(res), "--workers", "2", "--no-progress"])
+    assert status == 0, err
+    assert "sweep cli_test: 6 cases; ran 6, resumed 0, 6 recorded, 0 failed" in out
+    assert "jitter_simple against jitter_fully_coupled" in out and "jitter.pointing_peak_rad" in out
+    assert res.read_text().count("\n") == 7
+    png = tmp_path / "r.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20000
+    status, out, err = run(["sweep", str(sw), "--out", str(res), "--no-plot", "--no-progress"])
+    assert status == 0 and "ran 0, resumed 6" in out
+
+
+def test_dry_run_lists_cases_and_shapes(tmp_path):
+    sw = tmp_path / "s.toml"
+    sw.write_text(SWEEP)
+    status, out, _ = run(["sweep", str(sw), "--out", str(tmp_path / "r.parquet"), "--dry-run"])
+    assert status == 0 and "6 cases" in out and out.count("model shape") == 2
+    assert not (tmp_path / "r.parquet").exists()
+
+
+@pytest.mark.parametrize("change,key", [
+    (('"vscmg[0].Omega"', '"vscmg[0].Omegax"'), "sweep.random.vscmg[0].Omegax"),
+    (("N = 3", "N = 0"), "sweep.N"),
+])
+def test_bad_sweep_file_exits_2_with_one_line(tmp_path, change, key):
+    sw = tmp_path / "s.toml"
+    sw.write_text(SWEEP.replace(*change))
+    status, out, err = run(["sweep", str(sw), "--out", str(tmp_path / "r.csv")])
+    assert status == 2 and out == ""
+    assert err.count("\n") == 1 and f"{sw}: {key}:" in err
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_bad_output_path_exits_2(tmp_path):
+    sw = tmp_path / "s.toml"
+    sw.write_text(SWEEP)
+    status, _, err = run(["sweep", str(sw), "--out", str(tmp_path / "r.xlsx")])
+    assert status == 2 and "--out" in err
+    status, _, err = run(["sweep", str(sw), "--out", str(tmp_path / "nope" / "r.csv")])
+    assert status == 2 and "does not exist" in err
