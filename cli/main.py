@@ -20,6 +20,7 @@ SUBCOMMAND_MODULES = (
     "vscmg.codegen.cli",
     "vscmg.ocp.cli",
     "vscmg.verify.cli",
+    "vscmg.sweep.cli",
 )
 
 

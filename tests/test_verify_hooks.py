@@ -14,12 +14,25 @@ from vscmg.model.library import seed_spacecraft
 from vscmg.model.params import Mode, ParamMode, n_params
 
 
-def test_identity_mutation_gives_a_bit_identical_model():
+def test_identity_mutation_gives_the_same_model():
+    """A hook selects the per-body form of the equations (every term reachable); an identity hook must
+    give the production model's numbers to round-off (1e-13 of the largest entry)."""
+    import numpy as np
+
+    rng = np.random.default_rng(1)
     for mode in Mode:
         sc = seed_spacecraft(mode, gravity=True)
         plain = build_model(sc, ParamMode.VECTOR)
         hooked = build_model(sc, ParamMode.VECTOR, ModelOptions(mutate=lambda n, e: e))
-        assert plain.hash == hooked.hash, mode
+        lay = plain.layout
+        for _ in range(10):
+            x = np.concatenate([[7e6, 1e5, -2e6], rng.normal(size=3) * 7e3, rng.uniform(-0.5, 0.5, 3),
+                                rng.normal(size=3) * 0.3, rng.uniform(-3, 3, sc.n), rng.normal(size=sc.n) * 0.3,
+                                rng.uniform(-500, 500, sc.n), rng.uniform(-3, 3, lay.n_theta)])
+            u = rng.normal(size=lay.nu) * 0.01
+            for name, args in (("mass_matrix", (x,)), ("rhs", (x, u))):
+                p, q = np.array(plain.call(name, *args)), np.array(hooked.call(name, *args))
+                assert np.abs(p - q).max() <= 1e-13 * np.abs(q).max(), (mode, name)
 
 
 def test_hook_sees_the_named_terms():
