@@ -15,7 +15,6 @@ the same Functions finds it and compiles nothing (:attr:`Library.reused`).
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import re
@@ -29,8 +28,8 @@ from typing import Callable, Sequence
 
 import casadi as cs
 
-from vscmg.codegen.build import (CompileError, CompilerNotFound, cache_root, find_compiler,
-                                 library_flags)
+from vscmg.codegen.build import (CompileError, CompilerNotFound, cache_root, compiler_version, find_compiler,
+                                 library_flags, native_arch)
 
 FORMAT_VERSION = 1
 
@@ -44,20 +43,6 @@ class Library:
     record: dict
     reused: bool  # found in the cache: nothing was compiled
     seconds: float  # time spent generating and compiling (0 when reused; loading is not counted)
-
-
-@functools.lru_cache(maxsize=None)
-def _version(cc: str) -> str:
-    out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True)
-    return out.stdout.splitlines()[0].strip()
-
-
-@functools.lru_cache(maxsize=None)
-def _arch(cc: str) -> str | None:
-    """The CPU that -march=native names (part of the key: a cache shared by two machines stays right)."""
-    probe = subprocess.run([cc, "-march=native", "-Q", "--help=target"], capture_output=True, text=True)
-    m = re.search(r"^\s*-march=\s*(\S+)", probe.stdout, re.MULTILINE) if probe.returncode == 0 else None
-    return m.group(1) if m else None
 
 
 def source_of(functions: Sequence[cs.Function], name: str) -> str:
@@ -81,7 +66,7 @@ def compile_functions(functions: Sequence[cs.Function], name: str, cache_dir=Non
     t0 = time.perf_counter()
     src = source_of(functions, name)
     record = {"name": name, "functions": [f.name() for f in functions], "flags": flags, "cc": cc,
-              "cc_version": _version(cc), "march": _arch(cc) if "-march=native" in flags else None,
+              "cc_version": compiler_version(cc), "march": native_arch(cc) if "-march=native" in flags else None,
               "casadi": cs.__version__, "format": FORMAT_VERSION,
               "source_sha256": hashlib.sha256(src.encode()).hexdigest()}
     key = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
