@@ -24,6 +24,10 @@ xdot value), and, the stage inputs being affine in earlier stage outputs,
 where z = (x, u) and W_i = d(a_i, u)/dz is the stage input's sensitivity. This is the exact Hessian
 (tests compare it with CasADi's on the whole expression). The glue is MX, and code generation emits it
 together with the three SX Functions it calls, so one small C file holds everything IPOPT needs.
+
+On the parameter-vector model (``ParamMode.VECTOR``) every one of these Functions takes the parameter
+vector ``p`` as its last input (the derivatives stay in (x, u)), so one build serves every spacecraft
+of the model's shape; on the baked model the numbers are constants.
 """
 
 from __future__ import annotations
@@ -33,42 +37,78 @@ from dataclasses import dataclass
 import casadi as cs
 
 from vscmg.model.build import Model
+from vscmg.model.params import ParamMode
 
 
 @dataclass(frozen=True)
 class IntervalFunctions:
     """The interval map and its derivatives (symbolic, or compiled with the same names and IO)."""
 
-    F: cs.Function  # (x, u, h) -> x_next
-    JF: cs.Function  # (x, u, h) -> x_next, jac (nx x (nx + nu))
-    HF: cs.Function  # (x, u, h, lam) -> hess (upper triangle, (nx + nu)^2) of lam' x_next
-    ode: cs.Function  # (x, u) -> xdot, the SX Function the others call
+    F: cs.Function  # (x, u, h [, p]) -> x_next
+    JF: cs.Function  # (x, u, h [, p]) -> x_next, jac (nx x (nx + nu))
+    HF: cs.Function  # (x, u, h, lam [, p]) -> hess (upper triangle, (nx + nu)^2) of lam' x_next
+    ode: cs.Function  # (x, u [, p]) -> xdot, the SX Function the others call
+    shared: bool = False  # True: every Function takes the parameter vector p last (ParamMode.VECTOR)
 
     def all(self) -> list[cs.Function]:
         return [self.F, self.JF, self.HF]
 
 
+def is_shared(model: Model) -> bool:
+    """Whether ``model`` is the parameter-vector build (its Functions take ``p`` last)."""
+    return model.param_mode is ParamMode.VECTOR
+
+
 def ode_functions(model: Model, name: str) -> tuple[cs.Function, cs.Function, cs.Function]:
-    """xdot, its Jacobian and the Hessian of mu' xdot as SX Functions of (x, u [, mu])."""
+    """xdot, its Jacobian and the Hessian of mu' xdot as SX Functions of (x, u [, mu] [, p]).
+
+    On the parameter-vector model (``ParamMode.VECTOR``) each takes ``p`` last, symbolic; the
+    derivatives are in (x, u) only. On the baked model the numbers are constants.
+    """
     lay = model.layout
     x = cs.SX.sym("x", lay.nx)
     u = cs.SX.sym("u", lay.nu)
     mu = cs.SX.sym("mu", lay.nx)
-    e = model["xdot"](x, u, *model.extra_args())
+    if is_shared(model):
+        p = cs.SX.sym("p", model["xdot"].size1_in(2))
+        pin, pname = [p], ["p"]
+    else:
+        pin, pname = [], []
+    e = model["xdot"](x, u, *pin)
     z = cs.vertcat(x, u)
     opts = {"cse": True}
-    ode = cs.Function(f"{name}_ode", [x, u], [e], ["x", "u"], ["xdot"], opts)
-    jac = cs.Function(f"{name}_ode_jac", [x, u], [e, cs.jacobian(e, z)], ["x", "u"], ["xdot", "jac"], opts)
-    hess = cs.Function(f"{name}_ode_hess", [x, u, mu], [cs.hessian(cs.dot(mu, e), z)[0]], ["x", "u", "mu"],
-                       ["hess"], opts)
+    ode = cs.Function(f"{name}_ode", [x, u, *pin], [e], ["x", "u", *pname], ["xdot"], opts)
+    jac = cs.Function(f"{name}_ode_jac", [x, u, *pin], [e, cs.jacobian(e, z)], ["x", "u", *pname],
+                      ["xdot", "jac"], opts)
+    hess = cs.Function(f"{name}_ode_hess", [x, u, mu, *pin], [cs.hessian(cs.dot(mu, e), z)[0]],
+                       ["x", "u", "mu", *pname], ["hess"], opts)
     return ode, jac, hess
 
 
 def interval_functions(model: Model, steps: int, name: str = "slew") -> IntervalFunctions:
-    """F, JF and HF of one interval of ``steps`` RK4 steps of ``model``'s xdot."""
+    """F, JF and HF of one interval of ``steps`` RK4 steps of ``model``'s xdot.
+
+    On the parameter-vector model every Function takes ``p`` last (one build per shape).
+    """
     lay = model.layout
     nx, nu = lay.nx, lay.nu
-    ode, ode_jac, ode_hess = ode_functions(model, name)
+    shared = is_shared(model)
+    ode0, ode_jac0, ode_hess0 = ode_functions(model, name)
+    if shared:
+        P = cs.MX.sym("p", ode0.size1_in(2))
+        pin, pname = [P], ["p"]
+    else:
+        pin, pname = [], []
+
+    def ode(a, v):
+        return ode0(a, v, *pin)
+
+    def ode_jac(a, v):
+        return ode_jac0(a, v, *pin)
+
+    def ode_hess(a, v, m):
+        return ode_hess0(a, v, m, *pin)
+
     X = cs.MX.sym("x", nx)
     U = cs.MX.sym("u", nu)
     h = cs.MX.sym("h")
@@ -85,7 +125,7 @@ def interval_functions(model: Model, steps: int, name: str = "slew") -> Interval
         k3 = ode(y + coef[2] * k2, U)
         k4 = ode(y + coef[3] * k3, U)
         y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    F = cs.Function(f"{name}_F", [X, U, h], [y], ["x", "u", "h"], ["x_next"])
+    F = cs.Function(f"{name}_F", [X, U, h, *pin], [y], ["x", "u", "h", *pname], ["x_next"])
 
     # forward sensitivities, keeping every stage's input, its sensitivity and the stage Jacobian
     Eu = cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu))  # d u / d z
@@ -104,7 +144,7 @@ def interval_functions(model: Model, steps: int, name: str = "slew") -> Interval
         y = y + sum(w * k for w, k in zip(weights, ks))
         Y = Y + sum(w * K for w, K in zip(weights, Ks))
         stages.append(step)
-    JF = cs.Function(f"{name}_JF", [X, U, h], [y, Y], ["x", "u", "h"], ["x_next", "jac"])
+    JF = cs.Function(f"{name}_JF", [X, U, h, *pin], [y, Y], ["x", "u", "h", *pname], ["x_next", "jac"])
 
     # reverse sweep: the adjoint of each stage's output, and the Hessian of lam' F
     ybar = lam
@@ -120,8 +160,8 @@ def interval_functions(model: Model, steps: int, name: str = "slew") -> Interval
                 kbar[i - 1] = kbar[i - 1] + coef[i] * abar
             H = H + cs.mtimes([W.T, ode_hess(a, U, kbar[i]), W])
         ybar = y_adj
-    HF = cs.Function(f"{name}_HF", [X, U, h, lam], [cs.triu(H)], ["x", "u", "h", "lam"], ["hess"])
-    return IntervalFunctions(F, JF, HF, ode)
+    HF = cs.Function(f"{name}_HF", [X, U, h, lam, *pin], [cs.triu(H)], ["x", "u", "h", "lam", *pname], ["hess"])
+    return IntervalFunctions(F, JF, HF, ode0, shared)
 
 
 @dataclass(frozen=True)

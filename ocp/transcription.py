@@ -12,6 +12,13 @@ and wheel-speed limits and the node constraints' bounds are variable or constrai
 interval, node constraints), and :class:`MultipleShooting` keeps one per shape: a second solve with a
 new target, new limits or a new duration builds and compiles nothing.
 
+With ``MultipleShooting(params=ParamMode.VECTOR)`` (the shared NLP) the spacecraft's numbers are data
+too: the interval Functions are built from the parameter-vector model, the NLP parameter is
+[h, weight, p] with ``p = vscmg.model.params.pack(spacecraft)``, and the shape in the sentence above is
+the spacecraft's *shape* (device count and modes, gravity), not the spacecraft: one NLP and one
+compiled library serve, say, every skew angle of a pyramid. The default (``ParamMode.BAKED``) keeps
+the numbers as constants, one NLP per spacecraft.
+
 The NLP's derivatives are handed to IPOPT ready-made (``jac_g`` and ``hess_lag``): the interval
 Jacobians and Hessians of all intervals come from one mapped call each of the interval Functions,
 compiled C (the ``compiled`` backend) or the CasADi virtual machine (``casadi``), and are placed
@@ -26,6 +33,7 @@ every node's |sigma_i| is also bounded by :data:`SIGMA_BOUND`.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import sys
@@ -37,6 +45,7 @@ import numpy as np
 
 from vscmg.model.build import Model, build_model, model_initial_state
 from vscmg.model.layout import Layout
+from vscmg.model.params import ParamMode, n_params, pack
 from vscmg.sim.run import Backend
 
 from .attitude import EigenAxisPath, eigen_axis_path
@@ -88,7 +97,19 @@ class Transcription:
     hess_lag: cs.Function
     build_s: float  # seconds spent building the NLP (not compiling)
     compile_s: float  # seconds spent compiling (0 when the libraries came from the cache)
+    compiles: int = 0  # libraries compiled now (0 when they came from the cache, or on the VM)
+    libraries: tuple = ()  # folders of the compiled libraries in the cache (compiled backend)
     _solvers: dict = field(default_factory=dict)
+
+    @property
+    def shared(self) -> bool:
+        """Whether the spacecraft's numbers are an NLP parameter (one NLP per shape), not constants."""
+        return self.functions.shared
+
+    def parameters(self, problem: SlewProblem) -> np.ndarray:
+        """The NLP parameter vector of ``problem``: [h, wheel_torque_weight (, the spacecraft's p)]."""
+        head = [problem.interval, problem.wheel_torque_weight]
+        return np.concatenate([head, pack(problem.spacecraft)]) if self.shared else np.asarray(head, dtype=float)
 
     @property
     def layout(self) -> Layout:
@@ -139,7 +160,8 @@ class Transcription:
 
 
 def build_transcription(model: Model, problem: SlewProblem, backend: Backend, opt: str = "-O2",
-                        cache_dir=None, threads: int | None = None, notice=None) -> Transcription:
+                        cache_dir=None, threads: int | None = None, notice=None,
+                        native: bool = True) -> Transcription:
     """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs)."""
     t0 = time.perf_counter()
     lay = model.layout
@@ -156,17 +178,23 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
         cname = f"slewc_{_digest(*(cs.Function('c', [xs], [e]).serialize() for e in exprs))}"
         nodes = node_functions(exprs, xs, cname)
     compile_s = 0.0
+    compiles = 0
+    libraries = []
     t_build = time.perf_counter() - t0
     if backend is Backend.COMPILED:
         from .compiled import compile_functions
 
-        lib = compile_functions(fns.all(), name, cache_dir, opt, notice=notice)
+        lib = compile_functions(fns.all(), name, cache_dir, opt, native, notice=notice)
         compile_s += lib.seconds
+        compiles += int(not lib.reused)
+        libraries.append(lib.directory)
         f = lib.functions
-        fns = IntervalFunctions(f[fns.F.name()], f[fns.JF.name()], f[fns.HF.name()], fns.ode)
+        fns = IntervalFunctions(f[fns.F.name()], f[fns.JF.name()], f[fns.HF.name()], fns.ode, fns.shared)
         if nodes is not None:
-            lib = compile_functions(nodes.all(), nodes.C.name(), cache_dir, opt, notice=notice)
+            lib = compile_functions(nodes.all(), nodes.C.name(), cache_dir, opt, native, notice=notice)
             compile_s += lib.seconds
+            compiles += int(not lib.reused)
+            libraries.append(lib.directory)
             f = lib.functions
             nodes = NodeFunctions(f[nodes.C.name()], f[nodes.JC.name()], f[nodes.HC.name()], nodes.size)
     t1 = time.perf_counter()
@@ -176,8 +204,11 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
         return fn.map(count, "thread", threads) if threads > 1 else fn.map(count)
 
     w = cs.MX.sym("w", nz * N + nx)
-    p = cs.MX.sym("p", 2)  # [h, wheel_torque_weight]
+    shared = fns.shared
+    np_sc = n_params(model.shape) if shared else 0
+    p = cs.MX.sym("p", 2 + np_sc)  # [h, wheel_torque_weight (, the spacecraft's parameter vector)]
     h, weight = p[0], p[1]
+    psc = [p[2:]] if shared else []
     Z = cs.reshape(w[: nz * N], nz, N)
     Xk, Uk = Z[:nx, :], Z[nx:, :]
     XN = w[nz * N:]
@@ -185,8 +216,8 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     f = h * (cs.sumsqr(Uk[:n, :]) + weight * cs.sumsqr(Uk[n:, :]))
 
     # constraints: gaps, then the node constraints at x_1..x_N
-    x_next, jac = mapped(fns.JF, N)(Xk, Uk, h)
-    g_parts = [cs.vec(mapped(fns.F, N)(Xk, Uk, h) - Xnext)]
+    x_next, jac = mapped(fns.JF, N)(Xk, Uk, h, *psc)
+    g_parts = [cs.vec(mapped(fns.F, N)(Xk, Uk, h, *psc) - Xnext)]
     J_gap = cs.horzcat(cs.diagcat(*cs.horzsplit(jac, nz)), cs.MX(nx * N, nx))
     rows = [k * nx + i for k in range(N) for i in range(nx)]
     cols = [(k + 1) * nz + i for k in range(N) for i in range(nx)]
@@ -195,7 +226,7 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     lam_f = cs.MX.sym("lam_f")
     lam_g = cs.MX.sym("lam_g", nx * N + (nodes.size * N if nodes else 0))
     L_gap = cs.reshape(lam_g[: nx * N], nx, N)
-    H_blocks = cs.horzsplit(mapped(fns.HF, N)(Xk, Uk, h, L_gap), nz)
+    H_blocks = cs.horzsplit(mapped(fns.HF, N)(Xk, Uk, h, L_gap, *psc), nz)
     D = np.zeros(nz)
     D[nx:nx + n] = 2.0
     Dw = np.zeros(nz)
@@ -222,14 +253,18 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     hess_lag = cs.Function("hess_lag", [w, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
                            ["triu_hess_gamma_x_x"])
     t2 = time.perf_counter()
-    return Transcription(model, N, M, backend, fns, nodes, nlp, jac_g, hess_lag, t_build + (t2 - t1), compile_s)
+    return Transcription(model, N, M, backend, fns, nodes, nlp, jac_g, hess_lag, t_build + (t2 - t1), compile_s,
+                         compiles, tuple(libraries))
 
 
-def _shape_key(problem: SlewProblem, backend: Backend) -> tuple:
+def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED) -> tuple:
+    """What the NLP depends on: the spacecraft itself (baked), or only its shape (shared), with the
+    intervals, the RK4 steps, the node constraints' expressions and the backend."""
     xs = cs.SX.sym("x", problem.layout.nx)
     cons = tuple((c.name, cs.Function("c", [xs], [c.expression(xs, problem.spacecraft)]).serialize())
                  for c in problem.constraints)
-    return (problem.spacecraft, problem.intervals, problem.steps_per_interval, cons, backend)
+    sc = problem.spacecraft.shape if params is ParamMode.VECTOR else problem.spacecraft
+    return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend)
 
 
 def resolve(backend: Backend) -> Backend:
@@ -251,10 +286,22 @@ class MultipleShooting:
     optimisation level; ``cache_dir``: the build cache (default $VSCMG_CACHE_DIR or ~/.cache/vscmg);
     ``threads``: threads evaluating the intervals; ``ipopt``: extra IPOPT options; ``notice``: called
     with a message before a compile starts.
+
+    ``params``: how the spacecraft's numbers enter the NLP. ``ParamMode.BAKED`` (default): as constants
+    of the interval Functions, the fastest code, one NLP (and library) per spacecraft.
+    ``ParamMode.VECTOR`` (shared): the interval Functions are built from the parameter-vector model
+    and the numbers (``vscmg.model.params.pack``) are part of the NLP parameter, so one NLP and one
+    compiled library serve every spacecraft of the same shape (intervals, RK4 steps, node constraints):
+    a new spacecraft of that shape changes only the parameter value (for trades and sweeps).
+    ``native``: compile for this machine's CPU (``-march=native``; False for libraries shipped to
+    other machines).
     """
 
     def __init__(self, backend: Backend = Backend.AUTO, opt: str = "-O2", cache_dir=None,
-                 threads: int | None = None, ipopt: dict | None = None, notice=None):
+                 threads: int | None = None, ipopt: dict | None = None, notice=None,
+                 params: ParamMode | str = ParamMode.BAKED, native: bool = True):
+        self.params = ParamMode(params)
+        self.native = native
         self.backend = resolve(backend)
         self.opt = opt
         self.cache_dir = cache_dir
@@ -263,21 +310,30 @@ class MultipleShooting:
         self.notice = notice
         self._transcriptions: dict[tuple, Transcription] = {}
         self._models: dict = {}
+        self.compiles = 0  # libraries compiled by this method's builds (cache hits not counted)
+
+    @property
+    def shared(self) -> bool:
+        return self.params is ParamMode.VECTOR
 
     def model_of(self, problem: SlewProblem) -> Model:
+        """The model the NLP is built on: the spacecraft's baked model, or its shape's parameter-vector
+        model (whose ``p`` is the first spacecraft's; the NLP takes each problem's own)."""
         sc = problem.spacecraft
-        if sc not in self._models:
-            self._models[sc] = build_model(sc)
-        return self._models[sc]
+        key = sc.shape if self.shared else sc
+        if key not in self._models:
+            self._models[key] = build_model(sc, self.params)
+        return self._models[key]
 
     def transcribe(self, problem: SlewProblem) -> tuple[Transcription, bool]:
         """The problem's NLP and whether it was built now (False: reused)."""
-        key = _shape_key(problem, self.backend)
+        key = _shape_key(problem, self.backend, self.params)
         if key in self._transcriptions:
             return self._transcriptions[key], False
         tr = build_transcription(self.model_of(problem), problem, self.backend, self.opt, self.cache_dir,
-                                 self.threads, self.notice)
+                                 self.threads, self.notice, self.native)
         self._transcriptions[key] = tr
+        self.compiles += tr.compiles
         return tr, True
 
     @property
@@ -286,7 +342,10 @@ class MultipleShooting:
         return len(self._transcriptions)
 
     def start_state(self, problem: SlewProblem) -> np.ndarray:
-        return model_initial_state(self.model_of(problem), problem.spacecraft)
+        model = self.model_of(problem)
+        if self.shared:  # the shape's model, with this spacecraft's numbers
+            model = dataclasses.replace(model, p=pack(problem.spacecraft))
+        return model_initial_state(model, problem.spacecraft)
 
     def path(self, problem: SlewProblem) -> EigenAxisPath:
         return eigen_axis_path(problem.spacecraft.hub.sigma_BNInit, problem.sigma_BN_final)
@@ -341,7 +400,7 @@ class MultipleShooting:
         x0 = x0.copy()
         x0[problem.layout.sigma_BN] = path.sigma_start
         lbx, ubx, lbg, ubg = self.bounds(tr, problem, x0, path)
-        args = {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": [problem.interval, problem.wheel_torque_weight]}
+        args = {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": tr.parameters(problem)}
         if warm_start is not None:
             if guess is not None:
                 raise ValueError("give a guess or a warm start, not both")

@@ -61,6 +61,23 @@ def _representatives(sweep: Sweep, cases: list[Case]) -> dict[str, object]:
     return reps
 
 
+def _prepare_slews(sweep: Sweep, cases: list[Case], backend: str, cache_dir) -> tuple[dict, dict]:
+    """Compile the shared slew libraries once per problem shape of ``cases`` (bad cases are skipped:
+    they fail on their worker, with their message)."""
+    from vscmg.ocp import problem_from_dict
+
+    from . import slew
+
+    problems = []
+    for c in cases:
+        data, _ = sweep.case_tables(c.values)
+        try:
+            problems.append(problem_from_dict(data, f"{sweep.source} case {c.index}"))
+        except InputError:
+            continue
+    return slew.prepare(problems, backend, cache_dir)
+
+
 def _spacecraft_of(sweep: Sweep, tables: dict):
     if sweep.kind == "scenario":
         return scenario_from_dict(tables, f"{sweep.source} (model build)").spacecraft
@@ -76,11 +93,10 @@ def prepare_models(sweep: Sweep, cases: list[Case], backend: str = "auto",
     calls0, compiles0 = modelcache.COUNTER.calls, modelcache.COUNTER.compiles
     t0 = time.perf_counter()
     specs = {}
+    if sweep.kind == "slew":  # one shared NLP (and library) per problem shape: see .slew
+        specs, st = _prepare_slews(sweep, cases, backend, cache_dir)
+        return specs, {"backend": backend, **st, "prepare_s": time.perf_counter() - t0}
     reps = _representatives(sweep, cases)
-    if sweep.kind == "slew":  # the OCP builds (and caches) its own NLP per problem: see .slew
-        stats = {"backend": backend, "shapes": len(reps), "compile_calls": 0, "compiles": 0,
-                 "prepare_s": time.perf_counter() - t0}
-        return {}, stats
     for key, sc in reps.items():
         spec, _ = modelcache.prepare(sc, backend, cache_dir)
         specs[key] = spec

@@ -1,11 +1,16 @@
 """Slew cases: one solve of :mod:`vscmg.ocp` per case, through its public API.
 
-Each worker process keeps one :class:`vscmg.ocp.MultipleShooting` per backend, so an NLP is built once
-per problem shape in that process and reused by every later case of that shape (a new target, new
-limits or a new duration rebuild nothing). The OCP keys its NLP on the spacecraft itself (its numbers
-are constants of the interval functions), so cases that change the spacecraft (``pyramid.skew_deg``,
-any ``hub.`` or ``vscmg[i].`` key) each build their own NLP; its compiled code is cached on disk
-($VSCMG_CACHE_DIR) and found there by later runs. Single-threaded per worker: the sweep's parallelism
+Slew cases use the OCP's shared variant (``MultipleShooting(params=ParamMode.VECTOR)``): the interval
+functions are built from the parameter-vector model and the spacecraft's numbers are an NLP parameter,
+so one NLP and one compiled library serve every case of the same problem shape (spacecraft shape,
+intervals, RK4 steps per interval, node constraints), whatever its numbers (``pyramid.skew_deg``, any
+``hub.`` or ``vscmg[i].`` key), target, limits or duration.
+
+The client (:func:`prepare`) builds and compiles each problem shape's libraries once, portable (no
+``-march=native``), and ships them to the workers like the simulation models (:mod:`.modelcache`); a
+worker keeps one :class:`vscmg.ocp.MultipleShooting` per backend, whose first case of a shape finds
+the shipped library in the worker's cache (it compiles nothing) and builds the NLP once; every later
+case of that shape only sets the parameter value. Single-threaded per worker: the sweep's parallelism
 is the workers.
 
 Figures (``slew``): ``slew.status`` (IPOPT's), ``slew.success`` (1 or 0), ``slew.objective``,
@@ -19,6 +24,7 @@ kept.
 from __future__ import annotations
 
 import threading
+import time
 
 TIMING = ("slew.solve_s", "slew.construction_s", "slew.compile_s")
 
@@ -39,16 +45,60 @@ class SlewFailed(Exception):
         self.figures = figures
 
 
-def _method(store, backend: str):
+OPT = "-O2"
+NATIVE = False  # the libraries are shipped to the workers, which may run on other machines
+
+
+def new_method(backend: str, cache_dir=None):
+    """The sweep's slew method: the shared (parameter-vector) NLP, single-threaded, portable code."""
+    from vscmg.model.params import ParamMode
     from vscmg.ocp import MultipleShooting
     from vscmg.sim.run import Backend
 
+    return MultipleShooting(Backend.COMPILED if backend == "compiled" else Backend.CASADI, opt=OPT,
+                            cache_dir=cache_dir, threads=1, params=ParamMode.VECTOR, native=NATIVE)
+
+
+def _method(store, backend: str):
     with _lock:
         key = ("slew", backend)
         if key not in store._ocp:
-            store._ocp[key] = MultipleShooting(Backend.COMPILED if backend == "compiled" else Backend.CASADI,
-                                               threads=1)
+            store._ocp[key] = new_method(backend, store.cache_dir)
         return store._ocp[key]
+
+
+def prepare(problems, backend: str, cache_dir=None) -> tuple[dict, dict]:
+    """The client's one build (and compile) per problem shape of ``problems``.
+
+    Returns (specs to ship: key -> :class:`~.modelcache.ModelSpec` holding the compiled libraries'
+    files, stats: ``shapes``, ``compile_calls``, ``compiles``). On the CasADi VM nothing is compiled
+    or shipped.
+    """
+    from vscmg.ocp.transcription import _shape_key
+
+    from .modelcache import ModelSpec
+
+    method = new_method(backend, cache_dir)
+    specs: dict = {}
+    seen: set = set()
+    calls = 0
+    for problem in problems:
+        key = _shape_key(problem, method.backend, method.params)
+        if key in seen:
+            continue
+        seen.add(key)
+        if backend != "compiled":
+            continue
+        calls += 1
+        tr, _ = method.transcribe(problem)
+        files = {}
+        for folder in tr.libraries:
+            for f in sorted(folder.iterdir()):
+                if f.is_file():
+                    files[f"ocp/{folder.name}/{f.name}"] = f.read_bytes()
+        name = "slew:" + "+".join(folder.name for folder in tr.libraries)
+        specs[name] = ModelSpec(name, "compiled", name, files)
+    return specs, {"shapes": len(seen), "compile_calls": calls, "compiles": method.compiles}
 
 
 def slew_figures(task, store) -> dict:

@@ -169,8 +169,8 @@ def summary_text(sweep: Sweep, outcome) -> str:
                      f"({outcome.cases_per_s:.2f} cases/s)")
     if sweep.kind == "slew" and outcome.ran:
         built = sum(1 for r in rows if (r.get("slew.compile_s") or 0.0) > 0)
-        lines.append(f"  slew NLPs compiled in this run: {built} (vscmg.ocp builds one per spacecraft; the others "
-                     f"came from its cache or were reused)")
+        lines.append(f"  slew libraries compiled on the workers: {built} (one shared NLP per problem shape, "
+                     f"compiled once by the client and shipped)")
     if outcome.dropped:
         lines.append(f"  note: {outcome.dropped} row(s) of the old results file belong to no case of this sweep "
                      f"and were dropped")

@@ -263,3 +263,36 @@ figures = ["slew"]
     assert bad["status"] == "error" and "slew.duration: must be positive" in bad["error"]
     alone = run_alone(sw, sw.cases()[0], backend="casadi")
     assert result_part(ok) == result_part(alone)
+
+
+def test_a_slew_sweep_over_skew_angles_compiles_once(client, tmp_path):
+    """Three pyramid skews (one problem shape): the shared slew NLP is compiled once, on the client, and
+    shipped; no worker compiles (a fresh cache, coarse 20-interval grid)."""
+    pytest.importorskip("vscmg.ocp", reason="slew sweeps need vscmg.ocp")
+    from vscmg.codegen import compiler_available
+
+    if not compiler_available():
+        pytest.skip("no C compiler: nothing is compiled")
+    from conftest import ROOT
+
+    p = tmp_path / "skew.toml"
+    p.write_text(f'''problem = "{(ROOT / "examples" / "problems" / "slew_pyramid.toml").as_posix()}"
+[sweep.grid]
+"pyramid.skew_deg" = [50.0, 55.0, 60.0]
+"slew.intervals" = [20]
+"slew.steps_per_interval" = [2]
+[collect]
+figures = ["slew"]
+''')
+    sw = load_sweep(p)
+    res = run_sweep(sw, tmp_path / "r.csv", client=client, backend="compiled", progress=False,
+                    cache_dir=tmp_path / "cache")
+    st = res.stats
+    assert st["shapes"] == 1 and st["compile_calls"] == 1 and st["compiles"] == 1, st
+    assert [r["status"] for r in res.rows] == ["ok"] * 3, [r.get("error") for r in res.rows]
+    assert all(r["slew.compile_s"] == 0.0 for r in res.rows)  # the workers found the shipped library
+    objectives = [r["slew.objective"] for r in res.rows]
+    assert len(set(objectives)) == 3  # the skew reaches each case
+    # a second sweep of the same shape finds the library in the cache: nothing is compiled
+    _, again = prepare_models(sw, sw.cases(), "compiled", cache_dir=tmp_path / "cache")
+    assert again["shapes"] == 1 and again["compiles"] == 0
