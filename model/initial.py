@@ -6,18 +6,17 @@ The file gives the position and velocity of the total centre of mass C; the hub 
 
 from __future__ import annotations
 
+import casadi as cs
 import numpy as np
 
 from .layout import Layout
+from .linalg import dcm_BN
 from .params import Spacecraft
 
 
 def dcm_BN_numeric(sigma) -> np.ndarray:
-    """[BN] from an MRP (numbers)."""
-    s = np.asarray(sigma, dtype=float)
-    s2 = float(s @ s)
-    st = np.array([[0, -s[2], s[1]], [s[2], 0, -s[0]], [-s[1], s[0], 0]])
-    return np.eye(3) + (8 * st @ st - 4 * (1 - s2) * st) / (1 + s2) ** 2
+    """[BN] from an MRP, as numbers (the model's own :func:`vscmg.model.linalg.dcm_BN`)."""
+    return np.array(cs.evalf(dcm_BN(cs.SX(cs.DM(np.asarray(sigma, dtype=float))))), dtype=float)
 
 
 def initial_state(sc: Spacecraft, mass_properties) -> np.ndarray:

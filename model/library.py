@@ -52,12 +52,14 @@ def seed_spacecraft(modes: Mode | tuple[Mode, ...] = Mode.BALANCED, gravity: boo
     return Spacecraft(SEED_HUB, vs, MU_EARTH if gravity else None)
 
 
-def pyramid(n: int = 4, skew_deg: float = math.degrees(math.acos(1 / math.sqrt(3))),
-            mode: Mode = Mode.BALANCED, Omega: float = 4000 * math.pi / 30, radius: float = 0.5,
-            height: float = -0.3) -> Spacecraft:
-    """N devices spaced evenly in azimuth, gimbal axes tilted by the skew angle from the b3 axis."""
+def pyramid_geometry(n: int, skew_deg: float, radius: float = 0.5, height: float = -0.3):
+    """Per device (rGB_B, gsHat0_B, gtHat0_B, ggHat_B) of an N-device pyramid of skew angle ``skew_deg``.
+
+    Device i sits at azimuth 2 pi i / N, radius ``radius``, height ``height``; its gimbal axis is tilted
+    by the skew angle from b3 towards its radial direction; its spin axis at gamma = 0 is azimuthal.
+    """
     b = math.radians(skew_deg)
-    devs = []
+    out = []
     for i in range(n):
         a = 2 * math.pi * i / n
         e_r = np.array([math.cos(a), math.sin(a), 0.0])
@@ -65,8 +67,16 @@ def pyramid(n: int = 4, skew_deg: float = math.degrees(math.acos(1 / math.sqrt(3
         gg = math.sin(b) * e_r + math.cos(b) * np.array([0, 0, 1.0])
         gs = e_a
         gt = np.cross(gg, gs)
-        devs.append(seed_device(0, mode, rGB_B=tuple(radius * e_r + [0, 0, height]), gsHat0_B=tuple(gs),
-                                gtHat0_B=tuple(gt), ggHat_B=tuple(gg), Omega=Omega, gammaDot=0.0))
+        out.append((tuple(radius * e_r + [0, 0, height]), tuple(gs), tuple(gt), tuple(gg)))
+    return out
+
+
+def pyramid(n: int = 4, skew_deg: float = math.degrees(math.acos(1 / math.sqrt(3))),
+            mode: Mode = Mode.BALANCED, Omega: float = 4000 * math.pi / 30, radius: float = 0.5,
+            height: float = -0.3) -> Spacecraft:
+    """N devices spaced evenly in azimuth, gimbal axes tilted by the skew angle from the b3 axis."""
+    devs = [seed_device(0, mode, rGB_B=r, gsHat0_B=gs, gtHat0_B=gt, ggHat_B=gg, Omega=Omega, gammaDot=0.0)
+            for r, gs, gt, gg in pyramid_geometry(n, skew_deg, radius, height)]
     hub = Hub(mHub=750.0, r_BcB_B=(-0.0002, 0.0001, 0.1),
               IHubPntBc_B=((900.0, 0.0, 0.0), (0.0, 800.0, 0.0), (0.0, 0.0, 600.0)),
               r_CN_NInit=(0.0, 0.0, 0.0), v_CN_NInit=(0.0, 0.0, 0.0), sigma_BNInit=(0.0, 0.0, 0.0),

@@ -38,8 +38,10 @@ from typing import Any, Callable
 import casadi as cs
 import numpy as np
 
+from vscmg.model.bodies import device_frame
 from vscmg.model.layout import Layout
-from vscmg.model.params import CONDITIONING_FIELDS, Mode, Spacecraft
+from vscmg.model.params import CONDITIONING_FIELDS, Mode, Spacecraft, pack
+from vscmg.model.pview import ParamView
 from vscmg.model.scenario import InputError, Reader, parse_spacecraft, read_toml
 
 Vec3 = tuple[float, float, float]
@@ -86,17 +88,14 @@ class NodeConstraint:
 def gimbal_torque_axes(x, sc: Spacecraft):
     """A = [gtHat_1 ... gtHat_N] (3 x N, B components): the directions of the gimbal-rate torques.
 
-    gtHat = -sin(gamma) gsHat0 + cos(gamma) gtHat0 (docs/notation.md); works on SX and on numbers.
+    The frames are the model's (``vscmg.model.bodies.device_frame``); works on SX and on numbers.
     """
     lay = Layout(sc.shape)
     num = not isinstance(x, (cs.SX, cs.MX))
-    cols = []
-    for i, v in enumerate(sc.vscmgs):
-        g = x[lay.gamma][i]
-        s, c = (math.sin(g), math.cos(g)) if num else (cs.sin(g), cs.cos(g))
-        cols.append(-s * np.asarray(v.gsHat0_B) + c * np.asarray(v.gtHat0_B) if num
-                    else -s * cs.DM(v.gsHat0_B) + c * cs.DM(v.gtHat0_B))
-    return np.column_stack(cols) if num else cs.horzcat(*cols)
+    pv = ParamView(sc.shape, cs.SX(cs.DM(pack(sc))))
+    xs = cs.SX(cs.DM(np.asarray(x, dtype=float))) if num else x
+    A = cs.horzcat(*[device_frame(pv, i, xs[lay.gamma][i], 0).gtHat for i in range(sc.n)])
+    return np.array(cs.evalf(A), dtype=float) if num else A
 
 
 def manipulability(x, sc: Spacecraft):

@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from vscmg.model.library import pyramid_geometry
 from vscmg.model.params import Mode, Shape
 from vscmg.model.scenario import (HUB_KEYS, INTEGRATOR_KEYS, VSCMG_OPTIONAL, VSCMG_REQUIRED, InputError,
                                   read_toml)
@@ -161,19 +162,11 @@ def set_pyramid_skew(data: dict, skew_deg: float) -> None:
     the devices are kept from the base file (device 0's position).
     """
     devs = data["vscmg"]
-    n = len(devs)
     r0 = np.asarray(devs[0]["rGB_B"], dtype=float)
     radius, height = float(math.hypot(r0[0], r0[1])), float(r0[2])
-    b = math.radians(skew_deg)
-    for i, d in enumerate(devs):
-        a = 2 * math.pi * i / n
-        e_r = np.array([math.cos(a), math.sin(a), 0.0])
-        e_a = np.array([-math.sin(a), math.cos(a), 0.0])
-        gg = math.sin(b) * e_r + math.cos(b) * np.array([0.0, 0.0, 1.0])
-        gs = e_a
-        gt = np.cross(gg, gs)
-        d["rGB_B"] = (radius * e_r + np.array([0.0, 0.0, height])).tolist()
-        d["gsHat0_B"], d["gtHat0_B"], d["ggHat_B"] = gs.tolist(), gt.tolist(), gg.tolist()
+    for d, (r, gs, gt, gg) in zip(devs, pyramid_geometry(len(devs), skew_deg, radius, height)):
+        d["rGB_B"] = list(r)
+        d["gsHat0_B"], d["gtHat0_B"], d["ggHat_B"] = list(gs), list(gt), list(gg)
 
 
 # ---------------------------------------------------------------------------------------------------
