@@ -24,7 +24,6 @@ kept.
 from __future__ import annotations
 
 import threading
-import time
 
 TIMING = ("slew.solve_s", "slew.construction_s", "slew.compile_s")
 

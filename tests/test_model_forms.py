@@ -53,7 +53,6 @@ def test_non_axisymmetric_rotor_follows_seed_eq_17():
         w = x[lay.omega_BN_B]
         for i, v in enumerate(sc.vscmgs):
             g = x[lay.gamma][i]
-            gs = np.cos(g) * np.array(v.gsHat0_B) + np.sin(g) * np.array(v.gtHat0_B)
             gt = -np.sin(g) * np.array(v.gsHat0_B) + np.cos(g) * np.array(v.gtHat0_B)
             gg = np.array(v.ggHat_B)
             dropped = (gt @ w) * (gg @ w + x[lay.gammaDot][i]) * (v.IW3 - v.IW2)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import re
 
 import numpy as np
 import pytest
@@ -14,26 +13,10 @@ from vscmg.cli.main import main
 from vscmg.codegen import compiler_available
 
 from ocp_common import PROBLEM, TEST_OPT
+from toml_edit import edit
 
 BASE = PROBLEM.read_text()
 FAST = [f"--opt={TEST_OPT}", "--no-progress"]
-
-
-def edit(text: str, table: str, key: str, value: str | None, nth: int = 0) -> str:
-    """Set (or delete, value None) ``key`` in the nth ``[table]`` / ``[[table]]`` of ``text``."""
-    heads = [m for m in re.finditer(r"^\[\[?([a-z]+)\]\]?\s*$", text, flags=re.M) if m.group(1) == table]
-    start = heads[nth].end()
-    nxt = re.search(r"^\[", text[start:], flags=re.M)
-    end = start + nxt.start() if nxt else len(text)
-    body = text[start:end]
-    pat = re.compile(rf"^{re.escape(key)}\s*=.*$", flags=re.M)
-    if value is None:
-        body = pat.sub("", body, count=1)
-    elif pat.search(body):
-        body = pat.sub(f"{key} = {value}", body, count=1)
-    else:
-        body = f"\n{key} = {value}" + body
-    return text[:start] + body + text[end:]
 
 
 def run_cli(args: list[str]) -> tuple[int, str, str]:
