@@ -16,16 +16,10 @@ from vscmg.model.build import ModelOptions, build_model
 from vscmg.model.library import random_spacecraft
 from vscmg.model.params import Mode
 
+from states import random_states
+
 IDENTITY = ModelOptions(mutate=lambda name, expr: expr)  # selects the per-body form, changes nothing
 TOL = 1e-13  # both forms add the same terms in a different order: round-off of the largest term
-
-
-def random_states(rng, sc, lay, k):
-    for _ in range(k):
-        x = np.concatenate([[7e6, 1e5, -2e6], rng.normal(size=3) * 7e3, rng.uniform(-0.5, 0.5, 3),
-                            rng.normal(size=3) * 0.3, rng.uniform(-3, 3, sc.n), rng.normal(size=sc.n) * 0.3,
-                            rng.uniform(-500, 500, sc.n), rng.uniform(-3, 3, lay.n_theta)])
-        yield x, rng.normal(size=lay.nu) * 0.01
 
 
 def _rel(p, q):

@@ -20,6 +20,8 @@ from vscmg.model.build import build_model
 from vscmg.model.library import random_spacecraft
 from vscmg.model.params import Hub, Mode, ParamMode, Spacecraft, Vscmg
 
+from states import random_states
+
 HUB = Hub(mHub=100.0, r_BcB_B=(0.0, 0.0, 0.0), IHubPntBc_B=((10.0, 0, 0), (0, 20.0, 0), (0, 0, 30.0)),
           r_CN_NInit=(0, 0, 0), v_CN_NInit=(0, 0, 0), sigma_BNInit=(0, 0, 0), omega_BN_BInit=(0, 0, 0))
 DEV = Vscmg(mode=Mode.BALANCED, rGB_B=(0.0, 0.0, 0.0), gsHat0_B=(1.0, 0, 0), gtHat0_B=(0, 1.0, 0),
@@ -61,11 +63,7 @@ def test_vector_build_equals_baked_build(mode):
     sc = random_spacecraft(rng, 3, mode, gravity=True)
     baked, vec = build_model(sc), build_model(sc, ParamMode.VECTOR)
     lay = baked.layout
-    for _ in range(20):
-        x = np.concatenate([[7e6, 1e5, -2e6], rng.normal(size=3) * 7e3, rng.uniform(-0.5, 0.5, 3),
-                            rng.normal(size=3) * 0.1, rng.uniform(-3, 3, sc.n), rng.normal(size=sc.n) * 0.1,
-                            rng.uniform(-500, 500, sc.n), rng.uniform(-3, 3, lay.n_theta)])
-        u = rng.normal(size=lay.nu) * 0.01
+    for x, u in random_states(rng, sc, lay, 20, rate=0.1):
         for name in ("mass_matrix", "accel", "xdot", "energy"):
             args = (x,) if name in ("mass_matrix", "energy") else (x, u)
             a = baked.call(name, *args)

@@ -19,17 +19,15 @@ def test_identity_mutation_gives_the_same_model():
     give the production model's numbers to round-off (1e-13 of the largest entry)."""
     import numpy as np
 
+    from states import random_states
+
     rng = np.random.default_rng(1)
     for mode in Mode:
         sc = seed_spacecraft(mode, gravity=True)
         plain = build_model(sc, ParamMode.VECTOR)
         hooked = build_model(sc, ParamMode.VECTOR, ModelOptions(mutate=lambda n, e: e))
         lay = plain.layout
-        for _ in range(10):
-            x = np.concatenate([[7e6, 1e5, -2e6], rng.normal(size=3) * 7e3, rng.uniform(-0.5, 0.5, 3),
-                                rng.normal(size=3) * 0.3, rng.uniform(-3, 3, sc.n), rng.normal(size=sc.n) * 0.3,
-                                rng.uniform(-500, 500, sc.n), rng.uniform(-3, 3, lay.n_theta)])
-            u = rng.normal(size=lay.nu) * 0.01
+        for x, u in random_states(rng, sc, lay, 10):
             for name, args in (("mass_matrix", (x,)), ("rhs", (x, u))):
                 p, q = np.array(plain.call(name, *args)), np.array(hooked.call(name, *args))
                 assert np.abs(p - q).max() <= 1e-13 * np.abs(q).max(), (mode, name)
