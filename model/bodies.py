@@ -14,10 +14,11 @@ Frames (REFERENCE.md, seed Figure 1):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as cs
 
-from .linalg import tilde
+from .linalg import symmetric, tilde
 from .params import Mode
 from .pview import ParamView
 
@@ -56,6 +57,26 @@ class Body:
     omegaPrime_vel: cs.SX
     device: int | None
     fixed_third_axis: bool = False  # E's third column is fixed in B (ggHat of the gimbal frame)
+    omegaPrime_gdd_E: tuple = (0, 0, 0)  # omegaPrime_gdd in E components (exact: the frames are known)
+    omegaPrime_odd_E: tuple = (0, 0, 0)  # omegaPrime_odd in E components
+    gammaDot: object = 0  # the device's rates: omega_rel = gammaDot omegaPrime_gdd + Omega omegaPrime_odd
+    Omega: object = 0
+
+    def inertia_times_E(self, c) -> cs.SX:
+        """I_c v for v given by its E components c: E (J c) (no projection onto E needed)."""
+        Jc = self.J_E @ cs.vertcat(*c)
+        E = self.frame_B
+        return sum((Jc[k] * E[:, k] for k in range(3)), cs.SX.zeros(3))
+
+    @cached_property
+    def I_omegaPrime_gdd(self) -> cs.SX:
+        """[I_c] omegaPrime_gdd: the angular-momentum column of gammaDDot (seed eq. 27)."""
+        return self.inertia_times_E(self.omegaPrime_gdd_E)
+
+    @cached_property
+    def I_omegaPrime_odd(self) -> cs.SX:
+        """[I_c] omegaPrime_odd: the angular-momentum column of OmegaDot (seed eq. 27)."""
+        return self.inertia_times_E(self.omegaPrime_odd_E)
 
     def inertia_times(self, v: cs.SX) -> cs.SX:
         """I_c v = E (J (E^T v)), without forming I_c in B (the same maths, fewer operations).
@@ -82,8 +103,33 @@ class Body:
 
     @property
     def I_c_B(self) -> cs.SX:
-        """Inertia about the centre of mass, in B."""
-        return self.frame_B @ self.J_E @ self.frame_B.T
+        """Inertia about the centre of mass, in B: E J E^T, its six distinct entries formed once.
+
+        The same cases as :meth:`inertia_times`: for J diagonal, sum_k J_k e_k e_k^T, or, with the fixed
+        third axis, J2 1 + (J3 - J2) e3 e3^T + (J1 - J2) e1 e1^T; for the axisymmetric rotor with J13,
+        J2 1 + (J1 - J2) e1 e1^T + J13 (e1 e3^T + e3 e1^T).
+        """
+        E, J = self.frame_B, self.J_E
+        if self.device is None:
+            return J
+        e1, e2, e3 = E[:, 0], E[:, 1], E[:, 2]
+        off = [J[i, j] for i in range(3) for j in range(3) if i != j]
+        if all(x.is_zero() for x in off):
+            if self.fixed_third_axis:
+                def entry(r, c):
+                    return (J[1, 1] if r == c else 0) + (J[2, 2] - J[1, 1]) * e3[r] * e3[c] \
+                        + (J[0, 0] - J[1, 1]) * e1[r] * e1[c]
+            else:
+                def entry(r, c):
+                    return J[0, 0] * e1[r] * e1[c] + J[1, 1] * e2[r] * e2[c] + J[2, 2] * e3[r] * e3[c]
+        elif (J[0, 1].is_zero() and J[1, 2].is_zero() and J[1, 1].is_constant() and J[2, 2].is_constant()
+                and float(J[1, 1]) == float(J[2, 2])):
+            def entry(r, c):
+                return (J[1, 1] if r == c else 0) + (J[0, 0] - J[1, 1]) * e1[r] * e1[c] \
+                    + J[0, 2] * (e1[r] * e3[c] + e3[r] * e1[c])
+        else:
+            return E @ J @ E.T
+        return symmetric({(r, c): entry(r, c) for r in range(3) for c in range(r, 3)})
 
     @property
     def IPrime_c_B(self) -> cs.SX:
@@ -157,7 +203,8 @@ def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, the
     rGcPrime = gammaDot * dGc_dgamma
     rGcPP = gammaDot * (ggt @ rGcPrime)  # seed: m_G gammaDot [gg~] r'_GcB
     gimbal = Body(f"gimbal[{i}]", mG, rGc, dGc_dgamma, z3,
-                  rGcPrime, rGcPP, f.dcm_BG, IG_G, gammaDot * gg, gammaDot * gg, gg, z3, z3, i, True)
+                  rGcPrime, rGcPP, f.dcm_BG, IG_G, gammaDot * gg, gammaDot * gg, gg, z3, z3, i, True, (0, 0, 1),
+                  (0, 0, 0), gammaDot, Omega)
 
     if mode is Mode.JITTER_FULLY_COUPLED:
         d, l, L, J13 = pv.dev(i, "U_s") / mW, pv.dev(i, "l"), pv.dev(i, "L"), pv.dev(i, "U_d")
@@ -172,14 +219,16 @@ def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, the
         rWcPP = ((2 * d * gammaDot * Omega * f.sin_theta - l * gammaDot ** 2) * gs
                  - d * gammaDot ** 2 * f.cos_theta * gt - d * Omega ** 2 * w2)
         frame_rate = gammaDot * gg + Omega * gs  # W turns relative to B
+        gg_E = (0, f.sin_theta, f.cos_theta)  # ggHat = s(theta) w2Hat + c(theta) w3Hat
     else:
         IW_E = cs.diag(cs.vertcat(IW1, IW2, IW3))
         wheel_frame = f.dcm_BG
         rWcG = z3
         dW_dgamma, dW_dtheta, rWcPrime, rWcPP = z3, z3, z3, z3
         frame_rate = gammaDot * gg  # the axisymmetric wheel's inertia turns with the gimbal only
+        gg_E = (0, 0, 1)
     omega_WB = gammaDot * gg + Omega * gs
     # (gammaDot gg + Omega gs)' = gammaDDot gg + OmegaDot gs + Omega gammaDot gt
     wheel = Body(f"wheel[{i}]", mW, rGB + rWcG, dW_dgamma, dW_dtheta, rWcPrime, rWcPP, wheel_frame, IW_E,
-                 frame_rate, omega_WB, gg, gs, Omega * gammaDot * gt, i)
+                 frame_rate, omega_WB, gg, gs, Omega * gammaDot * gt, i, False, gg_E, (1, 0, 0), gammaDot, Omega)
     return gimbal, wheel

@@ -109,8 +109,7 @@ def symbolic_expressions(shape: Shape, x: cs.SX, u: cs.SX, p: cs.SX,
                                    mutate=options.mutate)
     if options.mutate is not None:
         M, f = options.mutate("M", M), options.mutate("f", f)
-    D, LT, perm = cs.ldl(M)
-    a = cs.ldl_solve(f, D, LT, perm)
+    a = eom.solve_accelerations(M, f, shape.n)
     a_bs, bs = eom.back_substitution_system(M, f, shape.n, options.mutate)
     n = shape.n
 

@@ -14,6 +14,12 @@ def tilde(v):
     )
 
 
+def symmetric(upper: dict) -> cs.SX:
+    """The symmetric matrix with the entries ``upper[(r, c)]``, r <= c (each expression used twice)."""
+    n = 1 + max(c for _, c in upper)
+    return cs.vertcat(*[cs.horzcat(*[upper[min(r, c), max(r, c)] for c in range(n)]) for r in range(n)])
+
+
 def cross(a, b):
     return cs.cross(a, b)
 
@@ -35,3 +41,4 @@ def axis_rotation(a, b, angle):
     """(cos, sin) rotation of the pair (a, b) about a x b: returns (a', b')."""
     c, s = cs.cos(angle), cs.sin(angle)
     return c * a + s * b, -s * a + c * b
+
