@@ -3,6 +3,7 @@
     python bench/bench_codegen.py            # everything but the 8-device Jacobian build (~3 min)
     python bench/bench_codegen.py --full     # also the 8-device build with Jacobians (~2 more min)
     python bench/bench_codegen.py --json out.json
+    python bench/bench_codegen.py --skip build size --cases pyramid4_fully_coupled   # one speed case
 
 1. Speed. For the four seed scenarios and a 4-device fully coupled pyramid: the best time per step
    over several repeats of (a) the compiled step through the C API (bench/bench_step.c: the scenario's
@@ -104,9 +105,11 @@ def basilisk_time_per_step(scn: Scenario, steps: int, repeats: int) -> float | N
     return min(time_per_step(scn.spacecraft, scn.integrator.dt, steps) for _ in range(repeats)) * 1e9
 
 
-def speed(repeats: int) -> list[dict]:
+def speed(repeats: int, only: list[str] | None = None) -> list[dict]:
     rows = []
     for scn in cases():
+        if only and scn.name not in only:
+            continue
         steps = 20000 if scn.spacecraft.n <= 3 else 10000
         row = {"case": scn.name, "devices": scn.spacecraft.n,
                "modes": sorted({d.mode.value for d in scn.spacecraft.vscmgs}),
@@ -191,13 +194,14 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json", type=Path, help="write all numbers here")
     ap.add_argument("--skip", nargs="*", default=[], choices=["speed", "build", "size"])
+    ap.add_argument("--cases", nargs="*", choices=list(FLOORS), help="only these speed cases")
     args = ap.parse_args(argv)
     if find_compiler() is None:
         print("no C compiler found", file=sys.stderr)
         return 1
     out = {}
     if "speed" not in args.skip:
-        out["speed"] = speed(args.repeats)
+        out["speed"] = speed(args.repeats, args.cases)
     if "build" not in args.skip:
         out["build"] = build_times([1, 4, 8], [1, 4, 8] if args.full else [1, 4])
     if "size" not in args.skip:

@@ -145,12 +145,24 @@ def _library_name(model: Model) -> str:
     return f"vscmg_{model.hash[:8]}"
 
 
+@functools.lru_cache(maxsize=None)
+def generator_digest() -> str:
+    """Digest of the code generator's own sources (this package's .py files and the C API), so that a
+    changed generator never reuses a library built by an earlier one under the same version number."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for f in sorted([*here.glob("*.py"), *(here / "c").glob("*.[ch]")]):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def build_key(model: Model, flags: list[str], cc: str, opts: Options) -> str:
     record = {
         "model": model.hash, "flags": flags, "cc": cc, "cc_version": compiler_version(cc),
         "march": native_arch(cc) if "-march=native" in flags else None,
         "casadi": cs.__version__, "vscmg": vscmg.__version__, "format": FORMAT_VERSION,
-        "options": opts.as_dict(),
+        "generator": generator_digest(), "options": opts.as_dict(),
     }
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import casadi as cs
 
-from vscmg.model.build import Model
+from vscmg.model.build import Model, rk4_increment
 from vscmg.model.layout import Layout
 from vscmg.model.params import ParamMode, param_names
 
@@ -108,7 +108,7 @@ SUMMARIES = {
     "mass_properties": "mass, centre of mass and inertia of the whole spacecraft and their rates",
     "mass_matrix": "the mass matrix M of the equations of motion M a = f",
     "rhs": "the right-hand side f of M a = f",
-    "accel": "generalised accelerations a = M^-1 f by a sparse LDL^T factorisation (fill-reducing order)",
+    "accel": "generalised accelerations a = M^-1 f by a sparse LDL^T factorisation (devices first: no fill)",
     "accel_backsub": "generalised accelerations by the seed's back-substitution (a 6x6 hub solve)",
     "backsub_matrices": "the seed's back-substitution system for the hub accelerations",
     "xdot": "state derivative",
@@ -184,18 +184,32 @@ class _Expressions:
 
 
 def _derived(model: Model) -> dict[str, _Expressions]:
-    """The functions built here from the model's ones, as expressions: the increment
-    rk4_step(x, ...) - x (SX folds (x + d) - x to d) and the Jacobians of xdot."""
+    """The functions built here from the model's ones, as SX expressions: the increment
+    (:func:`vscmg.model.build.rk4_increment`, the reference of the generated one) and the Jacobians of
+    xdot."""
     xd = model["xdot"]
     ins = xd.sx_in()
     xdot = xd.call(ins)[0]
     step = model["rk4_step"]
     sins = step.sx_in()
+    dx = rk4_increment(xd, model["condition"], model.layout, sins[0], sins[1], sins[2], sins[3:])
     return {
-        INCREMENT: _Expressions(sins, [step.call(sins)[0] - sins[0]], step.name_in(), ["dx"]),
+        INCREMENT: _Expressions(sins, [dx], step.name_in(), ["dx"]),
         JACOBIAN: _Expressions(ins, [cs.jacobian(xdot, ins[0]), cs.jacobian(xdot, ins[1])], xd.name_in(),
                                ["dxdot_dx", "dxdot_du"]),
     }
+
+
+def _increment_calling(model: Model, c_name: str, xdot: cs.Function, condition: cs.Function) -> cs.Function:
+    """The RK4 increment as an MX Function that calls the generated ``xdot`` (and ``condition``) C
+    functions: the C holds the state derivative's code once and runs it four times. Inlined, the four
+    evaluations are four copies of it (135 KB of machine code for a 4-device fully coupled step, more
+    than the instruction caches hold); called, one 36 KB copy that stays hot: the step runs in half the
+    time, with the same operations in the same order."""
+    step = model["rk4_step"]
+    ins = [cs.MX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(step.n_in())]
+    dx = rk4_increment(xdot, condition, model.layout, ins[0], ins[1], ins[2], ins[3:])
+    return cs.Function(c_name, ins, [dx], step.name_in(), ["dx"])
 
 
 def _argument(name: str, sp: cs.Sparsity) -> Argument:
@@ -228,16 +242,17 @@ def generated_functions(model: Model, name: str, jacobians: bool = True,
     """
     check_name(name)
     derived = _derived(model)
-    increment = derived[INCREMENT].function(f"{name}_{INCREMENT}", dense=True)
+    for_c = {q: _for_c(ref, f"{name}_{q}") for q, ref in model.functions.items() if q != "rk4_step"}
+    increment = _increment_calling(model, f"{name}_{INCREMENT}", for_c["xdot"], for_c["condition"])
+    increment_ref = derived[INCREMENT].function(INCREMENT)
+    n_increment = increment_ref.n_instructions()  # scalar operations (the MX Function counts calls)
     built = []
     for q, ref in model.functions.items():
         if q == "rk4_step":
-            built.append((q, ref, _sum_with_state(increment, f"{name}_{q}", ref),
-                          increment.n_instructions() + model.layout.nx))
+            built.append((q, ref, _sum_with_state(increment, f"{name}_{q}", ref), n_increment + model.layout.nx))
         else:
-            fn = _for_c(ref, f"{name}_{q}")
-            built.append((q, ref, fn, fn.n_instructions()))
-    built.append((INCREMENT, derived[INCREMENT].function(INCREMENT), increment, increment.n_instructions()))
+            built.append((q, ref, for_c[q], for_c[q].n_instructions()))
+    built.append((INCREMENT, increment_ref, increment, n_increment))
     if jacobians:
         jac = derived[JACOBIAN].function(f"{name}_{JACOBIAN}", dense=True)
         built.append((JACOBIAN, derived[JACOBIAN].function(JACOBIAN), jac, jac.n_instructions()))

@@ -44,7 +44,7 @@ API_FILES = ("vscmg_api.h", "vscmg_api.c")
 API_FUNCTIONS = ("rk4_increment", "energy")
 """Generated functions the API calls: its work arrays are sized for the larger of the two."""
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 """Bumped whenever the generated text changes for the same model (part of the build cache key)."""
 
 FLOAT_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",

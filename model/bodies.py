@@ -59,8 +59,6 @@ class Body:
     fixed_third_axis: bool = False  # E's third column is fixed in B (ggHat of the gimbal frame)
     omegaPrime_gdd_E: tuple = (0, 0, 0)  # omegaPrime_gdd in E components (exact: the frames are known)
     omegaPrime_odd_E: tuple = (0, 0, 0)  # omegaPrime_odd in E components
-    gammaDot: object = 0  # the device's rates: omega_rel = gammaDot omegaPrime_gdd + Omega omegaPrime_odd
-    Omega: object = 0
 
     def inertia_times_E(self, c) -> cs.SX:
         """I_c v for v given by its E components c: E (J c) (no projection onto E needed)."""
@@ -203,8 +201,7 @@ def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, the
     rGcPrime = gammaDot * dGc_dgamma
     rGcPP = gammaDot * (ggt @ rGcPrime)  # seed: m_G gammaDot [gg~] r'_GcB
     gimbal = Body(f"gimbal[{i}]", mG, rGc, dGc_dgamma, z3,
-                  rGcPrime, rGcPP, f.dcm_BG, IG_G, gammaDot * gg, gammaDot * gg, gg, z3, z3, i, True, (0, 0, 1),
-                  (0, 0, 0), gammaDot, Omega)
+                  rGcPrime, rGcPP, f.dcm_BG, IG_G, gammaDot * gg, gammaDot * gg, gg, z3, z3, i, True, (0, 0, 1))
 
     if mode is Mode.JITTER_FULLY_COUPLED:
         d, l, L, J13 = pv.dev(i, "U_s") / mW, pv.dev(i, "l"), pv.dev(i, "L"), pv.dev(i, "U_d")
@@ -230,5 +227,6 @@ def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, the
     omega_WB = gammaDot * gg + Omega * gs
     # (gammaDot gg + Omega gs)' = gammaDDot gg + OmegaDot gs + Omega gammaDot gt
     wheel = Body(f"wheel[{i}]", mW, rGB + rWcG, dW_dgamma, dW_dtheta, rWcPrime, rWcPP, wheel_frame, IW_E,
-                 frame_rate, omega_WB, gg, gs, Omega * gammaDot * gt, i, False, gg_E, (1, 0, 0), gammaDot, Omega)
+                 frame_rate, omega_WB, gg, gs, Omega * gammaDot * gt, i,
+                 mode is not Mode.JITTER_FULLY_COUPLED, gg_E, (1, 0, 0))
     return gimbal, wheel

@@ -121,6 +121,26 @@ def symbolic_expressions(shape: Shape, x: cs.SX, u: cs.SX, p: cs.SX,
             "u_applied": condition(pv, shape, s, u)}
 
 
+def rk4_sum(xdot: cs.Function, x, u_applied, dt, pin: list):
+    """dt/6 (k1 + 2 k2 + 2 k3 + k4) of the classical RK4 step, commands held (SX or MX arguments)."""
+    k1 = xdot(x, u_applied, *pin)
+    k2 = xdot(x + dt / 2 * k1, u_applied, *pin)
+    k3 = xdot(x + dt / 2 * k2, u_applied, *pin)
+    k4 = xdot(x + dt * k3, u_applied, *pin)
+    return dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def rk4_increment(xdot: cs.Function, condition: cs.Function, lay: Layout, x, u, dt, pin: list):
+    """x_next - x of ``rk4_step`` without cancellation (SX or MX arguments; Functions called, not
+    rebuilt): the RK4 sum itself, and for sigma_BN, when the step ends on the shadow set,
+    -sigma/|sigma|^2 - x (the same numbers as rk4_step's, x_next = x + dx to within an ulp)."""
+    d = rk4_sum(xdot, x, condition(x, u, *pin), dt, pin)
+    sig = lay.sigma_BN
+    sg = x[sig] + d[sig]
+    s2 = cs.dot(sg, sg)
+    return cs.vertcat(d[:sig.start], cs.if_else(s2 > 1, -sg / s2 - x[sig], d[sig]), d[sig.stop:])
+
+
 def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
                 options: ModelOptions = ModelOptions()) -> Model:
     """The symbolic model of ``sc`` (numbers baked in, or a parameter vector for its shape)."""
@@ -140,12 +160,7 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
 
     pin = [] if param_mode is ParamMode.BAKED else [p]
     xdot_fun = cs.Function("xdot_x", [x, u, *pin], [ex["xdot"]])
-    ua = ex["u_applied"]
-    k1 = xdot_fun(x, ua, *pin)
-    k2 = xdot_fun(x + dt / 2 * k1, ua, *pin)
-    k3 = xdot_fun(x + dt / 2 * k2, ua, *pin)
-    k4 = xdot_fun(x + dt * k3, ua, *pin)
-    xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    xn = x + rk4_sum(xdot_fun, x, ex["u_applied"], dt, pin)
     sg = xn[lay.sigma_BN]
     s2 = cs.dot(sg, sg)
     xn[lay.sigma_BN] = cs.if_else(s2 > 1, -sg / s2, sg)  # MRP shadow set after the step

@@ -13,7 +13,18 @@ seed's terms (all vectors in B components):
 * each gimbal, moments of gimbal and wheel about G along ggHat (seed eq. 29; eq. 16),
 * each wheel, moments of the wheel about its spin axis along gsHat (seed eq. 37; eq. 17).
 
-Each body's contribution is written once (:func:`_body_terms`) from its centre-of-mass acceleration
+Two forms of the same equations:
+
+* the production build (:func:`mass_matrix_and_rhs` without a hook): M written out entry by entry
+  (:func:`mass_matrix_seed_form`: hub block from m_sc, c and [I_sc,B], each device's columns from its
+  partial velocities) and f at zero accelerations (:func:`rhs_seed_form`): the hub and the balanced
+  devices lumped as the seed does (eqs. 14-17), each fully coupled device worked in its gimbal frame's
+  components (:class:`CoupledDevice`, :func:`coupled_device_mass`, :func:`coupled_device_bias`);
+* the per-body Newton-Euler form (:func:`residual`), which the verification hooks reach term by term;
+  tests/test_model_forms.py shows the two agree to round-off.
+
+In the per-body form each body's contribution is written once (:func:`_body_terms`) from its
+centre-of-mass acceleration
   rDDot_c = rDDot + omegaDot x r + w x (w x r) + 2 w x r' + dr/dgamma gammaDDot + dr/dtheta OmegaDot
             + r''_vel
 and its angular-momentum rate
@@ -28,7 +39,7 @@ m_sc as in seed eq. 19), so M = [[m I, -m c~, U_r, V_r], [m c~, I_sc, U_w, V_w],
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as cs
 
@@ -131,7 +142,7 @@ def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX], mutate
     return External(F, L, g_B)
 
 
-def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int, mutate=None, merged: bool = False):
+def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int, mutate=None):
     """Centre-of-mass acceleration and angular-momentum rate of body b, linear in the accelerations.
 
     ``mutate`` (test-only) sees each term as "<term>:<body>", term one of acc.euler, acc.centripetal,
@@ -152,9 +163,6 @@ def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int, mutate=None, mer
             + b.omegaPrime_odd * a["OmegaDot"][b.device]
     # [I]' w_b = w_E x (I w_b) - I (w_E x w_b), with I applied in its own frame (J constant there)
     Iwb = b.inertia_times(wb)
-    if merged:  # the same sum with one product by I fewer (no hook can reach the parts)
-        return acc, cs.cross(b.frame_rate + w, Iwb) \
-            + b.inertia_times(a["omegaDot"] + wrel_prime - cs.cross(b.frame_rate, wb))
     Iprime_wb = cs.cross(b.frame_rate, Iwb) - b.inertia_times(cs.cross(b.frame_rate, wb))
     hdot = H("hdot.Iprime", Iprime_wb) + H("hdot.inertia", b.inertia_times(a["omegaDot"] + wrel_prime)) \
         + H("hdot.gyro", cs.cross(w, Iwb))
@@ -291,6 +299,41 @@ def coupled_device(pv: ParamView, i: int, s: State) -> CoupledDevice:
                          JG, (d_("IW1"), d_("IW2"), d_("IW3"), d_("U_d")))
 
 
+def coupled_device_inertia(c: CoupledDevice) -> tuple:
+    """The device's mass, first moment about B and inertia about B (B components; seed eqs. 3-5).
+
+    About G in G components K = [I_G] + m_G (|rho|^2 1 - rho rho^T) + [I_W] + m_W (|rho_W|^2 1 - ...),
+    with [I_W] = IW2 1 + (IW1 - IW2) e1 e1^T + (IW3 - IW2) w3 w3^T + IW13 (e1 w3^T + w3 e1^T); turned
+    into B once (entries g_r . K g_c, g_r the rows of [gs gt gg]), then moved to B with sigma = sum m rho:
+      I = G K G^T + m (|r_GB|^2 1 - r_GB r_GB^T) + 2 (r_GB . sigma) 1 - (r_GB sigma^T + sigma r_GB^T).
+    """
+    I1, I2, I3, I13 = c.JW
+    ct, st = c.frame.cos_theta, c.frame.sin_theta
+    w3 = (0, -st, ct)
+    e1 = (1, 0, 0)
+    rG, rW = c.rho_G, c.rho_W
+    r2G, r2W = cs.dot(rG, rG), cs.dot(rW, rW)
+    K = {}
+    for i in range(3):
+        for j in range(i, 3):
+            K[i, j] = c.JG[i, j] + (I1 - I2) * e1[i] * e1[j] + (I3 - I2) * w3[i] * w3[j] \
+                + I13 * (e1[i] * w3[j] + w3[i] * e1[j]) \
+                + ((c.mG * r2G + c.mW * r2W + I2) if i == j else 0) - c.mG * rG[i] * rG[j] - c.mW * rW[i] * rW[j]
+    K = symmetric(K)
+    G = c.frame.dcm_BG
+    KG = [K @ G[k, :].T for k in range(3)]
+    sig = c.toB(c.mG * rG + c.mW * rW)
+    m = c.mG + c.mW
+    r = c.rGB_B
+    rs = 2 * cs.dot(r, sig)
+    upper = {}
+    for i in range(3):
+        for j in range(i, 3):
+            upper[i, j] = cs.dot(G[i, :].T, KG[j]) + m * ((cs.dot(r, r) if i == j else 0) - r[i] * r[j]) \
+                + (rs if i == j else 0) - (r[i] * sig[j] + sig[i] * r[j])
+    return m, m * r + sig, symmetric(upper)
+
+
 def coupled_device_mass(c: CoupledDevice) -> tuple:
     """The device's columns of M (in B; eqs. 25 and 27's coefficients of gammaDDot and OmegaDot) and its
     2x2 block (eqs. 29 and 37): (col_g, col_O, M_gg, M_gO, M_OO), each column [translation; rotation
@@ -356,6 +399,7 @@ def coupled_device_bias(c: CoupledDevice, i: int, s: State, u: cs.SX, g_B: cs.SX
 
 
 def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: list[Body],
+                  coupled: dict[int, CoupledDevice], mass_moments: tuple,
                   gimbal_gravity_of_wheel: bool = False) -> cs.SX:
     """f of M a = f in the seed's lumped form (the production build; the same equations as
     :func:`residual`, whose value at a = 0 is -f).
@@ -372,7 +416,8 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: list[Body
     n = shape.n
     z3 = cs.SX.zeros(3)
     a0 = {"rDDot": z3, "omegaDot": z3, "gammaDDot": cs.SX.zeros(n), "OmegaDot": cs.SX.zeros(n)}
-    ext = external(pv, shape, s, mass_properties(bl))
+    m_sc, S_sc, _ = mass_moments
+    ext = external(pv, shape, s, {"m_sc": m_sc, "c_B": S_sc / m_sc})
     w = s.omega_BN_B
     hub = bl[0]
     pts = [(hub.mass, hub.r_cB_B)]  # point masses fixed in B; a balanced device's gimbal and wheel lump at G
@@ -383,8 +428,8 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: list[Body
     for i, mode in enumerate(shape.modes):
         bg, bw = bl[1 + 2 * i], bl[2 + 2 * i]
         if mode is Mode.JITTER_FULLY_COUPLED:
-            force, moment, g_row, w_row = coupled_device_bias(coupled_device(pv, i, s), i, s, u, ext.g_B, n,
-                                                              shape.gravity, gimbal_gravity_of_wheel)
+            force, moment, g_row, w_row = coupled_device_bias(coupled[i], i, s, u, ext.g_B, n, shape.gravity,
+                                                              gimbal_gravity_of_wheel)
             trans -= force
             rot -= moment
         else:
@@ -402,7 +447,34 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: list[Body
     return cs.vertcat(trans, rot, *gim, *whl)
 
 
-def mass_matrix_seed_form(pv: ParamView, shape: Shape, s: State, bl: list[Body]) -> cs.SX:
+def _lumped(shape: Shape, bl: list[Body]) -> list[Body]:
+    """The bodies with each balanced or simple-jitter device's gimbal and wheel as one: both sit at G
+    with their inertias diagonal in the gimbal frame, so [I_V] = [I_G] + [I_W] (seed eq. 15)."""
+    out = [bl[0]]
+    for i, mode in enumerate(shape.modes):
+        bg, bw = bl[1 + 2 * i], bl[2 + 2 * i]
+        if mode is Mode.JITTER_FULLY_COUPLED:
+            out += [bg, bw]
+        else:
+            out.append(replace(bg, mass=bg.mass + bw.mass, J_E=bg.J_E + bw.J_E))
+    return out
+
+
+def mass_moments_seed_form(shape: Shape, bl: list[Body], coupled: dict[int, CoupledDevice]) -> tuple:
+    """m_sc, m_sc c_B and [I_sc,B] (seed eqs. 3-5): the hub and the balanced devices (lumped) from their
+    bodies, the fully coupled devices from :func:`coupled_device_inertia`."""
+    point = [b for b in _lumped(shape, bl) if b.device not in coupled]
+    m = sum(b.mass for b in point)
+    S = sum(b.mass * b.r_cB_B for b in point)
+    I = composite_inertia(point)
+    for c in coupled.values():
+        mc, Sc, Ic = coupled_device_inertia(c)
+        m, S, I = m + mc, S + Sc, I + Ic
+    return m, S, I
+
+
+def mass_matrix_seed_form(shape: Shape, bl: list[Body], coupled: dict[int, CoupledDevice],
+                          mass_moments: tuple) -> cs.SX:
     """M written out: the coefficients of the accelerations in seed eqs. 25, 27, 29 and 37 (14-17).
 
     Hub block (eqs. 25, 27): [[m_sc 1, -[(m_sc c)~]], [[(m_sc c)~], [I_sc,B]]]. Each body b of device i
@@ -417,16 +489,16 @@ def mass_matrix_seed_form(pv: ParamView, shape: Shape, s: State, bl: list[Body])
     """
     n = shape.n
     M = cs.SX(6 + 2 * n, 6 + 2 * n)
-    m = sum(b.mass for b in bl)
-    St = tilde(sum(b.mass * b.r_cB_B for b in bl))
+    m, S, I = mass_moments
+    St = tilde(S)
     M[0:3, 0:3] = m * cs.SX.eye(3)
     M[0:3, 3:6] = St.T
     M[3:6, 0:3] = St
-    M[3:6, 3:6] = composite_inertia(bl)
+    M[3:6, 3:6] = I
     for i, mode in enumerate(shape.modes):
         k = {"g": 6 + i, "O": 6 + n + i}
-        if mode is Mode.JITTER_FULLY_COUPLED:  # in the gimbal frame (coupled_device_mass), same entries
-            col_g, col_o, M_gg, M_go, M_oo = coupled_device_mass(coupled_device(pv, i, s))
+        if i in coupled:  # in the gimbal frame (coupled_device_mass), same entries
+            col_g, col_o, M_gg, M_go, M_oo = coupled_device_mass(coupled[i])
             M[0:6, k["g"]], M[0:6, k["O"]] = col_g, col_o
             M[k["g"], 0:6], M[k["O"], 0:6] = col_g.T, col_o.T
             M[k["g"], k["g"]], M[k["O"], k["O"]] = M_gg, M_oo
@@ -435,15 +507,18 @@ def mass_matrix_seed_form(pv: ParamView, shape: Shape, s: State, bl: list[Body])
         cols = {q: cs.SX.zeros(6) for q in k}
         block = {("g", "g"): 0, ("g", "O"): 0, ("O", "O"): 0}
         for b in (bl[1 + 2 * i], bl[2 + 2 * i]):
-            part = {q: (j, e, Ie) for q, j, e, Ie in (("g", b.dr_dgamma, b.omegaPrime_gdd, b.I_omegaPrime_gdd),
-                                                      ("O", b.dr_dtheta, b.omegaPrime_odd, b.I_omegaPrime_odd))
-                    if not (j.is_zero() and e.is_zero())}
+            part = {q: (j, cs.vertcat(*eE), Ie) for q, j, e, eE, Ie in (
+                ("g", b.dr_dgamma, b.omegaPrime_gdd, b.omegaPrime_gdd_E, b.I_omegaPrime_gdd),
+                ("O", b.dr_dtheta, b.omegaPrime_odd, b.omegaPrime_odd_E, b.I_omegaPrime_odd))
+                if not (j.is_zero() and e.is_zero())}
             Ie = {q: v[2] for q, v in part.items()}
             for q, (j, e, _) in part.items():
                 cols[q] += cs.vertcat(b.mass * j, Ie[q] + b.mass * cs.cross(b.r_cB_B, j))
             for (q1, q2) in block:
                 if q1 in part and q2 in part:
-                    block[q1, q2] += b.mass * cs.dot(part[q1][0], part[q2][0]) + cs.dot(part[q1][1], Ie[q2])
+                    # e_k . [I] e_l from the frame components (J e_l in E): exact for the frame's axes
+                    block[q1, q2] += b.mass * cs.dot(part[q1][0], part[q2][0]) \
+                        + cs.dot(part[q1][1], b.J_E @ part[q2][1])
         for q, col in cols.items():
             M[0:6, k[q]] = col
             M[k[q], 0:6] = col.T
@@ -460,7 +535,10 @@ def mass_matrix_and_rhs(pv: ParamView, shape: Shape, s: State, u: cs.SX, **kw):
         # the production build: M written out, f the seed form's residual at a = 0
         kw.pop("mutate", None)
         bl = bodies(pv, shape, s)
-        return mass_matrix_seed_form(pv, shape, s, bl), rhs_seed_form(pv, shape, s, u, bl, **kw)
+        coupled = {i: coupled_device(pv, i, s) for i, mode in enumerate(shape.modes)
+                   if mode is Mode.JITTER_FULLY_COUPLED}
+        mm = mass_moments_seed_form(shape, bl, coupled)
+        return mass_matrix_seed_form(shape, bl, coupled, mm), rhs_seed_form(pv, shape, s, u, bl, coupled, mm, **kw)
     a = cs.SX.sym("a", nq)
     R = residual(pv, shape, s, u, a, **kw)  # per-body terms, each reachable by the test-only hook
     M = cs.jacobian(R, a)  # R is linear in a: its coefficients, exactly

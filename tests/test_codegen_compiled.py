@@ -161,6 +161,14 @@ def test_cache_key_changes_with_flags_model_and_options(tiny, tmp_path):
     assert len(dirs) == 4 and not any(b.reused for b in (base, other_opt, with_jac, vec))
 
 
+def test_cache_key_changes_with_the_generator(tiny, tmp_path, monkeypatch):
+    """A changed code generator (its sources' digest) never reuses a library an earlier one built."""
+    base = build_library(tiny, tmp_path, "-O0", jacobians=False)
+    monkeypatch.setattr(cbuild, "generator_digest", lambda: "another-generator")
+    other = build_library(tiny, tmp_path, "-O0", jacobians=False)
+    assert not other.reused and other.directory != base.directory
+
+
 def test_cache_folder_from_environment(tiny, tmp_path, monkeypatch):
     monkeypatch.setenv("VSCMG_CACHE_DIR", str(tmp_path / "env-cache"))
     b = build_library(tiny, None, "-O0", jacobians=False)

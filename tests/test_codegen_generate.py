@@ -93,9 +93,9 @@ def test_vector_build_documents_the_parameter_vector(tmp_path):
 
 
 def test_accel_uses_a_sparse_factorisation(tmp_path):
-    """The generated accel (model: cs.ldl with a fill-reducing order) costs far fewer operations than a
-    generic dense solve of the same M a = f (casadi's symbolic QR): 3599 against 7437 here, of which
-    building M and f takes about 3000 either way."""
+    """The generated accel (model: cs.ldl, each device eliminated before the hub) costs far fewer
+    operations than a generic dense solve of the same M a = f (casadi's symbolic QR): 2486 against 5522
+    here, of which building M and f takes about 2000 either way."""
     model = build_model(load_scenario(scenario_path("jitter_fully_coupled_gravity")).spacecraft)
     x, u = model["accel"].sx_in()
     M, f = model["mass_matrix"](x), model["rhs"](x, u)

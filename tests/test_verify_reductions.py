@@ -35,7 +35,8 @@ def test_every_reduction_check_passes_on_the_seed_spacecraft(seed_results):
 
 def test_each_group_is_exact_or_randomised_with_the_method_named(seed_results):
     # the production balanced model is the seed's lumped form (eqs. 14-17), the fully coupled one is
-    # per body: their graphs differ, so the reduction is shown on 1000 random points (value + Jacobian)
+    # worked per device in the gimbal frame: their graphs differ, so the reduction is shown on 1000
+    # random points (value + Jacobian)
     for g in ("translation", "rotation", "gimbal", "wheel"):
         (r,) = by_check(seed_results, f"reduce/{g}: FC limit = BALANCED")
         assert "1000" in r.method and "Jacobian" in r.method and r.residual < 1e-12
