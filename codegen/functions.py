@@ -62,6 +62,7 @@ class Generated:
     outputs: tuple[Argument, ...]
     summary: str
     instructions: int  # scalar operations of one call (SX instructions)
+    calls: tuple[str, ...] = ()  # the generated functions it calls (the rest of its code is inline)
 
     @property
     def c_name(self) -> str:
@@ -200,12 +201,20 @@ def _derived(model: Model) -> dict[str, _Expressions]:
     }
 
 
+INLINE_STEP_MAX = 8000
+"""Largest RK4 increment (SX instructions) generated inline; a larger one calls ``xdot``."""
+
+
 def _increment_calling(model: Model, c_name: str, xdot: cs.Function, condition: cs.Function) -> cs.Function:
     """The RK4 increment as an MX Function that calls the generated ``xdot`` (and ``condition``) C
-    functions: the C holds the state derivative's code once and runs it four times. Inlined, the four
-    evaluations are four copies of it (135 KB of machine code for a 4-device fully coupled step, more
-    than the instruction caches hold); called, one 36 KB copy that stays hot: the step runs in half the
-    time, with the same operations in the same order."""
+    functions: the C holds the state derivative's code once and runs it four times, with the same
+    operations in the same order as inline. Inline, the four evaluations are four copies of it: for a
+    4-device fully coupled step 135 KB of machine code, more than the instruction caches hold, against
+    one 36 KB copy that stays hot: called, the step takes 2.1 us instead of 3.0 (gcc 12 -O2
+    -march=native, here). For small models the copies fit and inline is about 10% faster (0.74 against
+    0.81 us for jitter_simple's 3579 instructions); the crossover lies between the 2-device fully coupled
+    scenario (6945 instructions, inline faster) and its gravity variant (10224, calling faster by a
+    third): :data:`INLINE_STEP_MAX`."""
     step = model["rk4_step"]
     ins = [cs.MX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(step.n_in())]
     dx = rk4_increment(xdot, condition, model.layout, ins[0], ins[1], ins[2], ins[3:])
@@ -243,9 +252,13 @@ def generated_functions(model: Model, name: str, jacobians: bool = True,
     check_name(name)
     derived = _derived(model)
     for_c = {q: _for_c(ref, f"{name}_{q}") for q, ref in model.functions.items() if q != "rk4_step"}
-    increment = _increment_calling(model, f"{name}_{INCREMENT}", for_c["xdot"], for_c["condition"])
     increment_ref = derived[INCREMENT].function(INCREMENT)
-    n_increment = increment_ref.n_instructions()  # scalar operations (the MX Function counts calls)
+    n_increment = increment_ref.n_instructions()  # scalar operations (an MX Function counts its calls)
+    if n_increment <= INLINE_STEP_MAX:
+        increment, calls = derived[INCREMENT].function(f"{name}_{INCREMENT}", dense=True), ()
+    else:
+        increment = _increment_calling(model, f"{name}_{INCREMENT}", for_c["xdot"], for_c["condition"])
+        calls = (for_c["condition"].name(), for_c["xdot"].name())
     built = []
     for q, ref in model.functions.items():
         if q == "rk4_step":
@@ -256,6 +269,7 @@ def generated_functions(model: Model, name: str, jacobians: bool = True,
     if jacobians:
         jac = derived[JACOBIAN].function(f"{name}_{JACOBIAN}", dense=True)
         built.append((JACOBIAN, derived[JACOBIAN].function(JACOBIAN), jac, jac.n_instructions()))
+    calls_of = {INCREMENT: calls, "rk4_step": (increment.name(),)}
     if only is not None:
         unknown = set(only) - {q for q, *_ in built}
         if unknown:
@@ -266,7 +280,8 @@ def generated_functions(model: Model, name: str, jacobians: bool = True,
     for quantity, ref, fn, n_instr in built:
         ins = tuple(_argument(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in()))
         outs = tuple(_argument(fn.name_out(i), fn.sparsity_out(i)) for i in range(fn.n_out()))
-        out.append(Generated(quantity, fn, ref, ins, outs, SUMMARIES.get(quantity, quantity), int(n_instr)))
+        out.append(Generated(quantity, fn, ref, ins, outs, SUMMARIES.get(quantity, quantity), int(n_instr),
+                             calls_of.get(quantity, ())))
     return out
 
 

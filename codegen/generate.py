@@ -191,7 +191,7 @@ def _manifest(model: Model, opts: Options, gen: list[Generated], work: dict, sce
         "functions": [
             {"name": g.c_name, "quantity": g.quantity, "summary": g.summary,
              "inputs": [_arg_dict(a) for a in g.inputs], "outputs": [_arg_dict(a) for a in g.outputs],
-             "instructions": g.instructions, "work": work[g.c_name]}
+             "instructions": g.instructions, "calls": list(g.calls), "work": work[g.c_name]}
             for g in gen
         ],
         "api_work": _api_work(opts, work),

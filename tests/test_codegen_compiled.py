@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from vscmg.codegen import build as cbuild
+from vscmg.codegen import functions as cfunctions
 from vscmg.codegen import build_library, compile_model, compiler_available, generated_functions
 from vscmg.model import library
 from vscmg.model.build import build_model
@@ -36,11 +37,23 @@ def cache(tmp_path_factory):
     return tmp_path_factory.mktemp("vscmg-cache")
 
 
-@pytest.fixture(scope="module", params=list(ParamMode), ids=lambda m: m.value)
+STEP_FORMS = {"inline": 10 ** 9, "calls": 0}  # INLINE_STEP_MAX forcing each form of the RK4 increment
+
+
+@pytest.fixture(scope="module", params=[(m, f) for m in ParamMode for f in STEP_FORMS],
+                ids=lambda p: f"{p[0].value}-{p[1]}")
 def models(request, cache):
-    """(symbolic, compiled) models of the mixed spacecraft in one parameter mode."""
-    sym = build_model(mixed_spacecraft(), request.param)
-    return sym, compile_model(sym, cache, OPT)
+    """(symbolic, compiled) models of the mixed spacecraft in one parameter mode, with the RK4 increment
+    inline or calling xdot (each form in its own cache: the form is not part of the key, the model and
+    the generator's source decide it)."""
+    mode, form = request.param
+    sym = build_model(mixed_spacecraft(), mode)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(cfunctions, "INLINE_STEP_MAX", STEP_FORMS[form])
+        comp = compile_model(sym, cache / form, OPT)
+        calls = {g.quantity: g.calls for g in generated_functions(sym, "t")}["rk4_increment"]
+    assert calls == (() if form == "inline" else ("t_condition", "t_xdot"))
+    return sym, comp
 
 
 @pytest.fixture(scope="module")

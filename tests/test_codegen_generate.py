@@ -16,6 +16,7 @@ import vscmg
 from vscmg.cli.main import main
 from vscmg.codegen import compiler_available, generate, xdot_jacobian
 from vscmg.codegen.build import find_compiler
+from vscmg.codegen.functions import INLINE_STEP_MAX
 from vscmg.model.build import build_model
 from vscmg.model.params import ParamMode, param_names
 from vscmg.model.scenario import load_scenario
@@ -103,6 +104,29 @@ def test_accel_uses_a_sparse_factorisation(tmp_path):
     manifest = generate(model, tmp_path, "fc", jacobians=False)
     accel = next(e for e in manifest["functions"] if e["quantity"] == "accel")
     assert accel["instructions"] < 0.6 * dense.n_instructions()
+
+
+def test_large_rk4_increment_calls_xdot_small_one_is_inline(balanced_out, tmp_path):
+    """Above INLINE_STEP_MAX SX instructions the increment calls <name>_xdot four times (one copy of its
+    code: the step of the seed's fully coupled gravity scenario, 10224 instructions); below, it is
+    inline (balanced_wheels, 3138)."""
+    _, bw = balanced_out
+    fcg = generate(build_model(load_scenario(scenario_path("jitter_fully_coupled_gravity")).spacecraft), tmp_path,
+                   "fcg", jacobians=False)
+    inc = {m["name"]: next(f for f in m["functions"] if f["quantity"] == "rk4_increment") for m in (bw, fcg)}
+    assert inc["bw"]["calls"] == [] and inc["bw"]["instructions"] <= INLINE_STEP_MAX
+    assert inc["fcg"]["calls"] == ["fcg_condition", "fcg_xdot"] and inc["fcg"]["instructions"] > INLINE_STEP_MAX
+    code = (tmp_path / "fcg.c").read_text()
+
+    def implementation(public):  # the static function a public wrapper returns, and its body
+        impl = re.search(rf"int {public}\(.*?\{{\s*return (casadi_f\d+)\(", code, re.S).group(1)
+        start = code.index(f"static int {impl}(")
+        return impl, code[start:code.index("\n}\n", start)]
+
+    xdot_impl, _ = implementation("fcg_xdot")
+    _, increment = implementation("fcg_rk4_increment")
+    assert increment.count(f"{xdot_impl}(") == 4  # the one copy of xdot, four times
+    assert "sin(" not in increment  # no physics of its own
 
 
 def test_jacobian_layout_matches_finite_differences():
