@@ -51,6 +51,13 @@ FLOAT_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cos
               "log10", "sqrt", "cbrt", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "fmod", "erf",
               "expm1", "log1p", "hypot", "copysign")
 _FLOAT_CALL = re.compile(r"\b(" + "|".join(FLOAT_MATH) + r")\(")
+# CasADi's logical operations on reals, (c?x:0), (!c), (a&&b), (a||b): the float -> truth-value
+# conversion spelt out (c != 0), the same meaning (NaN included), so that -Wfloat-conversion (clang)
+# has nothing to report
+_OPERAND = r"(a\d+|w\d+|w\[\d+\])"
+_CONDITION = re.compile(r"\(" + _OPERAND + r"\?")
+_NOT = re.compile(r"\(!\s*" + _OPERAND + r"\s*\)")
+_LOGICAL = re.compile(r"\(" + _OPERAND + r"(&&|\|\|)" + _OPERAND + r"\)")
 _LITERAL = re.compile(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][-+]?\d+)?|\d+[eE][-+]?\d+)(?![\w.])")
 LAYOUT_FIELDS = ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega", "theta")
 """State groups, in order; ``<NAME>_X_<group>`` is each one's offset in x (theta's is nx when absent)."""
@@ -130,7 +137,8 @@ def _casadi_text(gen: list[Generated], opts: Options) -> tuple[str, str]:
 
 
 def to_single_precision(c_text: str) -> str:
-    """Float literals and float maths calls in the code lines of a CasADi float build."""
+    """Float literals, float maths calls and explicit truth tests in the code lines of a CasADi float
+    build."""
     out = []
     for line in c_text.splitlines(keepends=True):
         s = line.lstrip()
@@ -138,6 +146,9 @@ def to_single_precision(c_text: str) -> str:
             out.append(line)
             continue
         line = _FLOAT_CALL.sub(lambda m: m.group(1) + "f(", line)
+        line = _CONDITION.sub(lambda m: f"({m.group(1)}!=0?", line)
+        line = _NOT.sub(lambda m: f"({m.group(1)}==0)", line)
+        line = _LOGICAL.sub(lambda m: f"({m.group(1)}!=0{m.group(2)}{m.group(3)}!=0)", line)
         out.append(_LITERAL.sub(lambda m: m.group(1) + "f", line))
     return "".join(out)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import subprocess
 from concurrent.futures import ThreadPoolExecutor
 
@@ -207,11 +208,17 @@ BUILDS = {
 ALLOCATION = {"malloc", "calloc", "realloc", "free", "aligned_alloc", "posix_memalign", "alloca"}
 
 
-@pytest.fixture(scope="module")
-def strict_objects(tmp_path_factory):
-    """Both builds generated (with Jacobians) and compiled at once (two compilers in parallel):
-    name -> (generated .o, API .o). Compilation errors (any warning) fail here."""
-    cc = find_compiler()
+COMPILERS = {"cc": find_compiler, "clang": lambda: shutil.which("clang")}  # the issue: gcc, and clang where installed
+
+
+@pytest.fixture(scope="module", params=list(COMPILERS))
+def strict_objects(request, tmp_path_factory):
+    """Both builds generated (with Jacobians) and compiled at once (two compilers in parallel), by the
+    default compiler (gcc here) and by clang: name -> (generated .o, API .o). Compilation errors (any
+    warning) fail here."""
+    cc = COMPILERS[request.param]()
+    if cc is None:
+        pytest.skip(f"{request.param} is not installed")
     jobs = {}
     for name, (mode, float_, extra) in BUILDS.items():
         out = tmp_path_factory.mktemp(name)
