@@ -18,6 +18,7 @@ from vscmg.cli.main import main
 from vscmg.codegen import compiler_available, generate, xdot_jacobian
 from vscmg.codegen.build import find_compiler
 from vscmg.codegen.functions import INLINE_STEP_MAX
+from vscmg.codegen.generate import to_single_precision
 from vscmg.model.build import build_model
 from vscmg.model.params import ParamMode, param_names
 from vscmg.model.scenario import load_scenario
@@ -161,6 +162,14 @@ def test_float_variant_declares_float_and_calls_float_maths(tmp_path):
     code = "\n".join(ln for ln in c.splitlines() if not ln.lstrip().startswith(("/*", "*", "#")))
     assert re.search(r"\b(sin|cos|sqrt|fabs|fmin|fmax)\(", code) is None
     assert re.search(r"\bsinf\(", code) and re.search(r"\bsqrtf\(", code)
+
+
+def test_float_variant_spells_out_truth_tests():
+    """CasADi's (c?x:0), (!c), (a&&b) on floats become explicit comparisons with 0 (the same truth
+    values, NaN included: NaN != 0); nothing else on the line changes."""
+    text = "  a03=(a02?a03:0);\n  w01 = (! w01 );\n  a05=(a04&&w[7]);\n  a06=(a06||a07);\n  a01=(a02-a03);\n"
+    assert to_single_precision(text) == ("  a03=(a02!=0?a03:0);\n  w01 = (w01==0);\n  a05=(a04!=0&&w[7]!=0);\n"
+                                         "  a06=(a06!=0||a07!=0);\n  a01=(a02-a03);\n")
 
 
 def test_function_selection_keeps_what_the_api_needs(tmp_path):
