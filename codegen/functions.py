@@ -210,10 +210,10 @@ def _increment_calling(model: Model, c_name: str, xdot: cs.Function, condition: 
     functions: the C holds the state derivative's code once and runs it four times, with the same
     operations in the same order as inline. Inline, the four evaluations are four copies of it: for a
     4-device fully coupled step 135 KB of machine code, more than the instruction caches hold, against
-    one 36 KB copy that stays hot: called, the step takes 2.1 us instead of 3.0 (gcc 12 -O2
+    one 36 KB copy that stays hot: called, the step takes 2.2 us instead of 3.1 (gcc 12 -O2
     -march=native, here). For small models the copies fit and inline is about 10% faster (0.74 against
     0.81 us for jitter_simple's 3579 instructions); the crossover lies between the 2-device fully coupled
-    scenario (6945 instructions, inline faster) and its gravity variant (10224, calling faster by a
+    scenario (7019 instructions, inline faster) and its gravity variant (10422, calling faster by a
     third): :data:`INLINE_STEP_MAX`."""
     step = model["rk4_step"]
     ins = [cs.MX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(step.n_in())]

@@ -299,41 +299,6 @@ def coupled_device(pv: ParamView, i: int, s: State) -> CoupledDevice:
                          JG, (d_("IW1"), d_("IW2"), d_("IW3"), d_("U_d")))
 
 
-def coupled_device_inertia(c: CoupledDevice) -> tuple:
-    """The device's mass, first moment about B and inertia about B (B components; seed eqs. 3-5).
-
-    About G in G components K = [I_G] + m_G (|rho|^2 1 - rho rho^T) + [I_W] + m_W (|rho_W|^2 1 - ...),
-    with [I_W] = IW2 1 + (IW1 - IW2) e1 e1^T + (IW3 - IW2) w3 w3^T + IW13 (e1 w3^T + w3 e1^T); turned
-    into B once (entries g_r . K g_c, g_r the rows of [gs gt gg]), then moved to B with sigma = sum m rho:
-      I = G K G^T + m (|r_GB|^2 1 - r_GB r_GB^T) + 2 (r_GB . sigma) 1 - (r_GB sigma^T + sigma r_GB^T).
-    """
-    I1, I2, I3, I13 = c.JW
-    ct, st = c.frame.cos_theta, c.frame.sin_theta
-    w3 = (0, -st, ct)
-    e1 = (1, 0, 0)
-    rG, rW = c.rho_G, c.rho_W
-    r2G, r2W = cs.dot(rG, rG), cs.dot(rW, rW)
-    K = {}
-    for i in range(3):
-        for j in range(i, 3):
-            K[i, j] = c.JG[i, j] + (I1 - I2) * e1[i] * e1[j] + (I3 - I2) * w3[i] * w3[j] \
-                + I13 * (e1[i] * w3[j] + w3[i] * e1[j]) \
-                + ((c.mG * r2G + c.mW * r2W + I2) if i == j else 0) - c.mG * rG[i] * rG[j] - c.mW * rW[i] * rW[j]
-    K = symmetric(K)
-    G = c.frame.dcm_BG
-    KG = [K @ G[k, :].T for k in range(3)]
-    sig = c.toB(c.mG * rG + c.mW * rW)
-    m = c.mG + c.mW
-    r = c.rGB_B
-    rs = 2 * cs.dot(r, sig)
-    upper = {}
-    for i in range(3):
-        for j in range(i, 3):
-            upper[i, j] = cs.dot(G[i, :].T, KG[j]) + m * ((cs.dot(r, r) if i == j else 0) - r[i] * r[j]) \
-                + (rs if i == j else 0) - (r[i] * sig[j] + sig[i] * r[j])
-    return m, m * r + sig, symmetric(upper)
-
-
 def coupled_device_mass(c: CoupledDevice) -> tuple:
     """The device's columns of M (in B; eqs. 25 and 27's coefficients of gammaDDot and OmegaDot) and its
     2x2 block (eqs. 29 and 37): (col_g, col_O, M_gg, M_gO, M_OO), each column [translation; rotation
@@ -460,17 +425,11 @@ def _lumped(shape: Shape, bl: list[Body]) -> list[Body]:
     return out
 
 
-def mass_moments_seed_form(shape: Shape, bl: list[Body], coupled: dict[int, CoupledDevice]) -> tuple:
-    """m_sc, m_sc c_B and [I_sc,B] (seed eqs. 3-5): the hub and the balanced devices (lumped) from their
-    bodies, the fully coupled devices from :func:`coupled_device_inertia`."""
-    point = [b for b in _lumped(shape, bl) if b.device not in coupled]
-    m = sum(b.mass for b in point)
-    S = sum(b.mass * b.r_cB_B for b in point)
-    I = composite_inertia(point)
-    for c in coupled.values():
-        mc, Sc, Ic = coupled_device_inertia(c)
-        m, S, I = m + mc, S + Sc, I + Ic
-    return m, S, I
+def mass_moments_seed_form(shape: Shape, bl: list[Body]) -> tuple:
+    """m_sc, m_sc c_B and [I_sc,B] (seed eqs. 3-5, :func:`composite_inertia`), each balanced device's
+    gimbal and wheel lumped at G."""
+    point = _lumped(shape, bl)
+    return sum(b.mass for b in point), sum(b.mass * b.r_cB_B for b in point), composite_inertia(point)
 
 
 def mass_matrix_seed_form(shape: Shape, bl: list[Body], coupled: dict[int, CoupledDevice],
@@ -537,7 +496,7 @@ def mass_matrix_and_rhs(pv: ParamView, shape: Shape, s: State, u: cs.SX, **kw):
         bl = bodies(pv, shape, s)
         coupled = {i: coupled_device(pv, i, s) for i, mode in enumerate(shape.modes)
                    if mode is Mode.JITTER_FULLY_COUPLED}
-        mm = mass_moments_seed_form(shape, bl, coupled)
+        mm = mass_moments_seed_form(shape, bl)
         return mass_matrix_seed_form(shape, bl, coupled, mm), rhs_seed_form(pv, shape, s, u, bl, coupled, mm, **kw)
     a = cs.SX.sym("a", nq)
     R = residual(pv, shape, s, u, a, **kw)  # per-body terms, each reachable by the test-only hook
