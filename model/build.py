@@ -185,12 +185,14 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
     for name, (ins, outs) in specs.items():
         in_syms = [s for _, s in ins]
         out_exprs = [e for _, e in outs]
+        # common-subexpression elimination: the baked graph repeats constant-folded products, and both
+        # builds repeat what several terms rebuild from the same state (a device's frame: its sines and
+        # cosines)
         if param_mode is ParamMode.BAKED:
-            # common-subexpression elimination: the baked graph repeats constant-folded products
             fn = cs.Function(name, in_syms, out_exprs, [k for k, _ in ins], [k for k, _ in outs], {"cse": True})
         else:
             fn = cs.Function(name, in_syms + [p], out_exprs, [k for k, _ in ins] + ["p"],
-                             [k for k, _ in outs])
+                             [k for k, _ in outs], {"cse": True})
         functions[name] = fn
     return Model(shape, param_mode, functions, pval, options)
 

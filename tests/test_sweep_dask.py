@@ -233,7 +233,9 @@ def test_a_case_whose_worker_dies_too_often_is_recorded_as_killed(tmp_path):
         res = run_sweep(sw, tmp_path / "res.csv", client=c, progress=False, on_row=kill)
     assert sorted(r["case"] for r in res.rows) == list(range(20))
     bad = {r["case_hash"] for r in res.rows if r["status"] == "error"}
-    assert bad and bad <= held["keys"]
+    # the keys are read just before the kill: in between the scheduler may hand the worker its next
+    # cases (it queues at most two: worker-saturation 1.1 on one thread), which die with it
+    assert bad & held["keys"] and len(bad - held["keys"]) <= 2
     assert all("KilledWorker" in r["error"] for r in res.rows if r["status"] == "error")
     assert res.failed == len(bad)
     # rerunning with --retry-failed runs exactly those again (on a healthy cluster now)
