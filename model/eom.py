@@ -376,7 +376,7 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: list[Body
                                   - sum (fully coupled device moments about B)
     with S = sum m r, I_par(v) = sum m r x (v x r) over those point masses. Balanced and simple-jitter
     devices use the seed's explicit eqs. 15-17 (:func:`_balanced_device`), fully coupled devices the
-    terms of eqs. 25, 27, 29 and 37 in their gimbal frame (:func:`_coupled_device_bias`).
+    terms of eqs. 25, 27, 29 and 37 in their gimbal frame (:func:`coupled_device_bias`).
     """
     n = shape.n
     z3 = cs.SX.zeros(3)
