@@ -267,12 +267,12 @@ class CoupledDevice:
     JW: tuple  # (IW1, IW2, IW3, IW13): wheel inertia about its centre, W components
 
     def toG(self, v: cs.SX) -> cs.SX:
-        f = self.frame
-        return cs.vertcat(cs.dot(f.gsHat, v), cs.dot(f.gtHat, v), cs.dot(f.ggHat, v))
+        """G components of a vector given in B: [BG]^T v."""
+        return self.frame.dcm_BG.T @ v
 
     def toB(self, v: cs.SX) -> cs.SX:
-        f = self.frame
-        return v[0] * f.gsHat + v[1] * f.gtHat + v[2] * f.ggHat
+        """B components of a vector given in G: [BG] v."""
+        return self.frame.dcm_BG @ v
 
     def IW_times(self, v: cs.SX) -> cs.SX:
         """[I_W] v, v and the result in G components (through W: a rotation by theta about gsHat)."""
