@@ -4,10 +4,11 @@ Pure functions of a :class:`~vscmg.model.build.Model`: nothing here writes files
 
 Every Function of the model is generated (``<name>_<quantity>``, e.g. ``vscmg_rk4_step``), plus
 
-* ``<name>_rk4_increment``: (x, u, dt [, p]) -> dx, the model's ``rk4_step`` minus x, simplified by
-  CasADi to the RK4 increment itself (no cancellation against x), so that the C API can add it to the
-  state with compensated summation: a float build then keeps a 7e6 m position to its last bit
-  instead of losing up to half a float spacing (0.25 m) per step;
+* ``<name>_rk4_increment``: (x, u, dt [, p]) -> dx = x_next - x of the model's ``rk4_step``, formed
+  as the RK4 increment itself (``vscmg.model.build.rk4_increment``: no cancellation against x), so
+  that the C API can add it to the state with compensated summation: a float build then keeps a
+  7e6 m position to its last bit instead of losing up to half a float spacing (0.25 m) per step.
+  Inline up to :data:`INLINE_STEP_MAX` SX instructions, above that calling ``<name>_xdot`` four times;
 * the Jacobians of the state derivative, ``<name>_xdot_jac``: (x, u [, p]) -> (dxdot_dx, dxdot_du),
   built from the model's own ``xdot`` Function. For the C user every output is dense and column-major
 (CasADi's symbolic ``M`` is sparse; the generated code writes all nq x nq entries, zeros included).
