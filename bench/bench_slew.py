@@ -30,7 +30,7 @@ import numpy as np
 
 from vscmg.ocp import MultipleShooting, load_problem
 from vscmg.ocp.transcription import IPOPT_DEFAULTS, SIGMA_BOUND
-from vscmg.sim.run import Backend
+from vscmg.codegen import Backend
 
 PROBLEM = Path(__file__).resolve().parents[1] / "examples" / "problems" / "slew_pyramid.toml"
 

@@ -1,14 +1,15 @@
-"""Build and load: compile the generated C into a cached shared library, load it as casadi Functions.
+"""Build and load: compile generated C into a cached shared library, load it as casadi Functions.
 
 Three steps, each callable on its own: :func:`vscmg.codegen.generate` writes the C;
 :func:`build_library` compiles it into ``<cache>/<model hash>-<key>/`` (or finds it there);
 :func:`load_library` loads every function with ``casadi.external`` into a :class:`Model` that consumers
-call exactly like the symbolic one. :func:`compile_model` does all three.
+call exactly like the symbolic one. :func:`compile_model` does all three. :func:`compile_functions`
+does the same for any set of casadi Functions (a slew's interval Functions, ``<cache>/ocp/``).
 
-The cache key is a digest of everything that changes the library: the model hash, the generation
-options, the compiler and its version, the flags (``-march=native`` resolved to the CPU it names),
-and the casadi and vscmg versions. A build is written to a fresh folder and renamed into place when
-complete, so an interrupted or concurrent build never leaves a half-written entry behind.
+Both go through the one cache of :mod:`vscmg.codegen.cache` (key, temporary folder, rename into
+place, artefacts verified before loading). The key is a digest of everything that changes the
+library: the model hash (or the C text), the generation options, the compiler and its version, the
+flags (``-march=native`` resolved to the CPU it names), and the casadi and vscmg versions.
 
 :func:`measure` compiles generated files once more with ``-fstack-usage -fcallgraph-info=su`` to
 report the code size (.text) of each object and the deepest stack of one RK4 step through the API
@@ -20,27 +21,30 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import tempfile
-import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, Sequence
 
 import casadi as cs
 
 import vscmg
 from vscmg.model.build import Model
 
+from .cache import Entry, cache_root, cached, key_of
 from .generate import FORMAT_VERSION, Options, generate
 
 WARNINGS = ("-Wall", "-Wextra", "-Wno-unused-parameter")
 """Warnings of a library build (no -Werror there: a user's compiler may warn more; tests add it)."""
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 """The flags the generated code and the API are tested with (generated code: -Wno-unused-parameter)."""
+FUNCTIONS_FORMAT = 1
+"""Version of the layout of a :func:`compile_functions` entry (part of its key)."""
 
 
 class CompilerNotFound(RuntimeError):
@@ -53,17 +57,33 @@ class CompileError(RuntimeError):
 
 @dataclass(frozen=True)
 class Build:
-    """One compiled library in the cache."""
+    """One compiled model library in the cache."""
 
     directory: Path
     library: Path
-    manifest: dict  # the generation manifest plus "build": flags, compiler, times, key
+    manifest: dict  # the generation manifest plus "build": flags, compiler, times; "key", "artefacts"
     key: str
     reused: bool  # True: found in the cache, nothing was generated or compiled
 
     @property
     def functions(self) -> list[dict]:
         return self.manifest["functions"]
+
+    @classmethod
+    def of(cls, entry: Entry) -> "Build":
+        return cls(entry.directory, entry.path(entry.record["build"]["library"]), entry.record,
+                   entry.record["key"], entry.reused)
+
+
+@dataclass(frozen=True)
+class Library:
+    """A compiled library of Functions (:func:`compile_functions`), loaded."""
+
+    directory: Path
+    functions: dict[str, cs.Function]
+    record: dict
+    reused: bool  # found in the cache: nothing was compiled
+    seconds: float  # time spent generating and compiling (0 when reused; loading is not counted)
 
 
 def find_compiler() -> str | None:
@@ -105,14 +125,6 @@ def native_arch(cc: str) -> str | None:
     return m.group(1) if m else "native"
 
 
-def cache_root(cache_dir=None) -> Path:
-    """The cache folder: ``cache_dir``, else $VSCMG_CACHE_DIR, else ~/.cache/vscmg."""
-    if cache_dir is not None:
-        return Path(cache_dir)
-    env = os.environ.get("VSCMG_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "vscmg"
-
-
 @functools.lru_cache(maxsize=None)
 def _accepts(cc: str, flag: str) -> bool:
     """Whether the compiler takes ``flag`` (compiles an empty file with it)."""
@@ -140,6 +152,12 @@ def library_flags(opt: str = "-O2", native: bool = True, cc: str | None = None) 
     return flags
 
 
+def _toolchain(flags: list[str], cc: str) -> dict:
+    """The part of every build key that names the compiler and what it is told."""
+    return {"flags": flags, "cc": cc, "cc_version": compiler_version(cc),
+            "march": native_arch(cc) if "-march=native" in flags else None, "casadi": cs.__version__}
+
+
 def _library_name(model: Model) -> str:
     # unique per model, so two compiled models loaded in one process never share a symbol name
     return f"vscmg_{model.hash[:8]}"
@@ -158,20 +176,27 @@ def generator_digest() -> str:
 
 
 def build_key(model: Model, flags: list[str], cc: str, opts: Options) -> str:
-    record = {
-        "model": model.hash, "flags": flags, "cc": cc, "cc_version": compiler_version(cc),
-        "march": native_arch(cc) if "-march=native" in flags else None,
-        "casadi": cs.__version__, "vscmg": vscmg.__version__, "format": FORMAT_VERSION,
-        "generator": generator_digest(), "options": opts.as_dict(),
-    }
-    return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
+    return key_of({"model": model.hash, **_toolchain(flags, cc), "vscmg": vscmg.__version__,
+                   "format": FORMAT_VERSION, "generator": generator_digest(), "options": opts.as_dict()})
 
 
 def _run(cmd: list[str], cwd: Path) -> None:
-    res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
-    if res.returncode != 0:
-        tail = "\n".join((res.stderr or res.stdout).splitlines()[-30:])
-        raise CompileError(f"{' '.join(cmd)} failed (exit {res.returncode}):\n{tail}")
+    """Run the compiler in its own process group; on any exception or signal here (KeyboardInterrupt,
+    SystemExit) the whole group (driver, cc1, as, ld) is killed before the exception goes on."""
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            process_group=0)
+    try:
+        out, _ = proc.communicate()
+    except BaseException:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+        raise
+    if proc.returncode != 0:
+        tail = "\n".join(out.splitlines()[-30:])
+        raise CompileError(f"{' '.join(cmd)} failed (exit {proc.returncode}):\n{tail}")
 
 
 def compile_objects(src_dir: Path, name: str, flags: list[str], cc: str, extra: tuple[str, ...] = ()) -> list[Path]:
@@ -192,49 +217,31 @@ def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: 
     name = _library_name(model)
     opts = Options(name=name, jacobians=jacobians, avoid_stack=avoid_stack)
     key = build_key(model, flags, cc, opts)
-    root = cache_root(cache_dir)
-    final = root / f"{model.hash}-{key}"
-    found = _read_build(final, key)
-    if found is not None:
-        return found
 
-    root.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{model.hash}-", dir=root))
-    try:
-        t0 = time.perf_counter()
-        manifest = generate(model, tmp, name, jacobians=jacobians, avoid_stack=avoid_stack)
-        t1 = time.perf_counter()
-        objs = compile_objects(tmp, name, flags, cc)
-        lib = tmp / f"lib{name}.so"
-        _run([cc, "-shared", "-o", lib.name, *[o.name for o in objs], "-lm"], tmp)
-        t2 = time.perf_counter()
+    def make(folder: Path) -> dict:
+        manifest = generate(model, folder, name, jacobians=jacobians, avoid_stack=avoid_stack)
+        objs = compile_objects(folder, name, flags, cc)
+        lib = f"lib{name}.so"
+        _run([cc, "-shared", "-o", lib, *[o.name for o in objs], "-lm"], folder)
         manifest["build"] = {"key": key, "cc": cc, "cc_version": compiler_version(cc), "flags": flags,
-                             "library": lib.name, "seconds_generate": t1 - t0, "seconds_compile": t2 - t1}
-        (tmp / "build.json").write_text(json.dumps(manifest, indent=1) + "\n")
-        if final.exists() and _read_build(final, key) is None:
-            shutil.rmtree(final)  # an entry made unusable (a library deleted by hand): replace it
-        try:
-            tmp.rename(final)
-        except OSError:  # another process finished the same build first: use its result
-            shutil.rmtree(tmp, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    found = _read_build(final, key, reused=False)
-    if found is None:
-        raise CompileError(f"build folder {final} is incomplete")
-    return found
+                             "library": lib}
+        return {**manifest, "artefacts": [lib]}
+
+    return Build.of(cached(cache_root(cache_dir), model.hash, key, make))
 
 
-def _read_build(folder: Path, key: str, reused: bool = True) -> Build | None:
-    record = folder / "build.json"
-    if not record.is_file():
-        return None
-    manifest = json.loads(record.read_text())
-    lib = folder / manifest["build"]["library"]
-    if manifest["build"]["key"] != key or not lib.is_file():
-        return None
-    return Build(folder, lib, manifest, key, reused)
+def load_external(library: Path, symbolic: dict[str, cs.Function | None]) -> dict[str, cs.Function]:
+    """Every ``symbol -> reference`` of ``symbolic`` loaded from ``library`` with ``casadi.external``,
+    refused unless its input and output names are the reference's (when there is one). Only ever
+    called on an artefact the cache has verified."""
+    loaded = {}
+    for symbol, ref in symbolic.items():
+        ext = cs.external(symbol, str(library))
+        if ref is not None and (ext.name_in() != ref.name_in() or ext.name_out() != ref.name_out()):
+            raise CompileError(f"{library}: {symbol} does not match its symbolic Function "
+                               f"(inputs {ext.name_in()}, outputs {ext.name_out()})")
+        loaded[symbol] = ext
+    return loaded
 
 
 def load_library(model: Model, build: Build) -> Model:
@@ -244,17 +251,11 @@ def load_library(model: Model, build: Build) -> Model:
     own name is its C symbol, ``vscmg_<hash>_<quantity>``. The Jacobians (``xdot_jac``) are added when
     the library has them. External Functions have no derivatives: differentiate the symbolic model.
     """
-    functions = {}
-    for entry in build.functions:
-        ext = cs.external(entry["name"], str(build.library))
-        ref = model.functions.get(entry["quantity"])
-        if ref is not None and (ext.name_in() != ref.name_in() or ext.name_out() != ref.name_out()):
-            raise RuntimeError(f"{build.library}: {entry['name']} does not match the model's "
-                               f"{entry['quantity']} (inputs {ext.name_in()}, outputs {ext.name_out()})")
-        functions[entry["quantity"]] = ext
+    ext = load_external(build.library, {e["name"]: model.functions.get(e["quantity"]) for e in build.functions})
+    functions = {e["quantity"]: ext[e["name"]] for e in build.functions}
     missing = set(model.functions) - set(functions)
     if missing:
-        raise RuntimeError(f"{build.library} lacks {sorted(missing)}")
+        raise CompileError(f"{build.library} lacks {sorted(missing)}")
     return dataclasses.replace(model, functions=functions)
 
 
@@ -263,6 +264,43 @@ def compile_model(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: 
     """``model`` running on compiled C: generated, compiled (or found in the cache) and loaded."""
     return load_library(model, build_library(model, cache_dir, opt, jacobians=jacobians, native=native,
                                              avoid_stack=avoid_stack))
+
+
+def source_of(functions: Sequence[cs.Function], name: str) -> str:
+    """The C text of ``functions`` in one file (nothing is written)."""
+    cg = cs.CodeGenerator(f"{name}.c", {"with_header": False})
+    for fn in functions:
+        cg.add(fn)
+    return cg.dump()
+
+
+def compile_functions(functions: Sequence[cs.Function], name: str, cache_dir=None, opt: str = "-O2",
+                      native: bool = True, notice: Callable[[str], None] | None = None,
+                      folder: str = "ocp") -> Library:
+    """``functions`` compiled into ``<cache>/<folder>/<name>-<key>/lib<name>.so`` (or found there) and
+    loaded by name. The key is a digest of their C text, the toolchain and the flags.
+
+    ``notice(message)`` is called before a compile starts (not when the cache has the library).
+    """
+    cc = _require_compiler()
+    flags = library_flags(opt, native, cc)
+    src = source_of(functions, name)
+    record = {"name": name, "functions": [f.name() for f in functions], **_toolchain(flags, cc),
+              "format": FUNCTIONS_FORMAT, "source_sha256": hashlib.sha256(src.encode()).hexdigest()}
+    lib = f"lib{name}.so"
+
+    def make(tmp: Path) -> dict:
+        (tmp / f"{name}.c").write_text(src)
+        _run([cc, *flags, "-shared", "-o", lib, f"{name}.c", "-lm"], tmp)
+        return {**record, "artefacts": [lib]}
+
+    def before(final: Path) -> None:
+        if notice is not None:
+            notice(f"compiling {', '.join(f.name() for f in functions)} at {opt} (once: cached in {final})")
+
+    entry = cached(cache_root(cache_dir) / folder, name, key_of(record), make, before)
+    loaded = load_external(entry.path(lib), {f.name(): f for f in functions})
+    return Library(entry.directory, loaded, entry.record, entry.reused, entry.seconds)
 
 
 # --------------------------------------------------------------------------------------------------

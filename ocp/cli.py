@@ -67,7 +67,7 @@ def _check_args(args) -> None:
 
 
 def run(args) -> int:
-    from vscmg.sim.run import Backend
+    from vscmg.codegen import Backend
 
     from .problem import load_problem
     from .replay import ServoGains, replay

@@ -36,17 +36,16 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
-import sys
 import time
 from dataclasses import dataclass, field
 
 import casadi as cs
 import numpy as np
 
+from vscmg.codegen import Backend, compile_functions, resolve_backend
 from vscmg.model.build import Model, build_model, model_initial_state
 from vscmg.model.layout import Layout
 from vscmg.model.params import ParamMode, n_params, pack
-from vscmg.sim.run import Backend
 
 from .attitude import EigenAxisPath, eigen_axis_path
 from .guess import Trajectory, eigen_axis_guess
@@ -182,8 +181,6 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     libraries = []
     t_build = time.perf_counter() - t0
     if backend is Backend.COMPILED:
-        from .compiled import compile_functions
-
         lib = compile_functions(fns.all(), name, cache_dir, opt, native, notice=notice)
         compile_s += lib.seconds
         compiles += int(not lib.reused)
@@ -267,18 +264,6 @@ def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = Param
     return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend)
 
 
-def resolve(backend: Backend) -> Backend:
-    """AUTO: compiled when a C compiler is found (the CasADi VM otherwise, with a notice on stderr)."""
-    if backend is not Backend.AUTO:
-        return backend
-    from vscmg.codegen import compiler_available
-
-    if compiler_available():
-        return Backend.COMPILED
-    print("vscmg slew: no C compiler found; the slew runs in the CasADi virtual machine", file=sys.stderr)
-    return Backend.CASADI
-
-
 class MultipleShooting:
     """The transcription method (problem-independent, rockit style): multiple shooting, IPOPT.
 
@@ -302,7 +287,7 @@ class MultipleShooting:
                  params: ParamMode | str = ParamMode.BAKED, native: bool = True):
         self.params = ParamMode(params)
         self.native = native
-        self.backend = resolve(backend)
+        self.backend = resolve_backend(backend, who="vscmg slew")
         self.opt = opt
         self.cache_dir = cache_dir
         self.threads = threads

@@ -9,7 +9,7 @@
     row = run_alone(sweep, sweep.cases()[0])                        # one case in this process, no Dask
 
 Modules: ``spec`` (the sweep file, cases, hashes), ``cases`` (one case, per-process model store),
-``modelcache`` and ``codegen_bridge`` (one compiled model per shape, shipped to workers), ``engine``
+``modelcache`` (one compiled model per shape, shipped to workers), ``engine``
 (Dask: cluster, plugin, submission, journal, resume), ``results`` (Parquet/CSV), ``figures``,
 ``slew`` (cases through vscmg.ocp), ``summary`` (table and plots), ``cli``.
 """

@@ -17,6 +17,7 @@ import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from vscmg.codegen import Backend, resolve_backend
 from vscmg.model.build import Model, model_initial_state
 from vscmg.model.params import Scenario, Shape, initial_command, pack
 from vscmg.model.scenario import InputError, scenario_from_dict
@@ -43,7 +44,7 @@ class Task:
     reference: dict | None
     collect: dict
     source: str  # names the case in error messages
-    backend: str = "casadi"  # compiled | casadi: which model the case must run on
+    backend: Backend = Backend.CASADI  # compiled | casadi: which model the case must run on
 
 
 class ModelStore:
@@ -70,7 +71,7 @@ class ModelStore:
                     for sk in [sk for sk in self._sims if sk[0] == k]:
                         del self._sims[sk]
 
-    def model(self, scenario_sc, backend: str = "casadi") -> Model:
+    def model(self, scenario_sc, backend: Backend = Backend.CASADI) -> Model:
         """The shape's model (parameter vector build), with ``p`` set to this spacecraft's numbers."""
         shape: Shape = scenario_sc.shape
         key = (shape.key, backend)
@@ -80,14 +81,14 @@ class ModelStore:
                 spec = self.specs.get(shape.key)
                 if spec is not None and spec.backend != backend:
                     spec = None
-                if backend == "compiled" and spec is None:
+                if backend is Backend.COMPILED and spec is None:
                     raise RuntimeError(f"no compiled model of shape {shape.key} was shipped to this process")
                 m = modelcache.load_model(scenario_sc, spec, self.cache_dir)
                 self._models[key] = m
                 self.loads += 1
         return replace(m, p=pack(scenario_sc))
 
-    def simulator(self, model: Model, backend: str, log_every: int) -> tuple[Simulator, threading.Lock]:
+    def simulator(self, model: Model, backend: Backend, log_every: int) -> tuple[Simulator, threading.Lock]:
         """A Simulator per (shape, backend, log_every): its mapaccum blocks are built once and reused."""
         k = (model.shape.key, backend, log_every)
         with self._lock:
@@ -95,7 +96,7 @@ class ModelStore:
                 self._sims[k] = (Simulator(self._models[k[:2]], log_every=log_every), threading.Lock())
             return self._sims[k]
 
-    def simulate(self, scenario: Scenario, log_every: int, backend: str = "casadi") -> SimResult:
+    def simulate(self, scenario: Scenario, log_every: int, backend: Backend = Backend.CASADI) -> SimResult:
         model = self.model(scenario.spacecraft, backend)
         sim, lock = self.simulator(model, backend, log_every)
         sc = scenario.spacecraft
@@ -166,7 +167,7 @@ def run_task(task: Task, store: ModelStore | None = None) -> dict:
     return row
 
 
-def run_alone(sweep, case, backend: str = "auto", store: ModelStore | None = None) -> dict:
+def run_alone(sweep, case, backend: Backend | str = Backend.AUTO, store: ModelStore | None = None) -> dict:
     """Run one case of ``sweep`` in this process, without Dask (what a sweep's row must equal)."""
     from .engine import make_task, prepare_models
 
@@ -175,5 +176,5 @@ def run_alone(sweep, case, backend: str = "auto", store: ModelStore | None = Non
         specs, st = prepare_models(sweep, [case], backend)
         store.add_specs(specs)
         backend = st["backend"]
-    task = make_task(sweep, case, modelcache.resolve_backend(backend))
+    task = make_task(sweep, case, resolve_backend(backend, who=None))
     return run_task(task, store)

@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from vscmg.codegen import Backend, resolve_backend
+from vscmg.codegen.cache import install
 from vscmg.model.scenario import InputError, scenario_from_dict
 
 from . import modelcache
@@ -35,11 +37,11 @@ from .spec import Case, Sweep, shape_of
 PLUGIN_NAME = "vscmg-sweep-models"
 
 
-def make_task(sweep: Sweep, case: Case, backend: str = "auto") -> Task:
+def make_task(sweep: Sweep, case: Case, backend: Backend | str = Backend.AUTO) -> Task:
     data, ref = sweep.case_tables(case.values)
     return Task(index=case.index, case_hash=case.hash, draw=case.draw, values=dict(case.values), kind=sweep.kind,
                 data=data, reference=ref, collect=sweep.collect_spec(), source=f"{sweep.source} case {case.index}",
-                backend=modelcache.resolve_backend(backend))
+                backend=resolve_backend(backend, who=None))
 
 
 def _representatives(sweep: Sweep, cases: list[Case]) -> dict[str, object]:
@@ -61,7 +63,7 @@ def _representatives(sweep: Sweep, cases: list[Case]) -> dict[str, object]:
     return reps
 
 
-def _prepare_slews(sweep: Sweep, cases: list[Case], backend: str, cache_dir) -> tuple[dict, dict]:
+def _prepare_slews(sweep: Sweep, cases: list[Case], backend: Backend, cache_dir) -> tuple[dict, dict]:
     """Compile the shared slew libraries once per problem shape of ``cases`` (bad cases are skipped:
     they fail on their worker, with their message)."""
     from vscmg.ocp import problem_from_dict
@@ -86,10 +88,10 @@ def _spacecraft_of(sweep: Sweep, tables: dict):
     return slew.spacecraft_of(tables, f"{sweep.source} (model build)")
 
 
-def prepare_models(sweep: Sweep, cases: list[Case], backend: str = "auto",
+def prepare_models(sweep: Sweep, cases: list[Case], backend: Backend | str = Backend.AUTO,
                    cache_dir=None) -> tuple[dict[str, modelcache.ModelSpec], dict]:
     """Build (and compile) one model per shape that ``cases`` need. Returns the specs and counts."""
-    backend = modelcache.resolve_backend(backend)
+    backend = resolve_backend(backend, who=None)
     calls0, compiles0 = modelcache.COUNTER.calls, modelcache.COUNTER.compiles
     t0 = time.perf_counter()
     specs = {}
@@ -124,7 +126,7 @@ class SweepModels(_WorkerPlugin):
         cache.mkdir(parents=True, exist_ok=True)
         for spec in self.specs.values():
             if spec.files:
-                modelcache.install_files(spec.files, cache)
+                install(spec.files, cache)
         process_store().add_specs(self.specs, cache)
 
     def teardown(self, worker):
@@ -191,7 +193,7 @@ def _normalise(row: dict) -> dict:
 
 
 def run_sweep(sweep: Sweep, out: str | os.PathLike | None = None, *, client=None, scheduler: str | None = None,
-              workers: int | None = None, backend: str = "auto", progress: bool | None = None,
+              workers: int | None = None, backend: Backend | str = Backend.AUTO, progress: bool | None = None,
               retry_failed: bool = False, on_row: Callable[[dict], None] | None = None,
               cache_dir=None, window: int | None = None) -> SweepOutcome:
     """Run every case of ``sweep`` not already in ``out``; write ``out`` (Parquet or CSV) at the end.
@@ -222,7 +224,7 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike | None = None, *, client=None
     skipped = sum(len(by_hash[h]) for h in done)
 
     results: dict[str, dict] = dict(done)
-    stats: dict = {"backend": modelcache.resolve_backend(backend), "shapes": 0, "compile_calls": 0,
+    stats: dict = {"backend": resolve_backend(backend, who=None), "shapes": 0, "compile_calls": 0,
                    "compiles": 0, "workers": 0}
     t_start = time.perf_counter()
     wall = 0.0
@@ -276,7 +278,7 @@ def _progress_bar(total: int, initial: int, enabled: bool | None):
 
 
 def _run_on(client, sweep: Sweep, todo: list[Case], by_hash: dict, results: dict, journal: Journal | None, *,
-            backend: str, progress, on_row, n_total: int, n_done: int, window: int) -> None:
+            backend: Backend, progress, on_row, n_total: int, n_done: int, window: int) -> None:
     from distributed import as_completed
 
     tasks = iter(todo)

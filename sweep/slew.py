@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import threading
 
+from vscmg.codegen import Backend
+
 TIMING = ("slew.solve_s", "slew.construction_s", "slew.compile_s")
 
 _lock = threading.Lock()
@@ -48,17 +50,16 @@ OPT = "-O2"
 NATIVE = False  # the libraries are shipped to the workers, which may run on other machines
 
 
-def new_method(backend: str, cache_dir=None):
+def new_method(backend: Backend, cache_dir=None):
     """The sweep's slew method: the shared (parameter-vector) NLP, single-threaded, portable code."""
     from vscmg.model.params import ParamMode
     from vscmg.ocp import MultipleShooting
-    from vscmg.sim.run import Backend
 
-    return MultipleShooting(Backend.COMPILED if backend == "compiled" else Backend.CASADI, opt=OPT,
-                            cache_dir=cache_dir, threads=1, params=ParamMode.VECTOR, native=NATIVE)
+    return MultipleShooting(backend, opt=OPT, cache_dir=cache_dir, threads=1, params=ParamMode.VECTOR,
+                            native=NATIVE)
 
 
-def _method(store, backend: str):
+def _method(store, backend: Backend):
     with _lock:
         key = ("slew", backend)
         if key not in store._ocp:
@@ -66,13 +67,14 @@ def _method(store, backend: str):
         return store._ocp[key]
 
 
-def prepare(problems, backend: str, cache_dir=None) -> tuple[dict, dict]:
+def prepare(problems, backend: Backend, cache_dir=None) -> tuple[dict, dict]:
     """The client's one build (and compile) per problem shape of ``problems``.
 
     Returns (specs to ship: key -> :class:`~.modelcache.ModelSpec` holding the compiled libraries'
     files, stats: ``shapes``, ``compile_calls``, ``compiles``). On the CasADi VM nothing is compiled
     or shipped.
     """
+    from vscmg.codegen.cache import entry_files
     from vscmg.ocp.transcription import _shape_key
 
     from .modelcache import ModelSpec
@@ -86,17 +88,15 @@ def prepare(problems, backend: str, cache_dir=None) -> tuple[dict, dict]:
         if key in seen:
             continue
         seen.add(key)
-        if backend != "compiled":
+        if method.backend is not Backend.COMPILED:
             continue
         calls += 1
         tr, _ = method.transcribe(problem)
         files = {}
         for folder in tr.libraries:
-            for f in sorted(folder.iterdir()):
-                if f.is_file():
-                    files[f"ocp/{folder.name}/{f.name}"] = f.read_bytes()
+            files.update(entry_files(folder, "ocp/"))
         name = "slew:" + "+".join(folder.name for folder in tr.libraries)
-        specs[name] = ModelSpec(name, "compiled", name, files)
+        specs[name] = ModelSpec(name, Backend.COMPILED, name, files)
     return specs, {"shapes": len(seen), "compile_calls": calls, "compiles": method.compiles}
 
 

@@ -6,8 +6,7 @@ import casadi as cs
 import numpy as np
 import pytest
 
-from vscmg.codegen import compiler_available
-from vscmg.ocp.compiled import compile_functions
+from vscmg.codegen import compile_functions, compiler_available
 
 pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
 

@@ -20,7 +20,7 @@ from vscmg.ocp import (MultipleShooting, SlewProblem, eigen_axis_guess, eigen_ax
                        manipulability, manipulability_bound, shadow)
 from vscmg.ocp.attitude import attitude_error, axis_angle_dcm, dcm_from_mrp, ep_from_dcm, mrp_from_ep
 from vscmg.ocp.interval import interval_functions
-from vscmg.sim.run import Backend
+from vscmg.codegen import Backend
 
 from ocp_common import PROBLEM
 

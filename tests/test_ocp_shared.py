@@ -16,7 +16,7 @@ from vscmg.codegen import compiler_available
 from vscmg.model.params import ParamMode
 from vscmg.model.scenario import read_toml
 from vscmg.ocp import MultipleShooting, load_problem, problem_from_dict
-from vscmg.sim.run import Backend
+from vscmg.codegen import Backend
 from vscmg.sweep.spec import set_pyramid_skew
 
 from ocp_common import PROBLEM, TEST_OPT

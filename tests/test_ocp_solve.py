@@ -11,7 +11,7 @@ import pytest
 from vscmg.codegen import compiler_available
 from vscmg.ocp import MultipleShooting, Trajectory, load_problem, manipulability_bound, replay
 from vscmg.ocp.transcription import SIGMA_BOUND
-from vscmg.sim.run import Backend
+from vscmg.codegen import Backend
 
 from ocp_common import PROBLEM, TEST_OPT
 
