@@ -180,13 +180,24 @@ def build_key(model: Model, flags: list[str], cc: str, opts: Options) -> str:
                    "format": FORMAT_VERSION, "generator": generator_digest(), "options": opts.as_dict()})
 
 
+_WATCH = 'exec 3<&0; ( read x <&3; kill -KILL 0 ) & w=$!; "$@"; s=$?; kill $w 2>/dev/null; exit $s'
+"""A shell around the compiler, in its own process group: a background reader waits for end-of-file
+on the shell's stdin, a pipe this process holds open while the compiler runs, and kills the group
+when it comes. The pipe closes when this process ends however it ends (even by SIGKILL), so the
+compiler (driver, cc1, as, ld) never outlives it."""
+
+
 def _run(cmd: list[str], cwd: Path) -> None:
-    """Run the compiler in its own process group; on any exception or signal here (KeyboardInterrupt,
-    SystemExit) the whole group (driver, cc1, as, ld) is killed before the exception goes on."""
-    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            process_group=0)
+    """Run the compiler in its own process group, which dies with this process (see :data:`_WATCH`);
+    on any exception here (KeyboardInterrupt, SystemExit from a signal handler) the group is killed
+    before the exception goes on."""
+    sh = shutil.which("sh")
+    argv = [sh, "-c", _WATCH, "sh", *cmd] if sh else cmd
+    proc = subprocess.Popen(argv, cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, process_group=0)
     try:
-        out, _ = proc.communicate()
+        out = proc.stdout.read()
+        proc.wait()
     except BaseException:
         try:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -194,6 +205,9 @@ def _run(cmd: list[str], cwd: Path) -> None:
             pass
         proc.wait()
         raise
+    finally:
+        proc.stdout.close()
+        proc.stdin.close()
     if proc.returncode != 0:
         tail = "\n".join(out.splitlines()[-30:])
         raise CompileError(f"{' '.join(cmd)} failed (exit {proc.returncode}):\n{tail}")

@@ -1,7 +1,10 @@
-"""Shared fixtures: the shipped scenarios and the seed's truth values."""
+"""Shared fixtures: the shipped scenarios and the seed's truth values; the session's build cache."""
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -41,6 +44,27 @@ CONSERVED = {
 
 def scenario_path(name: str) -> Path:
     return SCENARIOS / f"{name}.toml"
+
+
+_SESSION_CACHE: list[Path] = []
+
+
+def pytest_configure(config):
+    """The suite never writes the user's build cache: every build goes to a temporary folder of the
+    session (removed at its end), or to $VSCMG_TEST_CACHE_DIR when that is set (a cache kept for tests
+    only, to rerun them warm)."""
+    kept = os.environ.get("VSCMG_TEST_CACHE_DIR")
+    if kept:
+        os.environ["VSCMG_CACHE_DIR"] = kept
+        return
+    tmp = Path(tempfile.mkdtemp(prefix="vscmg-pytest-cache-"))
+    _SESSION_CACHE.append(tmp)
+    os.environ["VSCMG_CACHE_DIR"] = str(tmp)
+
+
+def pytest_unconfigure(config):
+    for tmp in _SESSION_CACHE:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def pytest_collection_modifyitems(config, items):
