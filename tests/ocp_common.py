@@ -1,7 +1,7 @@
 """Shared set-up of the slew tests: the reference problem, one method (compiled at -O1), its solution.
 
-The compiled interval library is cached like every build (``$VSCMG_CACHE_DIR``, default
-~/.cache/vscmg): the first run compiles it once (-O1: speed is not what these tests measure).
+The compiled interval library is cached like every build, in the session's cache (conftest.py): the
+first test compiles it once (-O1: speed is not what these tests measure).
 """
 
 from __future__ import annotations
