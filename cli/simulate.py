@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 
 
@@ -21,10 +22,26 @@ def register(sub) -> None:
     ap.set_defaults(func=run)
 
 
+PLOT_POINTS = 20000
+"""Samples kept for --plot (evenly spaced over the run, the first and last always): memory stays bounded."""
+
+
+def _json_safe(v):
+    """NaN and inf have no JSON spelling: null (the run stops on a non-finite state, so only a
+    non-finite energy figure of a finite state can get here)."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, list):
+        return [_json_safe(a) for a in v]
+    if isinstance(v, dict):
+        return {k: _json_safe(a) for k, a in v.items()}
+    return v
+
+
 def run(args) -> int:
     from vscmg.model.scenario import InputError, load_scenario
-    from vscmg.sim import Backend, simulate
-    from vscmg.sim.output import check_output_path, write_trajectory
+    from vscmg.sim import Backend, NonFiniteState, simulate
+    from vscmg.sim.output import check_output_path
     from vscmg.sim.plot import relative_drift
 
     scenario = load_scenario(args.scenario)
@@ -34,17 +51,20 @@ def run(args) -> int:
         check_output_path(args.out)
     if args.plot:
         check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
-    res = simulate(scenario, Backend(args.backend), log_every=args.log_every,
-                   progress=False if args.no_progress else None)
-    if args.out:
-        write_trajectory(res, args.out)
+    try:
+        res = simulate(scenario, Backend(args.backend), log_every=args.log_every,
+                       progress=False if args.no_progress else None, out=args.out,
+                       keep=PLOT_POINTS if args.plot else 2)
+    except NonFiniteState as exc:
+        print(f"vscmg simulate: error: {scenario.source}: {exc}; nothing written", file=sys.stderr)
+        return 1
     if args.plot:
         from vscmg.sim.plot import plot_simulation
 
         plot_simulation(res, args.plot, f"{scenario.name}: {res.steps} RK4 steps of {res.dt:g} s")
     summary = res.summary()
     if args.json:
-        json.dump(summary, sys.stdout)
+        json.dump(_json_safe(summary), sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
         return 0
     print(f"{scenario.source}: {res.steps} steps of {res.dt:g} s on {res.backend} in {res.wall_s:.3f} s "

@@ -270,7 +270,7 @@ def load_library(model: Model, build: Build) -> Model:
     missing = set(model.functions) - set(functions)
     if missing:
         raise CompileError(f"{build.library} lacks {sorted(missing)}")
-    return dataclasses.replace(model, functions=functions)
+    return dataclasses.replace(model, functions=functions, library=str(build.library))
 
 
 def compile_model(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: bool = True,

@@ -35,7 +35,7 @@ import vscmg
 from vscmg.model.build import Model
 from vscmg.model.params import ParamMode, Scenario, initial_command
 
-from .functions import (JACOBIAN, STATE_MEANING, STATE_UNITS, Argument, Generated, generated_functions,
+from .functions import (INCREMENT, JACOBIAN, STATE_MEANING, STATE_UNITS, Argument, Generated, generated_functions,
                         param_table, state_groups)
 
 C_DIR = Path(__file__).resolve().parent / "c"
@@ -44,7 +44,7 @@ API_FILES = ("vscmg_api.h", "vscmg_api.c")
 API_FUNCTIONS = ("rk4_increment", "energy")
 """Generated functions the API calls: its work arrays are sized for the larger of the two."""
 
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 """Bumped whenever the generated text changes for the same model (part of the build cache key)."""
 
 FLOAT_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp", "log",
@@ -103,6 +103,8 @@ def render(model: Model, opts: Options, scenario: Scenario | None = None) -> dic
     gen = generated_functions(model, opts.name, opts.jacobians, opts.functions)
     c_text, h_text = _casadi_text(gen, opts)
     work = _work_sizes(h_text)
+    c_text += _runner_c(model, opts, work)
+    h_text = _before_extern_c_end(h_text, _runner_h(model, opts))
     scen = _scenario_constants(model, scenario) if scenario is not None else None
     manifest = _manifest(model, opts, gen, work, scen)
     files = {
@@ -151,6 +153,82 @@ def to_single_precision(c_text: str) -> str:
         line = _LOGICAL.sub(lambda m: f"({m.group(1)}!=0{m.group(2)}{m.group(3)}!=0)", line)
         out.append(_LITERAL.sub(lambda m: m.group(1) + "f", line))
     return "".join(out)
+
+
+RUNNER = "rk4_run"
+"""The generated loop ``<name>_rk4_run``: blocks of RK4 steps with the state (and energy) logged."""
+ENERGY_FIGURES = 8
+"""Reals per logged sample of ``<name>_rk4_run``'s energy output: totOrbEnergy, totRotEnergy,
+totOrbAngMomPntN_N [3], totRotAngMomPntC_N [3]."""
+
+
+def _runner_signature(model: Model, opts: Options) -> str:
+    p = "const casadi_real *p, " if model.param_mode is ParamMode.VECTOR else ""
+    return (f"long {opts.name}_{RUNNER}(casadi_real *x, const casadi_real *u, {p}casadi_real dt, "
+            "long n_samples, long log_every, casadi_real *X, casadi_real *E)")
+
+
+def _runner_h(model: Model, opts: Options) -> str:
+    return f"""
+/* {opts.name}_{RUNNER}: n_samples blocks of log_every RK4 steps of dt seconds from x (updated in
+ * place), commands u held; after each block the state is copied to X + k*NX and, when E is not NULL,
+ * its energy figures to E + k*{ENERGY_FIGURES} (totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N[3],
+ * totRotAngMomPntC_N[3]). Each step adds {opts.name}_{INCREMENT} to x by plain addition, so the
+ * states are those of {opts.name}_rk4_step. Returns the number of steps taken: n_samples*log_every, or
+ * fewer when a step would make the state non-finite (NaN or inf; x is then the state before that
+ * step and the samples after it are not written); -1 when a generated function fails. Work memory
+ * is on the stack (the sizes of {opts.name}_{INCREMENT} and {opts.name}_energy). */
+{_runner_signature(model, opts)};
+"""
+
+
+def _before_extern_c_end(h_text: str, text: str) -> str:
+    """``text`` inserted in CasADi's header before its closing ``extern "C"`` block (or at the end)."""
+    end = '#ifdef __cplusplus\n} /* extern "C" */'
+    i = h_text.rfind(end)
+    return h_text + text if i < 0 else h_text[:i] + text.lstrip("\n") + "\n" + h_text[i:]
+
+
+def _runner_c(model: Model, opts: Options, work: dict) -> str:
+    """The C of ``<name>_rk4_run`` (appended to CasADi's translation unit)."""
+    name, nx = opts.name, model.layout.nx
+    aw = _api_work(opts, work)
+    vector = model.param_mode is ParamMode.VECTOR
+    p_arg = "  arg[3] = p;\n" if vector else ""
+    pe_arg = "  arg[1] = p;\n" if vector else ""
+    return f"""
+/* ---- {name}_{RUNNER}: written by vscmg (see {name}.h) ---- */
+CASADI_SYMBOL_EXPORT {_runner_signature(model, opts)} {{
+  const casadi_real *arg[{aw["sz_arg"]}];
+  casadi_real *res[{aw["sz_res"]}];
+  casadi_int iw[{aw["sz_iw"]}];
+  casadi_real w[{aw["sz_w"]}];
+  casadi_real dx[{nx}];
+  long k, j, done = 0;
+  casadi_int i;
+  for (k = 0; k < n_samples; ++k) {{
+    for (j = 0; j < log_every; ++j) {{
+      arg[0] = x; arg[1] = u; arg[2] = &dt;
+{p_arg}      res[0] = dx;
+      if ({name}_{INCREMENT}(arg, res, iw, w, 0) != 0) return -1;
+      for (i = 0; i < {nx}; ++i) {{
+        dx[i] += x[i];
+        if (!isfinite(dx[i])) return done;
+      }}
+      for (i = 0; i < {nx}; ++i) x[i] = dx[i];
+      ++done;
+    }}
+    for (i = 0; i < {nx}; ++i) X[k * {nx} + i] = x[i];
+    if (E != 0) {{
+      casadi_real *e = E + k * {ENERGY_FIGURES};
+      arg[0] = x;
+{pe_arg}      res[0] = e; res[1] = e + 1; res[2] = e + 2; res[3] = e + 5;
+      if ({name}_energy(arg, res, iw, w, 0) != 0) return -1;
+    }}
+  }}
+  return done;
+}}
+"""
 
 
 def _work_sizes(h_text: str) -> dict[str, dict[str, int]]:

@@ -66,6 +66,9 @@ class Model:
     functions: dict[str, cs.Function]
     p: np.ndarray  # the spacecraft's parameter vector (also kept for the baked build)
     options: ModelOptions = field(default_factory=ModelOptions)
+    library: str | None = None
+    """The shared library the Functions run from (``vscmg.codegen.load_library``); None: symbolic.
+    The simulator calls its generated loop ``<name>_rk4_run`` directly."""
 
     @property
     def layout(self) -> Layout:

@@ -3,6 +3,6 @@
 from vscmg.codegen import Backend
 
 from .run import prepare_model, simulate
-from .simulator import SimResult, Simulator
+from .simulator import NonFiniteState, SimResult, Simulator
 
-__all__ = ["Backend", "SimResult", "Simulator", "prepare_model", "simulate"]
+__all__ = ["Backend", "NonFiniteState", "SimResult", "Simulator", "prepare_model", "simulate"]

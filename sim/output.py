@@ -41,14 +41,14 @@ def atomic_write(path: Path, write) -> None:
 
 
 def write_trajectory(res: SimResult, path: str) -> None:
+    """Write a simulation result's samples to ``path`` (.csv or .npz), as the streamed file of a run."""
+    from .simulator import ENERGY_COLUMNS, N_FIGURES, Block
+    from .stream import TrajectoryFile
+
     p = check_output_path(path)
-    names, table = res.columns()
-    if p.suffix.lower() == ".csv":
-        atomic_write(p, lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(names),
-                                               comments="", fmt="%.17g"))
-    else:
-        def w(tmp):
-            with open(tmp, "wb") as fh:
-                np.savez(fh, t=res.t, x=res.x, state_names=np.array(res.layout.state_names()),
-                         **{k: v for k, v in res.energy.items()})
-        atomic_write(p, w)
+    E = np.empty((len(res.t), N_FIGURES))
+    for k, c in ENERGY_COLUMNS.items():
+        E[:, c] = np.asarray(res.energy[k]).reshape(len(res.t), -1)
+    with TrajectoryFile(p, res.layout, len(res.t)) as out:
+        out.write(Block(res.t, res.x, E))
+        out.commit()

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
+
+import numpy as np
+
 from vscmg.codegen import Backend, compile_model, resolve_backend
 from vscmg.model.build import Model, build_model, model_initial_state
 from vscmg.model.params import ParamMode, Scenario, initial_command
 
-from .simulator import SimResult, Simulator, progress_bar
+from .simulator import Block, SimResult, Simulator, energy_dict, progress_bar
+from .stream import TrajectoryFile
 
 
 def prepare_model(scenario: Scenario, backend: Backend = Backend.AUTO,
@@ -20,8 +25,16 @@ def prepare_model(scenario: Scenario, backend: Backend = Backend.AUTO,
 
 
 def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int = 1,
-             progress: bool | None = None, model: Model | None = None) -> SimResult:
-    """Run ``scenario`` with its integrator settings and constant commands."""
+             progress: bool | None = None, model: Model | None = None, out: str | None = None,
+             keep: int | None = None) -> SimResult:
+    """Run ``scenario`` with its integrator settings and constant commands.
+
+    ``out``: stream the logged trajectory to this .csv or .npz file block by block (moved into place
+    only when the run completes). ``keep``: hold at most about this many evenly spaced samples in the
+    result (the first and the last always; None: every sample), so that memory stays bounded by one
+    block plus ``keep`` samples whatever the duration. Raises :class:`NonFiniteState` at a step whose
+    state is not finite (``out`` is then not written).
+    """
     if model is None:
         model, backend = prepare_model(scenario, backend)
     sc = scenario.spacecraft
@@ -29,8 +42,31 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     u = initial_command(sc)
     steps, dt = scenario.integrator.steps, scenario.integrator.dt
     sim = Simulator(model, log_every=log_every)
-    with progress_bar(steps, progress) as bar:
-        res = sim.run(x0, u, dt, steps, progress=bar.update)
+    n_logged = 1 + steps // log_every + (1 if steps % log_every else 0)
+    stride = 1 if keep is None else max(1, -(-n_logged // max(keep, 2)))
+    kept: list[Block] = []
+    seen = 0
+    with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(progress_bar(steps, progress))
+        sink = stack.enter_context(TrajectoryFile(out, model.layout, n_logged)) if out is not None else None
+        last = None
+        for blk in sim.blocks(x0, u, dt, steps, progress=bar.update):
+            if sink is not None:
+                sink.write(blk)
+            idx = np.arange(seen, seen + len(blk.t))
+            pick = idx % stride == 0
+            if pick.any():
+                kept.append(Block(blk.t[pick], blk.x[pick], blk.E[pick]))
+            last = Block(blk.t[-1:], blk.x[-1:], blk.E[-1:]) if len(blk.t) else last
+            seen += len(blk.t)
+        if last is not None and (seen - 1) % stride != 0:
+            kept.append(last)
+        if sink is not None:
+            sink.commit()
+    E = np.vstack([b.E for b in kept])
+    res = SimResult(model.layout, np.concatenate([b.t for b in kept]), np.vstack([b.x for b in kept]),
+                    energy_dict(E), steps, dt, sim.wall_s)
     res.backend = Backend(backend).value
     res.meta["scenario"] = scenario.source
+    res.meta["samples_logged"] = seen
     return res

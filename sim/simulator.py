@@ -2,25 +2,60 @@
 
 The simulator never builds physics: it asks the model for ``rk4_step`` (commands conditioned once
 per step from the state at its start and held, MRP shadow switch after the step) and ``energy``, and
-integrates blocks of steps in one call (``fold`` for the steps between two logged samples,
-``mapaccum`` over the samples of one block), so Python runs once per block, not once per step.
+integrates blocks of steps per call, so Python runs once per block, not once per step:
+
+* compiled model (``Model.library`` set): the generated loop ``<name>_rk4_run`` (ctypes), which
+  steps, logs the state every ``log_every`` steps and evaluates the energy figures at the logged
+  samples only, writing straight into the block's arrays;
+* symbolic model: CasADi's ``fold`` for the steps between two logged samples and ``mapaccum`` over
+  the samples of one block, the energy ``map``-ped over the block's samples.
+
+Both produce the same states (the generated loop adds ``rk4_increment`` to x as ``rk4_step`` does).
+:meth:`Simulator.blocks` yields the trajectory block by block (at most :attr:`Simulator.samples_per_call`
+samples each), so a consumer can stream it to a file with bounded memory; :meth:`Simulator.run`
+collects the blocks into a :class:`SimResult`. A step whose result is not finite stops the run with
+:class:`NonFiniteState` (the step and its time named), before anything of it is logged.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Iterator
 
 import casadi as cs
 import numpy as np
 
 from vscmg.model.build import Model
 from vscmg.model.layout import Layout
+from vscmg.model.params import ParamMode
 
 ENERGY_NAMES = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
+ENERGY_COLUMNS = {"totOrbEnergy": slice(0, 1), "totRotEnergy": slice(1, 2), "totOrbAngMomPntN_N": slice(2, 5),
+                  "totRotAngMomPntC_N": slice(5, 8)}
+"""Columns of the figures in a block's energy array E (K, 8), as the generated loop writes them."""
+N_FIGURES = 8
+BLOCK_STEPS = 2000
+"""Steps per block (about): Python runs once per block."""
+
+
+class NonFiniteState(ArithmeticError):
+    """A step produced NaN or inf: the run stops there (``step``: 1-based index, ``t`` its end time)."""
+
+    def __init__(self, step: int, t: float, x: np.ndarray, names: list[str]):
+        bad = [n for n, v in zip(names, x) if not math.isfinite(v)]
+        more = f" and {len(bad) - 4} more" if len(bad) > 4 else ""
+        super().__init__(f"the state is not finite after step {step} (t = {t:.9g} s)"
+                         + (f": {', '.join(bad[:4])}{more}" if bad else ""))
+        self.step, self.t = step, t
+
+
+def energy_dict(E: np.ndarray) -> dict[str, np.ndarray]:
+    """The figures of an energy array (K, 8) by name: scalars (K,), vectors (K, 3)."""
+    return {k: (E[:, c].ravel() if c.stop - c.start == 1 else E[:, c]) for k, c in ENERGY_COLUMNS.items()}
 
 
 @dataclass
@@ -33,7 +68,7 @@ class SimResult:
     energy: dict[str, np.ndarray]  # name -> (K,) or (K, 3)
     steps: int
     dt: float
-    wall_s: float  # seconds spent integrating (not building or compiling)
+    wall_s: float  # seconds spent integrating and logging (not building, compiling or writing files)
     backend: str = "casadi"
     meta: dict = field(default_factory=dict)
 
@@ -45,7 +80,7 @@ class SimResult:
         return self.x[:, getattr(self.layout, name)]
 
     def summary(self) -> dict:
-        """The JSON contract of REFERENCE.md ("Command-line contract")."""
+        """The JSON contract of the command line (``vscmg simulate --json``)."""
         out = {k: self.state(k).tolist() for k in ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B",
                                                    "gamma", "gammaDot", "Omega")}
         for k in ENERGY_NAMES:
@@ -58,17 +93,68 @@ class SimResult:
 
     def columns(self) -> tuple[list[str], np.ndarray]:
         """Flat table: t, every state entry, every energy component."""
-        names = ["t"] + self.layout.state_names()
-        cols = [self.t[:, None], self.x]
-        for k in ENERGY_NAMES:
-            e = self.energy[k]
-            if e.ndim == 1:
-                names.append(k)
-                cols.append(e[:, None])
-            else:
-                names += [f"{k}[{j}]" for j in range(e.shape[1])]
-                cols.append(e)
-        return names, np.hstack(cols)
+        return column_names(self.layout), table(self.t, self.x, self.energy)
+
+
+def column_names(lay: Layout) -> list[str]:
+    """Names of the columns of :func:`table`: t, every state entry, every energy component."""
+    names = ["t"] + lay.state_names()
+    for k in ENERGY_NAMES:
+        c = ENERGY_COLUMNS[k]
+        names += [k] if c.stop - c.start == 1 else [f"{k}[{j}]" for j in range(c.stop - c.start)]
+    return names
+
+
+def table(t: np.ndarray, x: np.ndarray, energy: dict[str, np.ndarray]) -> np.ndarray:
+    cols = [np.asarray(t)[:, None], x]
+    for k in ENERGY_NAMES:
+        e = energy[k]
+        cols.append(e[:, None] if e.ndim == 1 else e)
+    return np.hstack(cols)
+
+
+@dataclass(frozen=True)
+class Block:
+    """Consecutive logged samples: times (n,), states (n, nx), energy figures (n, 8)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    E: np.ndarray
+
+    @property
+    def energy(self) -> dict[str, np.ndarray]:
+        return energy_dict(self.E)
+
+
+class _CLoop:
+    """The generated ``<name>_rk4_run`` of a compiled model's library, called with ctypes."""
+
+    def __init__(self, model: Model):
+        lib = ctypes.CDLL(model.library)
+        step_name = model["rk4_step"].name()  # <name>_rk4_step
+        fn = getattr(lib, step_name[: -len("rk4_step")] + "rk4_run")
+        dbl = ctypes.POINTER(ctypes.c_double)
+        vector = model.param_mode is ParamMode.VECTOR
+        fn.argtypes = [dbl, dbl] + ([dbl] if vector else []) + [ctypes.c_double, ctypes.c_long, ctypes.c_long,
+                                                                 dbl, dbl]
+        fn.restype = ctypes.c_long
+        self._fn, self._lib = fn, lib
+        self._p = np.ascontiguousarray(model.p, dtype=float) if vector else None
+        self._energy = model["energy"]
+
+    @staticmethod
+    def _ptr(a: np.ndarray):
+        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def run(self, x: np.ndarray, u: np.ndarray, dt: float, n_samples: int, log_every: int,
+            X: np.ndarray, E: np.ndarray) -> int:
+        """Steps taken (n_samples * log_every unless a step was not finite); x updated in place."""
+        p = [self._ptr(self._p)] if self._p is not None else []
+        done = self._fn(self._ptr(x), self._ptr(u), *p, float(dt), n_samples, log_every, self._ptr(X),
+                        self._ptr(E))
+        if done < 0:
+            raise RuntimeError("a generated function failed in rk4_run")
+        return int(done)
 
 
 class Simulator:
@@ -79,74 +165,116 @@ class Simulator:
             raise ValueError("log_every must be >= 1")
         self.model = model
         self.log_every = log_every
-        step = model["rk4_step"]
-        self._kstep = step.fold(log_every) if log_every > 1 else step
-        # samples per Python call: about 2000 steps per call keeps the call overhead negligible
-        self.samples_per_call = samples_per_call or max(1, 2000 // log_every)
-        self._blocks: dict[int, cs.Function] = {}
+        # samples per block: about BLOCK_STEPS steps per call keeps the call overhead negligible
+        self.samples_per_call = samples_per_call or max(1, BLOCK_STEPS // log_every)
+        self._loop = _CLoop(model) if model.library is not None else None
+        self._blocks: dict[tuple[int, int], cs.Function] = {}
         self._energy_maps: dict[int, cs.Function] = {}
 
-    def _block(self, n: int) -> cs.Function:
-        if n not in self._blocks:
-            self._blocks[n] = self._kstep.mapaccum(n)
-        return self._blocks[n]
+    # -- the symbolic path ------------------------------------------------------------------------
+    def _block(self, n: int, every: int) -> cs.Function:
+        if (n, every) not in self._blocks:
+            step = self.model["rk4_step"]
+            self._blocks[n, every] = (step.fold(every) if every > 1 else step).mapaccum(n)
+        return self._blocks[n, every]
 
-    def _energy(self, X: np.ndarray) -> dict[str, np.ndarray]:
-        n = X.shape[1]
+    def energy(self, X: np.ndarray) -> np.ndarray:
+        """The energy figures (K, 8) of states X (K, nx)."""
+        n = X.shape[0]
         if n not in self._energy_maps:
             self._energy_maps[n] = self.model["energy"].map(n)
-        out = self._energy_maps[n](X, *self.model.extra_args())
-        res = {}
-        for k, v in zip(ENERGY_NAMES, out):
-            a = np.array(v, dtype=float)
-            res[k] = a.ravel() if a.shape[0] == 1 else a.T
-        return res
+        out = self._energy_maps[n](X.T, *self.model.extra_args())
+        return np.hstack([np.array(v, dtype=float).reshape(-1, n).T for v in out])
+
+    def _casadi_run(self, x: np.ndarray, u: np.ndarray, dt: float, n: int, every: int,
+                    X: np.ndarray, E: np.ndarray) -> int:
+        """The generated loop's contract on the symbolic Functions."""
+        Xn = np.array(self._block(n, every)(x, u, dt, *self.model.extra_args()), dtype=float).T
+        ok = np.isfinite(Xn).all(axis=1)
+        good = n if ok.all() else int(np.argmin(ok))
+        X[:good] = Xn[:good]
+        if good:
+            E[:good] = self.energy(Xn[:good])
+            x[:] = Xn[good - 1]
+        if good == n:
+            return n * every
+        # the first sample that is not finite: find its step one step at a time
+        step = self.model["rk4_step"]
+        done = good * every
+        for _ in range(every):
+            xn = np.array(step(x, u, dt, *self.model.extra_args()), dtype=float).ravel()
+            if not np.isfinite(xn).all():
+                break
+            x[:] = xn
+            done += 1
+        return done
+
+    # -- both -----------------------------------------------------------------------------------
+    def blocks(self, x0: np.ndarray, u: np.ndarray, dt: float, steps: int,
+               progress: Callable[[int], None] | None = None) -> Iterator[Block]:
+        """The trajectory block by block: the first block starts with the sample at t = 0; then one
+        sample every ``log_every`` steps and, when ``steps`` is not a multiple of it, one at the final
+        step. Each block holds at most ``samples_per_call`` samples (plus t = 0 in the first).
+
+        Raises :class:`NonFiniteState` at the first step whose state is not finite (the blocks before
+        it have been yielded). ``progress(n)`` is called with the steps done after each block.
+        ``self.wall_s`` accumulates the seconds spent integrating and logging.
+        """
+        lay = self.model.layout
+        x = np.array(x0, dtype=float).ravel()
+        u = np.ascontiguousarray(np.asarray(u, dtype=float).ravel())
+        if x.size != lay.nx or u.size != lay.nu:
+            raise ValueError(f"x0 has {x.size} entries (expected {lay.nx}), u {u.size} (expected {lay.nu})")
+        if not np.isfinite(x).all():
+            raise NonFiniteState(0, 0.0, x, lay.state_names())
+        self.wall_s = 0.0
+        t0 = time.perf_counter()
+        E0 = self.energy(x[None, :])
+        self.wall_s += time.perf_counter() - t0
+        first = (np.zeros(1), x[None, :].copy(), E0)
+        n_samples, rest = divmod(steps, self.log_every)
+        plan = [(min(self.samples_per_call, n_samples - k), self.log_every)
+                for k in range(0, n_samples, self.samples_per_call)]
+        if rest:
+            plan.append((1, rest))
+        run = self._loop.run if self._loop is not None else self._casadi_run
+        done = 0
+        for n, every in plan:
+            X = np.empty((n, lay.nx))
+            E = np.empty((n, N_FIGURES))
+            t0 = time.perf_counter()
+            taken = run(x, u, dt, n, every, X, E)
+            self.wall_s += time.perf_counter() - t0
+            good = taken // every
+            t = (done + every * np.arange(1, good + 1)) * dt
+            blk = Block(t, X[:good], E[:good])
+            if first is not None:
+                blk = Block(np.concatenate([first[0], blk.t]), np.vstack([first[1], blk.x]),
+                            np.vstack([first[2], blk.E]))
+                first = None
+            if taken < n * every:
+                if len(blk.t):
+                    yield blk
+                bad = done + taken + 1
+                raise NonFiniteState(bad, bad * dt, self._bad_state(x, u, dt), lay.state_names())
+            done += taken
+            yield blk
+            if progress is not None:
+                progress(taken)
+        if first is not None:  # no steps
+            yield Block(*first)
+
+    def _bad_state(self, x, u, dt) -> np.ndarray:
+        return np.array(self.model["rk4_step"](x, u, dt, *self.model.extra_args()), dtype=float).ravel()
 
     def run(self, x0: np.ndarray, u: np.ndarray, dt: float, steps: int,
             progress: Callable[[int], None] | None = None) -> SimResult:
-        """Integrate ``steps`` steps of ``dt`` from ``x0`` with commands ``u`` held throughout.
-
-        ``steps`` need not be a multiple of ``log_every``: the last sample is at the final step.
-        ``progress(n)`` is called with the number of steps done after each block.
-        """
-        lay = self.model.layout
-        x0 = np.asarray(x0, dtype=float).ravel()
-        u = np.asarray(u, dtype=float).ravel()
-        if x0.size != lay.nx or u.size != lay.nu:
-            raise ValueError(f"x0 has {x0.size} entries (expected {lay.nx}), u {u.size} (expected {lay.nu})")
-        extra = self.model.extra_args()
-        n_samples, rest = divmod(steps, self.log_every)
-        cols = [x0[:, None]]
-        t = [0.0]
-        x = cs.DM(x0)
-        done = 0
-        wall = 0.0
-        while done < n_samples:
-            n = min(self.samples_per_call, n_samples - done)
-            blk = self._block(n)
-            t0 = time.perf_counter()
-            X = blk(x, u, dt, *extra)
-            wall += time.perf_counter() - t0
-            Xn = np.array(X, dtype=float)
-            cols.append(Xn)
-            x = X[:, -1]
-            t += [(done + j + 1) * self.log_every * dt for j in range(n)]
-            done += n
-            if progress is not None:
-                progress(n * self.log_every)
-        if rest:
-            step = self.model["rk4_step"]
-            t0 = time.perf_counter()
-            for _ in range(rest):
-                x = step(x, u, dt, *extra)
-            wall += time.perf_counter() - t0
-            cols.append(np.array(x, dtype=float))
-            t.append(steps * dt)
-            if progress is not None:
-                progress(rest)
-        Xall = np.hstack(cols)
-        energy = self._energy(Xall)
-        return SimResult(lay, np.asarray(t), Xall.T, energy, steps, dt, wall)
+        """Integrate ``steps`` steps of ``dt`` from ``x0`` with commands ``u`` held throughout, every
+        logged sample kept (see :meth:`blocks`)."""
+        blocks = list(self.blocks(x0, u, dt, steps, progress))
+        E = np.vstack([b.E for b in blocks])
+        return SimResult(self.model.layout, np.concatenate([b.t for b in blocks]), np.vstack([b.x for b in blocks]),
+                         energy_dict(E), steps, dt, self.wall_s)
 
 
 def progress_bar(total: int, enabled: bool | None = None):
