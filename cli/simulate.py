@@ -58,7 +58,12 @@ def run(args) -> int:
     except NonFiniteState as exc:
         print(f"vscmg simulate: error: {scenario.source}: {exc}; nothing written", file=sys.stderr)
         return 1
-    if args.plot:
+    if args.plot and scenario.control is not None:
+        from vscmg.sim.plot_control import plot_closed_loop
+
+        plot_closed_loop(res, args.plot, f"{scenario.name}: closed loop, {res.steps} RK4 steps of {res.dt:g} s, "
+                                         f"FSW every {scenario.control.fsw_dt:g} s")
+    elif args.plot:
         from vscmg.sim.plot import plot_simulation
 
         plot_simulation(res, args.plot, f"{scenario.name}: {res.steps} RK4 steps of {res.dt:g} s")
@@ -73,6 +78,14 @@ def run(args) -> int:
         print(f"  {k:<11} = " + ", ".join(f"{v:.15g}" for v in summary[k]))
     for k, e in res.energy.items():
         print(f"  {k:<19} relative drift {relative_drift(e)[-1]:.3e}")
+    if scenario.control is not None:
+        print(f"  closed loop: {summary['fsw_steps']} FSW calls every {scenario.control.fsw_dt:g} s "
+              f"({scenario.control.schedule.value})")
+        print("  sigma_BR    = " + ", ".join(f"{v:.15g}" for v in summary["sigma_BR"]))
+        err = summary["attitude_error_deg"]
+        print(f"  attitude error {err['final']:.6g} deg (peak {err['peak']:.6g} deg); peak commanded torques "
+              f"gimbal {summary['peak_gimbal_torque']:.6g} N m, wheel {summary['peak_wheel_torque']:.6g} N m; "
+              f"peak gimbal rate {summary['peak_gammaDot']:.6g} rad/s")
     if args.out:
         print(f"  trajectory: {args.out}")
     if args.plot:

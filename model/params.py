@@ -177,6 +177,7 @@ class Scenario:
     integrator: Integrator
     source: str = "<memory>"
     name: str = field(default="scenario")
+    control: "ControlConfig | None" = None  # noqa: F821  the [control] table (model/control_table.py)
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -237,8 +237,14 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
-    sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "integrator"})
+    sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "integrator", "control"})
     if "integrator" not in data:
         raise InputError(source, "integrator", "missing")
     integ = parse_integrator(source, data["integrator"])
-    return Scenario(spacecraft=sc, integrator=integ, source=source, name=Path(source).stem)
+    control = None
+    if "control" in data:  # closed loop (docs/control.md)
+        from .control_table import parse_control, check_nominal_momentum
+
+        control = parse_control(source, data["control"], sc.n, integ.dt)
+        check_nominal_momentum(source, sc, control)
+    return Scenario(spacecraft=sc, integrator=integ, source=source, name=Path(source).stem, control=control)

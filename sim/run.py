@@ -33,8 +33,13 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     only when the run completes). ``keep``: hold at most about this many evenly spaced samples in the
     result (the first and the last always; None: every sample), so that memory stays bounded by one
     block plus ``keep`` samples whatever the duration. Raises :class:`NonFiniteState` at a step whose
-    state is not finite (``out`` is then not written).
+    state is not finite (``out`` is then not written). A scenario with a ``[control]`` table is flown
+    closed loop (:mod:`vscmg.sim.closed_loop`; ``keep`` does not apply: it logs once per FSW period).
     """
+    if scenario.control is not None:
+        from .closed_loop import simulate_closed_loop
+
+        return simulate_closed_loop(scenario, backend, log_every, progress, model, out=out)
     if model is None:
         model, backend = prepare_model(scenario, backend)
     sc = scenario.spacecraft

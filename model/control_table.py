@@ -1,0 +1,163 @@
+"""The ``[control]`` table of a scenario file: Basilisk's VSCMG flight-software chain, validated.
+
+A scenario with a ``[control]`` table is flown closed loop (``vscmg.control``, docs/control.md):
+``inertial3D`` -> ``attTrackingError`` -> ``mrpFeedback`` -> ``vscmgVelocitySteering`` ->
+``vscmgGimbalRateServo`` every ``fsw_dt``, the commands held over the RK4 steps of ``[integrator]``.
+Keys use Basilisk's names, SI units, angles in rad. This module only reads numbers (it is part of the
+parameter layer); the laws themselves are in ``vscmg.control``.
+
+Two project options select textbook variants of Basilisk's behaviour (never the default):
+``sampling = "synchronous"`` samples the devices at the same instant as the hub (Basilisk's device
+sample is one dynamics step stale), ``h_bar = "Iws"`` takes the steering's nominal momentum from the
+wheel inertia Iws instead of Basilisk's Js = IG1 + IW1.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Any
+
+Vec3 = tuple[float, float, float]
+
+
+class Schedule(enum.Enum):
+    """Which Basilisk task runs first at a common time stamp (docs/control.md, the schedule table)."""
+
+    DYN_FIRST = "dyn_first"
+    """Dynamics task first (default): the FSW at t_k sees the hub at t_k and the devices at t_k - dt."""
+    FSW_FIRST = "fsw_first"
+    """FSW task first: the FSW at t_k sees the hub at t_k - dt and the devices at t_k - 2 dt."""
+
+
+class Sampling(enum.Enum):
+    """Which device sample the FSW sees."""
+
+    BASILISK = "basilisk"
+    """As Basilisk (default): the effector's speed message is one dynamics step stale."""
+    SYNCHRONOUS = "synchronous"
+    """Textbook: the devices are sampled at the same instant as the hub."""
+
+
+class NominalMomentum(enum.Enum):
+    """Which inertia the steering's nominal wheel momentum h_bar_i = J Omega0_i uses."""
+
+    JS = "Js"
+    """As Basilisk (default): Js = IG1 + IW1, the whole device about the spin axis."""
+    IWS = "Iws"
+    """Textbook (Basilisk's documentation): Iws = IW1, the wheel alone."""
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """The parameters of the FSW chain (Basilisk names; one entry per device for the weights)."""
+
+    sigma_RN: Vec3  # [-] fixed inertial target attitude; omega_RN = 0
+    K: float  # [N m] mrpFeedback attitude gain
+    P: float  # [N m s] mrpFeedback rate gain
+    Ki: float  # [1/s] integral gain; <= 0 turns the integral off
+    mu: float  # [-] steering: W_s = W0_s exp(-mu delta)
+    W0_s: tuple[float, ...]  # [-] wheel-mode weights, one per device
+    W_g: tuple[float, ...]  # [-] gimbal-mode weights, one per device
+    K_gammaDot: float  # [1/s] servo gimbal-rate gain
+    fsw_dt: float  # [s] FSW period, a whole number of integrator steps
+    steps_per_fsw: int  # fsw_dt / dt
+    integralLimit: float = 0.0  # [N m s] clip of each integral component (Basilisk: 0 clips to 0)
+    controlLawType: int = 0  # 0 or 1 (mrpFeedback)
+    schedule: Schedule = Schedule.DYN_FIRST
+    sampling: Sampling = Sampling.BASILISK
+    h_bar: NominalMomentum = NominalMomentum.JS
+
+    @property
+    def integral_on(self) -> bool:
+        return self.Ki > 0
+
+
+REQUIRED = ("sigma_RN", "K", "P", "Ki", "mu", "W0_s", "W_g", "K_gammaDot", "fsw_dt")
+OPTIONAL = ("integralLimit", "controlLawType", "schedule", "sampling", "h_bar")
+
+
+def parse_control(source: str, table: Any, n_devices: int, dt: float) -> ControlConfig:
+    """Validate ``[control]`` of ``source`` for ``n_devices`` devices and integrator step ``dt``.
+
+    Every problem is an ``InputError``: one ``file: control.key: what`` line.
+    """
+    from .scenario import Reader  # the scenario loader calls this function (no import cycle at load)
+
+    r = Reader(source, "control", table)
+    r.check_keys(dict.fromkeys(REQUIRED, ""), dict.fromkeys(OPTIONAL, ""))
+    t = r.table
+    vals: dict[str, Any] = {"sigma_RN": r.get("sigma_RN", "vec3")}
+    for k in ("K", "P", "K_gammaDot", "fsw_dt"):
+        vals[k] = r.get(k, "scalar")
+        if vals[k] <= 0:
+            raise r.err(k, f"must be positive, got {vals[k]}")
+    vals["Ki"] = r.get("Ki", "scalar")
+    vals["mu"] = r.get("mu", "scalar")
+    if vals["mu"] < 0:
+        raise r.err("mu", f"must not be negative, got {vals['mu']}")
+    for k in ("W0_s", "W_g"):
+        vals[k] = _weights(r, k, t[k], n_devices)
+    if "integralLimit" in t:
+        vals["integralLimit"] = r.get("integralLimit", "scalar")
+        if vals["integralLimit"] < 0:
+            raise r.err("integralLimit", f"must not be negative, got {vals['integralLimit']}")
+    if "controlLawType" in t:
+        v = t["controlLawType"]
+        if isinstance(v, bool) or not isinstance(v, int) or v not in (0, 1):
+            raise r.err("controlLawType", f"must be 0 or 1, got {v!r}")
+        vals["controlLawType"] = v
+    for key, enum_cls in (("schedule", Schedule), ("sampling", Sampling), ("h_bar", NominalMomentum)):
+        if key in t:
+            v = r.get(key, "str")
+            try:
+                vals[key] = enum_cls(v)
+            except ValueError:
+                known = ", ".join(repr(m.value) for m in enum_cls)
+                raise r.err(key, f"unknown {key} {v!r} (expected one of {known})") from None
+    if vals.get("sampling") is Sampling.SYNCHRONOUS and vals.get("schedule") is Schedule.FSW_FIRST:
+        raise r.err("sampling", "'synchronous' sampling has no fsw_first variant (leave schedule out)")
+    ratio = vals["fsw_dt"] / dt
+    m = round(ratio)
+    if m < 1 or abs(ratio - m) > 1e-9 * max(1.0, ratio):
+        raise r.err("fsw_dt", f"must be a whole multiple of integrator.dt = {dt} (got {ratio:.9g} steps)")
+    vals["steps_per_fsw"] = int(m)
+    return ControlConfig(**vals)
+
+
+def _weights(r, key: str, value, n: int) -> tuple[float, ...]:
+    if isinstance(value, list):
+        if len(value) != n:
+            raise r.err(key, f"expected {n} weights (one per [[vscmg]]) or one number, got {len(value)}")
+        out = []
+        for j, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+                raise r.err(f"{key}[{j}]", f"expected a finite number, got {v!r}")
+            out.append(float(v))
+    else:
+        out = [r.get(key, "scalar")] * n
+    for j, v in enumerate(out):
+        if v <= 0:
+            raise r.err(key if not isinstance(value, list) else f"{key}[{j}]", f"must be positive, got {v}")
+    return tuple(out)
+
+
+def nominal_momentum(sc, ctrl: ControlConfig) -> float:
+    """vscmgVelocitySteering's h_bar: the signed mean over the devices of J_i Omega0_i, with the
+    initial wheel speeds and J = Js = IG1 + IW1 (Basilisk) or Iws = IW1 (``h_bar = "Iws"``)."""
+    if ctrl.h_bar is NominalMomentum.JS:
+        h = [(v.IG1 + v.IW1) * v.Omega for v in sc.vscmgs]
+    else:
+        h = [v.IW1 * v.Omega for v in sc.vscmgs]
+    return sum(h) / len(h)
+
+
+def check_nominal_momentum(source: str, sc, ctrl: ControlConfig) -> None:
+    """A zero signed mean of the initial wheel momenta leaves the steering's delta undefined."""
+    from .scenario import InputError
+
+    h = nominal_momentum(sc, ctrl)
+    if not abs(h) > 0:
+        raise InputError(source, "vscmg.Omega", "the signed mean of J Omega over the devices (the steering's "
+                         "nominal momentum h_bar) is zero: delta = det(D1 D1^T / h_bar^2) is undefined")

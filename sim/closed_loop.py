@@ -1,0 +1,239 @@
+"""Closed-loop simulation: Basilisk's VSCMG FSW chain (``vscmg.control``) flying the model.
+
+The FSW runs every ``fsw_dt``; its commands are held over the RK4 steps between (the model's
+``rk4_step`` conditions them once per step, as the effector does). Python never loops per step or per
+FSW period: one FSW period (sample, laws, hold, RK4 steps) is one Function
+(:func:`vscmg.control.period_function`), ``mapaccum``-ed over blocks of periods. The hold intervals and
+samples follow the scenario's ``schedule`` exactly (:mod:`vscmg.control.schedule`).
+
+States are logged at the start of each hold interval and at the end; the FSW's outputs (commands,
+torque request, steering delta and W_s, the samples it saw) once per FSW call.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as cs
+import numpy as np
+
+from vscmg.control import LOG_NAMES, chain_numbers, fsw_chain, period_function
+from vscmg.control.chain import device_slice, log_sizes
+from vscmg.control.laws import guidance
+from vscmg.control.schedule import runs, ticks
+from vscmg.model.build import Model, model_initial_state
+from vscmg.model.params import Scenario
+
+from .output import atomic_write, check_output_path
+from .simulator import ENERGY_NAMES, NonFiniteState, SimResult, progress_bar
+
+STEPS_PER_CALL = 4000
+"""RK4 steps per Python call (a block of FSW periods); keeps the call overhead negligible."""
+
+
+def attitude_error_deg(sigma_BR: np.ndarray) -> np.ndarray:
+    """The principal rotation angle of an MRP, 4 atan|sigma|, in degrees (rows of sigma_BR)."""
+    return np.degrees(4 * np.arctan(np.linalg.norm(np.atleast_2d(sigma_BR), axis=1)))
+
+
+@dataclass
+class ClosedLoopResult(SimResult):
+    """A closed-loop run: the logged states (SimResult) and the FSW's outputs at each of its calls."""
+
+    fsw_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (F,) FSW call times t_k
+    fsw: dict[str, np.ndarray] = field(default_factory=dict)  # LOG_NAMES and "z" -> (F, size)
+    row_tick: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # per logged row: FSW call held from it, -1: none
+    sigma_BR_final: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    peak_gammaDot: float = 0.0  # max |gammaDot| over the states at every hold interval's start and the end
+
+    def summary(self) -> dict:
+        out = super().summary()
+        n = self.layout.n
+        u = self.fsw["u"]
+        err = attitude_error_deg(self.fsw["sigma_BR"])
+        final = float(attitude_error_deg(self.sigma_BR_final)[0])
+        out["sigma_BR"] = self.sigma_BR_final.tolist()
+        out["attitude_error_deg"] = {"final": final, "peak": float(max(err.max(), final))}
+        out["peak_gimbal_torque"] = float(np.abs(u[:, :n]).max())
+        out["peak_wheel_torque"] = float(np.abs(u[:, n:]).max())
+        out["peak_gammaDot"] = self.peak_gammaDot
+        out["fsw_steps"] = int(self.fsw_t.size)
+        return out
+
+    def command_columns(self) -> tuple[list[str], np.ndarray]:
+        """Per logged row, the FSW output held from that row's time (NaN where none is)."""
+        n = self.layout.n
+        names = [f"u_g[{i}]" for i in range(n)] + [f"u_s[{i}]" for i in range(n)] + ["delta"]
+        names += [f"W_s[{i}]" for i in range(n)]
+        table = np.hstack([self.fsw["u"], self.fsw["delta"], self.fsw["W_s"]])
+        rows = np.full((self.row_tick.size, table.shape[1]), np.nan)
+        ok = self.row_tick >= 0
+        rows[ok] = table[self.row_tick[ok]]
+        return names, rows
+
+    def extra_arrays(self) -> dict[str, np.ndarray]:
+        """For the .npz output: every FSW call's time (fsw_t) and outputs (fsw_<name>), and the
+        per-row commands (u, delta, W_s held from each logged row, NaN where none is)."""
+        out = {"fsw_t": self.fsw_t, **{f"fsw_{k}": v for k, v in self.fsw.items()}}
+        names, rows = self.command_columns()
+        n = self.layout.n
+        out.update({"u": rows[:, :2 * n], "delta": rows[:, 2 * n], "W_s": rows[:, 2 * n + 1:]})
+        return out
+
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        names, table = super().columns()
+        cn, ct = self.command_columns()
+        return names + cn, np.hstack([table, ct])
+
+
+class ClosedLoop:
+    """Flies a scenario's ``[control]`` chain on a model (symbolic or compiled)."""
+
+    def __init__(self, model: Model, scenario: Scenario):
+        if scenario.control is None:
+            raise ValueError(f"{scenario.source} has no [control] table")
+        self.model, self.scenario, self.ctrl = model, scenario, scenario.control
+        sc = scenario.spacecraft
+        self.x0 = model_initial_state(model, sc)
+        self.numbers = chain_numbers(model, sc, self.ctrl, self.x0)
+        self.chain = fsw_chain(sc, self.ctrl, self.numbers)
+        self.dt = scenario.integrator.dt
+        self._periods: dict[int, cs.Function] = {}
+        self._blocks: dict[tuple[int, int], cs.Function] = {}
+
+    def period(self, steps: int) -> cs.Function:
+        if steps not in self._periods:
+            self._periods[steps] = period_function(self.model, self.chain, self.ctrl, self.dt, steps,
+                                                   f"control_period_{steps}")
+        return self._periods[steps]
+
+    def block(self, steps: int, count: int) -> cs.Function:
+        key = (steps, count)
+        if key not in self._blocks:
+            self._blocks[key] = self.period(steps).mapaccum(f"control_block_{steps}_{count}", count, 3)
+        return self._blocks[key]
+
+    def feedback_dt(self, k: np.ndarray) -> np.ndarray:
+        """mrpFeedback's dt at call k: 0 at k = 0 and k = 1 (its priorTime == 0 test), then the period
+        on Basilisk's nanosecond clock."""
+        period = round(self.ctrl.fsw_dt * 1e9) * 1e-9
+        return np.where(k >= 2, period, 0.0)
+
+    def run(self, log_every: int = 1, progress=None) -> ClosedLoopResult:
+        model, lay = self.model, self.model.layout
+        n_steps = self.scenario.integrator.steps
+        tk = ticks(self.ctrl, n_steps)
+        dsl = device_slice(lay)
+        x = cs.DM(self.x0)
+        x_dev = cs.DM(self.x0[dsl])
+        z = cs.DM.zeros(3)
+        sizes = log_sizes(lay.n)
+        logs: dict[str, list[np.ndarray]] = {k: [] for k in LOG_NAMES}
+        states: list[np.ndarray] = []  # the state at the start of each tick
+        zs: list[np.ndarray] = []  # mrpFeedback's integral after each call
+        wall = 0.0
+        for first, count, steps in runs(tk):
+            per_call = max(1, STEPS_PER_CALL // max(steps, 1))
+            done = 0
+            while done < count:
+                c = min(per_call, count - done)
+                k = np.arange(first + done, first + done + c)
+                blk = self.block(steps, c)
+                t0 = time.perf_counter()
+                out = blk(x, x_dev, z, cs.DM(self.feedback_dt(k)).T)
+                wall += time.perf_counter() - t0
+                X = np.array(out[0], dtype=float)
+                zs.append(np.array(out[2], dtype=float))
+                states.append(np.hstack([np.array(x, dtype=float), X[:, :-1]]))
+                for name, v in zip(LOG_NAMES, out[3:]):
+                    logs[name].append(np.array(v, dtype=float).reshape(sizes[name], c))
+                x, x_dev, z = out[0][:, -1], out[1][:, -1], out[2][:, -1]
+                bad = ~np.all(np.isfinite(X), axis=0)
+                if bad.any():
+                    j = int(np.argmax(bad))
+                    end = tk[k[j]].start + tk[k[j]].steps
+                    raise NonFiniteState(end, end * self.dt, X[:, j], lay.state_names())
+                done += c
+                if progress is not None:
+                    progress(c * steps)
+        start_states = np.hstack(states)  # (nx, F)
+        x_final = np.array(x, dtype=float).ravel()
+        fsw = {k: np.hstack(v).T for k, v in logs.items()}
+        fsw["z"] = np.hstack(zs).T
+        # logged rows: the start of every hold interval that integrates something, then the end
+        keep = [j for j, t in enumerate(tk) if t.steps > 0]
+        rows_t = [tk[j].start for j in keep]
+        row_tick = list(keep)
+        rows_x = [start_states[:, j] for j in keep]
+        rows_t.append(n_steps)
+        rows_x.append(x_final)
+        final_tick = [j for j, t in enumerate(tk) if t.steps == 0 and t.start == n_steps]
+        row_tick.append(final_tick[0] if final_tick else -1)
+        sel = _subsample(len(rows_t), log_every)
+        Xall = np.array(rows_x)[sel]
+        t = np.array(rows_t, dtype=float)[sel] * self.dt
+        energy = _energy(model, Xall.T)
+        sig = cs.DM(self.ctrl.sigma_RN)
+        s_BR = np.array(guidance()(x_final[lay.sigma_BN], x_final[lay.omega_BN_B], sig, cs.DM.zeros(3),
+                                   cs.DM.zeros(3))[0], dtype=float).ravel()
+        res = ClosedLoopResult(lay, t, Xall, energy, n_steps, self.dt, wall,
+                               fsw_t=np.array([tt.k for tt in tk], dtype=float) * self.ctrl.fsw_dt,
+                               fsw=fsw, row_tick=np.array(row_tick)[sel], sigma_BR_final=s_BR,
+                               peak_gammaDot=float(np.abs(np.array(rows_x)[:, lay.gammaDot]).max()))
+        res.meta["scenario"] = self.scenario.source
+        return res
+
+
+def _subsample(rows: int, every: int) -> np.ndarray:
+    sel = list(range(0, rows - 1, every)) + [rows - 1]
+    return np.array(sorted(set(sel)))
+
+
+def _energy(model: Model, X: np.ndarray) -> dict[str, np.ndarray]:
+    out = model["energy"].map(X.shape[1])(X, *model.extra_args())
+    res = {}
+    for k, v in zip(ENERGY_NAMES, out):
+        a = np.array(v, dtype=float)
+        res[k] = a.ravel() if a.shape[0] == 1 else a.T
+    return res
+
+
+def write_closed_loop(res: ClosedLoopResult, path: str) -> None:
+    """The logged rows with the commands held from each (.csv), or those and every FSW call's outputs
+    (.npz), written to a temporary file and moved into place."""
+    p = check_output_path(path)
+    names, tab = res.columns()
+    if p.suffix.lower() == ".csv":
+        atomic_write(p, lambda tmp: np.savetxt(tmp, tab, delimiter=",", header=",".join(names), comments="",
+                                               fmt="%.17g"))
+        return
+
+    def w(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez(fh, t=res.t, x=res.x, state_names=np.array(res.layout.state_names()), **res.energy,
+                     **res.extra_arrays())
+    atomic_write(p, w)
+
+
+def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, progress: bool | None = None,
+                         model: Model | None = None, out: str | None = None) -> ClosedLoopResult:
+    """Fly ``scenario``'s [control] chain (see :func:`vscmg.sim.simulate` for the arguments); ``out``
+    is written once the run is complete (never on a non-finite state)."""
+    from .run import Backend, prepare_model
+
+    backend = backend or Backend.AUTO
+    if model is None:
+        model, backend = prepare_model(scenario, backend)
+    steps = scenario.integrator.steps
+    with progress_bar(steps, progress) as bar:
+        res = ClosedLoop(model, scenario).run(log_every, progress=bar.update)
+    res.backend = backend.value if hasattr(backend, "value") else str(backend)
+    return res
+
+
+def is_closed_loop(scenario: Scenario) -> bool:
+    return scenario.control is not None
+
+
+__all__ = ["ClosedLoop", "ClosedLoopResult", "attitude_error_deg", "is_closed_loop", "simulate_closed_loop"]

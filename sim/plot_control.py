@@ -1,0 +1,60 @@
+"""Plot of a closed-loop run: the open-loop panels plus the attitude error, the commands and the
+steering's manipulability (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .closed_loop import ClosedLoopResult, attitude_error_deg
+from .plot import relative_drift
+from .simulator import ENERGY_NAMES
+
+FLOOR = 1e-17  # below double round-off: keeps log axes finite where a quantity is exact
+
+
+def plot_closed_loop(res: ClosedLoopResult, path: str, title: str = "") -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, tf, n = res.t, res.fsw_t, res.layout.n
+    fig, axs = plt.subplots(5, 2, figsize=(11, 14), sharex=True)
+    panels = [
+        ("sigma_BN", "attitude sigma_BN [-]", ["sigma_1", "sigma_2", "sigma_3"]),
+        ("omega_BN_B", "body rate omega_BN_B [rad/s]", ["omega_1", "omega_2", "omega_3"]),
+        ("gamma", "gimbal angle gamma [rad]", None),
+        ("gammaDot", "gimbal rate gammaDot [rad/s]", None),
+        ("Omega", "wheel speed Omega [rad/s]", None),
+    ]
+    devices = [f"VSCMG {i + 1}" for i in range(n)]
+    for ax, (name, label, legend) in zip(axs.flat, panels):
+        y = res.series(name)
+        for j in range(y.shape[1]):
+            ax.plot(t, y[:, j], label=(legend or devices)[j])
+        ax.set_ylabel(label)
+    ax = axs.flat[5]
+    for k in ENERGY_NAMES:
+        ax.semilogy(t[1:], np.maximum(relative_drift(res.energy[k])[1:], FLOOR), label=k)
+    ax.set_ylabel("relative drift |q - q0| / |q0|")
+    ax = axs.flat[6]
+    ax.semilogy(tf, np.maximum(attitude_error_deg(res.fsw["sigma_BR"]), FLOOR), label="FSW sample")
+    ax.set_ylabel("attitude error 4 atan|sigma_BR| [deg]")
+    u = res.fsw["u"]
+    for ax, cols, label in ((axs.flat[7], slice(0, n), "commanded gimbal torque u_g [N m]"),
+                            (axs.flat[8], slice(n, 2 * n), "commanded wheel torque u_s [N m]")):
+        for j, c in enumerate(range(cols.start, cols.stop)):
+            ax.step(tf, u[:, c], where="post", label=devices[j])
+        ax.set_ylabel(label)
+    ax = axs.flat[9]
+    ax.semilogy(tf, np.maximum(res.fsw["delta"][:, 0], FLOOR), label="delta")
+    ax.set_ylabel("manipulability delta = det(D1 D1^T / h_bar^2)")
+    for ax in axs.flat:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    for ax in axs[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(title or f"{res.meta.get('scenario', '')}: closed loop, {res.steps} RK4 steps of {res.dt:g} s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
