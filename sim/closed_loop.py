@@ -220,7 +220,9 @@ def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, p
                          model: Model | None = None, out: str | None = None) -> ClosedLoopResult:
     """Fly ``scenario``'s [control] chain (see :func:`vscmg.sim.simulate` for the arguments); ``out``
     is written once the run is complete (never on a non-finite state)."""
-    from .run import Backend, prepare_model
+    from vscmg.codegen import Backend
+
+    from .run import prepare_model
 
     backend = backend or Backend.AUTO
     if model is None:
@@ -228,7 +230,7 @@ def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, p
     steps = scenario.integrator.steps
     with progress_bar(steps, progress) as bar:
         res = ClosedLoop(model, scenario).run(log_every, progress=bar.update)
-    res.backend = backend.value if hasattr(backend, "value") else str(backend)
+    res.backend = Backend(backend).value
     return res
 
 
