@@ -231,6 +231,8 @@ def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, p
     with progress_bar(steps, progress) as bar:
         res = ClosedLoop(model, scenario).run(log_every, progress=bar.update)
     res.backend = Backend(backend).value
+    if out is not None:
+        write_closed_loop(res, out)
     return res
 
 
