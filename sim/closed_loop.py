@@ -87,13 +87,35 @@ class ClosedLoopResult(SimResult):
         return names + cn, np.hstack([table, ct])
 
 
-class ClosedLoop:
-    """Flies a scenario's ``[control]`` chain on a model (symbolic or compiled)."""
+def _blocks_of(count: int, largest: int) -> list[int]:
+    """``count`` periods as calls of power-of-two blocks (``largest`` a power of two): few distinct
+    Functions, however the run is cut."""
+    out = []
+    while count:
+        b = largest
+        while b > count:
+            b //= 2
+        out.append(b)
+        count -= b
+    return out
 
-    def __init__(self, model: Model, scenario: Scenario):
+
+class ClosedLoop:
+    """Flies a scenario's ``[control]`` chain on a model.
+
+    ``compiled=True`` (the model must be the symbolic one): the period Functions and their blocks are
+    generated as C with the model's RK4 step inside and compiled into one cached library, so a whole
+    block of FSW periods (laws, hold, RK4 steps) runs in C. Otherwise they call the model's Functions
+    (symbolic, or a compiled model's) through the CasADi VM.
+    """
+
+    def __init__(self, model: Model, scenario: Scenario, compiled: bool = False):
         if scenario.control is None:
             raise ValueError(f"{scenario.source} has no [control] table")
+        if compiled and model.library is not None:
+            raise ValueError("compiled=True needs the symbolic model (it generates the closed-loop C itself)")
         self.model, self.scenario, self.ctrl = model, scenario, scenario.control
+        self.compiled = compiled
         sc = scenario.spacecraft
         self.x0 = model_initial_state(model, sc)
         self.numbers = chain_numbers(model, sc, self.ctrl, self.x0)
@@ -101,18 +123,61 @@ class ClosedLoop:
         self.dt = scenario.integrator.dt
         self._periods: dict[int, cs.Function] = {}
         self._blocks: dict[tuple[int, int], cs.Function] = {}
+        self._energy: cs.Function | None = None
+        self.compile_seconds = 0.0
+
+    def _tag(self) -> str:
+        """A name unique to this model, chain and step (C symbols of two runs never collide)."""
+        import hashlib
+
+        h = hashlib.sha256(self.model.hash.encode())
+        h.update(repr((self.ctrl, self.numbers.ISCPntB_B.tolist(), self.numbers.h_bar2, self.dt)).encode())
+        return h.hexdigest()[:10]
 
     def period(self, steps: int) -> cs.Function:
         if steps not in self._periods:
             self._periods[steps] = period_function(self.model, self.chain, self.ctrl, self.dt, steps,
-                                                   f"control_period_{steps}")
+                                                   f"cl_{self._tag()}_period_{steps}")
         return self._periods[steps]
 
     def block(self, steps: int, count: int) -> cs.Function:
         key = (steps, count)
         if key not in self._blocks:
-            self._blocks[key] = self.period(steps).mapaccum(f"control_block_{steps}_{count}", count, 3)
+            f, name = self.period(steps), f"cl_{self._tag()}_block_{steps}_{count}"
+            if count == 1:  # mapaccum of one returns the Function itself: name it as a block
+                args = [cs.MX.sym(f.name_in(j), f.sparsity_in(j)) for j in range(f.n_in())]
+                self._blocks[key] = cs.Function(name, args, f(*args), f.name_in(), f.name_out())
+            else:
+                self._blocks[key] = f.mapaccum(name, count, 3)
         return self._blocks[key]
+
+    def plan(self, n_steps: int) -> tuple[list, list[tuple[int, int, int]]]:
+        """The FSW calls and the (first call, count, steps) of each Python call."""
+        tk = ticks(self.ctrl, n_steps)
+        calls = []
+        for first, count, steps in runs(tk):
+            largest = 1 << max(0, (STEPS_PER_CALL // max(steps, 1)).bit_length() - 1)
+            done = 0
+            for c in _blocks_of(count, largest):
+                calls.append((first + done, c, steps))
+                done += c
+        return tk, calls
+
+    def compile(self, n_steps: int, cache_dir=None, notice=None) -> None:
+        """Generate and compile every block the run of ``n_steps`` calls, and the energy map."""
+        from vscmg.codegen import compile_functions
+
+        _, calls = self.plan(n_steps)
+        wanted = sorted({(steps, c) for _, c, steps in calls})
+        fns = [self.block(steps, c) for steps, c in wanted]
+        e = self.model["energy"]
+        xs = cs.SX.sym("x", e.size1_in(0))
+        energy = cs.Function(f"cl_{self._tag()}_energy", [xs], e(xs, *self.model.extra_args()), ["x"], e.name_out())
+        lib = compile_functions(fns + [energy], f"cl_{self._tag()}", cache_dir, folder="control", notice=notice)
+        for (steps, c) in wanted:
+            self._blocks[steps, c] = lib.functions[f"cl_{self._tag()}_block_{steps}_{c}"]
+        self._energy = lib.functions.get(f"cl_{self._tag()}_energy")
+        self.compile_seconds = lib.seconds
 
     def feedback_dt(self, k: np.ndarray) -> np.ndarray:
         """mrpFeedback's dt at call k: 0 at k = 0 and k = 1 (its priorTime == 0 test), then the period
@@ -123,7 +188,7 @@ class ClosedLoop:
     def run(self, log_every: int = 1, progress=None) -> ClosedLoopResult:
         model, lay = self.model, self.model.layout
         n_steps = self.scenario.integrator.steps
-        tk = ticks(self.ctrl, n_steps)
+        tk, calls = self.plan(n_steps)
         dsl = device_slice(lay)
         x = cs.DM(self.x0)
         x_dev = cs.DM(self.x0[dsl])
@@ -133,30 +198,25 @@ class ClosedLoop:
         states: list[np.ndarray] = []  # the state at the start of each tick
         zs: list[np.ndarray] = []  # mrpFeedback's integral after each call
         wall = 0.0
-        for first, count, steps in runs(tk):
-            per_call = max(1, STEPS_PER_CALL // max(steps, 1))
-            done = 0
-            while done < count:
-                c = min(per_call, count - done)
-                k = np.arange(first + done, first + done + c)
-                blk = self.block(steps, c)
-                t0 = time.perf_counter()
-                out = blk(x, x_dev, z, cs.DM(self.feedback_dt(k)).T)
-                wall += time.perf_counter() - t0
-                X = np.array(out[0], dtype=float)
-                zs.append(np.array(out[2], dtype=float))
-                states.append(np.hstack([np.array(x, dtype=float), X[:, :-1]]))
-                for name, v in zip(LOG_NAMES, out[3:]):
-                    logs[name].append(np.array(v, dtype=float).reshape(sizes[name], c))
-                x, x_dev, z = out[0][:, -1], out[1][:, -1], out[2][:, -1]
-                bad = ~np.all(np.isfinite(X), axis=0)
-                if bad.any():
-                    j = int(np.argmax(bad))
-                    end = tk[k[j]].start + tk[k[j]].steps
-                    raise NonFiniteState(end, end * self.dt, X[:, j], lay.state_names())
-                done += c
-                if progress is not None:
-                    progress(c * steps)
+        for first, c, steps in calls:
+            k = np.arange(first, first + c)
+            blk = self.block(steps, c)
+            t0 = time.perf_counter()
+            out = blk(x, x_dev, z, cs.DM(self.feedback_dt(k)).T)
+            wall += time.perf_counter() - t0
+            X = np.array(out[0], dtype=float)
+            zs.append(np.array(out[2], dtype=float))
+            states.append(np.hstack([np.array(x, dtype=float), X[:, :-1]]))
+            for name, v in zip(LOG_NAMES, out[3:]):
+                logs[name].append(np.array(v, dtype=float).reshape(sizes[name], c))
+            x, x_dev, z = out[0][:, -1], out[1][:, -1], out[2][:, -1]
+            bad = ~np.all(np.isfinite(X), axis=0)
+            if bad.any():
+                j = int(np.argmax(bad))
+                end = tk[k[j]].start + tk[k[j]].steps
+                raise NonFiniteState(end, end * self.dt, X[:, j], lay.state_names())
+            if progress is not None:
+                progress(c * steps)
         start_states = np.hstack(states)  # (nx, F)
         x_final = np.array(x, dtype=float).ravel()
         fsw = {k: np.hstack(v).T for k, v in logs.items()}
@@ -173,7 +233,7 @@ class ClosedLoop:
         sel = _subsample(len(rows_t), log_every)
         Xall = np.array(rows_x)[sel]
         t = np.array(rows_t, dtype=float)[sel] * self.dt
-        energy = _energy(model, Xall.T)
+        energy = _energy(model, Xall.T, self._energy)
         sig = cs.DM(self.ctrl.sigma_RN)
         s_BR = np.array(guidance()(x_final[lay.sigma_BN], x_final[lay.omega_BN_B], sig, cs.DM.zeros(3),
                                    cs.DM.zeros(3))[0], dtype=float).ravel()
@@ -190,8 +250,11 @@ def _subsample(rows: int, every: int) -> np.ndarray:
     return np.array(sorted(set(sel)))
 
 
-def _energy(model: Model, X: np.ndarray) -> dict[str, np.ndarray]:
-    out = model["energy"].map(X.shape[1])(X, *model.extra_args())
+def _energy(model: Model, X: np.ndarray, compiled: cs.Function | None = None) -> dict[str, np.ndarray]:
+    if compiled is not None:
+        out = compiled.map(X.shape[1])(X)
+    else:
+        out = model["energy"].map(X.shape[1])(X, *model.extra_args())
     res = {}
     for k, v in zip(ENERGY_NAMES, out):
         a = np.array(v, dtype=float)
@@ -222,14 +285,19 @@ def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, p
     is written once the run is complete (never on a non-finite state)."""
     from vscmg.codegen import Backend
 
-    from .run import prepare_model
+    from vscmg.codegen import resolve_backend
+    from vscmg.model.build import build_model
 
-    backend = backend or Backend.AUTO
+    backend = resolve_backend(backend or Backend.AUTO)
+    compiled = model is None and backend is Backend.COMPILED
     if model is None:
-        model, backend = prepare_model(scenario, backend)
+        model = build_model(scenario.spacecraft)  # symbolic: the closed-loop C is generated from it
     steps = scenario.integrator.steps
+    loop = ClosedLoop(model, scenario, compiled=compiled)
+    if compiled:
+        loop.compile(steps)
     with progress_bar(steps, progress) as bar:
-        res = ClosedLoop(model, scenario).run(log_every, progress=bar.update)
+        res = loop.run(log_every, progress=bar.update)
     res.backend = Backend(backend).value
     if out is not None:
         write_closed_loop(res, out)

@@ -68,3 +68,23 @@ def test_textbook_variants_are_not_basilisk(variant):
     scn = dataclasses.replace(scn, control=dataclasses.replace(scn.control, **variant))
     ours = simulate(scn, Backend.CASADI, progress=False).summary()
     assert worst_state_error(ours, reference(name)) > 100 * STATE_TOL
+
+
+def test_compiled_closed_loop_equals_the_symbolic_one():
+    """The user's path (every block of FSW periods generated as C and compiled) does the symbolic
+    Functions' operations: the same states and commands to 1e-13 (relative to each vector's norm)."""
+    from vscmg.model.build import build_model
+    from vscmg.sim.closed_loop import ClosedLoop
+
+    scn = load_scenario(case_path("seed3_slew30"))
+    scn = dataclasses.replace(scn, integrator=dataclasses.replace(scn.integrator, duration=3.0))
+    model = build_model(scn.spacecraft)
+    sym = ClosedLoop(model, scn).run()
+    loop = ClosedLoop(model, scn, compiled=True)
+    loop.compile(scn.integrator.steps)
+    comp = loop.run()
+    for k in STATE_KEYS:
+        ref = sym.state(k)
+        assert np.linalg.norm(comp.state(k) - ref) <= 1e-13 * np.linalg.norm(ref), k
+    assert np.abs(comp.fsw["u"] - sym.fsw["u"]).max() <= 1e-13 * np.abs(sym.fsw["u"]).max()
+    assert np.allclose(comp.energy["totRotEnergy"], sym.energy["totRotEnergy"], rtol=1e-13, atol=0)
