@@ -362,12 +362,11 @@ def _doc_comment(model: Model, opts: Options, gen: list[Generated], work: dict) 
     L += [" *", f" * CONTROLS u [{NAME}_NU = {lay.nu}], N m"]
     L += _table([(_index_text(lay.u_g), "u_g", "gimbal torque, per device"),
                  (_index_text(lay.u_s), "u_s", "wheel torque, per device")])
-    n = lay.n
     L += [" *", f" * ACCELERATIONS a [{NAME}_NQ = {lay.nq}] (the order of the rows and columns of M, f and a)"]
-    L += _table([("0..2", "rDDot_BN_B", "m/s^2", "inertial acceleration of B, in B"),
-                 ("3..5", "omegaDot_BN_B", "rad/s^2", "angular acceleration of B, in B"),
-                 (_index_text(slice(6, 6 + n)), "gammaDDot", "rad/s^2", "gimbal acceleration, per device"),
-                 (_index_text(slice(6 + n, 6 + 2 * n)), "OmegaDot", "rad/s^2", "wheel acceleration, per device")])
+    L += _table([(_index_text(lay.rDDot), "rDDot_BN_B", "m/s^2", "inertial acceleration of B, in B"),
+                 (_index_text(lay.omegaDot), "omegaDot_BN_B", "rad/s^2", "angular acceleration of B, in B"),
+                 (_index_text(lay.gammaDDot), "gammaDDot", "rad/s^2", "gimbal acceleration, per device"),
+                 (_index_text(lay.OmegaDot), "OmegaDot", "rad/s^2", "wheel acceleration, per device")])
     if vector:
         L += [" *", f" * PARAMETERS p [{NAME}_NP = {len(param_table(model))}] (vscmg.model.params.param_names)"]
         L += _table([(str(i), pname, unit or "-") for i, (pname, unit) in enumerate(param_table(model))]

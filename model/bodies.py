@@ -230,3 +230,21 @@ def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, the
                  frame_rate, omega_WB, gg, gs, Omega * gammaDot * gt, i,
                  mode is not Mode.JITTER_FULLY_COUPLED, gg_E, (1, 0, 0))
     return gimbal, wheel
+
+
+@dataclass(frozen=True)
+class Bodies:
+    """The spacecraft's rigid bodies: the hub and, per device, its (gimbal, wheel). Iterating gives
+    every body, the hub first, then each device's gimbal and wheel in device order."""
+
+    hub: Body
+    devices: tuple[tuple[Body, Body], ...]
+
+    def __iter__(self):
+        yield self.hub
+        for gimbal, wheel in self.devices:
+            yield gimbal
+            yield wheel
+
+    def __len__(self) -> int:
+        return 1 + 2 * len(self.devices)

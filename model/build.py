@@ -28,13 +28,15 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from typing import Callable
 
 import casadi as cs
 import numpy as np
 
 from . import eom
 from .conditioning import condition
-from .energy import energy_momentum
+from .energy import ENERGY_NAMES, energy_momentum
+from .eom import ModelForm
 from .layout import Layout
 from .params import ParamMode, Shape, Spacecraft, n_params, pack
 from .pview import ParamView
@@ -50,11 +52,15 @@ class ModelOptions:
     gimbal_gravity_of_wheel: bool = False
     """Whether gravity's torque on the wheel's offset mass enters the gimbal equation. The reference
     (REFERENCE.md) torques the gimbal only through the gimbal's own mass (lever rGcG)."""
-    mutate: object = None
-    """Test-only hook: a callable (name, expr) -> expr applied to the named intermediate results
-    ("M", "f", and the named terms of ``eom.residual``, ``eom._body_terms``, ``eom.external`` and
-    ``eom.back_substitution_system``); it must return unknown names' terms unchanged. None in every
-    real build (the model is then exactly what it is without the hook)."""
+    form: ModelForm = ModelForm.SEED
+    """Which form of the equations is built: the seed's (production) or the per-body Newton-Euler form,
+    whose every term is named for ``mutate`` (verification; the same equations to round-off,
+    tests/test_model_forms.py)."""
+    mutate: Callable[[str, cs.SX], cs.SX] | None = None
+    """Test-only hook: a callable (name, expr) -> expr applied to the named terms of the form built
+    ("M", "f", those of ``eom.external`` and ``eom.back_substitution_system``, and in the per-body form
+    those of ``eom.residual`` and ``eom._body_terms``); it must return unknown names' terms unchanged.
+    It only changes terms, never the form: None in every real build."""
 
 
 @dataclass
@@ -108,16 +114,14 @@ def symbolic_expressions(shape: Shape, x: cs.SX, u: cs.SX, p: cs.SX,
     s = eom.unpack(lay, x)
     bl = eom.bodies(pv, shape, s)
     mp = eom.mass_properties(bl)
-    M, f = eom.mass_matrix_and_rhs(pv, shape, s, u, gimbal_gravity_of_wheel=options.gimbal_gravity_of_wheel,
-                                   mutate=options.mutate)
-    if options.mutate is not None:
-        M, f = options.mutate("M", M), options.mutate("f", f)
-    a = eom.solve_accelerations(M, f, shape.n)
-    a_bs, bs = eom.back_substitution_system(M, f, shape.n, options.mutate)
-    n = shape.n
+    M, f = eom.mass_matrix_and_rhs(pv, shape, s, u, form=options.form,
+                                   gimbal_gravity_of_wheel=options.gimbal_gravity_of_wheel, mutate=options.mutate)
+    M, f = eom.hook(options.mutate, "M", M), eom.hook(options.mutate, "f", f)
+    a = eom.solve_accelerations(M, f, lay)
+    a_bs, bs = eom.back_substitution_system(M, f, lay, options.mutate)
 
     def xdot_of(acc):
-        return eom.kinematics(lay, s, acc[0:3], acc[3:6], acc[6:6 + n], acc[6 + n:6 + 2 * n])
+        return eom.kinematics(lay, s, **eom.accelerations(lay, acc))
 
     em = energy_momentum(bl, s.r_BN_N, s.v_BN_N, s.sigma_BN, s.omega_BN_B, mp, pv.mu)
     return {"mp": mp, "M": M, "f": f, "a": a, "a_bs": a_bs, "backsub": bs, "xdot": xdot_of(a), "em": em,
@@ -179,8 +183,7 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
         "backsub_matrices": ([("x", x), ("u", u)], [(k, ex["backsub"][k]) for k in ("A", "B", "C", "D", "v_trans",
                                                                                    "v_rot")]),
         "xdot": ([("x", x), ("u", u)], [("xdot", ex["xdot"])]),
-        "energy": ([("x", x)], [(k, em[k]) for k in ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N",
-                                                    "totRotAngMomPntC_N")]),
+        "energy": ([("x", x)], [(k, em[k]) for k in ENERGY_NAMES]),
         "condition": ([("x", x), ("u", u)], [("u_applied", ex["u_applied"])]),
         "rk4_step": ([("x", x), ("u", u), ("dt", dt)], [("x_next", xn)]),
     }

@@ -8,10 +8,16 @@ totRotEnergy       = sum of 1/2 w_b . I_c w_b + 1/2 m |rDot_c - cDot|^2
 
 from __future__ import annotations
 
+from typing import Iterable
+
 import casadi as cs
 
 from .bodies import Body
 from .linalg import dcm_BN
+
+ENERGY_NAMES = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
+"""The energy and momentum figures, in Basilisk's names and order (the outputs of the model's
+``energy`` Function, the simulator's log, the oracle's records)."""
 
 
 def centre_of_mass_state(r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp):
@@ -23,7 +29,7 @@ def centre_of_mass_state(r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp):
     return r_CN_N, v_CN_N
 
 
-def energy_momentum(bl: list[Body], r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp, mu) -> dict:
+def energy_momentum(bl: Iterable[Body], r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp, mu) -> dict:
     m, c, cp = mp["m_sc"], mp["c_B"], mp["cPrime_B"]
     r_CN_N, v_CN_N = centre_of_mass_state(r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp)
     orb_e = 0.5 * m * cs.dot(v_CN_N, v_CN_N)
@@ -40,9 +46,4 @@ def energy_momentum(bl: list[Body], r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp, mu
         Iwb = b.inertia_times(wb)
         H += Iwb + b.mass * cs.cross(rel, vrel)
         E += 0.5 * cs.dot(wb, Iwb) + 0.5 * b.mass * cs.dot(vrel, vrel)
-    return {
-        "totOrbEnergy": orb_e,
-        "totRotEnergy": E,
-        "totOrbAngMomPntN_N": orb_h,
-        "totRotAngMomPntC_N": dcm_BN(sigma_BN).T @ H,
-    }
+    return dict(zip(ENERGY_NAMES, (orb_e, E, orb_h, dcm_BN(sigma_BN).T @ H)))

@@ -15,12 +15,13 @@ seed's terms (all vectors in B components):
 
 Two forms of the same equations:
 
-* the production build (:func:`mass_matrix_and_rhs` without a hook): M written out entry by entry
+* the production build (:func:`mass_matrix_and_rhs`, ``ModelForm.SEED``): M written out entry by entry
   (:func:`mass_matrix_seed_form`: hub block from m_sc, c and [I_sc,B], each device's columns from its
   partial velocities) and f at zero accelerations (:func:`rhs_seed_form`): the hub and the balanced
   devices lumped as the seed does (eqs. 14-17), each fully coupled device worked in its gimbal frame's
   components (:class:`CoupledDevice`, :func:`coupled_device_mass`, :func:`coupled_device_bias`);
-* the per-body Newton-Euler form (:func:`residual`), which the verification hooks reach term by term;
+* the per-body Newton-Euler form (:func:`residual`, ``ModelForm.PER_BODY``), whose terms the
+  verification hooks reach one by one;
   tests/test_model_forms.py shows the two agree to round-off.
 
 In the per-body form each body's contribution is written once (:func:`_body_terms`) from its
@@ -39,18 +40,19 @@ m_sc as in seed eq. 19), so M = [[m I, -m c~, U_r, V_r], [m c~, I_sc, U_w, V_w],
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, replace
 
 import casadi as cs
 
-from .bodies import Body, DeviceFrame, device_bodies, device_frame, hub_body
+from .bodies import Bodies, Body, DeviceFrame, device_bodies, device_frame, hub_body
 from .layout import Layout
 from .linalg import dcm_BN, mrp_B, symmetric, tilde
 from .params import Mode, Shape
 from .pview import ParamView
 
 
-def _hook(mutate, name: str, expr):
+def hook(mutate, name: str, expr):
     """Test-only hook (ModelOptions.mutate): the named term, or what ``mutate(name, term)`` makes of it."""
     return expr if mutate is None else mutate(name, expr)
 
@@ -78,11 +80,17 @@ def unpack(layout: Layout, x: cs.SX) -> State:
                  x[layout.gamma], x[layout.gammaDot], x[layout.Omega], theta)
 
 
-def bodies(pv: ParamView, shape: Shape, s: State) -> list[Body]:
-    out = [hub_body(pv)]
-    for i, mode in enumerate(shape.modes):
-        out += device_bodies(pv, i, mode, s.gamma[i], s.gammaDot[i], s.Omega[i], s.theta[i])
-    return out
+def bodies(pv: ParamView, shape: Shape, s: State) -> Bodies:
+    """The hub and each device's (gimbal, wheel) at the state."""
+    return Bodies(hub_body(pv), tuple(device_bodies(pv, i, mode, s.gamma[i], s.gammaDot[i], s.Omega[i], s.theta[i])
+                                      for i, mode in enumerate(shape.modes)))
+
+
+class ModelForm(enum.Enum):
+    """Which of the two forms of the same equations a build writes (both: the seed's eqs. 25-37)."""
+
+    SEED = "seed"  # production: M entry by entry, f in the seed's lumped form
+    PER_BODY = "per_body"  # the per-body Newton-Euler residual, every term named (verification reaches them)
 
 
 @dataclass(frozen=True)
@@ -94,7 +102,7 @@ class External:
     g_B: cs.SX  # gravitational acceleration at C (zero without gravity)
 
 
-def mass_properties(bl: list[Body]) -> dict[str, cs.SX]:
+def mass_properties(bl: Bodies | list[Body]) -> dict[str, cs.SX]:
     """m_sc, c_B, cPrime_B, ISCPntB_B, ISCPntBPrime_B (seed eqs. 3-6 with the reference's additions)."""
     m = sum(b.mass for b in bl)
     mc = sum(b.mass * b.r_cB_B for b in bl)
@@ -107,7 +115,7 @@ def mass_properties(bl: list[Body]) -> dict[str, cs.SX]:
     return {"m_sc": m, "c_B": mc / m, "cPrime_B": mcp / m, "ISCPntB_B": I, "ISCPntBPrime_B": Ip}
 
 
-def composite_inertia(bl: list[Body]) -> cs.SX:
+def composite_inertia(bl: Bodies | list[Body]) -> cs.SX:
     """[I_sc,B] = sum of I_c + m [r~][r~]^T over the bodies (seed eq. 5), [r~][r~]^T = |r|^2 1 - r r^T."""
     I = sum(b.I_c_B for b in bl)
     par = {}
@@ -135,20 +143,20 @@ def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX], mutate
         if mode is Mode.JITTER_SIMPLE:
             f = device_frame(pv, i, s.gamma[i], s.theta[i])
             W2 = s.Omega[i] ** 2 * f.w2Hat
-            Fj = _hook(mutate, f"jitter.force[{i}]", pv.dev(i, "U_s") * W2)
+            Fj = hook(mutate, f"jitter.force[{i}]", pv.dev(i, "U_s") * W2)
             F += Fj
-            L += _hook(mutate, f"jitter.moment[{i}]", cs.cross(pv.dev(i, "rGB_B"), Fj)) \
-                + _hook(mutate, f"jitter.torque[{i}]", pv.dev(i, "U_d") * W2)
+            L += hook(mutate, f"jitter.moment[{i}]", cs.cross(pv.dev(i, "rGB_B"), Fj)) \
+                + hook(mutate, f"jitter.torque[{i}]", pv.dev(i, "U_d") * W2)
     return External(F, L, g_B)
 
 
-def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], n: int, mutate=None):
+def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], mutate=None):
     """Centre-of-mass acceleration and angular-momentum rate of body b, linear in the accelerations.
 
     ``mutate`` (test-only) sees each term as "<term>:<body>", term one of acc.euler, acc.centripetal,
     acc.coriolis, acc.vel, acc.gdd, acc.odd, hdot.Iprime, hdot.inertia, hdot.gyro.
     """
-    H = lambda t, e: _hook(mutate, f"{t}:{b.name}", e)  # noqa: E731
+    H = lambda t, e: hook(mutate, f"{t}:{b.name}", e)  # noqa: E731
     wt = tilde(w)
     r = b.r_cB_B
     acc = a["rDDot"] + H("acc.euler", cs.cross(a["omegaDot"], r)) + H("acc.centripetal", wt @ (wt @ r)) \
@@ -177,20 +185,19 @@ def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
     and the gravity torques "gravity.gimbal[i]", "gravity.wheel[i]" (see also :func:`_body_terms`).
     """
     n = shape.n
-    a = {"rDDot": a_vec[0:3], "omegaDot": a_vec[3:6], "gammaDDot": a_vec[6:6 + n],
-         "OmegaDot": a_vec[6 + n:6 + 2 * n]}
+    a = accelerations(Layout(shape), a_vec)
     bl = bodies(pv, shape, s)
     mp = mass_properties(bl)
     ext = external(pv, shape, s, mp, mutate)
     w = s.omega_BN_B
-    terms = [_body_terms(b, w, a, n, mutate) for b in bl]
+    terms = {b.name: _body_terms(b, w, a, mutate) for b in bl}
     # translation (eq. 25): sum m rDDot_c = F
-    trans = sum(b.mass * acc for b, (acc, _) in zip(bl, terms)) - ext.F_B
+    trans = sum(b.mass * terms[b.name][0] for b in bl) - ext.F_B
     # rotation about B (eq. 27): sum [h_dot + m r x rDDot_c] = L_B
-    rot = sum(hd + b.mass * cs.cross(b.r_cB_B, acc) for b, (acc, hd) in zip(bl, terms)) - ext.L_B
+    rot = sum(terms[b.name][1] + b.mass * cs.cross(b.r_cB_B, terms[b.name][0]) for b in bl) - ext.L_B
     gim, whl = [], []
-    for i, mode in enumerate(shape.modes):
-        (bg, (ag, hg)), (bw, (aw, hw)) = [(bl[k], terms[k]) for k in (1 + 2 * i, 2 + 2 * i)]
+    for i, (mode, (bg, bw)) in enumerate(zip(shape.modes, bl.devices)):
+        (ag, hg), (aw, hw) = terms[bg.name], terms[bw.name]
         f = device_frame(pv, i, s.gamma[i], s.theta[i])
         rGB = pv.dev(i, "rGB_B")
         rGcG = bg.r_cB_B - rGB
@@ -199,10 +206,10 @@ def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
         mom = hg + bg.mass * cs.cross(rGcG, ag) + hw + bw.mass * cs.cross(rWcG, aw)
         tq = u[i]
         if mode is Mode.JITTER_FULLY_COUPLED and shape.gravity:
-            tq += _hook(mutate, f"gravity.gimbal[{i}]", cs.dot(f.ggHat, bg.mass * cs.cross(rGcG, ext.g_B)))
+            tq += hook(mutate, f"gravity.gimbal[{i}]", cs.dot(f.ggHat, bg.mass * cs.cross(rGcG, ext.g_B)))
             if gimbal_gravity_of_wheel:
                 tq += cs.dot(f.ggHat, bw.mass * cs.cross(rWcG, ext.g_B))
-        gim.append(_hook(mutate, f"gim[{i}]", cs.dot(f.ggHat, mom) - tq))
+        gim.append(hook(mutate, f"gim[{i}]", cs.dot(f.ggHat, mom) - tq))
         # wheel (eq. 37): gsHat . [moments of the wheel about its spin axis] = u_s + gravity
         # wheel centre from its spin axis: d w2Hat (fully coupled), zero otherwise
         rWcAxis = cs.SX.zeros(3)
@@ -211,9 +218,9 @@ def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
         momw = hw + bw.mass * cs.cross(rWcAxis, aw)
         tqw = u[n + i]
         if mode is Mode.JITTER_FULLY_COUPLED and shape.gravity:
-            tqw += _hook(mutate, f"gravity.wheel[{i}]", cs.dot(f.gsHat, bw.mass * cs.cross(rWcAxis, ext.g_B)))
-        whl.append(_hook(mutate, f"whl[{i}]", cs.dot(f.gsHat, momw) - tqw))
-    return cs.vertcat(_hook(mutate, "trans", trans), _hook(mutate, "rot", rot), *gim, *whl)
+            tqw += hook(mutate, f"gravity.wheel[{i}]", cs.dot(f.gsHat, bw.mass * cs.cross(rWcAxis, ext.g_B)))
+        whl.append(hook(mutate, f"whl[{i}]", cs.dot(f.gsHat, momw) - tqw))
+    return cs.vertcat(hook(mutate, "trans", trans), hook(mutate, "rot", rot), *gim, *whl)
 
 
 def _balanced_device(pv: ParamView, i: int, s: State, u: cs.SX, a: dict, n: int):
@@ -363,9 +370,9 @@ def coupled_device_bias(c: CoupledDevice, i: int, s: State, u: cs.SX, g_B: cs.SX
     return force_B, c.toB(mom) + cs.cross(c.rGB_B, force_B), gim, whl
 
 
-def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: list[Body],
+def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: Bodies,
                   coupled: dict[int, CoupledDevice], mass_moments: tuple,
-                  gimbal_gravity_of_wheel: bool = False) -> cs.SX:
+                  gimbal_gravity_of_wheel: bool = False, mutate=None) -> cs.SX:
     """f of M a = f in the seed's lumped form (the production build; the same equations as
     :func:`residual`, whose value at a = 0 is -f).
 
@@ -379,19 +386,18 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: list[Body
     terms of eqs. 25, 27, 29 and 37 in their gimbal frame (:func:`coupled_device_bias`).
     """
     n = shape.n
-    z3 = cs.SX.zeros(3)
-    a0 = {"rDDot": z3, "omegaDot": z3, "gammaDDot": cs.SX.zeros(n), "OmegaDot": cs.SX.zeros(n)}
+    lay = Layout(shape)
+    a0 = accelerations(lay, cs.SX.zeros(lay.nq))
     m_sc, S_sc, _ = mass_moments
-    ext = external(pv, shape, s, {"m_sc": m_sc, "c_B": S_sc / m_sc})
+    ext = external(pv, shape, s, {"m_sc": m_sc, "c_B": S_sc / m_sc}, mutate)
     w = s.omega_BN_B
-    hub = bl[0]
+    hub = bl.hub
     pts = [(hub.mass, hub.r_cB_B)]  # point masses fixed in B; a balanced device's gimbal and wheel lump at G
     gyro_h = hub.inertia_times(w)  # sum of I w_b, for w x (...)
     rot = ext.L_B
     trans = ext.F_B
     gim, whl = [], []
-    for i, mode in enumerate(shape.modes):
-        bg, bw = bl[1 + 2 * i], bl[2 + 2 * i]
+    for i, (mode, (bg, bw)) in enumerate(zip(shape.modes, bl.devices)):
         if mode is Mode.JITTER_FULLY_COUPLED:
             force, moment, g_row, w_row = coupled_device_bias(coupled[i], i, s, u, ext.g_B, n, shape.gravity,
                                                               gimbal_gravity_of_wheel)
@@ -412,12 +418,11 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: list[Body
     return cs.vertcat(trans, rot, *gim, *whl)
 
 
-def _lumped(shape: Shape, bl: list[Body]) -> list[Body]:
+def _lumped(shape: Shape, bl: Bodies) -> list[Body]:
     """The bodies with each balanced or simple-jitter device's gimbal and wheel as one: both sit at G
     with their inertias diagonal in the gimbal frame, so [I_V] = [I_G] + [I_W] (seed eq. 15)."""
-    out = [bl[0]]
-    for i, mode in enumerate(shape.modes):
-        bg, bw = bl[1 + 2 * i], bl[2 + 2 * i]
+    out = [bl.hub]
+    for mode, (bg, bw) in zip(shape.modes, bl.devices):
         if mode is Mode.JITTER_FULLY_COUPLED:
             out += [bg, bw]
         else:
@@ -425,14 +430,14 @@ def _lumped(shape: Shape, bl: list[Body]) -> list[Body]:
     return out
 
 
-def mass_moments_seed_form(shape: Shape, bl: list[Body]) -> tuple:
+def mass_moments_seed_form(shape: Shape, bl: Bodies) -> tuple:
     """m_sc, m_sc c_B and [I_sc,B] (seed eqs. 3-5, :func:`composite_inertia`), each balanced device's
     gimbal and wheel lumped at G."""
     point = _lumped(shape, bl)
     return sum(b.mass for b in point), sum(b.mass * b.r_cB_B for b in point), composite_inertia(point)
 
 
-def mass_matrix_seed_form(shape: Shape, bl: list[Body], coupled: dict[int, CoupledDevice],
+def mass_matrix_seed_form(shape: Shape, bl: Bodies, coupled: dict[int, CoupledDevice],
                           mass_moments: tuple) -> cs.SX:
     """M written out: the coefficients of the accelerations in seed eqs. 25, 27, 29 and 37 (14-17).
 
@@ -446,26 +451,27 @@ def mass_matrix_seed_form(shape: Shape, bl: list[Body], coupled: dict[int, Coupl
     (j = 0) eq. 15's I_Vg gg and I_Ws gs, eqs. 16/17's I_Vg and I_Ws. M is symmetric by construction:
     each entry is one expression, used in both triangles.
     """
-    n = shape.n
-    M = cs.SX(6 + 2 * n, 6 + 2 * n)
+    lay = Layout(shape)
+    M = cs.SX(lay.nq, lay.nq)
     m, S, I = mass_moments
     St = tilde(S)
-    M[0:3, 0:3] = m * cs.SX.eye(3)
-    M[0:3, 3:6] = St.T
-    M[3:6, 0:3] = St
-    M[3:6, 3:6] = I
-    for i, mode in enumerate(shape.modes):
-        k = {"g": 6 + i, "O": 6 + n + i}
+    r, w, hub = lay.rDDot, lay.omegaDot, slice(lay.rDDot.start, lay.omegaDot.stop)
+    M[r, r] = m * cs.SX.eye(3)
+    M[r, w] = St.T
+    M[w, r] = St
+    M[w, w] = I
+    for i, bodies_i in enumerate(bl.devices):
+        k = {"g": lay.gimbal_row(i), "O": lay.wheel_row(i)}
         if i in coupled:  # in the gimbal frame (coupled_device_mass), same entries
             col_g, col_o, M_gg, M_go, M_oo = coupled_device_mass(coupled[i])
-            M[0:6, k["g"]], M[0:6, k["O"]] = col_g, col_o
-            M[k["g"], 0:6], M[k["O"], 0:6] = col_g.T, col_o.T
+            M[hub, k["g"]], M[hub, k["O"]] = col_g, col_o
+            M[k["g"], hub], M[k["O"], hub] = col_g.T, col_o.T
             M[k["g"], k["g"]], M[k["O"], k["O"]] = M_gg, M_oo
             M[k["g"], k["O"]] = M[k["O"], k["g"]] = M_go
             continue
         cols = {q: cs.SX.zeros(6) for q in k}
         block = {("g", "g"): 0, ("g", "O"): 0, ("O", "O"): 0}
-        for b in (bl[1 + 2 * i], bl[2 + 2 * i]):
+        for b in bodies_i:
             part = {q: (j, cs.vertcat(*eE), Ie) for q, j, e, eE, Ie in (
                 ("g", b.dr_dgamma, b.omegaPrime_gdd, b.omegaPrime_gdd_E, b.I_omegaPrime_gdd),
                 ("O", b.dr_dtheta, b.omegaPrime_odd, b.omegaPrime_odd_E, b.I_omegaPrime_odd))
@@ -479,62 +485,73 @@ def mass_matrix_seed_form(shape: Shape, bl: list[Body], coupled: dict[int, Coupl
                     block[q1, q2] += b.mass * cs.dot(part[q1][0], part[q2][0]) \
                         + cs.dot(part[q1][1], b.J_E @ part[q2][1])
         for q, col in cols.items():
-            M[0:6, k[q]] = col
-            M[k[q], 0:6] = col.T
+            M[hub, k[q]] = col
+            M[k[q], hub] = col.T
         for (q1, q2), v in block.items():
             M[k[q1], k[q2]] = v
             M[k[q2], k[q1]] = v
     return M
 
 
-def mass_matrix_and_rhs(pv: ParamView, shape: Shape, s: State, u: cs.SX, **kw):
-    """M (symmetric) and f with M a = f."""
-    nq = 6 + 2 * shape.n
-    if kw.get("mutate") is None:
-        # the production build: M written out, f the seed form's residual at a = 0
-        kw.pop("mutate", None)
+def mass_matrix_and_rhs(pv: ParamView, shape: Shape, s: State, u: cs.SX, *, form: ModelForm = ModelForm.SEED,
+                        gimbal_gravity_of_wheel: bool = False, mutate=None):
+    """M (symmetric) and f with M a = f, in the seed's form (production) or the per-body form.
+
+    ``mutate`` (test-only, ModelOptions.mutate) sees the named terms of the form built: in both the
+    jitter terms of :func:`external`; in the per-body form also those of :func:`residual` and
+    :func:`_body_terms`. It changes terms only, never which form is built.
+    """
+    if form is ModelForm.SEED:
+        # M written out, f the seed form's residual at a = 0
         bl = bodies(pv, shape, s)
         coupled = {i: coupled_device(pv, i, s) for i, mode in enumerate(shape.modes)
                    if mode is Mode.JITTER_FULLY_COUPLED}
         mm = mass_moments_seed_form(shape, bl)
-        return mass_matrix_seed_form(shape, bl, coupled, mm), rhs_seed_form(pv, shape, s, u, bl, coupled, mm, **kw)
-    a = cs.SX.sym("a", nq)
-    R = residual(pv, shape, s, u, a, **kw)  # per-body terms, each reachable by the test-only hook
+        return (mass_matrix_seed_form(shape, bl, coupled, mm),
+                rhs_seed_form(pv, shape, s, u, bl, coupled, mm, gimbal_gravity_of_wheel, mutate))
+    a = cs.SX.sym("a", Layout(shape).nq)
+    R = residual(pv, shape, s, u, a, gimbal_gravity_of_wheel, mutate)
     M = cs.jacobian(R, a)  # R is linear in a: its coefficients, exactly
     f = -cs.substitute(R, a, cs.SX.zeros(a.shape))
     return M, f
 
 
-def solve_accelerations(M: cs.SX, f: cs.SX, n: int) -> cs.SX:
+def accelerations(layout: Layout, a: cs.SX) -> dict[str, cs.SX]:
+    """The groups of the accelerations ``a`` by name: rDDot, omegaDot, gammaDDot, OmegaDot."""
+    return {k: a[getattr(layout, k)] for k in ("rDDot", "omegaDot", "gammaDDot", "OmegaDot")}
+
+
+def solve_accelerations(M: cs.SX, f: cs.SX, layout: Layout) -> cs.SX:
     """a = M^-1 f by a sparse LDL^T, each device's gimbal and wheel eliminated first, the hub last.
 
     M is an arrowhead: the devices couple only through the hub's six rows. Eliminating every device's
     two accelerations first (the seed's back-substitution, done by the factorisation) leaves no fill
     outside the hub block; it takes a fifth fewer operations than CasADi's own fill-reducing order here.
     """
-    order = [k for i in range(n) for k in (6 + i, 6 + n + i)] + list(range(6))
+    hub = range(layout.rDDot.start, layout.omegaDot.stop)
+    order = [k for i in range(layout.n) for k in (layout.gimbal_row(i), layout.wheel_row(i))] + list(hub)
     D, LT, perm = cs.ldl(M[order, order], False)
     a = cs.SX.zeros(M.size1())
     a[order] = cs.ldl_solve(f[order], D, LT, perm)
     return a
 
 
-def kinematics(layout: Layout, s: State, rDDot_BN_B: cs.SX, omegaDot: cs.SX, gammaDDot: cs.SX,
+def kinematics(layout: Layout, s: State, rDDot: cs.SX, omegaDot: cs.SX, gammaDDot: cs.SX,
                OmegaDot: cs.SX) -> cs.SX:
     """xdot from the accelerations: r' = v, v' = [NB] rDDot_B, sigmaDot = 1/4 [B(sigma)] w, ..."""
     dcm = dcm_BN(s.sigma_BN)
     sigmaDot = 0.25 * mrp_B(s.sigma_BN) @ s.omega_BN_B
     thetaDot = [s.Omega[i] for i in layout.shape.jitter_indices]
-    return cs.vertcat(s.v_BN_N, dcm.T @ rDDot_BN_B, sigmaDot, omegaDot, s.gammaDot, gammaDDot,
+    return cs.vertcat(s.v_BN_N, dcm.T @ rDDot, sigmaDot, omegaDot, s.gammaDot, gammaDDot,
                       OmegaDot, *thetaDot)
 
 
-def back_substitution(M: cs.SX, f: cs.SX, n: int) -> cs.SX:
+def back_substitution(M: cs.SX, f: cs.SX, layout: Layout) -> cs.SX:
     """Accelerations by the seed's back-substitution (see :func:`back_substitution_system`)."""
-    return back_substitution_system(M, f, n)[0]
+    return back_substitution_system(M, f, layout)[0]
 
 
-def back_substitution_system(M: cs.SX, f: cs.SX, n: int, mutate=None) -> tuple[cs.SX, dict[str, cs.SX]]:
+def back_substitution_system(M: cs.SX, f: cs.SX, layout: Layout, mutate=None) -> tuple[cs.SX, dict[str, cs.SX]]:
     """Accelerations by the seed's back-substitution (eqs. 1-13, 19-24, 39-62).
 
     Per device the gimbal and wheel rows give
@@ -545,22 +562,23 @@ def back_substitution_system(M: cs.SX, f: cs.SX, n: int, mutate=None) -> tuple[c
       s = (c_O d_g + d_O) / (1 - c_O c_g).
     Substituted into the hub rows: [A B; C D] [rDDot; omegaDot] = [v_trans; v_rot] (a 6x6 solve).
     """
-    A, B = M[0:3, 0:3], M[0:3, 3:6]
-    C, D = M[3:6, 0:3], M[3:6, 3:6]
-    vt, vr = f[0:3], f[3:6]
+    r, w = layout.rDDot, layout.omegaDot
+    A, B = M[r, r], M[r, w]
+    C, D = M[w, r], M[w, w]
+    vt, vr = f[r], f[w]
     coeffs = []
-    for i in range(n):
-        ig, iw = 6 + i, 6 + n + i
+    for i in range(layout.n):
+        ig, iw = layout.gimbal_row(i), layout.wheel_row(i)
         mg, mw = M[ig, ig], M[iw, iw]
-        a_g, b_g = -M[ig, 0:3].T / mg, -M[ig, 3:6].T / mg
+        a_g, b_g = -M[ig, r].T / mg, -M[ig, w].T / mg
         c_g, d_g = -M[ig, iw] / mg, f[ig] / mg
-        a_O, b_O = -M[iw, 0:3].T / mw, -M[iw, 3:6].T / mw
+        a_O, b_O = -M[iw, r].T / mw, -M[iw, w].T / mw
         c_O, d_O = -M[iw, ig] / mw, f[iw] / mw
-        d_g, d_O = _hook(mutate, f"bs.d_g[{i}]", d_g), _hook(mutate, f"bs.d_O[{i}]", d_O)
-        den = _hook(mutate, f"bs.den[{i}]", 1 - c_O * c_g)
+        d_g, d_O = hook(mutate, f"bs.d_g[{i}]", d_g), hook(mutate, f"bs.d_O[{i}]", d_O)
+        den = hook(mutate, f"bs.den[{i}]", 1 - c_O * c_g)
         p, q, s = (a_O + c_O * a_g) / den, (b_O + c_O * b_g) / den, (c_O * d_g + d_O) / den
-        u_r, v_r = M[0:3, ig], M[0:3, iw]
-        u_w, v_w = M[3:6, ig], M[3:6, iw]
+        u_r, v_r = M[r, ig], M[r, iw]
+        u_w, v_w = M[w, ig], M[w, iw]
         # A_contr, B_contr, C_contr, D_contr, v_trans,contr, v_rot,contr (seed eqs. 39-62)
         A += u_r @ a_g.T + (v_r + u_r * c_g) @ p.T
         B += u_r @ b_g.T + (v_r + u_r * c_g) @ q.T

@@ -36,7 +36,7 @@ class Layout:
     @property
     def nq(self) -> int:
         """Number of generalised accelerations (degrees of freedom)."""
-        return 6 + 2 * self.n
+        return self.OmegaDot.stop
 
     r_BN_N = slice(0, 3)
     v_BN_N = slice(3, 6)
@@ -66,6 +66,26 @@ class Layout:
     @property
     def u_s(self) -> slice:
         return slice(self.n, 2 * self.n)
+
+    # the generalised accelerations a (and the rows of M a = f, in the same order)
+    rDDot = slice(0, 3)
+    omegaDot = slice(3, 6)
+
+    @property
+    def gammaDDot(self) -> slice:
+        return slice(6, 6 + self.n)
+
+    @property
+    def OmegaDot(self) -> slice:
+        return slice(6 + self.n, 6 + 2 * self.n)
+
+    def gimbal_row(self, device: int) -> int:
+        """Index into a (and row of M a = f) of ``device``'s gammaDDot."""
+        return self.gammaDDot.start + device
+
+    def wheel_row(self, device: int) -> int:
+        """Index into a (and row of M a = f) of ``device``'s OmegaDot."""
+        return self.OmegaDot.start + device
 
     def theta_index(self, device: int) -> int | None:
         """Index into x of device's theta, or None for a balanced device."""

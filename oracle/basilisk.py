@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from vscmg.model.energy import ENERGY_NAMES
 from vscmg.model.params import Mode, Spacecraft, Vscmg
 
 MISSING = "Basilisk (bsk) is not installed: pip install -e .[oracle]"
@@ -51,7 +52,6 @@ SCALAR_FIELDS = (
     "wheelLinearFrictionRatio", "gimbalLinearFrictionRatio", "gammaDot_max",
 )
 
-ENERGY_KEYS = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
 
 
 def available() -> bool:
@@ -179,7 +179,7 @@ class _Sim:
         """The spacecraft's current energy and momentum outputs (valid once a task pass has run)."""
         sc = self.scObject
         return {k: (float(getattr(sc, k)) if k.endswith("Energy")
-                    else np.asarray(getattr(sc, k), dtype=float).ravel().tolist()) for k in ENERGY_KEYS}
+                    else np.asarray(getattr(sc, k), dtype=float).ravel().tolist()) for k in ENERGY_NAMES}
 
     def execute(self) -> float:
         """Run the simulation; return the wall time of ``ExecuteSimulation`` alone.
@@ -232,7 +232,7 @@ def run(sc: Spacecraft, dt: float, steps: int, log_every: int = 0) -> dict:
         "theta": (s.state(eff.nameOfVSCMGThetasState).tolist()
                   if any(d.mode.has_theta for d in sc.vscmgs) else []),
     }
-    for key in ENERGY_KEYS:
+    for key in ENERGY_NAMES:
         out[key] = {"initial": s.initial[key], "final": s.final[key]}
     out["steps"] = int(steps)
     out["wall_s"] = wall

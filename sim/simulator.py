@@ -30,10 +30,10 @@ import casadi as cs
 import numpy as np
 
 from vscmg.model.build import Model
+from vscmg.model.energy import ENERGY_NAMES
 from vscmg.model.layout import Layout
 from vscmg.model.params import ParamMode
 
-ENERGY_NAMES = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
 ENERGY_COLUMNS = {"totOrbEnergy": slice(0, 1), "totRotEnergy": slice(1, 2), "totOrbAngMomPntN_N": slice(2, 5),
                   "totRotAngMomPntC_N": slice(5, 8)}
 """Columns of the figures in a block's energy array E (K, 8), as the generated loop writes them."""

@@ -12,13 +12,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vscmg.model.build import ModelOptions, build_model
+from vscmg.model.build import ModelForm, ModelOptions, build_model
 from vscmg.model.library import random_spacecraft
 from vscmg.model.params import Mode
 
 from states import random_states
 
-IDENTITY = ModelOptions(mutate=lambda name, expr: expr)  # selects the per-body form, changes nothing
+IDENTITY = ModelOptions(form=ModelForm.PER_BODY)
 TOL = 1e-13  # both forms add the same terms in a different order: round-off of the largest term
 
 

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from vscmg.model.build import build_model, model_initial_state
+from vscmg.model.energy import ENERGY_NAMES
 from vscmg.model.library import random_spacecraft
 from vscmg.model.params import Mode, initial_command
 from vscmg.model.scenario import load_scenario
@@ -27,7 +28,6 @@ from conftest import SEED_SCENARIOS, scenario_path
 pytestmark = pytest.mark.oracle
 
 STATE_KEYS = ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega")
-ENERGY_KEYS = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
 STATE_TOL, SMALL_NORM, SMALL_ABS = 1e-9, 1e-3, 1e-12
 ENERGY_TOL = 1e-10
 
@@ -54,7 +54,7 @@ def test_seed_scenario_matches_basilisk_live(name):
     ours = simulate(scn, Backend.CASADI, log_every=scn.integrator.steps, progress=False).summary()
     for k in STATE_KEYS:
         assert state_error(ours[k], ref[k]) < STATE_TOL, k
-    for k in ENERGY_KEYS:
+    for k in ENERGY_NAMES:
         for when in ("initial", "final"):
             assert state_error(ours[k][when], ref[k][when]) < ENERGY_TOL, (k, when)
 
@@ -118,7 +118,7 @@ def test_random_spacecraft_matches_basilisk(sc, dt, steps):
     ref = basilisk(sc, dt, n)
     for k in STATE_KEYS:
         assert state_error(ours.state(k), ref[k]) < STATE_TOL, k
-    for k in ENERGY_KEYS:
+    for k in ENERGY_NAMES:
         assert state_error(ours.energy[k][0], ref[k]["initial"]) < ENERGY_TOL, k
     if steps == 2000:
         assert n == steps

@@ -10,9 +10,7 @@ from __future__ import annotations
 from vscmg.verify import checks
 from vscmg.verify.subjects import random_subject, seed_subject
 
-from vscmg.model.build import ModelOptions
-
-from verify_support import flip
+from verify_support import flip, hooked
 
 
 def test_backsub_equals_the_solve_in_every_mode():
@@ -28,7 +26,7 @@ def test_backsub_check_fails_on_a_wrong_back_substitution():
     assert not any(r.passed for r in res)
     # dropping the coupling denominator 1 - c_O c_g (taking it as 1) is wrong only where the gimbal and
     # wheel rows couple: fully coupled devices (c_g = c_O = 0 for balanced ones)
-    no_coupling = ModelOptions(mutate=lambda n, e: 0 * e + 1 if n == "bs.den[0]" else e)
+    no_coupling = hooked(lambda n, e: 0 * e + 1 if n == "bs.den[0]" else e)
     res = checks.backsub(random_subject(1), npts=200, options=no_coupling)
     status = {r.check.split(":")[0]: r.passed for r in res}
     assert status["backsub/balanced"] and not status["backsub/jitter_fully_coupled"]

@@ -4,21 +4,26 @@ from __future__ import annotations
 
 import casadi as cs
 
-from vscmg.model.build import ModelOptions
+from vscmg.model.build import ModelForm, ModelOptions
+
+
+def hooked(mutate) -> ModelOptions:
+    """The per-body form (every term named) with the test-only hook ``mutate``."""
+    return ModelOptions(form=ModelForm.PER_BODY, mutate=mutate)
 
 
 def flip(name: str) -> ModelOptions:
     """A model with the sign of the named term flipped (names: model/eom.py's test-only hook)."""
-    return ModelOptions(mutate=lambda n, e: -e if n == name else e)
+    return hooked(lambda n, e: -e if n == name else e)
 
 
 def drop(name: str) -> ModelOptions:
     """A model with the named term dropped."""
-    return ModelOptions(mutate=lambda n, e: 0 * e if n == name else e)
+    return hooked(lambda n, e: 0 * e if n == name else e)
 
 
 def scale(name: str, k: float) -> ModelOptions:
-    return ModelOptions(mutate=lambda n, e: k * e if n == name else e)
+    return hooked(lambda n, e: k * e if n == name else e)
 
 
 def negate_entry(matrix_name: str, i: int, j: int) -> ModelOptions:
@@ -29,7 +34,7 @@ def negate_entry(matrix_name: str, i: int, j: int) -> ModelOptions:
         e = cs.SX(e)
         e[i, j] = -e[i, j]
         return e
-    return ModelOptions(mutate=mutate)
+    return hooked(mutate)
 
 
 def by_check(results, prefix: str):

@@ -15,7 +15,7 @@ Tolerances (docs/verification.md):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as cs
 import numpy as np
@@ -247,7 +247,7 @@ def _kane_variant(subject, modes, gravity_on, options, npts, seed, axisymmetric=
     MK = systems["reference"][0]  # gravity enters f_K only
     exprs = [MK] + [systems[g][1] for g in models] + [kane.model_speeds_rates(st.layout, st.ex["xdot"])]
     if gravity_on:
-        opt_u = ModelOptions(gimbal_gravity_of_wheel=True, mutate=options.mutate)
+        opt_u = replace(options, gimbal_gravity_of_wheel=True)
         ex_u = symbolic_expressions(sc.shape, st.x[:st.layout.nx], st.u, st.P, opt_u)
         exprs.append(kane.model_speeds_rates(st.layout, ex_u["xdot"]))
     vals = [S.states(npts, extra_theta=len(kl.extra)), S.controls(npts), S.params(npts)]

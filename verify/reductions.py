@@ -63,9 +63,10 @@ def limit(shape: Shape, p: cs.SX, conditions) -> cs.SX:
     return cs.vertcat(*entries)
 
 
-def group_slices(n: int) -> dict[str, slice]:
-    return {"translation": slice(0, 3), "rotation": slice(3, 6), "gimbal": slice(6, 6 + n),
-            "wheel": slice(6 + n, 6 + 2 * n)}
+def group_slices(layout: Layout) -> dict[str, slice]:
+    """The rows of each group of equations (those of the accelerations)."""
+    return {"translation": layout.rDDot, "rotation": layout.omegaDot, "gimbal": layout.gammaDDot,
+            "wheel": layout.OmegaDot}
 
 
 def _conds(keys) -> str:
@@ -79,7 +80,6 @@ def run(subject: Subject, npts: int = 1000, seed: int = 1, options: ModelOptions
     scB = subject.spacecraft(Mode.BALANCED)
     shF, shB = scF.shape, scB.shape
     layF, layB = Layout(shF), Layout(shB)
-    n = shF.n
     assert n_params(shF) == n_params(shB)
     x = cs.SX.sym("x", layF.nx)
     u = cs.SX.sym("u", layF.nu)
@@ -95,7 +95,7 @@ def run(subject: Subject, npts: int = 1000, seed: int = 1, options: ModelOptions
     R_sF, R_15, R_28 = eqF.residual(), eq15.residual(), eq28.residual()
     pS = limit(shF, ps, ALL_CONDITIONS)
     sub = lambda e, pv: cs.substitute(e, ps, pv)  # noqa: E731
-    G = group_slices(n)
+    G = group_slices(layF)
 
     # exact: structurally identical after the substitution?
     exact = {g: identity.structurally_equal(sub(R_FC[sl], pS), sub(R_B[sl], pS)) for g, sl in G.items()}

@@ -187,8 +187,8 @@ class Sampler:
     def accelerations(self, n: int) -> np.ndarray:
         lay, rng = self.layout, self.rng
         A = np.empty((lay.nq, n))
-        A[0:3] = rng.normal(0.0, 1.0, (3, n))
-        A[3:6] = rng.normal(0.0, 0.1, (3, n))
-        A[6:6 + lay.n] = rng.normal(0.0, 1.0, (lay.n, n))
-        A[6 + lay.n:] = rng.normal(0.0, 10.0, (lay.n, n))
+        A[lay.rDDot] = rng.normal(0.0, 1.0, (3, n))
+        A[lay.omegaDot] = rng.normal(0.0, 0.1, (3, n))
+        A[lay.gammaDDot] = rng.normal(0.0, 1.0, (lay.n, n))
+        A[lay.OmegaDot] = rng.normal(0.0, 10.0, (lay.n, n))
         return A

@@ -104,8 +104,8 @@ def _unpack(shape: Shape, x, a):
     n = shape.n
     th = [x[lay.theta_index(i)] if lay.theta_index(i) is not None else None for i in range(n)]
     return dict(r=x[lay.r_BN_N], sigma=x[lay.sigma_BN], w=x[lay.omega_BN_B], gamma=x[lay.gamma],
-                gammaDot=x[lay.gammaDot], Omega=x[lay.Omega], theta=th, rDDot=a[0:3], wDot=a[3:6],
-                gdd=a[6:6 + n], odd=a[6 + n:6 + 2 * n])
+                gammaDot=x[lay.gammaDot], Omega=x[lay.Omega], theta=th, rDDot=a[lay.rDDot], wDot=a[lay.omegaDot],
+                gdd=a[lay.gammaDDot], odd=a[lay.OmegaDot])
 
 
 def _mass_properties(bodies, angles, rates):
