@@ -21,9 +21,10 @@ import time
 import numpy as np
 
 from vscmg.model.control_table import ControlConfig, NominalMomentum, Sampling, Schedule
+from vscmg.model.energy import ENERGY_NAMES
 from vscmg.model.params import Spacecraft
 
-from .basilisk import ENERGY_KEYS, _modules, config_payload
+from .basilisk import _modules, config_payload
 
 
 def _fsw_modules():
@@ -151,7 +152,7 @@ class ClosedLoopSim:
     def energy(self) -> dict:
         sc = self.scObject
         return {k: (float(getattr(sc, k)) if k.endswith("Energy")
-                    else np.asarray(getattr(sc, k), dtype=float).ravel().tolist()) for k in ENERGY_KEYS}
+                    else np.asarray(getattr(sc, k), dtype=float).ravel().tolist()) for k in ENERGY_NAMES}
 
     def state(self, name: str) -> np.ndarray:
         return np.asarray(self.scObject.dynManager.getStateObject(name).getState(), dtype=float).ravel()
@@ -185,7 +186,7 @@ def run(sc: Spacecraft, ctrl: ControlConfig, dt: float, steps: int, ISCPntB_B) -
         "gammaDot": s.state(eff.nameOfVSCMGGammaDotsState).tolist(),
         "Omega": s.state(eff.nameOfVSCMGOmegasState).tolist(),
     }
-    for key in ENERGY_KEYS:
+    for key in ENERGY_NAMES:
         out[key] = {"initial": initial[key], "final": final[key]}
     out["steps"] = int(steps)
     out["wall_s"] = wall
