@@ -2,17 +2,18 @@
 
 Each sub-command lives beside what it drives and registers itself here through a
 ``register(subparsers)`` function that adds its parser and sets ``func(args) -> int``.
-Bad input (:class:`vscmg.model.scenario.InputError`) becomes one line on stderr and exit status 2.
+Bad input (:class:`vscmg.model.scenario.InputError`, or a bad option) becomes one line on stderr and exit
+status 2. SIGTERM stops a run as SIGINT does (temporary files are removed); a closed stdout (``| head``)
+ends it quietly.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
-
-from vscmg import __version__
-from vscmg.model.scenario import InputError
 
 # (module, what it adds); a module that is not there yet is skipped
 SUBCOMMAND_MODULES = (
@@ -24,8 +25,25 @@ SUBCOMMAND_MODULES = (
 )
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors on one line (``vscmg simulate: error: ...; see vscmg simulate --help``)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every ``finally`` (temporary files) runs."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="vscmg", description=__doc__.splitlines()[0])
+    from vscmg import __version__
+
+    ap = OneLineParser(prog="vscmg", description=__doc__.splitlines()[0])
     ap.add_argument("--version", action="version", version=f"vscmg {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
@@ -40,7 +58,13 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        from vscmg.model.scenario import InputError
+    except ImportError as exc:  # e.g. a clone folder named vscmg shadowing the package
+        print(f"vscmg: error: {exc}", file=sys.stderr)
+        return 2
     args = parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate) if _main_thread() else None
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
@@ -49,6 +73,30 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"vscmg {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"vscmg {args.command}: terminated", file=sys.stderr)
+        return 143
+    except BrokenPipeError:  # the reader went away (| head): nothing more to say, and no traceback
+        _silence_stdout()
+        return 141
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -23,6 +23,8 @@ def register(subparsers) -> None:
                     "state, commands and step, for the example program (docs/embedding.md).")
     p.add_argument("scenario", metavar="SCENARIO.toml")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write (created if needed)")
+    p.add_argument("--force", action="store_true",
+                   help="write into DIR even if it holds files that are not an earlier vscmg codegen output")
     p.add_argument("--name", default="vscmg", help="prefix of every C symbol and file (default: vscmg)")
     p.add_argument("--float", dest="float_", action="store_true", help="single precision (default: double)")
     p.add_argument("--params", choices=[m.value for m in ParamMode], default=ParamMode.BAKED.value,
@@ -48,8 +50,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise InputError(SOURCE, "--name", str(exc)) from None
     out = Path(args.output)
-    if out.exists() and not out.is_dir():
-        raise InputError(SOURCE, "-o", f"{out} exists and is not a folder")
+    check_output_folder(out, args.force)
     only = [q.strip() for q in args.functions.split(",") if q.strip()] if args.functions else None
     scenario = load_scenario(args.scenario)
     model = build_model(scenario.spacecraft, ParamMode(args.params))
@@ -65,3 +66,43 @@ def run(args: argparse.Namespace) -> int:
     print(f"{out}: {', '.join(manifest['files'])} ({len(manifest['functions'])} functions; "
           f"{step['name']}: {step['instructions']} instructions)")
     return 0
+
+
+def earlier_output(folder: Path) -> bool:
+    """Whether ``folder`` holds the manifest of an earlier ``vscmg codegen`` run."""
+    for m in folder.glob("*_manifest.json"):
+        try:
+            data = json.loads(m.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, dict) and "vscmg_version" in data and "functions" in data:
+            return True
+    return False
+
+
+def check_output_folder(out: Path, force: bool) -> None:
+    """Refuse -o before any work: a file, a path through a file, a folder that cannot be written, or a
+    folder of someone else's files (unless --force)."""
+    import os
+    import tempfile
+
+    if out.exists() and not out.is_dir():
+        raise InputError(SOURCE, "-o", f"{out} exists and is not a folder")
+    for up in out.parents:
+        if up.exists():
+            if not up.is_dir():
+                raise InputError(SOURCE, "-o", f"{out}: {up} is a file, not a folder")
+            break
+    if out.is_dir():
+        if any(out.iterdir()) and not force and not earlier_output(out):
+            raise InputError(SOURCE, "-o", f"{out} is not empty and holds no earlier vscmg codegen output "
+                                           "(its manifest): choose an empty folder, or --force to write there")
+        probe_dir = out
+    else:
+        probe_dir = next((up for up in out.parents if up.exists()), Path("."))
+    try:
+        fd, probe = tempfile.mkstemp(dir=probe_dir, prefix=".vscmg-probe-")
+    except OSError as exc:
+        raise InputError(SOURCE, "-o", f"cannot write in {probe_dir} ({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)

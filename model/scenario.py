@@ -16,6 +16,7 @@ import numpy as np
 from .params import Hub, Integrator, Mode, Scenario, Spacecraft, Vscmg
 
 ORTHONORMAL_TOL = 1e-6  # gimbal frames are given to ~1e-16; 1e-6 catches real mistakes only
+MAX_STEPS = 10**10  # RK4 steps of one run: hours of computing at a few microseconds a step
 
 
 class InputError(ValueError):
@@ -82,22 +83,46 @@ class Reader:
 
     def _number(self, key: str, value) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.err(key, f"expected a number, got {value!r}")
-        if not math.isfinite(float(value)):
+            raise self.err(key, f"expected a number, got {_show(value)}")
+        try:
+            x = float(value)
+        except OverflowError:  # a TOML integer beyond the range of a double
+            raise self.err(key, f"{_show(value)} is too large for a number") from None
+        if not math.isfinite(x):
             raise self.err(key, f"must be finite, got {value!r}")
-        return float(value)
+        return x
 
     def _array(self, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
         what = "a 3-vector" if shape == (3,) else "a 3x3 matrix"
+        leaves = list(_leaves(value))
+        if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in leaves):
+            raise self.err(key, f"expected {what} of numbers, got {_show(value)}")
         try:
             arr = np.array(value, dtype=float)
+        except OverflowError:  # a TOML integer beyond the range of a double
+            raise self.err(key, f"{_show(value)} holds a number too large for a double") from None
         except (TypeError, ValueError):
-            raise self.err(key, f"expected {what} of numbers, got {value!r}") from None
-        if arr.shape != shape or any(isinstance(v, bool) for v in np.ravel(np.array(value, dtype=object))):
+            raise self.err(key, f"expected {what} of numbers, got {_show(value)}") from None
+        if arr.shape != shape:
             raise self.err(key, f"expected {what}, got shape {list(arr.shape)}")
         if not np.all(np.isfinite(arr)):
             raise self.err(key, "must be finite (NaN or inf found)")
         return arr
+
+
+def _leaves(value):
+    """The scalars of a (nested) TOML array; a non-array is its own leaf."""
+    if isinstance(value, list):
+        for v in value:
+            yield from _leaves(v)
+    else:
+        yield value
+
+
+def _show(value, limit: int = 60) -> str:
+    """``value`` as TOML text (true, not True), shortened: for messages."""
+    text = repr(value).replace("True", "true").replace("False", "false")
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _check_spd(r: Reader, key: str, m: np.ndarray) -> None:
@@ -186,6 +211,9 @@ def parse_integrator(source: str, table: Any) -> Integrator:
     if duration < 0:
         raise r.err("duration", f"must not be negative, got {duration}")
     steps = duration / dt
+    if steps > MAX_STEPS:
+        raise r.err("dt", f"{duration:g} s in steps of {dt:g} s is {steps:.3g} RK4 steps, more than the "
+                          f"{MAX_STEPS:.0e} one run takes (hours of computing at a few microseconds a step)")
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise r.err("duration", f"must be a whole number of steps of dt = {dt} (got {steps:.6g})")
     return Integrator(method=method, dt=dt, duration=duration)
@@ -209,12 +237,50 @@ def read_toml(path: str | Path) -> tuple[str, dict]:
         raise InputError(source, "-", "file not found") from None
     except IsADirectoryError:
         raise InputError(source, "-", "is a directory, not a file") from None
+    except PermissionError:
+        raise InputError(source, "-", "cannot be read (permission denied)") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(source, "-", f"not a text file in UTF-8 (byte {exc.object[exc.start:exc.start + 1]!r} "
+                                      f"at offset {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(source, "-", f"not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise InputError(source, "-", f"cannot be read ({exc.strerror or exc})") from None
 
 
-def parse_spacecraft(source: str, data: dict, allowed_tables: set[str]) -> Spacecraft:
+FILE_KINDS = {
+    # what a file holds: (its mark, what it is, the command that reads it)
+    "sweep": ("a sweep file", "vscmg sweep"),
+    "slew": ("a slew problem file", "vscmg slew"),
+    "scenario": ("a scenario file", "vscmg simulate"),
+}
+
+
+def file_kind(data: dict) -> str | None:
+    """What kind of vscmg file ``data`` looks like: "sweep", "slew", "scenario" or None."""
+    if "sweep" in data or isinstance(data.get("scenario"), str) or isinstance(data.get("problem"), str):
+        return "sweep"
+    if "slew" in data and "hub" in data:
+        return "slew"
+    if "integrator" in data and "hub" in data:
+        return "scenario"
+    return None
+
+
+def wrong_kind(source: str, data: dict, expected: str) -> InputError | None:
+    """An error saying what ``data`` looks like when it is not an ``expected`` file, else None."""
+    kind = file_kind(data)
+    if kind is None or kind == expected:
+        return None
+    what, command = FILE_KINDS[kind]
+    want = FILE_KINDS[expected][0]
+    return InputError(source, "-", f"this is {what}, not {want}: use {command}")
+
+
+def parse_spacecraft(source: str, data: dict, allowed_tables: set[str], kind: str = "scenario") -> Spacecraft:
     for k in data:
+        if k not in allowed_tables and (err := wrong_kind(source, data, kind)) is not None:
+            raise err
         if k not in allowed_tables:
             raise InputError(source, k, "unknown table")
     if "hub" not in data:
@@ -227,11 +293,31 @@ def parse_spacecraft(source: str, data: dict, allowed_tables: set[str]) -> Space
     hub = parse_hub(source, data["hub"])
     vscmgs = tuple(parse_vscmg(source, i, t) for i, t in enumerate(devs))
     mu = parse_gravity(source, data["gravity"]) if "gravity" in data else None
-    return Spacecraft(hub=hub, vscmgs=vscmgs, mu=mu)
+    sc = Spacecraft(hub=hub, vscmgs=vscmgs, mu=mu)
+    _check_magnitudes(source, sc)
+    return sc
+
+
+def _check_magnitudes(source: str, sc: Spacecraft) -> None:
+    """Refuse hub numbers so large that the energy or momentum of the start state overflows a double (a hub
+    of 1e300 kg): every figure the run reports would be inf or NaN. (A device's state that overflows, such
+    as Omega = 1e300, stops the run at its first step instead: exit status 1.)"""
+    h = sc.hub
+    mass = h.mHub + sum(v.massW + v.massG for v in sc.vscmgs)
+    r, v, w = (math.sqrt(sum(c * c for c in h.r_CN_NInit)), math.sqrt(sum(c * c for c in h.v_CN_NInit)),
+               math.sqrt(sum(c * c for c in h.omega_BN_BInit)))
+    inertia = max(abs(c) for row in h.IHubPntBc_B for c in row)
+    figures = [("hub.mHub", mass * v * v, "orbital energy"), ("hub.mHub", mass * r * v, "orbital angular momentum"),
+               ("hub.IHubPntBc_B", inertia * w * w, "rotational energy")]
+    if sc.mu is not None and r > 0:
+        figures.append(("gravity.mu", sc.mu * mass / r, "gravitational potential energy"))
+    for key, value, what in figures:
+        if not math.isfinite(value):
+            raise InputError(source, key, f"too large: the {what} of the start state overflows a double")
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file (schema: docs/scenario.md)."""
+    """Load and validate a scenario file (schema: docs/scenarios.md)."""
     source, data = read_toml(path)
     return scenario_from_dict(data, source)
 

@@ -7,9 +7,10 @@ Exit status: 0 solved; 1 IPOPT found no solution (one line on stderr saying why,
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import sys
+
+from vscmg.cli.args import print_json, whole_number
 
 FAILURE_HINTS = {
     "Infeasible_Problem_Detected": "no slew meets every limit: the limits are probably too tight for the "
@@ -38,7 +39,7 @@ def register(sub) -> None:
     ap.add_argument("--coupled", action="store_true",
                     help="also replay on the fully coupled model (wheel imbalance as internal forces)")
     ap.add_argument("--open-loop", action="store_true", help="replay the feedforward alone (no servo)")
-    ap.add_argument("--substeps", type=int, default=20, metavar="K",
+    ap.add_argument("--substeps", type=whole_number(1, 10**9), default=20, metavar="K",
                     help="replay steps per control interval (default 20)")
     ap.add_argument("--gimbal-bandwidth", type=float, default=10.0, metavar="W",
                     help="gimbal servo natural frequency [rad/s] (default 10)")
@@ -60,10 +61,30 @@ def _check_args(args) -> None:
         check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
     if args.substeps < 1:
         raise InputError(args.problem, "--substeps", f"must be >= 1, got {args.substeps}")
+    _check_opt(args)
     for key in ("gimbal_bandwidth", "gimbal_damping", "wheel_bandwidth"):
         v = getattr(args, key)
         if not (math.isfinite(v) and v >= 0):
             raise InputError(args.problem, "--" + key.replace("_", "-"), f"must be a finite number >= 0, got {v}")
+
+
+def _check_opt(args) -> None:
+    """Every --opt flag must be one the C compiler takes (probed once each on an empty file)."""
+    from vscmg.codegen.build import _accepts, find_compiler
+    from vscmg.model.scenario import InputError
+
+    if args.backend == "casadi":
+        return
+    cc = find_compiler()
+    if cc is None:
+        return  # the backend falls back to the CasADi VM (or says there is no compiler)
+    flags = args.opt.split()
+    if not flags:
+        raise InputError(args.problem, "--opt", "is empty (e.g. --opt=-O2)")
+    for flag in flags:
+        if not flag.startswith("-") or not _accepts(cc, flag):
+            raise InputError(args.problem, "--opt", f"the C compiler ({cc}) does not take {flag!r} "
+                                                    "(e.g. --opt=-O1, --opt=-O3)")
 
 
 def run(args) -> int:
@@ -73,8 +94,13 @@ def run(args) -> int:
     from .replay import ServoGains, replay
     from .transcription import MultipleShooting
 
+    from vscmg.sim.budget import check_replay
+
     problem = load_problem(args.problem)
     _check_args(args)
+    if not args.no_replay:
+        check_replay(problem.source, problem.spacecraft.shape, problem.intervals, args.substeps,
+                     replays=2 if args.coupled else 1)
     def notice(message: str) -> None:
         print(f"vscmg slew: {message}", file=sys.stderr, flush=True)
 
@@ -93,8 +119,7 @@ def run(args) -> int:
         print(f"vscmg slew: {problem.source}: no solution: {hint} (IPOPT status {sol.status} after "
               f"{sol.iterations} iterations; largest constraint violation {worst:.3g}, {kind})", file=sys.stderr)
         if args.json:
-            json.dump(summary, sys.stdout)
-            sys.stdout.write("\n")
+            print_json(summary)
         return 1
     flown = []
     if not args.no_replay:
@@ -114,8 +139,7 @@ def run(args) -> int:
 
         plot_slew(sol, args.plot, flown[0] if flown else None)
     if args.json:
-        json.dump(summary, sys.stdout)
-        sys.stdout.write("\n")
+        print_json(summary)
         return 0
     _print_summary(problem, sol, flown, args)
     return 0
@@ -130,8 +154,9 @@ def _print_summary(problem, sol, flown, args) -> None:
           f"intervals x {problem.steps_per_interval} RK4 steps, {sol.backend}")
     print(f"  status                        {sol.status} ({sol.iterations} iterations, from the {sol.guess} guess)")
     print(f"  objective                     {sol.objective:.12g} N^2 m^2 s")
-    print(f"  solve time                    {sol.solve_s:.3f} s (construction {sol.construction_s:.3f} s, "
-          f"of which compiling {sol.compile_s:.3f} s)")
+    build = max(sol.construction_s - sol.compile_s, 0.0)
+    print(f"  time                          {sol.construction_s + sol.solve_s:.3f} s in all: building the NLP and solver "
+          f"{build:.3f} s, compiling {sol.compile_s:.3f} s, solving {sol.solve_s:.3f} s")
     print(f"  final attitude error          {sol.final_attitude_error():.3e} rad")
     print(f"  largest constraint violation  {worst:.3e} ({kind})")
     print(f"  smallest manipulability       {sol.manipulability().min():.3e}")

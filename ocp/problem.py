@@ -267,7 +267,7 @@ def parse_slew(source: str, table: Any, sc: Spacecraft) -> SlewProblem:
 
 
 def problem_from_dict(data: dict, source: str = "<dict>") -> SlewProblem:
-    sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "slew"})
+    sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "slew"}, kind="slew")
     if "slew" not in data:
         raise InputError(source, "slew", "missing: a slew problem needs a [slew] table")
     return parse_slew(source, data["slew"], sc)

@@ -10,16 +10,23 @@ from .simulator import ENERGY_NAMES, SimResult
 def relative_drift(e: np.ndarray) -> np.ndarray:
     """|q(t) - q(0)| / |q(0)| for a scalar or 3-vector series (norms for vectors)."""
     e = np.asarray(e, dtype=float)
-    d = e - e[0]
-    if e.ndim == 1:
-        num, den = np.abs(d), abs(e[0])
-    else:
-        num, den = np.linalg.norm(d, axis=1), np.linalg.norm(e[0])
-    return num / (den if den > 0 else 1.0)
+    with np.errstate(invalid="ignore", over="ignore"):  # a non-finite figure gives NaN, without warnings
+        d = e - e[0]
+        if e.ndim == 1:
+            num, den = np.abs(d), abs(e[0])
+        else:
+            num, den = np.linalg.norm(d, axis=1), np.linalg.norm(e[0])
+        return num / (den if den > 0 else 1.0)
 
 
-def plot_simulation(res: SimResult, path: str, title: str = "") -> None:
-    """Attitude, body rates, gimbal angles and rates, wheel speeds, drift of the conserved quantities."""
+ROUND_OFF = float(np.finfo(float).eps) / 2  # where a figure that never changes is drawn on the log axis
+
+
+def plot_simulation(res: SimResult, path: str, title: str = "",
+                    not_conserved: dict[str, str | None] | None = None) -> None:
+    """Attitude, body rates, gimbal angles and rates, wheel speeds, and the relative change of the four
+    energy and momentum figures: solid and named "drift" when the scenario conserves the figure, dashed and
+    marked "not conserved" when it does not (``not_conserved``: :func:`vscmg.sim.conserved.not_conserved`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -41,17 +48,31 @@ def plot_simulation(res: SimResult, path: str, title: str = "") -> None:
             ax.plot(t, y[:, j], label=labels[j])
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        _legend_above(ax)
     ax = axs.flat[5]
-    floor = 1e-17  # below double round-off: keeps log axes finite where a quantity is exact
+    changes = not_conserved or {}
     for k in ENERGY_NAMES:
-        ax.semilogy(t[1:], np.maximum(relative_drift(res.energy[k])[1:], floor), label=k)
-    ax.set_ylabel("relative drift |q - q0| / |q0|")
+        d = relative_drift(res.energy[k])[1:]
+        why = changes.get(k)
+        exact = " (exactly 0)" if not np.any(d) else ""
+        label = f"{k}: drift{exact}" if why is None else f"{k}: not conserved{exact}"
+        # a figure that is exact throughout is drawn at the round-off level; isolated exact zeros are
+        # left out (a gap of one sample) rather than drawn as spikes down to the axis floor
+        y = np.full_like(d, ROUND_OFF) if exact else np.where(d > 0, d, np.nan)
+        ax.semilogy(t[1:], y, label=label, linestyle="-" if why is None else "--")
+    ax.set_ylabel("relative change |q - q0| / |q0|")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    _legend_above(ax, ncol=2)
     for ax in axs[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(title or f"{res.meta.get('scenario', '')}: {res.steps} RK4 steps of {res.dt:g} s")
-    fig.tight_layout()
+    fig.tight_layout(h_pad=0.5)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _legend_above(ax, ncol: int | None = None) -> None:
+    """The legend in a row above the axes, where it hides no curve."""
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol or max(len(handles), 1),
+              frameon=False, borderaxespad=0.2, handlelength=1.5, columnspacing=1.0)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
+DEFAULT_CONNECT_TIMEOUT = 5.0  # [s] a scheduler on a network answers in milliseconds
+
 
 def register(sub) -> None:
     ap = sub.add_parser(
@@ -13,6 +17,8 @@ def register(sub) -> None:
     ap.add_argument("--out", required=True, metavar="RESULTS", help="results table: .parquet or .csv")
     ap.add_argument("--scheduler", metavar="ADDRESS",
                     help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786); default: a LocalCluster")
+    ap.add_argument("--connect-timeout", type=float, default=DEFAULT_CONNECT_TIMEOUT, metavar="SECONDS",
+                    help=f"give up on --scheduler after this long (default {DEFAULT_CONNECT_TIMEOUT:g} s)")
     ap.add_argument("--workers", type=int, metavar="N",
                     help="LocalCluster worker processes (default: one per core); ignored with --scheduler")
     ap.add_argument("--backend", choices=["auto", "compiled", "casadi"], default="auto",
@@ -38,6 +44,9 @@ def run(args) -> int:
     out = check_results_path(args.out)
     if args.workers is not None and args.workers < 1:
         raise InputError(args.sweep, "--workers", f"must be >= 1, got {args.workers}")
+    if not (math.isfinite(args.connect_timeout) and args.connect_timeout > 0):
+        raise InputError(args.sweep, "--connect-timeout", f"must be a positive number of seconds, got "
+                                                          f"{args.connect_timeout}")
     plot = None
     if not args.no_plot:
         plot = args.plot or str(out.with_suffix(".png"))
@@ -64,11 +73,70 @@ def run(args) -> int:
         for k, n in shapes.items():
             print(f"  model shape {k}: {n} runs")
         return 0
-    outcome = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, backend=args.backend,
-                        progress=False if args.no_progress else None, retry_failed=args.retry_failed)
+    client = connect_scheduler(args.scheduler, args.connect_timeout, args.sweep) if args.scheduler else None
+    try:
+        outcome = run_sweep(sweep, out, client=client, workers=args.workers, backend=args.backend,
+                            progress=False if args.no_progress else None, retry_failed=args.retry_failed)
+    finally:
+        if client is not None:
+            client.close()
     print(summary_text(sweep, outcome))
     print(f"results: {out}")
     if plot is not None and outcome.rows:
         plot_sweep(sweep, outcome.rows, plot)
         print(f"plot: {plot}")
     return 0
+
+
+def probe_scheduler(address: str, timeout: float) -> dict:
+    """Ask ``address`` who it is (the scheduler's ``identity``), giving up after ``timeout`` seconds in all.
+
+    distributed's own connect times out only the TCP connection: a port that accepts and never answers
+    would hang, and another service's reply is read as a frame length (an allocation of exabytes).
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def ask() -> dict:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), timeout)
+            return await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+
+    return asyncio.run(asyncio.wait_for(ask(), timeout))
+
+
+def connect_scheduler(address: str, timeout: float, source: str):
+    """A Client of the scheduler at ``address``, or an :class:`InputError` saying in one line why not."""
+    from distributed import Client
+
+    from vscmg.model.scenario import InputError
+
+    def refuse(why: str) -> InputError:
+        return InputError(source, "--scheduler", f"{address}: {why}")
+
+    try:
+        ident = probe_scheduler(address, timeout)
+    except ValueError as exc:  # not an address at all
+        raise refuse(f"not a scheduler address ({exc}; expected e.g. tcp://HOST:8786)") from None
+    except ConnectionRefusedError:
+        raise refuse("connection refused (is the scheduler running, on this port?)") from None
+    except TimeoutError:
+        raise refuse(f"no answer within {timeout:g} s (--connect-timeout)") from None
+    except OSError as exc:
+        text = str(exc)
+        if "Timed out" in text:
+            raise refuse(f"no answer within {timeout:g} s (--connect-timeout)") from None
+        raise refuse(f"cannot connect ({text.splitlines()[0] if text else type(exc).__name__})") from None
+    except Exception:  # noqa: BLE001 - another service's reply, read as Dask frames, can fail any way
+        raise refuse("something answers there, but not as a Dask scheduler") from None
+    if not isinstance(ident, dict) or ident.get("type") != "Scheduler":
+        kind = ident.get("type") if isinstance(ident, dict) else None
+        raise refuse(f"answers as a Dask {kind}, not a scheduler" if kind else "not a Dask scheduler")
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        raise refuse(f"cannot connect ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None

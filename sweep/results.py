@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from vscmg.model.scenario import InputError
-from vscmg.sim.output import atomic_write
+from vscmg.sim.output import atomic_write, check_writable
 
 FORMATS = (".parquet", ".csv")
 BASE_COLUMNS = ("case", "case_hash", "draw", "status", "error")
@@ -25,8 +25,7 @@ def check_results_path(path: str) -> Path:
     p = Path(path)
     if p.suffix.lower() not in FORMATS:
         raise InputError(path, "--out", f"unknown format {p.suffix or '(none)'!r} (expected .parquet or .csv)")
-    if str(p.parent) and not p.parent.exists():
-        raise InputError(path, "--out", f"folder {str(p.parent)!r} does not exist")
+    check_writable(p, "--out")
     if p.suffix.lower() == ".parquet":
         try:
             import pyarrow  # noqa: F401

@@ -35,7 +35,7 @@ _lock = threading.Lock()
 def spacecraft_of(tables: dict, source: str):
     from vscmg.model.scenario import parse_spacecraft
 
-    return parse_spacecraft(source, tables, {"hub", "vscmg", "gravity", "slew"})
+    return parse_spacecraft(source, tables, {"hub", "vscmg", "gravity", "slew"}, kind="slew")
 
 
 class SlewFailed(Exception):

@@ -51,7 +51,7 @@ import numpy as np
 from vscmg.model.library import pyramid_geometry
 from vscmg.model.params import Mode, Shape
 from vscmg.model.scenario import (HUB_KEYS, INTEGRATOR_KEYS, VSCMG_OPTIONAL, VSCMG_REQUIRED, InputError,
-                                  read_toml)
+                                  read_toml, scenario_from_dict, wrong_kind)
 
 SCENARIO_FIGURES = ("final_state", "drift", "jitter")
 SLEW_FIGURES = ("slew",)
@@ -61,6 +61,8 @@ SWEEP_KEYS = {"seed", "N", "log_every", "grid", "random"}
 COLLECT_KEYS = {"figures", "reference", "spectrum_bins", "spectrum_max_hz"}
 SUMMARY_KEYS = {"compare", "x", "color", "y", "plot", "table"}
 PLOT_KINDS = ("auto", "jitter", "trade", "scatter")
+MAX_CASES = 10**6  # every case (its values, hash and result row) is held in this process
+MAX_SPECTRUM_BINS = 10**6
 
 _KEY_RE = re.compile(r"^(hub|integrator|gravity|slew|pyramid|vscmg\[(\d+|\*)\])\.([A-Za-z_][A-Za-z0-9_]*)"
                      r"(?:\[(\d+)\])?$")
@@ -174,9 +176,15 @@ def set_pyramid_skew(data: dict, skew_deg: float) -> None:
 
 
 def _number(source: str, where: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise InputError(source, where, f"expected a finite number, got {v!r}")
-    return float(v)
+    try:
+        x = float(v)
+    except OverflowError:  # a TOML integer beyond the range of a double
+        raise InputError(source, where, f"{v} is too large for a number") from None
+    if not math.isfinite(x):
+        raise InputError(source, where, f"expected a finite number, got {v!r}")
+    return x
 
 
 def _value(source: str, where: str, key: Key, v):
@@ -208,6 +216,9 @@ def grid_values(source: str, where: str, key: Key, spec) -> list:
         num = ls[2]
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise InputError(source, where, f"linspace num must be a positive integer, got {num!r}")
+        if num > MAX_CASES:
+            raise InputError(source, where, f"linspace num = {num} gives {num:.3g} cases, more than the "
+                                            f"{MAX_CASES:.0e} a sweep runs")
         return [float(x) for x in np.linspace(start, stop, num)]
     if not isinstance(spec, list) or not spec:
         raise InputError(source, where, "a grid is a non-empty list of values or { linspace = [...] }")
@@ -351,6 +362,19 @@ def shape_of(data: dict) -> Shape | None:
     return Shape(modes, "gravity" in data)
 
 
+def check_base(source: str, base_source: str, base: dict, kind: str) -> None:
+    """Validate the base file as a file of its own (a bad base would fail every case)."""
+    try:
+        if kind == "scenario":
+            scenario_from_dict(base, base_source)
+        else:
+            from vscmg.ocp.problem import problem_from_dict
+
+            problem_from_dict(base, base_source)
+    except InputError as exc:
+        raise InputError(exc.source, exc.key, f"{exc.problem} (the base {kind} of {source})") from None
+
+
 def _table(source: str, data: dict, name: str, allowed: set) -> dict:
     t = data.get(name, {})
     if not isinstance(t, dict):
@@ -366,7 +390,7 @@ def load_sweep(path: str | Path) -> Sweep:
     source, data = read_toml(path)
     for k in data:
         if k not in TOP_KEYS:
-            raise InputError(source, k, "unknown key")
+            raise wrong_kind(source, data, "sweep") or InputError(source, k, "unknown key")
     if ("scenario" in data) == ("problem" in data):
         raise InputError(source, "scenario", "give exactly one of scenario = PATH or problem = PATH")
     kind = "scenario" if "scenario" in data else "slew"
@@ -379,6 +403,7 @@ def load_sweep(path: str | Path) -> Sweep:
         raise InputError(source, "problem", f"{base_source} has no [slew] table")
     if kind == "scenario" and "slew" in base:
         raise InputError(source, "scenario", f"{base_source} is a slew problem: use problem = ...")
+    check_base(source, base_source, base, kind)
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise InputError(source, "name", "expected a string")
@@ -411,6 +436,12 @@ def load_sweep(path: str | Path) -> Sweep:
             raise InputError(source, "sweep.N", f"random draws need N, a positive integer (got {N!r})")
     elif N is not None:
         raise InputError(source, "sweep.N", "N counts random draws, but [sweep.random] is empty")
+    n_cases = math.prod(len(v) for v in grid.values()) * (N if random else 1)
+    if n_cases > MAX_CASES:
+        sizes = " x ".join([str(len(v)) for v in grid.values()] + ([f"N = {N}"] if random else []))
+        raise InputError(source, "sweep.N" if random else "sweep.grid",
+                         f"{sizes} is {n_cases:.3g} cases, more than the {MAX_CASES:.0e} a sweep runs "
+                         "(each case is held in memory)")
     log_every = sw.get("log_every", 1)
     if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
         raise InputError(source, "sweep.log_every", f"expected an integer >= 1, got {log_every!r}")
@@ -440,8 +471,9 @@ def load_sweep(path: str | Path) -> Sweep:
             raise InputError(source, where, "the reference case must keep the case's time grid and geometry")
         reference[k] = _value(source, where, k, v)
     bins = col.get("spectrum_bins", 128)
-    if isinstance(bins, bool) or not isinstance(bins, int) or bins < 1:
-        raise InputError(source, "collect.spectrum_bins", f"expected a positive integer, got {bins!r}")
+    if isinstance(bins, bool) or not isinstance(bins, int) or not 1 <= bins <= MAX_SPECTRUM_BINS:
+        raise InputError(source, "collect.spectrum_bins",
+                         f"expected an integer between 1 and {MAX_SPECTRUM_BINS:.0e}, got {bins!r}")
     fmax = col.get("spectrum_max_hz")
     if fmax is not None:
         fmax = _number(source, "collect.spectrum_max_hz", fmax)

@@ -12,7 +12,7 @@ from vscmg.cli.main import main
 from conftest import SEED_TRUTH, scenario_path
 
 CONTRACT_KEYS = {"r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega", "totOrbEnergy",
-                 "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N", "steps", "wall_s"}
+                 "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N", "steps", "wall_s", "conserved"}
 
 
 @pytest.fixture(scope="module")

@@ -132,7 +132,7 @@ def test_text_summary_and_csv(tmp_path):
     csv = tmp_path / "slew.csv"
     status, out, err = run_cli(["slew", str(PROBLEM), "--out", str(csv), "--no-replay", *FAST])
     assert status == 0
-    for words in ("Solve_Succeeded", "objective", "iterations", "solve time", "final attitude error",
+    for words in ("Solve_Succeeded", "objective", "iterations", "solving", "final attitude error",
                   "largest constraint violation"):
         assert words in out, words
     header = csv.read_text().splitlines()[0].split(",")

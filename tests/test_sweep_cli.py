@@ -86,3 +86,20 @@ def test_bad_output_path_exits_2(tmp_path):
     assert status == 2 and "--out" in err
     status, _, err = run(["sweep", str(sw), "--out", str(tmp_path / "nope" / "r.csv")])
     assert status == 2 and "does not exist" in err
+
+
+@pytest.mark.parametrize("change,key,words", [
+    (("massW", "massWheel"), "vscmg[0].massWheel", "unknown key"),
+    (("mHub", "mhub"), "hub.mhub", "unknown key"),
+])
+def test_a_bad_base_file_is_refused_before_any_case(tmp_path, change, key, words):
+    base = tmp_path / "base.toml"
+    base.write_text(scenario_path("jitter_fully_coupled").read_text().replace(*change, 1))
+    sw = tmp_path / "s.toml"
+    sw.write_text(SWEEP.replace(scenario_path("jitter_fully_coupled").as_posix(), base.as_posix()))
+    for extra in ([], ["--dry-run"]):
+        status, out, err = run(["sweep", str(sw), "--out", str(tmp_path / "r.csv"), "--no-progress", *extra])
+        assert status == 2 and out == "", err
+        assert err.count("\n") == 1 and f"{base}: {key}: {words}" in err and str(sw) in err
+        assert not (tmp_path / "r.csv").exists() and not (tmp_path / "r.png").exists()
+        assert not list(tmp_path.glob("r.csv*"))

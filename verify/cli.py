@@ -5,9 +5,14 @@ from __future__ import annotations
 import sys
 import time
 
+from vscmg.cli.args import whole_number
+
 from .result import table, to_json
 from .runner import POINTS, run
 from .subjects import default_subjects
+
+
+MAX_DEVICES = 12
 
 
 def register(subparsers) -> None:
@@ -19,8 +24,9 @@ def register(subparsers) -> None:
                     "seed's three-device spacecraft and on a random spacecraft with N devices. "
                     "Exit status 1 if any check fails.")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    p.add_argument("--devices", type=int, default=4, metavar="N",
-                   help="number of devices of the random spacecraft (default 4)")
+    p.add_argument("--devices", type=whole_number(1, MAX_DEVICES, "the symbolic checks grow fast with N"),
+                   default=4, metavar="N",
+                   help=f"number of devices of the random spacecraft (default 4, at most {MAX_DEVICES})")
     p.add_argument("--no-details", action="store_true", help="table only, without the findings per check")
     p.set_defaults(func=main)
 

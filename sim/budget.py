@@ -1,0 +1,110 @@
+"""Bounded work: estimate what a run needs before it starts, and refuse what cannot fit.
+
+A run that cannot finish or cannot fit (``dt = 1e-300`` is refused by the scenario loader; here a
+trajectory file larger than the free disk, a slew replay whose fine steps cannot be held in memory) is
+refused before any work with the estimate in the message, as bad input (exit status 2). A simulation
+itself holds one block of samples at a time (it streams ``--out``), whatever its duration.
+"""
+
+from __future__ import annotations
+
+import os
+
+from vscmg.model.params import Shape
+from vscmg.model.scenario import MAX_STEPS, InputError
+
+ENERGY_COMPONENTS = 8  # totOrbEnergy, totRotEnergy, two 3-vector momenta
+MEMORY_SHARE = 0.5  # of the memory available now
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available now (Linux: MemAvailable), else the physical memory, else None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def nx_of(shape: Shape) -> int:
+    return 12 + 3 * shape.n + len(shape.jitter_indices)
+
+
+def human_bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} PB"
+
+
+def check_memory(source: str, key: str, need: float, what: str, hint: str = "") -> None:
+    """Refuse ``need`` bytes when they exceed the share of memory available now."""
+    avail = available_memory()
+    if avail is None:
+        return
+    budget = MEMORY_SHARE * avail
+    if need > budget:
+        raise InputError(source, key, f"{what} would hold about {human_bytes(need)} in memory, more than the "
+                                      f"{human_bytes(budget)} this machine can give it{hint}")
+
+
+def check_steps(source: str, key: str, steps: float, what: str) -> None:
+    if steps > MAX_STEPS:
+        raise InputError(source, key, f"{what} is {steps:.3g} RK4 steps, more than the {MAX_STEPS:.0e} one run "
+                                      "takes (hours of computing at a few microseconds a step)")
+
+
+CSV_BYTES_PER_VALUE = 24  # "%.17g" and a comma: up to 24 characters, 21 to 23 typically
+NPZ_COPIES = 2  # the .npy members while streaming, then the zip made of them
+
+
+def trajectory_bytes(scenario, log_every: int, suffix: str) -> float:
+    """Bytes of a ``--out`` trajectory (.csv or .npz) of ``scenario`` logged every ``log_every`` steps."""
+    steps = scenario.integrator.steps
+    samples = steps // max(log_every, 1) + 2
+    values = 1 + nx_of(scenario.spacecraft.shape) + ENERGY_COMPONENTS
+    if suffix.lower() == ".csv":
+        return float(samples) * values * CSV_BYTES_PER_VALUE
+    return float(samples) * values * 8 * NPZ_COPIES
+
+
+def free_disk(path) -> int | None:
+    import shutil
+    from pathlib import Path
+
+    folder = Path(path).parent if str(Path(path).parent) else Path(".")
+    try:
+        return shutil.disk_usage(folder).free
+    except OSError:
+        return None
+
+
+def check_trajectory_file(scenario, log_every: int, path: str, key: str = "--out") -> None:
+    """Refuse a streamed trajectory that cannot fit on the disk it goes to (memory is bounded by the
+    streaming; the file is not)."""
+    from pathlib import Path
+
+    need = trajectory_bytes(scenario, log_every, Path(path).suffix)
+    free = free_disk(path)
+    if free is not None and need > free:
+        steps = scenario.integrator.steps
+        raise InputError(path, key, f"{steps} steps logged every {log_every} make a file of about "
+                                    f"{human_bytes(need)}, more than the {human_bytes(free)} free there: "
+                                    "log fewer samples (a larger --log-every)")
+
+
+def check_replay(source: str, shape: Shape, intervals: int, substeps: int, replays: int = 1) -> None:
+    """Refuse a slew replay of ``intervals * substeps`` fine steps that cannot finish or fit."""
+    steps = intervals * substeps
+    check_steps(source, "--substeps", float(steps), f"{intervals} intervals x {substeps} substeps")
+    nx, nu = nx_of(shape), 2 * shape.n
+    per_step = 8 * (3 * nx + 3 * nu)  # the reference, the flown states, the feedforward and feedback torques
+    check_memory(source, "--substeps", 2 * replays * per_step * steps,
+                 f"a replay of {intervals} intervals x {substeps} substeps", ": use fewer --substeps")

@@ -1,0 +1,41 @@
+"""Which energy and momentum figures a scenario conserves, and why not when it does not.
+
+Only a conserved quantity has a "drift" (integration error). The others change because something does
+work or applies an external load, and their change is physics, not error:
+
+* simple jitter (``jitter_simple``): the imbalance is an external force and torque on the body, so none
+  of the four figures is conserved;
+* commanded torques (``u_s``, ``u_g``, or a closed loop's) and actuator friction (``u_s_f``, ``u_g_f``) are internal: they
+  keep both angular momenta and the orbital figures but do work on the rotational energy;
+* with gravity, fully coupled devices feel it through each gimbal's and wheel's own mass (lever
+  ``rGcG``, ``d w2Hat``): again internal, again changing the rotational energy.
+"""
+
+from __future__ import annotations
+
+from vscmg.model.params import Mode, Spacecraft
+
+FIGURES = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
+
+
+def not_conserved(sc: Spacecraft, controlled: bool = False) -> dict[str, str | None]:
+    """For each figure, None when ``sc`` conserves it, else the reason it changes. ``controlled``: the
+    devices are driven by a closed loop (a ``[control]`` table), whose torques do work."""
+    devices = sc.vscmgs
+    simple = [i for i, v in enumerate(devices) if v.mode is Mode.JITTER_SIMPLE]
+    if simple:
+        why = "simple jitter is an external force and torque"
+        return {k: why for k in FIGURES}
+    reasons = []
+    if controlled:
+        reasons.append("the closed loop's torques do work")
+    elif any(v.u_s != 0 or v.u_g != 0 for v in devices):
+        reasons.append("commanded torques do work")
+    if any(v.u_s_f > 0 or v.u_g_f > 0 for v in devices):
+        reasons.append("friction does work")
+    if sc.mu is not None and any(v.mode is Mode.JITTER_FULLY_COUPLED for v in devices):
+        reasons.append("gravity torques the gimbals and wheels")
+    out: dict[str, str | None] = {k: None for k in FIGURES}
+    if reasons:
+        out["totRotEnergy"] = "; ".join(reasons)
+    return out

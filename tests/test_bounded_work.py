@@ -1,0 +1,107 @@
+"""Bounded work: what cannot finish or cannot fit is refused before it starts, with the estimate in the
+message (exit status 2), instead of growing memory until the machine gives out."""
+
+from __future__ import annotations
+
+import resource
+import time
+
+import pytest
+
+from cli_support import assert_refused, run_main
+from conftest import scenario_path
+from ocp_common import PROBLEM
+from toml_edit import edit
+
+from vscmg.sim import budget
+
+SCENARIO = scenario_path("balanced_wheels")
+
+
+def test_a_tiny_step_is_refused_with_the_step_count(tmp_path):
+    f = tmp_path / "tiny.toml"
+    f.write_text(edit(SCENARIO.read_text(), "integrator", "dt", "1e-300"))
+    t0 = time.perf_counter()
+    status, out, err = run_main(["simulate", str(f), "--backend", "casadi", "--no-progress"])
+    assert_refused(status, out, err, str(f), "integrator.dt", "1e+300 RK4 steps", "more than the 1e+10")
+    assert time.perf_counter() - t0 < 30  # refused up front (it used to run until memory ran out)
+
+
+def test_a_trajectory_file_larger_than_the_disk_is_refused_before_the_run(tmp_path):
+    # 1e9 steps logged at every step: about 800 GB of CSV (memory stays bounded: the run streams)
+    f = tmp_path / "long.toml"
+    f.write_text(edit(SCENARIO.read_text(), "integrator", "duration", "1e6"))
+    out = tmp_path / "t.csv"
+    t0 = time.perf_counter()
+    status, stdout, err = run_main(["simulate", str(f), "--backend", "casadi", "--no-progress", "--out", str(out)])
+    assert_refused(status, stdout, err, str(out), "--out", "1000000000 steps logged every 1", "GB", "free there")
+    assert time.perf_counter() - t0 < 30 and not out.exists()
+
+
+def test_the_file_estimate_follows_the_disk(monkeypatch, tmp_path):
+    from vscmg.model.scenario import InputError, load_scenario
+
+    f = tmp_path / "mid.toml"
+    f.write_text(edit(SCENARIO.read_text(), "integrator", "duration", "10.0"))  # 1e4 steps
+    sc = load_scenario(f)
+    need = budget.trajectory_bytes(sc, 1, ".csv")
+    assert 1e4 * 34 * 20 < need < 1e4 * 34 * 25  # 34 columns of up to 24 characters
+    monkeypatch.setattr(budget, "free_disk", lambda path: 10**12)
+    budget.check_trajectory_file(sc, 1, str(tmp_path / "t.csv"))
+    monkeypatch.setattr(budget, "free_disk", lambda path: 10**6)
+    with pytest.raises(InputError, match="MB, more than the 1 MB free there"):
+        budget.check_trajectory_file(sc, 1, str(tmp_path / "t.csv"))
+    budget.check_trajectory_file(sc, 1000, str(tmp_path / "t.csv"))  # logging fewer samples fits
+
+
+def test_log_every_beyond_the_run_logs_start_and_end(tmp_path):
+    out = tmp_path / "t.csv"
+    status, _, err = run_main(["simulate", str(SCENARIO), "--backend", "casadi", "--no-progress",
+                               "--log-every", "1e30", "--out", str(out)])
+    assert status == 2 and "--log-every" in err and err.count("\n") == 1  # beyond 1e15: an argument error
+    status, _, err = run_main(["simulate", str(SCENARIO), "--backend", "casadi", "--no-progress",
+                               "--log-every", "1e12", "--out", str(out)])
+    assert status == 0, err
+    assert out.read_text().count("\n") == 3  # header, t = 0 and t = 1 s (1000 steps)
+
+
+SWEEP_HEAD = f'scenario = "{SCENARIO.as_posix()}"\n'
+
+
+@pytest.mark.parametrize("body,key,words", [
+    ('[sweep]\nN = 1000000000\n[sweep.random]\n"vscmg[0].Omega" = { uniform = [100.0, 200.0] }\n',
+     "sweep.N", "N = 1000000000 is 1e+09 cases"),
+    ('[sweep.grid]\n"hub.mHub" = { linspace = [700.0, 800.0, 1000000000] }\n',
+     "sweep.grid.hub.mHub", "1e+09 cases"),
+    ('[sweep]\nN = 100000\n[sweep.grid]\n"hub.mHub" = { linspace = [700.0, 800.0, 100] }\n'
+     '[sweep.random]\n"vscmg[0].Omega" = { uniform = [100.0, 200.0] }\n', "sweep.N", "100 x N = 100000 is 1e+07 cases"),
+])
+def test_a_sweep_too_large_is_refused_even_dry(tmp_path, body, key, words):
+    sw = tmp_path / "big.toml"
+    sw.write_text(SWEEP_HEAD + body)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0 = time.perf_counter()
+    status, out, err = run_main(["sweep", str(sw), "--out", str(tmp_path / "r.csv"), "--dry-run"])
+    assert_refused(status, out, err, str(sw), key, words, "more than the 1e+06")
+    assert time.perf_counter() - t0 < 10  # nothing was materialised
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # KB: no case list built
+
+
+def test_a_replay_too_long_is_refused_before_the_solve(tmp_path):
+    t0 = time.perf_counter()
+    status, out, err = run_main(["slew", str(PROBLEM), "--backend", "casadi", "--no-progress",
+                                 "--substeps", "100000000"])
+    assert_refused(status, out, err, str(PROBLEM), "--substeps", "100 intervals x 100000000 substeps", "in memory")
+    assert time.perf_counter() - t0 < 30  # before the solve (which takes longer than that on the VM)
+
+
+def test_substeps_beyond_any_run_are_an_argument_error():
+    status, out, err = run_main(["slew", str(PROBLEM), "--substeps", "1e20"])
+    assert status == 2 and out == "" and err.count("\n") == 1 and "--substeps" in err
+
+
+@pytest.mark.parametrize("value", ["1e20", "100000000000000000000", "0", "2.5"])
+def test_verify_devices_out_of_range(value):
+    status, out, err = run_main(["verify", "--devices", value])
+    assert status == 2 and out == "" and err.count("\n") == 1, err
+    assert "--devices" in err and "Traceback" not in err and "OverflowError" not in err
