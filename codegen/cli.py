@@ -53,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
     check_output_folder(out, args.force)
     only = [q.strip() for q in args.functions.split(",") if q.strip()] if args.functions else None
     scenario = load_scenario(args.scenario)
+    if scenario.control is not None and ParamMode(args.params) is not ParamMode.BAKED:
+        raise InputError(args.scenario, "--params", "a closed-loop scenario ([control]) is generated with "
+                         "--params baked only (its laws' frames and gains are constants)")
     model = build_model(scenario.spacecraft, ParamMode(args.params))
     try:
         manifest = generate(model, out, args.name, args.float_, jacobians=args.jacobians,

@@ -101,6 +101,11 @@ def generate(model: Model, out_dir, name: str = "vscmg", float_: bool = False, *
 def render(model: Model, opts: Options, scenario: Scenario | None = None) -> dict[str, str]:
     """File name -> text of everything :func:`generate` writes."""
     gen = generated_functions(model, opts.name, opts.jacobians, opts.functions)
+    closed_loop = scenario is not None and scenario.control is not None
+    if closed_loop:  # the scenario's FSW chain and one FSW period in the same unit (codegen/control.py)
+        from .control import control_generated
+
+        gen = gen + control_generated(model, scenario, opts.name, gen)
     c_text, h_text = _casadi_text(gen, opts)
     work = _work_sizes(h_text)
     c_text += _runner_c(model, opts, work)
@@ -114,6 +119,10 @@ def render(model: Model, opts: Options, scenario: Scenario | None = None) -> dic
     }
     for f in API_FILES:
         files[f] = (C_DIR / f).read_text()
+    if closed_loop:
+        from .control import add_control_files
+
+        add_control_files(files, model, scenario, opts, work, manifest, lambda v: _c_number(v, opts.float_))
     manifest["files"] = sorted(files)
     files[f"{opts.name}_manifest.json"] = json.dumps(manifest, indent=1) + "\n"
     return files

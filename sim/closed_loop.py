@@ -233,7 +233,9 @@ class ClosedLoop:
         sel = _subsample(len(rows_t), log_every)
         Xall = np.array(rows_x)[sel]
         t = np.array(rows_t, dtype=float)[sel] * self.dt
+        t0 = time.perf_counter()
         energy = _energy(model, Xall.T, self._energy)
+        wall += time.perf_counter() - t0  # the logged samples' energy figures count, as in the open loop
         sig = cs.DM(self.ctrl.sigma_RN)
         s_BR = np.array(guidance()(x_final[lay.sigma_BN], x_final[lay.omega_BN_B], sig, cs.DM.zeros(3),
                                    cs.DM.zeros(3))[0], dtype=float).ravel()

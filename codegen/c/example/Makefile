@@ -45,3 +45,17 @@ $(BUILD)/example: $(BUILD)/main.o $(BUILD)/$(NAME).o $(BUILD)/vscmg_api.o
 
 clean:
 	rm -f '$(BUILD)/example' '$(BUILD)/main.o' '$(BUILD)/$(NAME).o' '$(BUILD)/vscmg_api.o'
+	rm -f '$(BUILD)/control_example' '$(BUILD)/control_main.o' '$(BUILD)/vscmg_api_control.o'
+
+# The closed loop (a scenario with a [control] table): `make control`, then BUILD/control_example.
+.PHONY: control
+control: $(BUILD)/control_example
+
+$(BUILD)/vscmg_api_control.o: $(GEN)/vscmg_api_control.c $(GEN)/vscmg_api_control.h $(GEN)/vscmg_api.h | $(BUILD)
+	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -c '$(GEN)/vscmg_api_control.c' -o '$@'
+
+$(BUILD)/control_main.o: $(SRCDIR)control_main.c $(GEN)/$(NAME).h $(GEN)/vscmg_api_control.h | $(BUILD)
+	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -DMODEL=$(NAME) -DMODEL_UC=$(NAME_UC) -c '$(SRCDIR)control_main.c' -o '$@'
+
+$(BUILD)/control_example: $(BUILD)/control_main.o $(BUILD)/$(NAME).o $(BUILD)/vscmg_api.o $(BUILD)/vscmg_api_control.o
+	$(CC) -o '$@' $^ -lm
