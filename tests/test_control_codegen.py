@@ -146,7 +146,7 @@ def test_example_flies_the_scenario_as_basilisk(example):
 def test_example_prints_what_simulate_json_prints(example, capsys):
     assert main(["simulate", str(case_path("seed3_slew30")), "--json", "--backend", "casadi", "--no-progress"]) == 0
     ours = json.loads(capsys.readouterr().out)
-    assert set(example) == set(ours)
+    assert set(example) == set(ours) - {"conserved"}  # (which figures a run conserves is the CLI's reading)
     for k in ("sigma_BR",):
         assert state_error(example[k], ours[k]) < STATE_TOL
     for k in ("peak_gimbal_torque", "peak_wheel_torque", "peak_gammaDot"):

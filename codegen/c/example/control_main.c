@@ -6,7 +6,8 @@
  * group, the energy and angular momentum at the start and the end, steps, wall_s (seconds flying),
  * sigma_BR (at the final state), attitude_error_deg (final, and peak over the FSW calls),
  * peak_gimbal_torque and peak_wheel_torque (commanded, over the FSW calls), peak_gammaDot (over the
- * states at the start of each hold and the end) and fsw_steps (FSW calls).
+ * states at the start of each hold and the end) and fsw_steps (FSW calls). (Not "conserved": which
+ * figures a scenario conserves is the command line's reading of the scenario.)
  *
  * Build with the Makefile beside this file:  make control GEN=DIR [NAME=vscmg]
  */
