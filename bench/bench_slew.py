@@ -10,7 +10,7 @@ eigen-axis profile of examples/problems/slew_pyramid.toml) and the same IPOPT to
   compile is cached, and a cold compile is reported on its own line);
 * rockit (``pip install rockit-meco``): ``Ocp`` + ``MultipleShooting(N=100, M=2, intg="rk")``, the
   bounds as rockit constraints, with casadi's ``detect_simple_bounds`` (without it rockit's general
-  constraints lead IPOPT to a different, worse local minimum: REFERENCE.md) and our IPOPT options;
+  constraints lead IPOPT to a different, worse local minimum of the same problem) and our IPOPT options;
 * by hand: casadi MX variables, the RK4 steps as an expression of ``xdot`` calls, ``nlpsol`` with
   IPOPT's defaults, no code generation.
 

@@ -6,7 +6,7 @@ the part that multiplies the generalised accelerations and the part that does no
 its own centre of mass in B components and the rate of that inertia, and its angular velocity
 relative to B. Notation: docs/notation.md; seed section "Model Description".
 
-Frames (REFERENCE.md, seed Figure 1):
+Frames (docs/notation.md, seed Figure 1):
   gsHat = cos(gamma) gsHat0 + sin(gamma) gtHat0,  gtHat = -sin(gamma) gsHat0 + cos(gamma) gtHat0,
   w2Hat = cos(theta) gtHat + sin(theta) ggHat,     w3Hat = -sin(theta) gtHat + cos(theta) ggHat.
 """
@@ -172,7 +172,7 @@ def hub_body(pv: ParamView) -> Body:
 def device_bodies(pv: ParamView, i: int, mode: Mode, gamma, gammaDot, Omega, theta) -> tuple[Body, Body]:
     """The gimbal and the wheel of device ``i``.
 
-    Balanced and simple jitter (seed eqs. 14-17, REFERENCE.md "Where the seed ... differ"): gimbal and
+    Balanced and simple jitter (seed eqs. 14-17, docs/scenarios.md, "The seed's scenarios"): gimbal and
     wheel masses both sit at G (rGB_B); the wheel inertia diag(IW1, IW2, IW3) is held in the gimbal
     frame (it does not turn with theta).
     Fully coupled (seed eqs. 25-37): gimbal centre at rGcG from G (in G), wheel centre at

@@ -51,7 +51,7 @@ class ModelOptions:
 
     gimbal_gravity_of_wheel: bool = False
     """Whether gravity's torque on the wheel's offset mass enters the gimbal equation. The reference
-    (REFERENCE.md) torques the gimbal only through the gimbal's own mass (lever rGcG)."""
+    (docs/scenarios.md, [gravity]) torques the gimbal only through the gimbal's own mass (lever rGcG)."""
     form: ModelForm = ModelForm.SEED
     """Which form of the equations is built: the seed's (production) or the per-body Newton-Euler form,
     whose every term is named for ``mutate`` (verification; the same equations to round-off,
@@ -204,7 +204,7 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
 
 
 def model_initial_state(model: Model, sc: Spacecraft) -> np.ndarray:
-    """x0 of ``sc`` (REFERENCE.md conventions), using the model's own mass properties."""
+    """x0 of ``sc`` (docs/scenarios.md, [hub]), using the model's own mass properties."""
     from .initial import initial_state
 
     return initial_state(sc, lambda x: model.call("mass_properties", x))

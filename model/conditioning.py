@@ -1,6 +1,6 @@
 """Actuator-command conditioning, as Basilisk's ``VSCMGStateEffector::ConfigureVSCMGRequests``.
 
-Applied once per integration step from the state at its start (REFERENCE.md); every option is off
+Applied once per integration step from the state at its start (docs/scenarios.md); every option is off
 when its key is absent or <= 0, and then the commanded torque passes through unchanged.
 
 Order, per device (the rules observed on Basilisk 2.12.1 by ``vscmg.oracle.requests``):

@@ -1,4 +1,4 @@
-"""Energy and momentum as Basilisk's spacecraft reports them (REFERENCE.md).
+"""Energy and momentum as Basilisk's spacecraft reports them (docs/scenarios.md, "What is conserved").
 
 totOrbEnergy       = 1/2 m |v_CN|^2 - mu m / |r_CN|       (no potential term without gravity)
 totOrbAngMomPntN_N = m r_CN x v_CN

@@ -127,7 +127,7 @@ def composite_inertia(bl: Bodies | list[Body]) -> cs.SX:
 
 
 def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX], mutate=None) -> External:
-    """Gravity at C (REFERENCE.md) and the simple-jitter force and torque."""
+    """Gravity at C (docs/scenarios.md, [gravity]) and the simple-jitter force and torque."""
     dcm = dcm_BN(s.sigma_BN)
     c = mp["c_B"]
     F = cs.SX.zeros(3)

@@ -1,4 +1,4 @@
-"""The initial state vector x0 of a spacecraft (REFERENCE.md, "Conventions of the reference").
+"""The initial state vector x0 of a spacecraft (docs/scenarios.md, [hub]: the file gives C's position and velocity).
 
 The file gives the position and velocity of the total centre of mass C; the hub point B starts at
   r_BN_N = r_CN_N - [NB] c_B,   v_BN_N = v_CN_N - [NB] (cPrime_B + omega_BN_B x c_B).

@@ -1,7 +1,7 @@
 """Standard spacecraft, reused by tests, examples and benchmarks.
 
-* :func:`seed_spacecraft` - the seed's three-device spacecraft (Tables 1-6 as corrected in
-  REFERENCE.md), in any mode per device, with or without gravity.
+* :func:`seed_spacecraft` - the seed's three-device spacecraft (Tables 1-6 as the reference corrects
+  them: docs/scenarios.md, "The seed's scenarios"), in any mode per device, with or without gravity.
 * :func:`pyramid` - N devices on a pyramid (skew angle beta), as in the reference slew problem.
 * :func:`random_spacecraft` - random right-handed gimbal frames, positions and inertias.
 """
@@ -35,7 +35,7 @@ _SEED_FRAMES = (
 
 
 def seed_device(k: int, mode: Mode = Mode.BALANCED, **changes) -> Vscmg:
-    """Device k (0, 1, 2) of the seed spacecraft (Table 3 numbers with REFERENCE.md's U_s, U_d)."""
+    """Device k (0, 1, 2) of the seed spacecraft (Table 3 numbers with the reference's U_s, U_d)."""
     rGB, gs, gt, gg, Om, gd = _SEED_FRAMES[k]
     base = dict(mode=mode, rGB_B=rGB, gsHat0_B=gs, gtHat0_B=gt, ggHat_B=gg, Omega=Om, gamma=0.0,
                 gammaDot=gd, IW1=IW1_SEED, IW2=IW1_SEED / 2, IW3=IW1_SEED / 2, IG1=0.1, IG2=0.2, IG3=0.3,

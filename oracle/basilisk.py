@@ -24,7 +24,7 @@ The set-up mirrors Basilisk's own ``test_VSCMGStateEffector_integrated.py``:
 Energy and momentum are the spacecraft's own outputs (``totOrbEnergy``, ``totRotEnergy``,
 ``totOrbAngMomPntN_N``, ``totRotAngMomPntC_N``), read after the pass at t = 0 and at the end.
 
-The output follows the JSON contract of ``REFERENCE.md`` ("Command-line contract").
+The output follows the JSON contract of ``vscmg simulate --json`` (README, "Command line").
 """
 
 from __future__ import annotations
@@ -206,7 +206,7 @@ class _Sim:
 def run(sc: Spacecraft, dt: float, steps: int, log_every: int = 0) -> dict:
     """Simulate ``sc`` with Basilisk for ``steps`` RK4 steps of ``dt`` seconds.
 
-    Returns the JSON contract of ``REFERENCE.md``: ``r_BN_N``, ``v_BN_N``, ``sigma_BN``, ``omega_BN_B``
+    Returns the JSON contract of ``vscmg simulate --json``: ``r_BN_N``, ``v_BN_N``, ``sigma_BN``, ``omega_BN_B``
     (final 3-lists, of the hub point B), ``gamma``, ``gammaDot``, ``Omega`` (final, one per device, in
     file order), ``theta`` (an extra: final wheel angles of the jitter devices only, in file order),
     ``totOrbEnergy``, ``totRotEnergy``, ``totOrbAngMomPntN_N``, ``totRotAngMomPntC_N`` (each

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "examples" / "scenarios"
 SEED_SCENARIOS = ("balanced_wheels", "jitter_simple", "jitter_fully_coupled", "jitter_fully_coupled_gravity")
 
-# The seed's truth values (test-description.tex; REFERENCE.md table): final r_BN_N [m] and sigma_BN.
+# The seed's truth values (the seed's test description; docs/scenarios.md): final r_BN_N [m] and sigma_BN.
 SEED_TRUTH = {
     "balanced_wheels": (
         [-4025537.664298894, 7487128.570444949, 5249339.643828076],
@@ -33,7 +33,7 @@ SEED_TRUTH = {
     ),
 }
 
-# Which energy/momentum figures each seed scenario conserves (REFERENCE.md).
+# Which energy/momentum figures each seed scenario conserves (docs/scenarios.md, "What is conserved").
 CONSERVED = {
     "balanced_wheels": ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N"),
     "jitter_simple": (),

@@ -1,4 +1,4 @@
-"""Bad input (REFERENCE.md "Command-line contract"): exit status 2, one line on stderr naming the file,
+"""Bad input (docs/scenarios.md, "Checks and errors"): exit status 2, one line on stderr naming the file,
 the key and what is wrong, no traceback, and nothing written."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""`vscmg simulate`: the JSON contract of REFERENCE.md, trajectory files and the plot."""
+"""`vscmg simulate`: the JSON contract (README, "Command line"), trajectory files and the plot."""
 
 from __future__ import annotations
 

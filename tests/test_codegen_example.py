@@ -6,7 +6,7 @@ Tolerances:
   it with ~1e-12 to spare; the C runs the same operations as the symbolic model).
 * conservation over the run: 1e-10 relative, the seed's tolerance (Basilisk keeps ~1e-14).
 * vector build against baked build: 1e-10 relative; the two fold constants differently, so their
-  round-off differs by ~1e-16 per operation, and this 1 s run is well conditioned (REFERENCE.md).
+  round-off differs by ~1e-16 per operation, and this 1 s run is well conditioned (docs/verification.md).
 * float build against double build, 1000 steps: 1e-5 relative per state group (the issue's bound).
   A float keeps ~6e-8 relative. Plain float addition x + dx would lose up to half a float spacing per
   step (0.25 m at a 7e6 m radius; 9e-6 on r_BN_N and 2.5e-5 on v_BN_N were measured); the API's

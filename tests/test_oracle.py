@@ -4,7 +4,8 @@ Each case runs Basilisk's vscmgStateEffector (``vscmg.oracle.basilisk``) and our
 spacecraft, step and horizon. Tolerances (issue 2): every final state vector within 1e-9 relative to
 its norm (1e-12 absolute where that norm is below 1e-3); the four energy/momentum figures at t = 0
 within 1e-10 relative. Two correct RK4 implementations differ by round-off that the dynamics amplify,
-so each random case is first shown to be well conditioned (REFERENCE.md): a 1e-12 relative change of
+so each random case is first shown to be well conditioned (docs/verification.md, "How long a comparison
+with Basilisk can be"): a 1e-12 relative change of
 the initial body rate moves its end by less than 1/100 of the tolerance.
 """
 

@@ -1,5 +1,5 @@
 """The seed's four integrated scenarios: final position and attitude against the seed's truth values,
-and the conserved quantities (REFERENCE.md says which, per scenario)."""
+and the conserved quantities (docs/scenarios.md says which, per scenario)."""
 
 from __future__ import annotations
 

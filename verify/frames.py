@@ -3,7 +3,7 @@
 The gimbal frame is G0 turned by gamma about ggHat, by Rodrigues' formula
     R(a, t) = cos t I + sin t [a~] + (1 - cos t) a a^T,   gsHat = R(gg, gamma) gsHat0, ...
 and the wheel frame W is G turned by theta about gsHat (w2Hat starts along gtHat0, w3Hat along ggHat,
-REFERENCE.md). On right-handed orthonormal frames these equal the model's ``cos gsHat0 + sin gtHat0``
+docs/notation.md). On right-handed orthonormal frames these equal the model's ``cos gsHat0 + sin gtHat0``
 forms; the formulas are different on purpose, so that a slip in one is not copied into the other.
 """
 

@@ -21,13 +21,13 @@ with the active forces: the gimbal motor (+u_g ggHat on the gimbal, -u_g ggHat o
 motor (+u_s gsHat on the wheel, -u_s gsHat on the gimbal), gravity, and in simple-jitter mode the
 force U_s Omega^2 w2Hat at the hub point G and the torque U_d Omega^2 w2Hat on the hub.
 
-Mass distribution per mode (REFERENCE.md): fully coupled as the reference (gimbal centre at rGcG from G,
+Mass distribution per mode (docs/scenarios.md): fully coupled as the reference (gimbal centre at rGcG from G,
 wheel centre at L gg + l gs + d w2, wheel inertia with J13 = U_d in W, gimbal products of inertia);
 balanced and simple jitter with both centres at G and the diagonal inertias, the wheel's in W (a real
 spinning rotor: the model's wheel inertia held in the gimbal frame is the same only when IW2 = IW3).
 
 Gravity (``gravity``):
-* ``"reference"`` - REFERENCE.md: the point-mass field evaluated at the total centre of mass C,
+* ``"reference"`` - docs/scenarios.md, [gravity]: the point-mass field evaluated at the total centre of mass C,
   g_C = -mu r_CN / |r_CN|^3, acting on every body's mass at its own centre (a uniform field), except
   that the wheel's weight is left out of its own gimbal's equation (the reference torques the gimbal
   through the gimbal's mass lever rGcG only, and the wheel about gsHat through d w2Hat);

@@ -6,7 +6,7 @@ a = [rDDot_BN_B, omegaDot_BN_B, gammaDDot (N), OmegaDot (N)]:
 * :func:`fully_coupled` - seed eqs. 25 (translation, multiplied by m_sc), 27 (rotation about B), 29
   (gimbal torque, with [I_V,Vc], [P], [Q] of eqs. 30-34) and 37 (wheel torque), with the terms named
   as the seed names them: u_r, v_r, k_r (eqs. 40-42), u_w, v_w, k_w (eqs. 45-47), and the
-  individual terms of eqs. 29 and 37. The reference's gravity torques (REFERENCE.md: gimbal through
+  individual terms of eqs. 29 and 37. The reference's gravity torques (docs/scenarios.md, [gravity]: gimbal through
   its own mass lever rGcG, wheel about gsHat through d w2Hat) are added as two more named terms.
 * :func:`balanced` - the seed's explicit balanced equations 14-17 (and eq. 28, the expanded form of
   eq. 15), with I_Vs = IG1 + IW1, I_Vt = IG2 + IW2, I_Vg = IG3 + IW3, I_Ws = IW1, I_Wt = IW2 and
@@ -120,7 +120,7 @@ def _mass_properties(bodies, angles, rates):
 
 
 def _gravity(pv: ParamView, shape: Shape, r_BN_N, sigma, m, c):
-    """F and L_B of point-mass gravity at C on the total mass (REFERENCE.md); g_B for the devices."""
+    """F and L_B of point-mass gravity at C on the total mass (docs/scenarios.md); g_B for the devices."""
     if not shape.gravity:
         z = cs.SX.zeros(3)
         return z, z, z
@@ -320,7 +320,7 @@ def balanced(shape: Shape, x, u, a, p, mutate=None, rotation_form: str = "15") -
     """The seed's balanced equations 14, 15 (or its expanded form 28), 16 and 17.
 
     The device masses sit at G and the wheel inertia diag(IW1, IW2, IW3) is held in the gimbal
-    frame, as in the reference (REFERENCE.md). ``x`` may carry wheel angles: they are not used.
+    frame, as in the reference (docs/scenarios.md). ``x`` may carry wheel angles: they are not used.
     """
     pv = ParamView(shape, p)
     s = _unpack(shape, x, a)
