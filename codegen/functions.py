@@ -146,13 +146,36 @@ STATE_MEANING = {
 }
 
 
+C_KEYWORDS = frozenset((
+    "auto break case char const continue default do double else enum extern float for goto if inline int long "
+    "register restrict return short signed sizeof static struct switch typedef union unsigned void volatile "
+    "while _Bool _Complex _Imaginary").split())
+"""C99's keywords: a name is also a macro value and a file stem of the example's build."""
+RESERVED_NAMES = {"main": "the example program's own file (main.c, main.o)",
+                  "example": "the example program's own file",
+                  "control_main": "the closed-loop example's own file (control_main.c, control_main.o)",
+                  "control_example": "the closed-loop example's own file"}
+"""Names that collide with the example build's files."""
+
+
 def check_name(name: str) -> None:
-    """A generated name must be a C identifier (it prefixes every symbol and file), not in the API's
-    own namespace (``vscmg_api*``: its files and symbols)."""
+    """A generated name must be a C identifier (it prefixes every symbol and file) that CasADi takes as
+    the prefix of its Functions' names (a letter first, no double underscore, no trailing underscore,
+    not one of its reserved words such as ``jac``), not a C keyword, not in the API's own namespace
+    (``vscmg_api*``: its files and symbols) and not a file of the example build (``main``)."""
     if not C_NAME.match(name):
         raise ValueError(f"name {name!r} is not a C identifier of at most 40 characters")
-    if name.lower().startswith("vscmg_api"):
-        raise ValueError(f"name {name!r} is reserved for the C API (vscmg_api.[ch])")
+    if name.lower().startswith("vscmg_api") or name.lower().startswith("vscmg_harness"):
+        raise ValueError(f"name {name!r} is reserved for the C API (vscmg_api.[ch], vscmg_harness.c)")
+    if name in C_KEYWORDS:
+        raise ValueError(f"name {name!r} is a C keyword")
+    if name in RESERVED_NAMES:
+        raise ValueError(f"name {name!r} collides with {RESERVED_NAMES[name]}")
+    for candidate in (name, f"{name}_{INCREMENT}"):
+        if not cs.Function.check_name(candidate):
+            raise ValueError(f"name {name!r} is not a valid CasADi Function name prefix ({candidate!r}: a letter "
+                             "first, then letters, digits and single underscores, not ending in one, not a "
+                             "reserved word)")
 
 
 def param_unit(entry: str) -> str:

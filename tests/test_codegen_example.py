@@ -105,3 +105,42 @@ def test_stack_of_one_step_is_static_and_measured(built):
     assert stack["bounded"] and stack["path"][:2] == ["vscmg_api_step", "vscmg_rk4_increment"]
     assert 0 < stack["bytes"] < 64 * 1024
     assert m["text_bytes"]["vscmg"] > m["text_bytes"]["vscmg_api"] > 0
+
+
+def test_cmake_builds_a_named_model_read_from_its_manifest(tmp_path):
+    """CMakeLists.txt beside the Makefile: a model generated with --name, the name read from the
+    manifest (no NAME given), built with the same strict flags, prints the seed's truth."""
+    gen = tmp_path / "gen"
+    assert main(["codegen", str(scenario_path("balanced_wheels")), "-o", str(gen), "--no-jacobians",
+                 "--name", "mysc"]) == 0
+    build = tmp_path / "cbuild"
+    run_checked(["cmake", "-S", str(EXAMPLE_DIR), "-B", str(build), f"-DGEN={gen}", "-DCMAKE_BUILD_TYPE=Release",
+                 f"-DCMAKE_C_COMPILER={find_compiler()}"])
+    run_checked(["cmake", "--build", str(build), "-j2"])
+    out = parse_example_output(run_checked([str(build / "example")]).stdout)
+    assert out["model"] == "mysc"
+    assert _rel(out["r_BN_N"], SEED_TRUTH["balanced_wheels"][0]) < SEED_TOL
+    assert _rel(out["sigma_BN"], SEED_TRUTH["balanced_wheels"][1]) < SEED_TOL
+
+
+def test_makefile_reads_the_name_from_the_manifest(tmp_path):
+    """The README's make line, without NAME=, for a model generated with --name."""
+    gen = tmp_path / "gen"
+    assert main(["codegen", str(scenario_path("balanced_wheels")), "-o", str(gen), "--no-jacobians",
+                 "--name", "sc2"]) == 0
+    run_checked(["make", "-s", "-C", str(EXAMPLE_DIR), f"GEN={gen}", f"BUILD={gen / 'build'}", "OPT=-O1",
+                 f"CC={find_compiler()}"])
+    out = parse_example_output(run_checked([str(gen / "build" / "example")]).stdout)
+    assert out["model"] == "sc2"
+    assert _rel(out["r_BN_N"], SEED_TRUTH["balanced_wheels"][0]) < SEED_TOL
+
+
+@pytest.mark.parametrize("name", ["main", "a__b", "x_", "_Bool", "jac", "int"])
+def test_names_the_build_or_casadi_cannot_take_are_refused(tmp_path, capsys, name):
+    """`main` collides with the example's main.c/main.o; CasADi rejects a__b, x_ (x__rk4_step), _Bool
+    and jac; int is a C keyword. Exit 2, one line naming --name, nothing written."""
+    out = tmp_path / "out"
+    assert main(["codegen", str(scenario_path("balanced_wheels")), "-o", str(out), "--name", name]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--name" in err and repr(name) in err
+    assert not out.exists()

@@ -6,13 +6,17 @@
 #
 # Variables:
 #   GEN    folder written by `vscmg codegen` (holds NAME.c, NAME.h, vscmg_api.c, vscmg_api.h)
-#   NAME   the --name given to vscmg codegen (default vscmg)
+#   NAME   the --name given to vscmg codegen; read from GEN's NAME_manifest.json when not given
 #   BUILD  where objects and the program go (default: GEN/build)
 #   OPT    optimisation flags (default -O2)
 #   REAL   double or float; read from the generated header when not given
 #   CC     the C compiler (make's default, cc)
 GEN ?= .
-NAME ?= vscmg
+MANIFESTS := $(notdir $(wildcard $(GEN)/*_manifest.json))
+NAME ?= $(patsubst %_manifest.json,%,$(MANIFESTS))
+ifneq ($(words $(NAME)),1)
+$(error GEN=$(GEN) must hold exactly one vscmg codegen output (a NAME_manifest.json); found: $(or $(MANIFESTS),none). Give NAME=)
+endif
 BUILD ?= $(GEN)/build
 OPT ?= -O2
 NAME_UC := $(shell echo '$(NAME)' | tr '[:lower:]' '[:upper:]')

@@ -1,0 +1,58 @@
+# Build the example with CMake: integrate a generated scenario with the vscmg C API, no Python.
+#
+#   vscmg codegen examples/scenarios/balanced_wheels.toml -o out
+#   cmake -S codegen/c/example -B out/build -DGEN=$PWD/out && cmake --build out/build
+#   out/build/example
+#
+# GEN is the folder written by `vscmg codegen`; the model's name is read from its NAME_manifest.json
+# (one per folder) and the precision from the generated header. The model and the API form the static
+# library <name>_model, which a flight-software build can link on its own:
+#   add_subdirectory(path/to/codegen/c/example) or copy the two add_library lines.
+cmake_minimum_required(VERSION 3.13)
+project(vscmg_example C)
+
+set(GEN "" CACHE PATH "folder written by vscmg codegen")
+if(NOT GEN)
+  message(FATAL_ERROR "give -DGEN=<folder written by vscmg codegen>")
+endif()
+file(GLOB manifests "${GEN}/*_manifest.json")
+list(LENGTH manifests n_manifests)
+if(NOT n_manifests EQUAL 1)
+  message(FATAL_ERROR "${GEN} must hold exactly one vscmg codegen output (a NAME_manifest.json), found ${n_manifests}")
+endif()
+get_filename_component(manifest "${manifests}" NAME)
+string(REGEX REPLACE "_manifest\\.json$" "" NAME "${manifest}")
+string(TOUPPER "${NAME}" NAME_UC)
+file(STRINGS "${GEN}/${NAME}.h" float_line REGEX "^#define casadi_real float")
+if(float_line)
+  set(REAL float)
+else()
+  set(REAL double)
+endif()
+message(STATUS "vscmg model ${NAME} (${REAL}) from ${GEN}")
+
+add_library(${NAME}_model STATIC "${GEN}/${NAME}.c" "${GEN}/vscmg_api.c")
+target_include_directories(${NAME}_model PUBLIC "${GEN}")
+target_compile_definitions(${NAME}_model PUBLIC VSCMG_API_REAL=${REAL})
+# Keep ISO C99 (no GNU extensions): with it GCC does not fuse multiplies and adds, so the C performs
+# the symbolic model's operations with the same rounding. Never -ffast-math (it deletes the API's
+# compensated summation).
+set_target_properties(${NAME}_model PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(${NAME}_model PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  # CasADi's generated functions do not use all of their arguments (iw, w, mem): the only warning
+  # turned off, and only for the generated file.
+  set_source_files_properties("${GEN}/${NAME}.c" PROPERTIES COMPILE_OPTIONS -Wno-unused-parameter)
+endif()
+find_library(MATH_LIBRARY m)
+if(MATH_LIBRARY)
+  target_link_libraries(${NAME}_model PUBLIC ${MATH_LIBRARY})
+endif()
+
+add_executable(example main.c)
+target_compile_definitions(example PRIVATE MODEL=${NAME} MODEL_UC=${NAME_UC})
+set_target_properties(example PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(example PRIVATE -Wall -Wextra -Wpedantic -Werror)
+endif()
+target_link_libraries(example PRIVATE ${NAME}_model)
