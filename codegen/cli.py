@@ -10,7 +10,8 @@ from vscmg.model.build import build_model
 from vscmg.model.params import ParamMode
 from vscmg.model.scenario import InputError, load_scenario
 
-from .functions import check_name
+from .functions import check_name, state_groups
+from .target import TARGETS, TargetUnavailable
 
 SOURCE = "vscmg codegen"
 
@@ -39,6 +40,11 @@ def register(subparsers) -> None:
                    help="keep the generated functions' locals in the work array w instead of the stack")
     p.add_argument("--measure", action="store_true",
                    help="compile once (-O2) and add .text sizes and the stack of one step to the manifest")
+    p.add_argument("--target", choices=sorted(TARGETS),
+                   help="also cross-compile the code with the C API for this core and measure it there "
+                        "(ARM cores in an emulator; needs the 'embedded' extra): flash, stack of one step, "
+                        "instructions per RK4 step, the scenario's final state against the host's. "
+                        "cortex-m4f implies --float (its FPU is single precision)")
     p.set_defaults(func=run)
 
 
@@ -52,22 +58,35 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     check_output_folder(out, args.force)
     only = [q.strip() for q in args.functions.split(",") if q.strip()] if args.functions else None
+    target = TARGETS[args.target] if args.target else None
+    float_ = args.float_ or (target is not None and target.precision == "float")
+    if target is not None and target.emulated:
+        from .target import available
+
+        if not available():
+            raise InputError(SOURCE, "--target", "the ARM targets need ziglang and unicorn: "
+                             "pip install 'vscmg[embedded]'")
     scenario = load_scenario(args.scenario)
     if scenario.control is not None and ParamMode(args.params) is not ParamMode.BAKED:
         raise InputError(args.scenario, "--params", "a closed-loop scenario ([control]) is generated with "
                          "--params baked only (its laws' frames and gains are constants)")
     model = build_model(scenario.spacecraft, ParamMode(args.params))
     try:
-        manifest = generate(model, out, args.name, args.float_, jacobians=args.jacobians,
+        manifest = generate(model, out, args.name, float_, jacobians=args.jacobians,
                             avoid_stack=args.avoid_stack, functions=only, scenario=scenario)
     except ValueError as exc:  # an unknown function name
         raise InputError(SOURCE, "--functions", str(exc)) from None
     if args.measure:
         manifest["measured"] = measure(out, args.name)
+    if target is not None:
+        manifest["target"] = _measure_target(model, scenario, out, args, target, float_, only)
+    if args.measure or target is not None:
         (out / f"{args.name}_manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
     step = next(f for f in manifest["functions"] if f["quantity"] == "rk4_increment")
     print(f"{out}: {', '.join(manifest['files'])} ({len(manifest['functions'])} functions; "
           f"{step['name']}: {step['instructions']} instructions)")
+    if target is not None:
+        print(target_summary(manifest["target"]))
     return 0
 
 
@@ -109,3 +128,39 @@ def check_output_folder(out: Path, force: bool) -> None:
         raise InputError(SOURCE, "-o", f"cannot write in {probe_dir} ({exc.strerror or exc})") from None
     os.close(fd)
     os.unlink(probe)
+
+
+def _measure_target(model, scenario, out: Path, args, target, float_: bool, only) -> dict:
+    import tempfile
+
+    from . import generate
+    from .target import measure_target
+
+    groups = dict(state_groups(model.layout))
+    with tempfile.TemporaryDirectory(prefix="vscmg-double-") as ref:
+        if float_:  # the same model in double, for the float build's comparison
+            generate(model, ref, args.name, False, jacobians=False, functions=only, scenario=scenario)
+        try:
+            return measure_target(out, args.name, target, groups, scenario.integrator.steps,
+                                  reference_dir=Path(ref) if float_ else None)
+        except TargetUnavailable as exc:
+            raise InputError(SOURCE, "--target", str(exc)) from None
+
+
+def target_summary(m: dict) -> str:
+    """The console lines of a target measurement."""
+    fb = m["flash_bytes"]
+    lines = [f"target {m['target']} ({m['part']}), {m['precision']}:",
+             f"  flash (.text + .rodata): model {fb['model']} B, API {fb['api']} B"
+             + (f", linked image with libm {fb['image']} B" if fb.get("image") else "")]
+    if "instructions_per_step" in m:
+        lines.append(f"  one RK4 step (vscmg_api_step): {m['instructions_per_step']} instructions, "
+                     f"about {m['us_per_step_at_clock']:.0f} us at {m['clock_mhz']:g} MHz; stack "
+                     f"{m['stack_step_bytes']} B; soft-float double calls {m['soft_double_calls_per_step']}")
+    diff = m["rel_diff_vs_host"]
+    lines.append(f"  final state after {m['steps']} steps against the host's {m['precision']} build: "
+                 + ", ".join(f"{k} {v:.1e}" for k, v in diff.items()))
+    if "rel_diff_vs_host_double" in m:
+        lines.append("  against the host's double build: "
+                     + ", ".join(f"{k} {v:.1e}" for k, v in m["rel_diff_vs_host_double"].items()))
+    return "\n".join(lines)

@@ -1,0 +1,373 @@
+"""Embedded targets, measured where they run: the generated C and the C API cross-compiled for an ARM
+Cortex-M core with ``ziglang`` (clang with musl's libm for thumb targets) and run in the ``unicorn``
+CPU emulator (both pip packages: the optional extra ``embedded``).
+
+:func:`measure_target` builds ``vscmg_harness.c`` (the scenario baked into the generated header,
+integrated with the C API) for a :class:`Target` and reports
+
+* flash: ``.text`` + ``.rodata`` of the model's and the API's objects, and of the whole linked image
+  (with musl's libm and compiler-rt, what a firmware would hold);
+* the stack of one ``vscmg_api_step`` call: measured in the emulator, from the stack pointer at its
+  entry to the lowest byte written below it (libm included), on a stack filled with a pattern;
+* instructions per RK4 step: executed instructions of the emulator's core, counted over two steps
+  minus one (so set-up is not counted), the microseconds this takes at the part's clock (one
+  instruction per cycle: an estimate), and for a single-precision FPU the soft-float double calls
+  (compiler-rt's ``__aeabi_d*`` and the like) per step, all of them inside libm;
+* the scenario's final state on the target, against the host's build of the same code (gcc) in the
+  same precision and in double.
+
+Every target compiles with ``-std=c99 -ffp-contract=off`` (no fused multiply-adds: the operations of
+the symbolic model), the float builds also with ``-Wdouble-promotion -Werror``, and a float build's
+objects must not call a soft-float double helper (checked in their symbol tables).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .generate import C_DIR
+
+HARNESS = "vscmg_harness.c"
+STRICT = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off")
+FLOAT_STRICT = ("-Wdouble-promotion",)
+
+
+class TargetUnavailable(RuntimeError):
+    """The cross-compiler or the emulator is not installed (``pip install 'vscmg[embedded]'``)."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """A core to build for: its compiler target and CPU with FPU features, its emulator model."""
+
+    name: str
+    triple: str | None  # zig's target; None: the host's own compiler
+    cpu: str | None  # zig's -mcpu, with the FPU's features
+    uc_cpu: str | None  # unicorn's CPU model constant (arm_const)
+    precision: str  # what the FPU does in hardware: "float" or "double"
+    clock_mhz: float | None  # a typical part's clock, for the time estimate
+    part: str
+
+    @property
+    def emulated(self) -> bool:
+        return self.uc_cpu is not None
+
+
+TARGETS = {
+    "cortex-m4f": Target("cortex-m4f", "thumb-linux-musleabihf", "cortex_m4+vfp4d16sp", "UC_CPU_ARM_CORTEX_M4",
+                         "float", 168.0, "Cortex-M4F at 168 MHz (STM32F407)"),
+    "cortex-m7": Target("cortex-m7", "thumb-linux-musleabihf", "cortex_m7+fp_armv8d16", "UC_CPU_ARM_CORTEX_M7",
+                        "double", 480.0, "Cortex-M7 at 480 MHz (STM32H743)"),
+    "host": Target("host", None, None, None, "double", None, "this machine (gcc)"),
+}
+"""The targets of ``vscmg codegen --target``. The M4F's FPU is single precision (FPv4-SP-D16), the
+M7's double (FPv5-D16). musl is built for each by ziglang on first use (a few minutes, cached by zig)."""
+
+SOFT_DOUBLE = ("__aeabi_d", "__adddf3", "__subdf3", "__muldf3", "__divdf3", "__extendsfdf2", "__truncdfsf2",
+               "__aeabi_f2d", "__aeabi_d2f", "__eqdf2", "__nedf2", "__ltdf2", "__ledf2", "__gtdf2", "__gedf2",
+               "__unorddf2", "__fixdfsi", "__floatsidf")
+
+
+def is_soft_double(symbol: str) -> bool:
+    """A compiler-rt helper doing double arithmetic in software."""
+    base = symbol.rsplit(".", 1)[-1]
+    return any(base.startswith(p) for p in SOFT_DOUBLE)
+
+
+def available() -> bool:
+    return importlib.util.find_spec("ziglang") is not None and importlib.util.find_spec("unicorn") is not None
+
+
+def _zig_cc() -> list[str]:
+    if importlib.util.find_spec("ziglang") is None:
+        raise TargetUnavailable("the ARM targets need ziglang and unicorn: pip install 'vscmg[embedded]'")
+    return [sys.executable, "-m", "ziglang", "cc"]
+
+
+# --------------------------------------------------------------------------------------------------
+# ELF32 (little-endian): sections, symbols, loadable segments
+
+@dataclass(frozen=True)
+class Elf:
+    sections: dict[str, tuple[int, int, int]]  # name -> (type, address, size)
+    symbols: dict[str, tuple[int, int, int, int]]  # name -> (value, size, type, section index)
+    segments: list[tuple[int, bytes, int]]  # (address, file bytes, size in memory)
+
+
+def read_elf(path: Path) -> Elf:
+    b = Path(path).read_bytes()
+    if b[:4] != b"\x7fELF" or b[4] != 1 or b[5] != 1:
+        raise ValueError(f"{path}: not a little-endian ELF32 file")
+    phoff, shoff = struct.unpack_from("<II", b, 28)
+    phentsize, phnum, shentsize, shnum, shstrndx = struct.unpack_from("<HHHHH", b, 42)
+    segments = []
+    for i in range(phnum):
+        p_type, p_off, p_vaddr, _, p_filesz, p_memsz, _, _ = struct.unpack_from("<8I", b, phoff + i * phentsize)
+        if p_type == 1:  # PT_LOAD
+            segments.append((p_vaddr, b[p_off:p_off + p_filesz], p_memsz))
+    secs = [struct.unpack_from("<10I", b, shoff + i * shentsize) for i in range(shnum)]
+
+    def name(off: int, tab) -> str:
+        start = tab[4] + off
+        return b[start:b.index(b"\0", start)].decode()
+
+    sections = {name(s[0], secs[shstrndx]): (s[1], s[3], s[5]) for s in secs} if shnum else {}
+    symbols = {}
+    for s in secs:
+        if s[1] == 2:  # SHT_SYMTAB
+            strtab = secs[s[6]]
+            for k in range(s[5] // 16):
+                st_name, value, size, info, _, shndx = struct.unpack_from("<IIIBBH", b, s[4] + 16 * k)
+                if st_name:
+                    symbols[name(st_name, strtab)] = (value, size, info & 0xF, shndx)
+    return Elf(sections, symbols, segments)
+
+
+def flash_bytes(elf: Elf) -> dict[str, int]:
+    """.text and .rodata (all their subsections) of an object or image."""
+    out = {"text": 0, "rodata": 0}
+    for n, (kind, _, size) in elf.sections.items():
+        if kind == 8:  # NOBITS
+            continue
+        for k in out:
+            if n == f".{k}" or n.startswith(f".{k}."):
+                out[k] += size
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Building
+
+def _flags(target: Target, real: str) -> list[str]:
+    flags = [*STRICT, "-O2"]
+    if real == "float":
+        flags += FLOAT_STRICT
+    if target.triple is not None:
+        flags = ["-target", target.triple, f"-mcpu={target.cpu}", *flags]
+    return flags
+
+
+def _run(cmd: list[str], cwd: Path) -> str:
+    res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    if res.returncode != 0:
+        tail = "\n".join((res.stderr or res.stdout).splitlines()[-20:])
+        raise RuntimeError(f"{' '.join(cmd)} failed (exit {res.returncode}):\n{tail}")
+    return res.stdout
+
+
+def _compiler(target: Target) -> list[str]:
+    if target.triple is not None:
+        return _zig_cc()
+    from .build import find_compiler
+
+    cc = find_compiler()
+    if cc is None:
+        raise TargetUnavailable("no host C compiler (set CC or install gcc)")
+    return [cc]
+
+
+def build(gen_dir: Path, name: str, target: Target, work: Path) -> dict:
+    """Compile the generated folder's model and API (objects, for their sizes) and link the harness
+    (an ELF for an ARM target, a host program otherwise) in ``work``."""
+    gen_dir = Path(gen_dir).resolve()
+    header = (gen_dir / f"{name}.h").read_text()
+    real = "float" if "#define casadi_real float" in header else "double"
+    cc = _compiler(target)
+    flags = _flags(target, real)
+    defs = [f"-DMODEL={name}", f"-DMODEL_UC={name.upper()}", f"-DVSCMG_API_REAL={real}", f"-I{gen_dir}"]
+    shutil.copy(C_DIR / HARNESS, work / HARNESS)
+    objs = {}
+    for stem, extra in ((name, ["-Wno-unused-parameter"]), ("vscmg_api", [])):
+        obj = work / f"{stem}.o"
+        _run([*cc, *flags, *extra, *defs, "-c", str(gen_dir / f"{stem}.c"), "-o", str(obj)], work)
+        objs[stem] = obj
+    harness_flags = [*flags, *defs] + ([] if target.emulated else ["-DVSCMG_HARNESS_PRINT"])
+    if target.emulated:
+        image = work / "harness.elf"
+        _run([*cc, *harness_flags, "-static", HARNESS, *(str(o) for o in objs.values()), "-o", str(image), "-lm"],
+             work)
+    else:
+        image = work / "harness"
+        _run([*cc, *harness_flags, HARNESS, *(str(o) for o in objs.values()), "-o", str(image), "-lm"], work)
+    return {"real": real, "flags": flags, "objects": objs, "image": image}
+
+
+# --------------------------------------------------------------------------------------------------
+# Running in the emulator
+
+class Emulator:
+    """A linked harness image in unicorn's model of the target's core."""
+
+    STACK, STACK_SIZE, RETURN = 0x20000000, 0x80000, 0x30000000
+    FILL = 0xA5
+
+    def __init__(self, image: Path, target: Target):
+        import unicorn
+        from unicorn import arm_const
+
+        self._uc_mod, self._arm = unicorn, arm_const
+        self.elf = read_elf(image)
+        # the Cortex-M model is chosen with ctl_set_cpu_model (with UC_MODE_MCLASS unicorn keeps its M33)
+        uc = unicorn.Uc(unicorn.UC_ARCH_ARM, unicorn.UC_MODE_THUMB)
+        uc.ctl_set_cpu_model(getattr(arm_const, target.uc_cpu))
+        page = 0x1000
+        ranges = sorted(((a & ~(page - 1)), (a + m + page - 1) & ~(page - 1)) for a, _, m in self.elf.segments)
+        merged: list[list[int]] = []
+        for lo, hi in ranges:  # segments may share a page
+            if merged and lo <= merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], hi)
+            else:
+                merged.append([lo, hi])
+        for lo, hi in merged:
+            uc.mem_map(lo, hi - lo)
+        for addr, data, _ in self.elf.segments:
+            uc.mem_write(addr, data)
+        uc.mem_map(self.STACK, self.STACK_SIZE)
+        uc.mem_map(self.RETURN, page)
+        uc.mem_write(self.RETURN, b"\xfe\xe7")  # b . (never reached: the run stops at this address)
+        self.uc = uc
+
+    def symbol(self, name: str) -> int:
+        return self.elf.symbols[name][0] & ~1
+
+    def call(self, function: str, *args: int, count: bool = False, watch: tuple[str, ...] = ()) -> dict:
+        """Call ``function`` (Thumb, integer arguments in r0-r3) on a freshly filled stack; returns r0,
+        the instructions executed (``count``), the calls of each function entry in ``watch``, the stack
+        pointer at the first entry of each watched function and the lowest stack byte written."""
+        uc, arm = self.uc, self._arm
+        unicorn = self._uc_mod
+        uc.mem_write(self.STACK, bytes([self.FILL]) * self.STACK_SIZE)
+        uc.reg_write(arm.UC_ARM_REG_SP, self.STACK + self.STACK_SIZE)
+        uc.reg_write(arm.UC_ARM_REG_LR, self.RETURN | 1)
+        for reg, a in zip((arm.UC_ARM_REG_R0, arm.UC_ARM_REG_R1, arm.UC_ARM_REG_R2, arm.UC_ARM_REG_R3), args):
+            uc.reg_write(reg, a)
+        n = [0]
+        calls = {w: 0 for w in watch}
+        sp_at = {}
+        hooks = []
+        if count:
+            def every(_uc, _addr, _size, _ud):
+                n[0] += 1
+            hooks.append(uc.hook_add(unicorn.UC_HOOK_CODE, every))
+        def entry_of(name: str):
+            def entry(_uc, _addr, _size, _ud):
+                calls[name] += 1
+                sp_at.setdefault(name, _uc.reg_read(arm.UC_ARM_REG_SP))
+            return entry
+
+        for w in watch:
+            addr = self.symbol(w)
+            hooks.append(uc.hook_add(unicorn.UC_HOOK_CODE, entry_of(w), begin=addr, end=addr))
+        try:
+            uc.emu_start(self.symbol(function) | 1, self.RETURN)
+        finally:
+            for h in hooks:
+                uc.hook_del(h)
+        stack = bytes(uc.mem_read(self.STACK, self.STACK_SIZE))
+        lowest = next((i for i, v in enumerate(stack) if v != self.FILL), self.STACK_SIZE)
+        return {"r0": uc.reg_read(arm.UC_ARM_REG_R0), "instructions": n[0], "calls": calls, "sp_at": sp_at,
+                "lowest": self.STACK + lowest}
+
+    def read(self, symbol: str, n: int, real: str) -> np.ndarray:
+        size = 4 if real == "float" else 8
+        raw = bytes(self.uc.mem_read(self.symbol(symbol), n * size))
+        return np.array(struct.unpack(f"<{n}{'f' if real == 'float' else 'd'}", raw), dtype=float)
+
+
+def _signed(r0: int) -> int:
+    return r0 - (1 << 32) if r0 & 0x80000000 else r0
+
+
+def host_final_state(gen_dir: Path, name: str, work: Path) -> np.ndarray:
+    """The scenario's final state from the host build of the same generated folder."""
+    b = build(gen_dir, name, TARGETS["host"], work)
+    out = _run([str(b["image"])], work)
+    return np.array([float(v) for v in out.split()])
+
+
+def measure_target(gen_dir, name: str, target: Target, groups: dict[str, slice], steps: int,
+                   reference_dir: Path | None = None) -> dict:
+    """Build the harness of a generated folder (with a scenario) for ``target`` and measure it (see the
+    module's docstring). ``reference_dir``: a double-precision generation of the same model, for the
+    comparison of a float build against double on the host. ``groups``: the state's groups (name ->
+    slice), for the comparisons, each group's error relative to its norm."""
+    nx = max(g.stop for g in groups.values())
+    gen_dir = Path(gen_dir)
+    with tempfile.TemporaryDirectory(prefix="vscmg-target-") as tmp:
+        work = Path(tmp)
+        (work / "t").mkdir()
+        b = build(gen_dir, name, target, work / "t")
+        objs = {k: read_elf(o) if target.emulated else None for k, o in b["objects"].items()}
+        out: dict = {"target": target.name, "part": target.part, "precision": b["real"],
+                     "flags": b["flags"], "steps": steps}
+        if target.emulated:
+            sizes = {k: flash_bytes(e) for k, e in objs.items()}
+            out["flash_bytes"] = {"model": sum(sizes[name].values()), "api": sum(sizes["vscmg_api"].values()),
+                                  "image": sum(flash_bytes(read_elf(b["image"])).values())}
+            out["flash_detail"] = sizes
+            soft = sorted({s for e in objs.values() for s, (_, _, _, shndx) in e.symbols.items()
+                           if shndx == 0 and is_soft_double(s)})
+            out["soft_double_symbols_in_objects"] = soft
+            emu = Emulator(b["image"], target)
+            helpers = tuple(sorted(s for s, v in emu.elf.symbols.items() if is_soft_double(s) and v[2] == 2))
+            one = emu.call("harness_run", 1, count=True, watch=("vscmg_api_step",) + helpers)
+            two = emu.call("harness_run", 2, count=True, watch=helpers)
+            if _signed(one["r0"]) != 0 or _signed(two["r0"]) != 0:
+                raise RuntimeError(f"{target.name}: harness_run failed ({_signed(one['r0'])}, {_signed(two['r0'])})")
+            per_step = two["instructions"] - one["instructions"]
+            # helpers share code under several names (aliases): count each address once
+            by_addr: dict[int, str] = {}
+            for h in helpers:
+                by_addr.setdefault(emu.symbol(h), h)
+            soft_calls = sum(two["calls"][h] - one["calls"][h] for h in by_addr.values())
+            out["instructions_per_step"] = per_step
+            out["us_per_step_at_clock"] = per_step / target.clock_mhz if target.clock_mhz else None
+            out["clock_mhz"] = target.clock_mhz
+            out["soft_double_calls_per_step"] = soft_calls
+            out["stack_step_bytes"] = one["sp_at"]["vscmg_api_step"] - one["lowest"]
+            full = emu.call("harness_run", steps)
+            if _signed(full["r0"]) != 0:
+                raise RuntimeError(f"{target.name}: harness_run({steps}) failed ({_signed(full['r0'])})")
+            x = emu.read("harness_x", nx, b["real"])
+        else:
+            sizes = {k: _host_sizes(o) for k, o in b["objects"].items()}
+            out["flash_bytes"] = {"model": sizes[name], "api": sizes["vscmg_api"], "image": None}
+            x = np.array([float(v) for v in _run([str(b["image"])], work / "t").split()])
+        (work / "h").mkdir()
+        host = host_final_state(gen_dir, name, work / "h")
+        out["final_state"] = x.tolist()
+        out["host_final_state"] = host.tolist()
+        out["rel_diff_vs_host"] = _rel_by_group(x, host, groups)
+        if reference_dir is not None:
+            (work / "d").mkdir()
+            ref = host_final_state(Path(reference_dir), name, work / "d")
+            out["rel_diff_vs_host_double"] = _rel_by_group(x, ref, groups)
+    return out
+
+
+def _host_sizes(obj: Path) -> int:
+    res = subprocess.run(["size", "-A", str(obj)], capture_output=True, text=True, check=True).stdout
+    total = 0
+    for parts in (ln.split() for ln in res.splitlines()):
+        if len(parts) >= 2 and any(parts[0] == f".{k}" or parts[0].startswith(f".{k}.") for k in ("text", "rodata")):
+            total += int(parts[1])
+    return total
+
+
+def _rel_by_group(x: np.ndarray, ref: np.ndarray, groups: dict[str, slice]) -> dict[str, float]:
+    """|x_g - ref_g| / |ref_g| for each group g of the state (absolute where ref_g is 0)."""
+    out = {}
+    for g, sl in groups.items():
+        den = float(np.linalg.norm(ref[sl]))
+        err = float(np.linalg.norm(x[sl] - ref[sl]))
+        out[g] = err / den if den > 0 else err
+    return out
