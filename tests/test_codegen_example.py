@@ -144,3 +144,22 @@ def test_names_the_build_or_casadi_cannot_take_are_refused(tmp_path, capsys, nam
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--name" in err and repr(name) in err
     assert not out.exists()
+
+
+def test_cmake_builds_the_closed_loop_example_as_make_does(tmp_path):
+    """A closed-loop scenario's output: CMake's control_example prints what the Makefile's does (the
+    closed loop's physics against Basilisk is tested with the Makefile build)."""
+    gen = tmp_path / "gen"
+    assert main(["codegen", str(ROOT / "examples" / "control" / "seed3_slew30.toml"), "-o", str(gen),
+                 "--no-jacobians", "--name", "ctl"]) == 0
+    run_checked(["cmake", "-S", str(EXAMPLE_DIR), "-B", str(tmp_path / "cb"), f"-DGEN={gen}",
+                 f"-DCMAKE_C_COMPILER={find_compiler()}"])
+    run_checked(["cmake", "--build", str(tmp_path / "cb"), "-j2"])
+    run_checked(["make", "-s", "-C", str(EXAMPLE_DIR), f"GEN={gen}", f"BUILD={gen / 'build'}", "OPT=-O2",
+                 f"CC={find_compiler()}", "control"])
+    import json
+
+    a = json.loads(run_checked([str(tmp_path / "cb" / "control_example")]).stdout)
+    b = json.loads(run_checked([str(gen / "build" / "control_example")]).stdout)
+    a.pop("wall_s"), b.pop("wall_s")
+    assert a == b
