@@ -79,7 +79,7 @@ def device_slice(lay: Layout) -> slice:
 
 
 def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: float, n_steps: int,
-                    name: str = "control_period") -> cs.Function:
+                    name: str = "control_period", with_energy: bool = False) -> cs.Function:
     """One FSW period: (x, x_dev, z, dt_fb) -> (x_next, x_dev_next, z_next, log...).
 
     x is the state at the period's start (the navigation sample); x_dev = [gamma, gammaDot, Omega] is
@@ -87,6 +87,8 @@ def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: f
     "synchronous"``: ignored, the devices of x are used); dt_fb is mrpFeedback's dt. The command is
     held over ``n_steps`` RK4 steps (0 gives the FSW's output alone). x_dev_next is the device part of
     the state one step before the period's end (of x when n_steps is 0: Basilisk's first sample).
+    ``with_energy``: one more output, ``E_next``, the model's energy figures at x_next (8 numbers:
+    totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N, totRotAngMomPntC_N).
     """
     lay = model.layout
     n = lay.n
@@ -105,5 +107,8 @@ def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: f
     if n_steps >= 2:
         xa = step.fold(n_steps - 1)(x, u, dt, *extra)
     x_next = step(xa, u, dt, *extra) if n_steps >= 1 else x
-    return cs.Function(name, [x, x_dev, z, dt_fb], [x_next, xa[dsl], z_next, *log],
-                       ["x", "x_dev", "z", "dt_fb"], ["x_next", "x_dev_next", "z_next", *LOG_NAMES])
+    outs, names = [x_next, xa[dsl], z_next, *log], ["x_next", "x_dev_next", "z_next", *LOG_NAMES]
+    if with_energy:
+        outs.append(cs.vertcat(*model["energy"](x_next, *extra)))
+        names.append("E_next")
+    return cs.Function(name, [x, x_dev, z, dt_fb], outs, ["x", "x_dev", "z", "dt_fb"], names)

@@ -46,7 +46,7 @@ def _col(v):
 class ClosedLoopSim:
     """A built Basilisk simulation of ``sc`` flown by the FSW chain of ``ctrl``."""
 
-    def __init__(self, sc: Spacecraft, ctrl: ControlConfig, dt: float, steps: int, ISCPntB_B):
+    def __init__(self, sc: Spacecraft, ctrl: ControlConfig, dt: float, steps: int, ISCPntB_B, record: bool = True):
         if ctrl.sampling is not Sampling.BASILISK or ctrl.h_bar is not NominalMomentum.JS:
             raise ValueError("Basilisk has only its own sampling and nominal momentum (the defaults)")
         m, f = _modules(), _fsw_modules()
@@ -142,10 +142,12 @@ class ClosedLoopSim:
             servo.cmdsOutMsg.write(msg.VSCMGArrayTorqueMsgPayload())  # read at t = 0, over a zero-length step
         for mod in (nav, ref, err, fb, steer, servo):
             sim.AddModelToTask("fsw", mod)
-        self.cmdLog = servo.cmdsOutMsg.recorder()
-        self.guidLog = err.attGuidOutMsg.recorder()
-        sim.AddModelToTask("fsw", self.cmdLog)
-        sim.AddModelToTask("fsw", self.guidLog)
+        self.cmdLog = self.guidLog = None
+        if record:  # the commands and the guidance of every FSW call (off for timing)
+            self.cmdLog = servo.cmdsOutMsg.recorder()
+            self.guidLog = err.attGuidOutMsg.recorder()
+            sim.AddModelToTask("fsw", self.cmdLog)
+            sim.AddModelToTask("fsw", self.guidLog)
         self.sim, self.scObject, self.eff = sim, scObject, eff
         self.keep = (nav, ref, err, fb, steer, servo)
 
@@ -201,7 +203,12 @@ def run(sc: Spacecraft, ctrl: ControlConfig, dt: float, steps: int, ISCPntB_B) -
     return out
 
 
-def time_per_step(sc: Spacecraft, ctrl: ControlConfig, dt: float, steps: int, ISCPntB_B) -> float:
-    """Seconds per dynamics step of Basilisk's ExecuteSimulation (FSW calls included)."""
-    s = ClosedLoopSim(sc, ctrl, dt, steps, ISCPntB_B)
-    return s.execute()[2] / steps
+def time_per_step(sc: Spacecraft, ctrl: ControlConfig, dt: float, steps: int, ISCPntB_B) -> tuple[float, float]:
+    """(wall, CPU) seconds per dynamics step of Basilisk's ExecuteSimulation, FSW calls included, no
+    recorders (building and initialising excluded)."""
+    s = ClosedLoopSim(sc, ctrl, dt, steps, ISCPntB_B, record=False)
+    s.sim.InitializeSimulation()
+    s.sim.ConfigureStopTime(s.dt_ns * steps)
+    w0, c0 = time.perf_counter(), time.process_time()
+    s.sim.ExecuteSimulation()
+    return (time.perf_counter() - w0) / steps, (time.process_time() - c0) / steps

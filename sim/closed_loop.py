@@ -26,7 +26,7 @@ from vscmg.model.build import Model, model_initial_state
 from vscmg.model.params import Scenario
 
 from .output import atomic_write, check_output_path
-from .simulator import ENERGY_NAMES, NonFiniteState, SimResult, progress_bar
+from .simulator import NonFiniteState, SimResult, energy_dict, progress_bar
 
 STEPS_PER_CALL = 4000
 """RK4 steps per Python call (a block of FSW periods); keeps the call overhead negligible."""
@@ -123,7 +123,6 @@ class ClosedLoop:
         self.dt = scenario.integrator.dt
         self._periods: dict[int, cs.Function] = {}
         self._blocks: dict[tuple[int, int], cs.Function] = {}
-        self._energy: cs.Function | None = None
         self.compile_seconds = 0.0
 
     def _tag(self) -> str:
@@ -137,7 +136,7 @@ class ClosedLoop:
     def period(self, steps: int) -> cs.Function:
         if steps not in self._periods:
             self._periods[steps] = period_function(self.model, self.chain, self.ctrl, self.dt, steps,
-                                                   f"cl_{self._tag()}_period_{steps}")
+                                                   f"cl_{self._tag()}_period_{steps}", with_energy=True)
         return self._periods[steps]
 
     def block(self, steps: int, count: int) -> cs.Function:
@@ -170,13 +169,9 @@ class ClosedLoop:
         _, calls = self.plan(n_steps)
         wanted = sorted({(steps, c) for _, c, steps in calls})
         fns = [self.block(steps, c) for steps, c in wanted]
-        e = self.model["energy"]
-        xs = cs.SX.sym("x", e.size1_in(0))
-        energy = cs.Function(f"cl_{self._tag()}_energy", [xs], e(xs, *self.model.extra_args()), ["x"], e.name_out())
-        lib = compile_functions(fns + [energy], f"cl_{self._tag()}", cache_dir, folder="control", notice=notice)
+        lib = compile_functions(fns, f"cl_{self._tag()}", cache_dir, folder="control", notice=notice)
         for (steps, c) in wanted:
             self._blocks[steps, c] = lib.functions[f"cl_{self._tag()}_block_{steps}_{c}"]
-        self._energy = lib.functions.get(f"cl_{self._tag()}_energy")
         self.compile_seconds = lib.seconds
 
     def feedback_dt(self, k: np.ndarray) -> np.ndarray:
@@ -197,18 +192,21 @@ class ClosedLoop:
         logs: dict[str, list[np.ndarray]] = {k: [] for k in LOG_NAMES}
         states: list[np.ndarray] = []  # the state at the start of each tick
         zs: list[np.ndarray] = []  # mrpFeedback's integral after each call
-        wall = 0.0
+        energies: list[np.ndarray] = []  # the energy figures (8) at the end of each call's hold
+        wall = cpu = 0.0
         for first, c, steps in calls:
             k = np.arange(first, first + c)
             blk = self.block(steps, c)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out = blk(x, x_dev, z, cs.DM(self.feedback_dt(k)).T)
             wall += time.perf_counter() - t0
+            cpu += time.process_time() - c0
             X = np.array(out[0], dtype=float)
             zs.append(np.array(out[2], dtype=float))
             states.append(np.hstack([np.array(x, dtype=float), X[:, :-1]]))
             for name, v in zip(LOG_NAMES, out[3:]):
                 logs[name].append(np.array(v, dtype=float).reshape(sizes[name], c))
+            energies.append(np.array(out[-1], dtype=float))
             x, x_dev, z = out[0][:, -1], out[1][:, -1], out[2][:, -1]
             bad = ~np.all(np.isfinite(X), axis=0)
             if bad.any():
@@ -233,9 +231,11 @@ class ClosedLoop:
         sel = _subsample(len(rows_t), log_every)
         Xall = np.array(rows_x)[sel]
         t = np.array(rows_t, dtype=float)[sel] * self.dt
-        t0 = time.perf_counter()
-        energy = _energy(model, Xall.T, self._energy)
-        wall += time.perf_counter() - t0  # the logged samples' energy figures count, as in the open loop
+        # energy figures: of x0, then at the end of each call's hold (computed in the period Function)
+        E_end = np.hstack(energies)  # (8, F)
+        E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in model["energy"](self.x0, *model.extra_args())])
+        E_start = np.hstack([E0[:, None], E_end[:, :-1]])
+        energy = energy_dict(np.hstack([E_start[:, keep], E_end[:, -1:]]).T[sel])
         sig = cs.DM(self.ctrl.sigma_RN)
         s_BR = np.array(guidance()(x_final[lay.sigma_BN], x_final[lay.omega_BN_B], sig, cs.DM.zeros(3),
                                    cs.DM.zeros(3))[0], dtype=float).ravel()
@@ -244,24 +244,13 @@ class ClosedLoop:
                                fsw=fsw, row_tick=np.array(row_tick)[sel], sigma_BR_final=s_BR,
                                peak_gammaDot=float(np.abs(np.array(rows_x)[:, lay.gammaDot]).max()))
         res.meta["scenario"] = self.scenario.source
+        res.meta["cpu_s"] = cpu  # processor time of the same work as wall_s (a shared machine inflates wall_s)
         return res
 
 
 def _subsample(rows: int, every: int) -> np.ndarray:
     sel = list(range(0, rows - 1, every)) + [rows - 1]
     return np.array(sorted(set(sel)))
-
-
-def _energy(model: Model, X: np.ndarray, compiled: cs.Function | None = None) -> dict[str, np.ndarray]:
-    if compiled is not None:
-        out = compiled.map(X.shape[1])(X)
-    else:
-        out = model["energy"].map(X.shape[1])(X, *model.extra_args())
-    res = {}
-    for k, v in zip(ENERGY_NAMES, out):
-        a = np.array(v, dtype=float)
-        res[k] = a.ravel() if a.shape[0] == 1 else a.T
-    return res
 
 
 def write_closed_loop(res: ClosedLoopResult, path: str) -> None:
