@@ -27,6 +27,12 @@ print(f"final attitude error: {solution.final_attitude_error():.2e} rad")
 print(f"largest constraint violation: {solution.max_violation()[1]:.2e}")
 print(f"smallest manipulability det(A A^T): {solution.manipulability().min():.2e} (the optimum passes a singularity)")
 
+# The slew is not convex: a multi-start from guesses of other kinds (steered gimbals, other profiles)
+best = method.solve(problem, starts=4)
+print(f"multi-start: {best.objective:.10g} N^2 m^2 s from the {best.guess} guess "
+      f"({best.reached_best} of {len(best.starts)} starts reached it)")
+print(f"  its array: {best.singularity_warning() or 'never singular'}")
+
 # A second target: the same NLP with new bounds (no rebuild, no compile), started from the first optimum
 other = method.solve(problem.replace(sigma_BN_final=(math.tan(math.radians(55) / 4), 0.0, 0.0)),
                      guess=solution.trajectory)

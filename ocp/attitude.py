@@ -157,7 +157,7 @@ class EigenAxisPath:
 
     @property
     def sigma_final(self) -> np.ndarray:
-        return self.sigma(np.array([1.0]))[0]
+        return self.sigma(np.linspace(0.0, 1.0, 9))[-1]  # steps of at most 45 deg: the cover is followed
 
 
 def eigen_axis_path(sigma_start, sigma_target, samples: int = 721) -> EigenAxisPath:
@@ -175,3 +175,9 @@ def eigen_axis_path(sigma_start, sigma_target, samples: int = 721) -> EigenAxisP
     if b0.min() + b0.max() < 0:  # the other cover stays farther from beta0 = -1
         path = EigenAxisPath(axis=axis, angle=angle, dcm_start=C0, flip=True)
     return path
+
+
+def long_way(path: EigenAxisPath) -> EigenAxisPath:
+    """The same slew the long way round: about the opposite axis through 360 deg - angle, on the cover
+    of the same start set (it ends on the other MRP set of the target)."""
+    return EigenAxisPath(axis=-path.axis, angle=2 * math.pi - path.angle, dcm_start=path.dcm_start, flip=path.flip)

@@ -12,6 +12,13 @@ import sys
 
 from vscmg.cli.args import print_json, whole_number
 
+from .solution import SINGULAR_THRESHOLD
+
+DEFAULT_STARTS = 4
+"""Starts of ``vscmg slew`` unless told: the documented guess, the steered cubic and quintic profiles and
+the bare cubic one (docs/slew.md: on the reference problem the steered cubic start finds 7.0336 where
+the documented guess alone stops at 7.5651)."""
+
 FAILURE_HINTS = {
     "Infeasible_Problem_Detected": "no slew meets every limit: the limits are probably too tight for the "
                                    "duration; try a longer duration or wider limits",
@@ -47,6 +54,13 @@ def register(sub) -> None:
                     help="gimbal servo damping ratio (default 1)")
     ap.add_argument("--wheel-bandwidth", type=float, default=5.0, metavar="W",
                     help="wheel-speed loop bandwidth [rad/s] (default 5)")
+    ap.add_argument("--starts", type=int, default=None, metavar="K",
+                    help=f"multi-start: solve from K different guesses and keep the best (default: the problem's "
+                         f"slew.starts, else {DEFAULT_STARTS}; 1 = the documented guess alone)")
+    ap.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="threads running the starts (default: one per core)")
+    ap.add_argument("--singular-threshold", type=float, default=SINGULAR_THRESHOLD, metavar="M",
+                    help=f"report the time the gimbal array spends below det(A A^T) = M (default {SINGULAR_THRESHOLD:g})")
     ap.add_argument("--no-progress", action="store_true", help="never show the progress line")
     ap.set_defaults(func=run)
 
@@ -59,6 +73,13 @@ def _check_args(args) -> None:
         check_output_path(args.out)
     if args.plot:
         check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
+    for key in ("starts", "workers"):
+        v = getattr(args, key)
+        if v is not None and v < 1:
+            raise InputError(args.problem, f"--{key}", f"must be a whole number >= 1, got {v}")
+    t = args.singular_threshold
+    if not (math.isfinite(t) and t > 0):
+        raise InputError(args.problem, "--singular-threshold", f"must be a finite number > 0, got {t}")
     if args.substeps < 1:
         raise InputError(args.problem, "--substeps", f"must be >= 1, got {args.substeps}")
     _check_opt(args)
@@ -107,12 +128,20 @@ def run(args) -> int:
     show = sys.stderr.isatty() and not args.no_progress  # a compile notice on a terminal only
     method = MultipleShooting(Backend(args.backend), opt=args.opt, notice=notice if show else None)
     progress = False if args.no_progress else None
+    starts = args.starts or problem.starts or DEFAULT_STARTS
+    if args.verbose and starts > 1:  # IPOPT's log of parallel starts would interleave
+        print("vscmg slew: --verbose shows IPOPT's log of one start: solving from the documented guess only "
+              "(--starts 1)", file=sys.stderr)
+        starts = 1
     if args.verbose and args.json:  # IPOPT's log goes to stderr: stdout is the JSON object
         with contextlib.redirect_stdout(sys.stderr):
-            sol = method.solve(problem, progress=progress, verbose=True)
+            sol = method.solve(problem, progress=progress, verbose=True, starts=1)
     else:
-        sol = method.solve(problem, progress=progress, verbose=args.verbose)
-    summary = {"problem": problem.source, **sol.summary()}
+        sol = method.solve(problem, progress=progress, verbose=args.verbose, starts=starts, workers=args.workers)
+    summary = {"problem": problem.source, **sol.summary(args.singular_threshold)}
+    warning = sol.singularity_warning(args.singular_threshold) if sol.success else None
+    if warning:
+        print(f"vscmg slew: warning: {warning}", file=sys.stderr)
     if not sol.success:
         kind, worst = sol.max_violation()
         hint = FAILURE_HINTS.get(sol.status, "IPOPT stopped without a solution")
@@ -137,7 +166,7 @@ def run(args) -> int:
     if args.plot:
         from .plot import plot_slew
 
-        plot_slew(sol, args.plot, flown[0] if flown else None)
+        plot_slew(sol, args.plot, flown[0] if flown else None, threshold=args.singular_threshold)
     if args.json:
         print_json(summary)
         return 0
@@ -154,12 +183,21 @@ def _print_summary(problem, sol, flown, args) -> None:
           f"intervals x {problem.steps_per_interval} RK4 steps, {sol.backend}")
     print(f"  status                        {sol.status} ({sol.iterations} iterations, from the {sol.guess} guess)")
     print(f"  objective                     {sol.objective:.12g} N^2 m^2 s")
+    if sol.starts:
+        print(f"  starts                        {len(sol.starts)}, {sol.reached_best} reached the best (to 1e-6):")
+        for r in sol.starts:
+            mark = "*" if r.best else ("=" if r.reached_best else " ")
+            print(f"   {mark} {r.name:<50} {r.status:<30} {r.objective:>16.10g} {r.iterations:>5d} it  "
+                  f"{r.solve_s:7.2f} s")
     build = max(sol.construction_s - sol.compile_s, 0.0)
     print(f"  time                          {sol.construction_s + sol.solve_s:.3f} s in all: building the NLP and solver "
           f"{build:.3f} s, compiling {sol.compile_s:.3f} s, solving {sol.solve_s:.3f} s")
     print(f"  final attitude error          {sol.final_attitude_error():.3e} rad")
     print(f"  largest constraint violation  {worst:.3e} ({kind})")
-    print(f"  smallest manipulability       {sol.manipulability().min():.3e}")
+    sing = sol.singularity(args.singular_threshold)
+    print(f"  smallest manipulability       {sing['manipulability_min']:.3e} det(A A^T) at t = {sing['t_min']:.3g} s")
+    label = f"time below {sing['threshold']:g}"
+    print(f"  {label:<30}{sing['time_below']:.3g} s of {sol.t[-1]:g} s")
     for r in flown:
         model = "fully coupled" if r.coupled else "balanced"
         loop = "servo" if r.servo else "open loop"

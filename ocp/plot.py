@@ -8,12 +8,14 @@ import numpy as np
 
 from .attitude import attitude_error
 from .replay import ReplayResult
-from .solution import SlewSolution
+from .solution import SINGULAR_THRESHOLD, SlewSolution
 
 
-def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None, title: str = "") -> None:
+def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None, title: str = "",
+              threshold: float = SINGULAR_THRESHOLD) -> None:
     """Attitude error, body rates, gimbal angles and rates, wheel speeds, gimbal and wheel torques with
-    their bounds, and the manipulability det(A A^T) along the slew."""
+    their bounds, and the manipulability det(A A^T) along the slew (log scale, the time below
+    ``threshold`` shaded)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -70,9 +72,16 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
         ax.set_ylabel(label)
 
     ax = axs[3, 1]
+    m = sol.manipulability()
     if replayed is not None:
-        ax.plot(replayed.t, replayed.manipulability(), lw=1.0, label="replay")
-    ax.plot(t, sol.manipulability(), "o", ms=2.5, label="optimum (nodes)")
+        ax.semilogy(replayed.t, np.maximum(replayed.manipulability(), 1e-12), lw=1.0, label="replay")
+    ax.semilogy(t, np.maximum(m, 1e-12), "o", ms=2.5, label="optimum (nodes)")
+    sing = sol.singularity(threshold)
+    ax.axhline(threshold, color="C3", ls=":", lw=1.0,
+               label=f"threshold {threshold:g}: {sing['time_below']:.3g} s below")
+    low = max(1e-12, min(float(m.min()), threshold) / 3)
+    ax.fill_between(t, low, threshold, where=m < threshold, color="C3", alpha=0.12)
+    ax.set_ylim(bottom=low)
     for c in p.constraints:
         if c.name == "manipulability":
             bounds(ax, float(np.min(c.lower)), None)

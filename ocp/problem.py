@@ -16,6 +16,7 @@ u_s_max                 N m      |wheel torque| bound
 gammaDot_max            rad/s    |gimbal rate| bound
 Omega_min, Omega_max    rad/s    wheel speed band
 manipulability_min      -        optional: lower bound on det(A A^T) at every node (off if absent)
+starts                  -        optional: starts of the multi-start (``vscmg slew`` default 4)
 ======================  =======  ===============================================================
 
 End conditions (rest to rest): ``sigma_BN = sigma_BN_final``, ``omega_BN_B = 0``, ``gammaDot = 0``;
@@ -51,7 +52,8 @@ SLEW_KEYS = {
     "wheel_torque_weight": "scalar", "u_g_max": "scalar", "u_s_max": "scalar", "gammaDot_max": "scalar",
     "Omega_min": "scalar", "Omega_max": "scalar",
 }
-SLEW_OPTIONAL = {"manipulability_min": "scalar"}
+SLEW_OPTIONAL = {"manipulability_min": "scalar", "starts": "int"}
+MAX_STARTS = 1000
 MAX_INTERVALS = 100_000
 MAX_STEPS_PER_INTERVAL = 1000
 
@@ -135,6 +137,7 @@ class SlewProblem:
     steps_per_interval: int = 2
     wheel_torque_weight: float = 1.0  # [-]
     constraints: tuple[NodeConstraint, ...] = ()
+    starts: int | None = None  # multi-start starts (None: the caller's default)
     source: str = "<memory>"
 
     def __post_init__(self):
@@ -192,6 +195,12 @@ def validate(p: SlewProblem) -> None:
             raise _err(p, f"slew.{key}", f"must be a whole number, got {v!r}")
         if not 1 <= v <= top:
             raise _err(p, f"slew.{key}", f"must be between 1 and {top}, got {v}")
+    if p.starts is not None:
+        v = p.starts
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise _err(p, "slew.starts", f"must be a whole number, got {v!r}")
+        if not 1 <= v <= MAX_STARTS:
+            raise _err(p, "slew.starts", f"must be between 1 and {MAX_STARTS}, got {v}")
     sc = p.spacecraft
     for i, v in enumerate(sc.vscmgs):
         if v.mode is not Mode.BALANCED:

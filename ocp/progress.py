@@ -78,3 +78,25 @@ class ProgressLine:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class StartsLine:
+    """A tqdm line over the starts of a multi-start (terminal only by default): done, best so far."""
+
+    def __init__(self, total: int, enabled: bool | None = None):
+        from tqdm import tqdm
+
+        if enabled is None:
+            enabled = sys.stderr.isatty()
+        self.best = np.inf
+        self._bar = tqdm(total=total, unit="start", desc="starts", disable=not enabled, file=sys.stderr,
+                         leave=False, bar_format="{desc}: {n_fmt}/{total_fmt}{postfix} [{elapsed}]")
+
+    def done(self, sol) -> None:
+        if sol.success:
+            self.best = min(self.best, sol.objective)
+        self._bar.set_postfix_str(f"best objective {self.best:.8g}", refresh=False)
+        self._bar.update(1)
+
+    def close(self) -> None:
+        self._bar.close()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as cs
 import numpy as np
@@ -12,6 +12,43 @@ from vscmg.model.layout import Layout
 from .attitude import attitude_error
 from .guess import Trajectory
 from .problem import SlewProblem, manipulability
+
+
+SINGULAR_THRESHOLD = 1e-3
+"""[-] default manipulability threshold of the singularity report: det(A A^T) below it counts as a
+(nearly) singular gimbal array (the reference pyramid has 1.185 at gamma = 0)."""
+
+
+@dataclass(frozen=True)
+class StartReport:
+    """One start of a multi-start: its guess, IPOPT's outcome and whether it reached the best value."""
+
+    name: str
+    status: str
+    success: bool
+    objective: float  # [N^2 m^2 s]
+    iterations: int
+    solve_s: float
+    reached_best: bool  # solved, and within BEST_RTOL (1e-6 relative) of the best objective
+    best: bool  # the start whose solution is returned
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "status": self.status, "success": self.success, "objective": self.objective,
+                "iterations": self.iterations, "solve_s": self.solve_s, "reached_best": self.reached_best,
+                "best": self.best}
+
+
+def time_below(t: np.ndarray, values: np.ndarray, threshold: float) -> float:
+    """[s] time a quantity sampled at ``t`` spends below ``threshold``, linear between the samples."""
+    v = np.asarray(values, dtype=float) - threshold
+    total = 0.0
+    for k in range(len(t) - 1):
+        a, b, h = v[k], v[k + 1], t[k + 1] - t[k]
+        if a < 0 and b < 0:
+            total += h
+        elif a < 0 or b < 0:
+            total += h * (min(a, b) / (min(a, b) - max(a, b)))
+    return float(total)
 
 
 @dataclass
@@ -39,6 +76,32 @@ class SlewSolution:
     gap: float  # largest shooting gap |F(x_k, u_k) - x_{k+1}|
     node_constraint_excess: float  # largest excess of a node constraint over its bounds
     sigma_bound: float
+    starts: tuple[StartReport, ...] = ()  # every start of a multi-start (empty for a single start)
+
+    @property
+    def reached_best(self) -> int:
+        """How many starts reached the best objective (to 1e-6 relative); 1 for a single solved start."""
+        if not self.starts:
+            return int(self.success)
+        return sum(s.reached_best for s in self.starts)
+
+    def singularity(self, threshold: float = SINGULAR_THRESHOLD) -> dict:
+        """The gimbal array's nearness to singular along the optimum (at the nodes, linear between):
+        the smallest det(A A^T), when it is reached, and the time spent below ``threshold``."""
+        m = self.manipulability()
+        k = int(np.argmin(m))
+        below = time_below(self.t, m, threshold)
+        return {"threshold": float(threshold), "manipulability_min": float(m[k]), "t_min": float(self.t[k]),
+                "time_below": below, "singular": bool(m[k] < threshold)}
+
+    def singularity_warning(self, threshold: float = SINGULAR_THRESHOLD) -> str | None:
+        """One line when the optimum passes through a (nearly) singular array, else None."""
+        s = self.singularity(threshold)
+        if not s["singular"]:
+            return None
+        return (f"the optimum passes through a singular gimbal array: det(A A^T) is below {threshold:g} for "
+                f"{s['time_below']:.3g} s of {self.t[-1]:g} s (smallest {s['manipulability_min']:.2e} at "
+                f"t = {s['t_min']:.3g} s); slew.manipulability_min keeps it away, at a cost (docs/slew.md)")
 
     @property
     def x(self) -> np.ndarray:
@@ -117,9 +180,10 @@ class SlewSolution:
         states = cs.Function("slew_states", [t], [interp(t)], ["t"], ["x"])
         return {"controls": controls, "states": states}
 
-    def summary(self) -> dict:
+    def summary(self, threshold: float = SINGULAR_THRESHOLD) -> dict:
         """The solve's figures as one JSON-ready object."""
         kind, worst = self.max_violation()
+        sing = self.singularity(threshold)
         return {
             "status": self.status, "success": self.success, "objective": self.objective,
             "iterations": self.iterations, "solve_s": self.solve_s, "construction_s": self.construction_s,
@@ -127,5 +191,6 @@ class SlewSolution:
             "final_attitude_error": self.final_attitude_error(), "max_violation": worst,
             "max_violation_kind": kind, "violations": self.violations(),
             "sigma_BN_final": self.x[-1, self.layout.sigma_BN].tolist(),
-            "manipulability_min": float(self.manipulability().min()),
+            "manipulability_min": sing["manipulability_min"], "singularity": sing,
+            "starts": [r.as_dict() for r in self.starts], "starts_reached_best": self.reached_best,
         }

@@ -47,16 +47,20 @@ from vscmg.model.build import Model, build_model, model_initial_state
 from vscmg.model.layout import Layout
 from vscmg.model.params import ParamMode, n_params, pack
 
-from .attitude import EigenAxisPath, eigen_axis_path
-from .guess import Trajectory, eigen_axis_guess
+from .attitude import EigenAxisPath, eigen_axis_path, long_way
+from .guess import ArrayData, StartSpec, Trajectory, eigen_axis_guess, start_specs, steered_guess
 from .interval import IntervalFunctions, NodeFunctions, interval_functions, node_functions
-from .problem import SlewProblem
-from .progress import IterationCallback, ProgressLine
-from .solution import SlewSolution
+from .problem import SlewProblem, gimbal_torque_axes
+from .progress import IterationCallback, ProgressLine, StartsLine
+from .solution import SlewSolution, StartReport
 
 SIGMA_BOUND = 3.0
 """[-] bound on every MRP component at the nodes: |sigma| = 3 is 4 atan(3) = 287 deg from N, far from
-the singularity at 360 deg; a slew on the sets chosen here needs at most 2.414."""
+the singularity at 360 deg; a slew on the sets chosen here needs at most 2.414. A start the long way
+round gets 1.25 times its path's largest |sigma| instead when that is larger (up to LONG_WAY_SIGMA_MAX)."""
+LONG_WAY_SIGMA_MAX = 6.0  # [-] beyond this (a long way round of more than 320 deg from N) no such start
+MULTI_START_MAX_ITER = 500  # IPOPT iterations per start of a multi-start (unless ipopt= sets max_iter)
+BEST_RTOL = 1e-6  # starts whose objective is within this (relative) of the best one "reached the best"
 
 IPOPT_DEFAULTS = {
     "tol": 1e-8,
@@ -141,9 +145,10 @@ class Transcription:
         x = np.vstack([z[:, :nx], w[self.nz * N:]])
         return Trajectory(x, z[:, nx:].copy())
 
-    def solver(self, verbose: bool, warm: bool, ipopt: dict) -> tuple[cs.Function, IterationCallback]:
-        """An IPOPT instance on this NLP (cached per set of options: creating one builds nothing)."""
-        key = (verbose, warm, tuple(sorted(ipopt.items())))
+    def solver(self, verbose: bool, warm: bool, ipopt: dict, slot: int = 0) -> tuple[cs.Function, IterationCallback]:
+        """An IPOPT instance on this NLP (cached per set of options and ``slot``, one slot per thread of
+        a multi-start: creating one builds nothing, the NLP's Functions are shared)."""
+        key = (verbose, warm, tuple(sorted(ipopt.items())), slot)
         if key not in self._solvers:
             cb = IterationCallback(f"progress_{len(self._solvers)}", self.nw, self.ng, 2)
             opts = {**IPOPT_DEFAULTS, **(WARM_START if warm else {}), **ipopt,
@@ -340,12 +345,13 @@ class MultipleShooting:
         return eigen_axis_guess(problem.layout, self.start_state(problem), self.path(problem), problem.intervals,
                                 problem.duration)
 
-    def bounds(self, tr: Transcription, problem: SlewProblem, x0: np.ndarray, path: EigenAxisPath):
+    def bounds(self, tr: Transcription, problem: SlewProblem, x0: np.ndarray, path: EigenAxisPath,
+               sigma_bound: float = SIGMA_BOUND):
         lay = tr.layout
         nx, n, N = lay.nx, lay.n, tr.intervals
         lbz = np.full(tr.nz, -np.inf)
         ubz = np.full(tr.nz, np.inf)
-        lbz[lay.sigma_BN], ubz[lay.sigma_BN] = -SIGMA_BOUND, SIGMA_BOUND
+        lbz[lay.sigma_BN], ubz[lay.sigma_BN] = -sigma_bound, sigma_bound
         lbz[lay.gammaDot], ubz[lay.gammaDot] = -problem.gammaDot_max, problem.gammaDot_max
         lbz[lay.Omega], ubz[lay.Omega] = problem.Omega_min, problem.Omega_max
         lbz[nx:nx + n], ubz[nx:nx + n] = -problem.u_g_max, problem.u_g_max
@@ -366,26 +372,77 @@ class MultipleShooting:
             ubg[tr.n_gaps:] = np.tile(hi, N)
         return lbx, ubx, lbg, ubg
 
+    def array_data(self, problem: SlewProblem) -> ArrayData:
+        """The spacecraft's numbers a steered guess needs (:class:`vscmg.ocp.guess.ArrayData`)."""
+        lay, sc = problem.layout, problem.spacecraft
+        x0 = self.start_state(problem)
+        xs = cs.SX.sym("x", lay.nx)
+        g = cs.SX.sym("gamma", lay.n)
+        A = cs.substitute(gimbal_torque_axes(xs, sc), xs[lay.gamma], g)
+        A = cs.Function("axes", [g], [cs.substitute(A, xs, cs.DM(x0))])
+        model = build_model(sc, ParamMode.BAKED) if self.shared else self.model_of(problem)
+        inertia = np.array(model["mass_properties"](x0)[3], dtype=float)
+        H_N = np.array(model["energy"](x0)[3], dtype=float).ravel()
+        h = np.array([v.IW1 * v.Omega for v in sc.vscmgs], dtype=float)
+        return ArrayData(A, h, inertia, H_N)
+
+    def start_guesses(self, problem: SlewProblem, count: int) -> list[tuple[StartSpec, Trajectory, EigenAxisPath, float]]:
+        """The first ``count`` starts of :func:`vscmg.ocp.guess.start_specs`: (spec, guess, path the
+        slew runs on, MRP bound), the same every call."""
+        x0 = self.start_state(problem)
+        short = self.path(problem)
+        x0[problem.layout.sigma_BN] = short.sigma_start
+        other = long_way(short)
+        peak = float(np.abs(other.sigma(np.linspace(0.0, 1.0, 181))).max())
+        possible = peak * 1.25 <= LONG_WAY_SIGMA_MAX
+        arr = None
+        out = []
+        for spec in start_specs(count, possible):
+            path = other if spec.long_way else short
+            bound = max(SIGMA_BOUND, 1.25 * peak) if spec.long_way else SIGMA_BOUND
+            if spec.kind == "steered":
+                arr = arr or self.array_data(problem)
+                guess = steered_guess(problem.layout, x0, path, problem.intervals, problem.duration, arr,
+                                      spec.shape, spec.null_gain, problem.gammaDot_max)
+            else:
+                guess = eigen_axis_guess(problem.layout, x0, path, problem.intervals, problem.duration, spec.shape)
+            out.append((spec, guess, path, bound))
+        return out
+
     def solve(self, problem: SlewProblem, guess: Trajectory | None = None, *,
-              warm_start: SlewSolution | None = None, progress: bool | None = None,
-              verbose: bool = False) -> SlewSolution:
+              warm_start: SlewSolution | None = None, starts: int | None = None, workers: int | None = None,
+              client=None, progress: bool | None = None, verbose: bool = False) -> SlewSolution:
         """Solve ``problem``; ``guess`` a trajectory to start from (e.g. ``earlier.trajectory`` for a new
         target), or ``warm_start`` an earlier solution of the same shape, primal and dual, with IPOPT's
         warm-start options (for re-solving the same or a barely changed problem: the barrier starts
         at 1e-9, so a new target is better started from ``guess``).
 
+        ``starts`` (None: the problem's ``starts``, else 1) > 1: a multi-start from the first ``starts`` guesses of
+        :func:`vscmg.ocp.guess.start_specs` (different in kind: attitude profiles, steered gimbals,
+        null motions, the long way round), on the one NLP, in parallel on ``workers`` threads (default:
+        one per core, at most ``starts``) or as tasks of a ``distributed.Client`` given as ``client``.
+        The best solution (lowest objective of those solved) is returned, with every start's outcome
+        in ``solution.starts`` and how many reached the best in ``solution.reached_best``.
+
         ``progress``: the one-line progress on stderr (None: on a terminal only); ``verbose``: IPOPT's
         own log on stdout instead. A solve that does not converge returns a solution with
         ``success`` False and IPOPT's status; it does not raise.
         """
+        if starts is None:
+            starts = 1 if guess is not None or warm_start is not None else (problem.starts or 1)
+        if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
+            raise ValueError(f"starts must be a whole number >= 1, got {starts!r}")
+        if starts > 1:
+            if guess is not None or warm_start is not None:
+                raise ValueError("a multi-start makes its own guesses: give starts=1 with a guess or a warm start")
+            return self._multi_start(problem, int(starts), workers, client, progress)
         t0 = time.perf_counter()
         tr, built = self.transcribe(problem)
         x0 = self.start_state(problem)
         path = self.path(problem)
         x0 = x0.copy()
         x0[problem.layout.sigma_BN] = path.sigma_start
-        lbx, ubx, lbg, ubg = self.bounds(tr, problem, x0, path)
-        args = {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": tr.parameters(problem)}
+        args = {}
         if warm_start is not None:
             if guess is not None:
                 raise ValueError("give a guess or a warm start, not both")
@@ -401,8 +458,17 @@ class MultipleShooting:
             else:
                 guess_kind = "given trajectory"
             guess.check(problem.layout, problem.intervals)
+        sol = self._run(tr, problem, x0, path, SIGMA_BOUND, guess, args, guess_kind, t0, built,
+                        warm_start is not None, progress, verbose)
+        return sol
+
+    def _run(self, tr: Transcription, problem: SlewProblem, x0, path, sigma_bound, guess, args, guess_kind,
+             t0, built, warm, progress, verbose, slot: int = 0, ipopt: dict | None = None) -> SlewSolution:
+        lbx, ubx, lbg, ubg = self.bounds(tr, problem, x0, path, sigma_bound)
+        args = {**args, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": tr.parameters(problem)}
+        if guess is not None:
             args["x0"] = np.clip(tr.pack(guess), lbx, ubx)
-        solver, cb = tr.solver(verbose, warm_start is not None, self.ipopt)
+        solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot)
         construction_s = time.perf_counter() - t0
         cb.lbg, cb.ubg, cb.iterations = lbg, ubg, 0
         line = ProgressLine(False if verbose else progress)
@@ -425,7 +491,89 @@ class MultipleShooting:
             guess=guess_kind, sigma_final=path.sigma_final, w=w, g=g, lam_x=np.array(res["lam_x"]).ravel(),
             lam_g=np.array(res["lam_g"]).ravel(), gap=float(np.max(np.abs(g[: tr.n_gaps]), initial=0.0)),
             node_constraint_excess=float(np.max(np.maximum(lbg - g, g - ubg)[tr.n_gaps:], initial=0.0)),
-            sigma_bound=SIGMA_BOUND)
+            sigma_bound=sigma_bound)
+
+    def _multi_start(self, problem: SlewProblem, count: int, workers: int | None, client,
+                     progress: bool | None) -> SlewSolution:
+        t0 = time.perf_counter()
+        tr, built = self.transcribe(problem)
+        x0 = self.start_state(problem)
+        x0[problem.layout.sigma_BN] = self.path(problem).sigma_start
+        plan = self.start_guesses(problem, count)
+        t_guess = time.perf_counter()
+        ipopt = {"max_iter": MULTI_START_MAX_ITER, **self.ipopt}
+        line = StartsLine(count, progress)
+        results: list[SlewSolution | None] = [None] * count
+        try:
+            if client is not None:
+                futures = [client.submit(_remote_start, self.settings(), problem, x0, path, bound, guess,
+                                         spec.name, pure=False) for spec, guess, path, bound in plan]
+                for k, fut in enumerate(futures):
+                    results[k] = fut.result()
+                    line.done(results[k])
+            else:
+                from concurrent.futures import ThreadPoolExecutor, as_completed
+
+                n_workers = max(1, min(count, workers or (os.cpu_count() or 1)))
+                slots = list(range(n_workers))
+                import threading
+
+                lock = threading.Lock()
+
+                def one(k):
+                    with lock:
+                        slot = slots.pop()
+                    try:
+                        spec, guess, path, bound = plan[k]
+                        return k, self._run(tr, problem, x0, path, bound, guess, {}, spec.name,
+                                            time.perf_counter(), False, False, False, False, slot, ipopt)
+                    finally:
+                        with lock:
+                            slots.append(slot)
+
+                with ThreadPoolExecutor(n_workers) as ex:
+                    for fut in as_completed([ex.submit(one, k) for k in range(count)]):
+                        k, sol = fut.result()
+                        results[k] = sol
+                        line.done(sol)
+        finally:
+            line.close()
+        wall = time.perf_counter() - t_guess
+        solved = [k for k, r in enumerate(results) if r.success]
+        pool = solved or list(range(count))
+        best_k = min(pool, key=lambda k: (results[k].objective if solved else results[k].max_violation()[1], k))
+        best = results[best_k]
+        f_best = best.objective
+        reports = tuple(StartReport(name=plan[k][0].name, status=r.status, success=r.success, objective=r.objective,
+                                    iterations=r.iterations, solve_s=r.solve_s,
+                                    reached_best=bool(r.success and best.success and
+                                                      abs(r.objective - f_best) <= BEST_RTOL * max(1.0, abs(f_best))),
+                                    best=k == best_k)
+                        for k, r in enumerate(results))
+        return dataclasses.replace(best, starts=reports, solve_s=wall, construction_s=t_guess - t0,
+                                   compile_s=tr.compile_s if built else 0.0)
+
+    def settings(self) -> dict:
+        """What a worker needs to make the same method (for :func:`_remote_start`)."""
+        return {"backend": self.backend.value, "opt": self.opt, "cache_dir": self.cache_dir, "threads": 1,
+                "ipopt": self.ipopt, "params": self.params.value, "native": self.native}
+
+
+def _remote_start(settings: dict, problem: SlewProblem, x0, path, bound, guess, name) -> SlewSolution:
+    """One start on a Dask worker: the worker keeps one method per settings (its NLP built once)."""
+    from distributed import get_worker
+
+    worker = get_worker()
+    methods = worker.__dict__.setdefault("_vscmg_ocp_methods", {})
+    key = repr(sorted(settings.items()))
+    if key not in methods:
+        s = dict(settings)
+        methods[key] = MultipleShooting(Backend(s.pop("backend")), **s)
+    method = methods[key]
+    t0 = time.perf_counter()
+    tr, built = method.transcribe(problem)
+    ipopt = {"max_iter": MULTI_START_MAX_ITER, **method.ipopt}
+    return method._run(tr, problem, x0, path, bound, guess, {}, name, t0, built, False, False, False, 0, ipopt)
 
 
 def solve_slew(problem: SlewProblem, **kw) -> SlewSolution:

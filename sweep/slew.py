@@ -15,7 +15,8 @@ is the workers.
 
 Figures (``slew``): ``slew.status`` (IPOPT's), ``slew.success`` (1 or 0), ``slew.objective``,
 ``slew.iterations``, ``slew.final_attitude_error`` [rad], ``slew.max_violation`` and its kind,
-``slew.manipulability_min``, and, as timing (not compared between runs), ``slew.solve_s``,
+``slew.manipulability_min``, ``slew.singular_time`` [s] (below det(A A^T) = 1e-3), ``slew.starts`` and
+``slew.starts_reached_best`` (the problem's ``slew.starts`` multi-start; 1 start by default), and, as timing (not compared between runs), ``slew.solve_s``,
 ``slew.construction_s``, ``slew.compile_s``. A solve that does not converge is a failed case: its
 row has ``status = "error"``, the error names IPOPT's status, and the figures of the last iterate are
 kept.
@@ -114,6 +115,8 @@ def slew_figures(task, store) -> dict:
         "slew.final_attitude_error": float(s["final_attitude_error"]),
         "slew.max_violation": float(s["max_violation"]), "slew.max_violation_kind": s["max_violation_kind"],
         "slew.manipulability_min": float(s["manipulability_min"]),
+        "slew.singular_time": float(s["singularity"]["time_below"]),
+        "slew.starts": float(max(len(s["starts"]), 1)), "slew.starts_reached_best": float(s["starts_reached_best"]),
         "slew.solve_s": float(s["solve_s"]), "slew.construction_s": float(s["construction_s"]),
         "slew.compile_s": float(s["compile_s"]),
     }

@@ -16,7 +16,8 @@ from ocp_common import PROBLEM, TEST_OPT
 from toml_edit import edit
 
 BASE = PROBLEM.read_text()
-FAST = [f"--opt={TEST_OPT}", "--no-progress"]
+QUICK = [f"--opt={TEST_OPT}", "--no-progress"]
+FAST = [*QUICK, "--starts", "1"]
 
 
 def run_cli(args: list[str]) -> tuple[int, str, str]:
@@ -49,6 +50,7 @@ BAD = {
                          "unknown table"),
     "bad_hub": (edit(BASE, "hub", "mHub", "-1.0"), "hub.mHub", "positive"),
     "not_toml": ("[slew\nduration = 1", "-", "not valid TOML"),
+    "zero_starts": (edit(BASE, "slew", "starts", "0"), "slew.starts", "between 1"),
 }
 
 
@@ -68,6 +70,14 @@ def test_bad_problem_file_exits_2(tmp_path, case):
 def test_missing_file_exits_2(tmp_path):
     status, _, err = run_cli(["slew", str(tmp_path / "nope.toml"), *FAST])
     assert status == 2 and "file not found" in err
+
+
+@pytest.mark.parametrize("flag, value", [("--starts", "0"), ("--workers", "0"), ("--singular-threshold", "-1")])
+def test_bad_option_exits_2_before_solving(flag, value):
+    status, out, err = run_cli(["slew", str(PROBLEM), *QUICK, flag, value])
+    assert status == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and flag in lines[0] and str(PROBLEM) in lines[0] and "Traceback" not in err
 
 
 @pytest.mark.parametrize("flag, name", [("--out", "traj.txt"), ("--plot", "plot.gif")])
@@ -95,18 +105,26 @@ def test_infeasible_problem_exits_1_with_a_message(tmp_path):
 def json_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("slew")
     status, out, err = run_cli(["slew", str(PROBLEM), "--json", "--out", str(d / "slew.npz"),
-                                "--plot", str(d / "slew.png"), *FAST])
+                                "--plot", str(d / "slew.png"), *QUICK])  # the default multi-start
     return status, out, err, d
 
 
 @needs_cc
 def test_json_summary(json_run):
-    status, out, _, _ = json_run
+    status, out, err, _ = json_run
+    warnings = [line for line in err.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and "singular gimbal array" in warnings[0]
     assert status == 0 and out.count("\n") == 1
     s = json.loads(out)
     for k in ("status", "objective", "iterations", "solve_s", "final_attitude_error", "max_violation", "replay"):
         assert k in s, k
     assert s["status"] == "Solve_Succeeded" and s["max_violation"] < 1e-8
+    starts = s["starts"]  # the default multi-start: every start listed, and the best below the documented one
+    assert len(starts) > 1 and starts[0]["objective"] == pytest.approx(7.5650918688, rel=1e-6)
+    assert s["objective"] < 7.5650918688 * 0.98 and 1 <= s["starts_reached_best"] <= len(starts)
+    assert sum(r["best"] for r in starts) == 1
+    sing = s["singularity"]  # the optimum flies through a singular array: reported
+    assert sing["singular"] and sing["time_below"] > 1.0 and sing["manipulability_min"] < 1e-6
     r = s["replay"]
     assert r["final_attitude_error"] < 1e-4 and r["largest_bound_excess"] < 0.1
     assert r["torques"]["gimbal"]["feedback_peak_ratio"] < 0.05
