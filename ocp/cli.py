@@ -153,9 +153,9 @@ def run(args) -> int:
     flown = []
     if not args.no_replay:
         gains = ServoGains(args.gimbal_bandwidth, args.gimbal_damping, args.wheel_bandwidth)
-        flown.append(replay(problem, sol, gains, args.substeps, servo=not args.open_loop))
+        flown.append(replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop))
         if args.coupled:
-            flown.append(replay(problem, sol, gains, args.substeps, servo=not args.open_loop, coupled=True))
+            flown.append(replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop, coupled=True))
         summary["replay"] = flown[0].summary()
         if args.coupled:
             summary["replay_coupled"] = flown[1].summary()
@@ -179,10 +179,14 @@ def _print_summary(problem, sol, flown, args) -> None:
 
     angle = math.degrees(attitude_error(problem.spacecraft.hub.sigma_BNInit, problem.sigma_BN_final))
     kind, worst = sol.max_violation()
-    print(f"{problem.source}: {angle:.2f} deg rest-to-rest slew in {problem.duration:g} s, {problem.intervals} "
+    when = (f"free duration in [{problem.duration_min:g}, {problem.duration_max:g}] s, time weight "
+            f"{problem.time_weight:g}" if problem.free_duration else f"in {problem.duration:g} s")
+    print(f"{problem.source}: {angle:.2f} deg rest-to-rest slew {when}, {problem.intervals} "
           f"intervals x {problem.steps_per_interval} RK4 steps, {sol.backend}")
     print(f"  status                        {sol.status} ({sol.iterations} iterations, from the {sol.guess} guess)")
     print(f"  objective                     {sol.objective:.12g} N^2 m^2 s")
+    if sol.free_duration:
+        print(f"  duration                      {sol.duration:.9g} s (torque cost {sol.torque_cost():.9g} N^2 m^2 s)")
     if sol.starts:
         print(f"  starts                        {len(sol.starts)}, {sol.reached_best} reached the best (to 1e-6):")
         for r in sol.starts:

@@ -59,22 +59,33 @@ def is_shared(model: Model) -> bool:
     return model.param_mode is ParamMode.VECTOR
 
 
-def ode_functions(model: Model, name: str) -> tuple[cs.Function, cs.Function, cs.Function]:
+def ode_functions(model: Model, name: str, free_time: bool = False) -> tuple[cs.Function, cs.Function, cs.Function]:
     """xdot, its Jacobian and the Hessian of mu' xdot as SX Functions of (x, u [, mu] [, p]).
 
     On the parameter-vector model (``ParamMode.VECTOR``) each takes ``p`` last, symbolic; the
     derivatives are in (x, u) only. On the baked model the numbers are constants.
+
+    ``free_time``: the state is augmented with the duration T (constant, d T / d tau = 0) and time is
+    normalised, tau = t / T: the ODE is d(x, T)/d tau = (T xdot(x, u), 0), so an interval of length
+    h = 1 / N in tau is one of T / N seconds, and T is a state the NLP chooses.
     """
     lay = model.layout
-    x = cs.SX.sym("x", lay.nx)
+    nxa = lay.nx + int(free_time)
+    xa = cs.SX.sym("x", nxa)
     u = cs.SX.sym("u", lay.nu)
-    mu = cs.SX.sym("mu", lay.nx)
+    mu = cs.SX.sym("mu", nxa)
     if is_shared(model):
         p = cs.SX.sym("p", model["xdot"].size1_in(2))
         pin, pname = [p], ["p"]
     else:
         pin, pname = [], []
-    e = model["xdot"](x, u, *pin)
+    x = xa
+    if free_time:
+        x = xa[:lay.nx]
+        e = cs.vertcat(xa[lay.nx] * model["xdot"](x, u, *pin), 0)
+    else:
+        e = model["xdot"](x, u, *pin)
+    x = xa
     z = cs.vertcat(x, u)
     opts = {"cse": True}
     ode = cs.Function(f"{name}_ode", [x, u, *pin], [e], ["x", "u", *pname], ["xdot"], opts)
@@ -85,15 +96,16 @@ def ode_functions(model: Model, name: str) -> tuple[cs.Function, cs.Function, cs
     return ode, jac, hess
 
 
-def interval_functions(model: Model, steps: int, name: str = "slew") -> IntervalFunctions:
+def interval_functions(model: Model, steps: int, name: str = "slew", free_time: bool = False) -> IntervalFunctions:
     """F, JF and HF of one interval of ``steps`` RK4 steps of ``model``'s xdot.
 
     On the parameter-vector model every Function takes ``p`` last (one build per shape).
+    ``free_time``: of the time-normalised ODE with the duration as a last state (:func:`ode_functions`).
     """
     lay = model.layout
-    nx, nu = lay.nx, lay.nu
+    nx, nu = lay.nx + int(free_time), lay.nu
     shared = is_shared(model)
-    ode0, ode_jac0, ode_hess0 = ode_functions(model, name)
+    ode0, ode_jac0, ode_hess0 = ode_functions(model, name, free_time)
     if shared:
         P = cs.MX.sym("p", ode0.size1_in(2))
         pin, pname = [P], ["p"]

@@ -94,7 +94,7 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
     for a in axs[-1]:
         a.set_xlabel("time [s]")
     angle = math.degrees(attitude_error(p.spacecraft.hub.sigma_BNInit, p.sigma_BN_final))
-    fig.suptitle(title or f"{p.source}: {angle:.1f} deg in {p.duration:g} s, objective {sol.objective:.6g} "
+    fig.suptitle(title or f"{p.source}: {angle:.1f} deg in {sol.duration:.4g} s, objective {sol.objective:.6g} "
                           f"({sol.status}, {sol.iterations} iterations)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -7,7 +7,9 @@ optional ``[gravity]``) and a ``[slew]`` table (examples/problems/slew_pyramid.t
 key                     unit     meaning
 ======================  =======  ===============================================================
 sigma_BN_final          -        target attitude (MRP; beyond 180 deg is taken by its shadow set)
-duration                s        fixed final time
+duration                s        fixed final time, or "free" (then duration_min, duration_max)
+duration_min, _max      s        free final time: its bounds (the initial guess is their geometric mean)
+time_weight             N^2 m^2  objective weight on the final time (free time only; default 0)
 intervals               -        control intervals (piecewise-constant torques)
 steps_per_interval      -        RK4 steps inside each interval
 wheel_torque_weight     -        objective: integral of sum(u_g^2) + weight * sum(u_s^2) dt
@@ -48,11 +50,12 @@ from vscmg.model.scenario import InputError, Reader, parse_spacecraft, read_toml
 Vec3 = tuple[float, float, float]
 
 SLEW_KEYS = {
-    "sigma_BN_final": "vec3", "duration": "scalar", "intervals": "int", "steps_per_interval": "int",
+    "sigma_BN_final": "vec3", "duration": "duration", "intervals": "int", "steps_per_interval": "int",
     "wheel_torque_weight": "scalar", "u_g_max": "scalar", "u_s_max": "scalar", "gammaDot_max": "scalar",
     "Omega_min": "scalar", "Omega_max": "scalar",
 }
-SLEW_OPTIONAL = {"manipulability_min": "scalar", "starts": "int"}
+SLEW_OPTIONAL = {"manipulability_min": "scalar", "starts": "int", "duration_min": "scalar",
+                 "duration_max": "scalar", "time_weight": "scalar"}
 MAX_STARTS = 1000
 MAX_INTERVALS = 100_000
 MAX_STEPS_PER_INTERVAL = 1000
@@ -123,11 +126,15 @@ def manipulability_bound(minimum: float) -> NodeConstraint:
 
 @dataclass(frozen=True)
 class SlewProblem:
-    """A fixed-time, rest-to-rest, minimum-torque slew of ``spacecraft`` from its own initial state."""
+    """A rest-to-rest, minimum-torque slew of ``spacecraft`` from its own initial state, of fixed duration
+    or (``duration_min`` and ``duration_max`` given) free duration, with ``time_weight`` on the final time.
+
+    With a free duration, ``duration`` is the initial guess's (``"free"``: the geometric mean of the bounds).
+    """
 
     spacecraft: Spacecraft
     sigma_BN_final: Vec3  # [-] target attitude (MRP, either set)
-    duration: float  # [s]
+    duration: float  # [s] fixed final time; or the guess of a free one
     u_g_max: float  # [N m]
     u_s_max: float  # [N m]
     gammaDot_max: float  # [rad/s]
@@ -138,9 +145,15 @@ class SlewProblem:
     wheel_torque_weight: float = 1.0  # [-]
     constraints: tuple[NodeConstraint, ...] = ()
     starts: int | None = None  # multi-start starts (None: the caller's default)
+    duration_min: float | None = None  # [s] free final time: lower bound
+    duration_max: float | None = None  # [s] free final time: upper bound
+    time_weight: float = 0.0  # [N^2 m^2] objective: + time_weight * duration (free final time)
     source: str = "<memory>"
 
     def __post_init__(self):
+        lo, hi = self.duration_min, self.duration_max
+        if isinstance(self.duration, str) and self.duration == "free" and _positive(lo) and _positive(hi):
+            object.__setattr__(self, "duration", math.sqrt(lo * hi) if lo < hi else lo)
         object.__setattr__(self, "sigma_BN_final", tuple(float(v) for v in self.sigma_BN_final))
         object.__setattr__(self, "constraints", tuple(self.constraints))
         validate(self)
@@ -151,8 +164,18 @@ class SlewProblem:
 
     @property
     def interval(self) -> float:
-        """[s] length of one control interval."""
+        """[s] length of one control interval (of the guess, when the duration is free)."""
         return self.duration / self.intervals
+
+    @property
+    def free_duration(self) -> bool:
+        """Whether the final time is a decision (``duration_min`` and ``duration_max`` given)."""
+        return self.duration_min is not None or self.duration_max is not None
+
+    def fixed(self, duration: float) -> "SlewProblem":
+        """The same slew with the final time fixed at ``duration`` (what a free-time optimum flies)."""
+        return dataclasses.replace(self, duration=float(duration), duration_min=None, duration_max=None,
+                                   time_weight=0.0)
 
     def replace(self, **changes) -> "SlewProblem":
         """A copy with some fields changed (validated again)."""
@@ -163,6 +186,34 @@ class SlewProblem:
 
     def limits(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in ("u_g_max", "u_s_max", "gammaDot_max", "Omega_min", "Omega_max")}
+
+
+def _positive(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+
+def _validate_duration(p: SlewProblem) -> None:
+    lo, hi = p.duration_min, p.duration_max
+    if not p.free_duration:
+        if p.duration == "free":
+            raise _err(p, "slew.duration_min", 'duration = "free" needs duration_min and duration_max')
+        if p.time_weight != 0:
+            raise _err(p, "slew.time_weight", 'weights the final time: only with duration = "free"')
+        return
+    for key, v in (("duration_min", lo), ("duration_max", hi)):
+        if v is None:
+            raise _err(p, f"slew.{key}", 'missing: a free duration needs duration_min and duration_max')
+        if not _positive(v):
+            raise _err(p, f"slew.{key}", f"must be a positive number, got {v!r}")
+    if not lo < hi:
+        raise _err(p, "slew.duration_max", f"must exceed duration_min: the bounds are reversed or equal "
+                                           f"(duration_min = {lo}, duration_max = {hi})")
+    v = p.time_weight
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+        raise _err(p, "slew.time_weight", f"must be a finite number >= 0, got {v!r}")
+    if _positive(p.duration) and not lo <= p.duration <= hi:
+        raise _err(p, "slew.duration", f"the guess {p.duration} s is outside [duration_min, duration_max] = "
+                                       f"[{lo}, {hi}]")
 
 
 def _err(p: SlewProblem, key: str, problem: str) -> InputError:
@@ -176,6 +227,7 @@ def validate(p: SlewProblem) -> None:
     s = np.asarray(p.sigma_BN_final, dtype=float)
     if s.shape != (3,) or not np.all(np.isfinite(s)):
         raise _err(p, "slew.sigma_BN_final", "must be a finite 3-vector")
+    _validate_duration(p)
     for key in ("duration", "wheel_torque_weight", "u_g_max", "u_s_max", "gammaDot_max", "Omega_min", "Omega_max"):
         v = getattr(p, key)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -259,13 +311,25 @@ def _get_int(r: Reader, key: str) -> int:
     return v
 
 
+def _bad_duration(r: Reader, v: str):
+    raise r.err("duration", f'expected a number of seconds or "free", got {v!r}')
+
+
 def parse_slew(source: str, table: Any, sc: Spacecraft) -> SlewProblem:
     r = Reader(source, "slew", table)
     r.check_keys(SLEW_KEYS, SLEW_OPTIONAL)
     vals: dict[str, Any] = {}
     for k, kind in {**SLEW_KEYS, **SLEW_OPTIONAL}.items():
-        if k in r.table:
-            vals[k] = _get_int(r, k) if kind == "int" else r.get(k, kind)
+        if k not in r.table:
+            continue
+        if kind == "int":
+            vals[k] = _get_int(r, k)
+        elif kind == "duration":
+            v = r.table[k]
+            vals[k] = v if isinstance(v, str) and v == "free" else r.get(k, "scalar") if not isinstance(v, str) \
+                else _bad_duration(r, v)
+        else:
+            vals[k] = r.get(k, kind)
     mmin = vals.pop("manipulability_min", None)
     constraints = ()
     if mmin is not None:

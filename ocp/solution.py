@@ -77,6 +77,23 @@ class SlewSolution:
     node_constraint_excess: float  # largest excess of a node constraint over its bounds
     sigma_bound: float
     starts: tuple[StartReport, ...] = ()  # every start of a multi-start (empty for a single start)
+    requested: SlewProblem | None = None  # the problem as asked (free duration); ``problem`` is as flown
+
+    @property
+    def duration(self) -> float:
+        """[s] the slew's duration (the one found, when it was free)."""
+        return float(self.t[-1])
+
+    @property
+    def free_duration(self) -> bool:
+        return self.requested is not None and self.requested.free_duration
+
+    def torque_cost(self) -> float:
+        """[N^2 m^2 s] the integral of sum(u_g^2) + weight sum(u_s^2) (the objective less its time term)."""
+        n = self.layout.n
+        h = self.duration / self.problem.intervals
+        w = self.problem.wheel_torque_weight
+        return float(h * (np.sum(self.u[:, :n] ** 2) + w * np.sum(self.u[:, n:] ** 2)))
 
     @property
     def reached_best(self) -> int:
@@ -95,9 +112,10 @@ class SlewSolution:
                 "time_below": below, "singular": bool(m[k] < threshold)}
 
     def singularity_warning(self, threshold: float = SINGULAR_THRESHOLD) -> str | None:
-        """One line when the optimum passes through a (nearly) singular array, else None."""
+        """One line when the optimum passes through a (nearly) singular array, else None (and None for
+        fewer than three devices, whose array never spans three axes)."""
         s = self.singularity(threshold)
-        if not s["singular"]:
+        if not s["singular"] or self.layout.n < 3:
             return None
         return (f"the optimum passes through a singular gimbal array: det(A A^T) is below {threshold:g} for "
                 f"{s['time_below']:.3g} s of {self.t[-1]:g} s (smallest {s['manipulability_min']:.2e} at "
@@ -188,6 +206,7 @@ class SlewSolution:
             "status": self.status, "success": self.success, "objective": self.objective,
             "iterations": self.iterations, "solve_s": self.solve_s, "construction_s": self.construction_s,
             "compile_s": self.compile_s, "backend": self.backend, "guess": self.guess,
+            "duration": self.duration, "duration_free": self.free_duration, "torque_cost": self.torque_cost(),
             "final_attitude_error": self.final_attitude_error(), "max_violation": worst,
             "max_violation_kind": kind, "violations": self.violations(),
             "sigma_BN_final": self.x[-1, self.layout.sigma_BN].tolist(),

@@ -102,6 +102,7 @@ class Transcription:
     compile_s: float  # seconds spent compiling (0 when the libraries came from the cache)
     compiles: int = 0  # libraries compiled now (0 when they came from the cache, or on the VM)
     libraries: tuple = ()  # folders of the compiled libraries in the cache (compiled backend)
+    free: bool = False  # free final time: the duration is a last state of every node (time normalised)
     _solvers: dict = field(default_factory=dict)
 
     @property
@@ -111,7 +112,8 @@ class Transcription:
 
     def parameters(self, problem: SlewProblem) -> np.ndarray:
         """The NLP parameter vector of ``problem``: [h, wheel_torque_weight (, the spacecraft's p)]."""
-        head = [problem.interval, problem.wheel_torque_weight]
+        head = ([1.0 / problem.intervals, problem.wheel_torque_weight, problem.time_weight] if self.free
+                else [problem.interval, problem.wheel_torque_weight])
         return np.concatenate([head, pack(problem.spacecraft)]) if self.shared else np.asarray(head, dtype=float)
 
     @property
@@ -119,31 +121,43 @@ class Transcription:
         return self.model.layout
 
     @property
+    def nxa(self) -> int:
+        """States per node in the NLP: the model's, and the duration when it is free."""
+        return self.layout.nx + int(self.free)
+
+    @property
     def nz(self) -> int:
-        return self.layout.nx + self.layout.nu
+        return self.nxa + self.layout.nu
 
     @property
     def nw(self) -> int:
-        return self.nz * self.intervals + self.layout.nx
+        return self.nz * self.intervals + self.nxa
 
     @property
     def n_gaps(self) -> int:
-        return self.layout.nx * self.intervals
+        return self.nxa * self.intervals
 
     @property
     def ng(self) -> int:
         return self.n_gaps + (self.nodes.size * self.intervals if self.nodes else 0)
 
-    def pack(self, traj: Trajectory) -> np.ndarray:
-        z = np.hstack([traj.x[:-1], traj.u])  # (N, nz)
-        return np.concatenate([z.ravel(), traj.x[-1]])
+    def pack(self, traj: Trajectory, duration: float | None = None) -> np.ndarray:
+        x = traj.x
+        if self.free:
+            x = np.hstack([x, np.full((x.shape[0], 1), float(duration))])
+        z = np.hstack([x[:-1], traj.u])  # (N, nz)
+        return np.concatenate([z.ravel(), x[-1]])
 
     def unpack(self, w) -> Trajectory:
         w = np.asarray(w, dtype=float).ravel()
         nx, N = self.layout.nx, self.intervals
         z = w[: self.nz * N].reshape(N, self.nz)
-        x = np.vstack([z[:, :nx], w[self.nz * N:]])
-        return Trajectory(x, z[:, nx:].copy())
+        x = np.vstack([z[:, :nx], w[self.nz * N:][:nx]])
+        return Trajectory(x, z[:, self.nxa:].copy())
+
+    def duration_of(self, w) -> float | None:
+        """The free duration in the NLP variables ``w`` (None for a fixed one)."""
+        return float(np.asarray(w, dtype=float).ravel()[-1]) if self.free else None
 
     def solver(self, verbose: bool, warm: bool, ipopt: dict, slot: int = 0) -> tuple[cs.Function, IterationCallback]:
         """An IPOPT instance on this NLP (cached per set of options and ``slot``, one slot per thread of
@@ -169,12 +183,14 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs)."""
     t0 = time.perf_counter()
     lay = model.layout
-    nx, nu = lay.nx, lay.nu
+    free = problem.free_duration
+    nxl = lay.nx  # the model's states; nx: per node in the NLP (and the duration when free)
+    nx, nu = nxl + int(free), lay.nu
     nz = nx + nu
     N, M = problem.intervals, problem.steps_per_interval
     n = lay.n
-    name = f"slew_{_digest(model.hash, str(M))}"
-    fns = interval_functions(model, M, name)
+    name = f"slew_{_digest(model.hash, str(M))}" + ("t" if free else "")
+    fns = interval_functions(model, M, name, free)
     xs = cs.SX.sym("x", nx)
     exprs = [c.expression(xs, problem.spacecraft) for c in problem.constraints]
     nodes = None
@@ -208,14 +224,19 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     w = cs.MX.sym("w", nz * N + nx)
     shared = fns.shared
     np_sc = n_params(model.shape) if shared else 0
-    p = cs.MX.sym("p", 2 + np_sc)  # [h, wheel_torque_weight (, the spacecraft's parameter vector)]
+    # [h, wheel_torque_weight (, time_weight when free) (, the spacecraft's parameter vector)]; free: h = 1/N
+    p = cs.MX.sym("p", 2 + int(free) + np_sc)
     h, weight = p[0], p[1]
-    psc = [p[2:]] if shared else []
+    psc = [p[2 + int(free):]] if shared else []
     Z = cs.reshape(w[: nz * N], nz, N)
     Xk, Uk = Z[:nx, :], Z[nx:, :]
     XN = w[nz * N:]
     Xnext = cs.horzcat(Xk[:, 1:], XN)
-    f = h * (cs.sumsqr(Uk[:n, :]) + weight * cs.sumsqr(Uk[n:, :]))
+    if free:  # sum_k (T_k h) q(u_k) + time_weight T, T_k the duration at node k (all equal at the optimum)
+        q = cs.sum1(Uk[:n, :] ** 2) + weight * cs.sum1(Uk[n:, :] ** 2)
+        f = h * cs.dot(Xk[nxl, :], q) + p[2] * Xk[nxl, 0]
+    else:
+        f = h * (cs.sumsqr(Uk[:n, :]) + weight * cs.sumsqr(Uk[n:, :]))
 
     # constraints: gaps, then the node constraints at x_1..x_N
     x_next, jac = mapped(fns.JF, N)(Xk, Uk, h, *psc)
@@ -234,19 +255,27 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     Dw = np.zeros(nz)
     Dw[nx + n:] = 2.0
     obj_hess = cs.diag(cs.DM(D)) + weight * cs.diag(cs.DM(Dw))
-    H_blocks = [b + lam_f * h * obj_hess for b in H_blocks]
+    if free:  # d2/du2 = T h 2 D, d2/dT du = h 2 D u: one small SX Function, mapped
+        zs, hs, ws, ls = cs.SX.sym("z", nz), cs.SX.sym("h"), cs.SX.sym("w"), cs.SX.sym("lam_f")
+        qs = cs.sumsqr(zs[nx:nx + n]) + ws * cs.sumsqr(zs[nx + n:])
+        cost_hess = cs.Function("cost_hess", [zs, hs, ws, ls], [cs.triu(cs.hessian(ls * hs * zs[nxl] * qs, zs)[0])])
+        CH = cs.horzsplit(cost_hess.map(N)(Z, h, weight, lam_f), nz)
+        H_blocks = [b + c for b, c in zip(H_blocks, CH)]
+    else:
+        H_blocks = [b + lam_f * h * obj_hess for b in H_blocks]
     H_final = cs.MX(nx, nx)
     if nodes is not None:
         nc = nodes.size
-        Xnodes = cs.horzcat(Xk[:, 1:], XN)  # x_1 .. x_N
+        Xnodes = cs.horzcat(Xk[:, 1:], XN)[:nxl, :]  # x_1 .. x_N (the model's states)
         c_val, c_jac = mapped(nodes.JC, N)(Xnodes)
         g_parts.append(cs.vec(mapped(nodes.C, N)(Xnodes)))
-        jb = cs.horzsplit(c_jac, nx)
-        J_parts.append(cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nu)) for b in jb[:-1]], jb[-1]))
+        jb = cs.horzsplit(c_jac, nxl)
+        J_parts.append(cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nz - nxl)) for b in jb[:-1]],
+                                  cs.horzcat(jb[-1], cs.MX(nc, nx - nxl))))
         L_c = cs.reshape(lam_g[nx * N:], nc, N)
-        hb = cs.horzsplit(mapped(nodes.HC, N)(Xnodes, L_c), nx)
-        H_blocks = [H_blocks[0]] + [H_blocks[k] + cs.diagcat(hb[k - 1], cs.MX(nu, nu)) for k in range(1, N)]
-        H_final = hb[-1]
+        hb = cs.horzsplit(mapped(nodes.HC, N)(Xnodes, L_c), nxl)
+        H_blocks = [H_blocks[0]] + [H_blocks[k] + cs.diagcat(hb[k - 1], cs.MX(nz - nxl, nz - nxl)) for k in range(1, N)]
+        H_final = cs.diagcat(hb[-1], cs.MX(nx - nxl, nx - nxl))
     g = cs.vertcat(*g_parts)
     J = cs.vertcat(*J_parts)
     H = cs.diagcat(*H_blocks, H_final)
@@ -256,7 +285,7 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
                            ["triu_hess_gamma_x_x"])
     t2 = time.perf_counter()
     return Transcription(model, N, M, backend, fns, nodes, nlp, jac_g, hess_lag, t_build + (t2 - t1), compile_s,
-                         compiles, tuple(libraries))
+                         compiles, tuple(libraries), free)
 
 
 def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED) -> tuple:
@@ -266,7 +295,7 @@ def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = Param
     cons = tuple((c.name, cs.Function("c", [xs], [c.expression(xs, problem.spacecraft)]).serialize())
                  for c in problem.constraints)
     sc = problem.spacecraft.shape if params is ParamMode.VECTOR else problem.spacecraft
-    return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend)
+    return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration)
 
 
 class MultipleShooting:
@@ -348,12 +377,14 @@ class MultipleShooting:
     def bounds(self, tr: Transcription, problem: SlewProblem, x0: np.ndarray, path: EigenAxisPath,
                sigma_bound: float = SIGMA_BOUND):
         lay = tr.layout
-        nx, n, N = lay.nx, lay.n, tr.intervals
+        nx, n, N = tr.nxa, lay.n, tr.intervals
         lbz = np.full(tr.nz, -np.inf)
         ubz = np.full(tr.nz, np.inf)
         lbz[lay.sigma_BN], ubz[lay.sigma_BN] = -sigma_bound, sigma_bound
         lbz[lay.gammaDot], ubz[lay.gammaDot] = -problem.gammaDot_max, problem.gammaDot_max
         lbz[lay.Omega], ubz[lay.Omega] = problem.Omega_min, problem.Omega_max
+        if tr.free:
+            lbz[lay.nx], ubz[lay.nx] = problem.duration_min, problem.duration_max
         lbz[nx:nx + n], ubz[nx:nx + n] = -problem.u_g_max, problem.u_g_max
         lbz[nx + n:], ubz[nx + n:] = -problem.u_s_max, problem.u_s_max
         lbN, ubN = lbz[:nx].copy(), ubz[:nx].copy()
@@ -361,12 +392,13 @@ class MultipleShooting:
             lbN[sl] = ubN[sl] = val
         lbx = np.concatenate([np.tile(lbz, N), lbN])
         ubx = np.concatenate([np.tile(ubz, N), ubN])
-        lbx[:nx] = ubx[:nx] = x0
+        lbx[:lay.nx] = ubx[:lay.nx] = x0
         lbg, ubg = np.zeros(tr.ng), np.zeros(tr.ng)
         if tr.nodes is not None:
-            lo = np.concatenate([c.bounds(int(c.expression(cs.SX.sym("x", nx), problem.spacecraft).numel()))[0]
+            xs = cs.SX.sym("x", lay.nx)
+            lo = np.concatenate([c.bounds(int(c.expression(xs, problem.spacecraft).numel()))[0]
                                  for c in problem.constraints])
-            hi = np.concatenate([c.bounds(int(c.expression(cs.SX.sym("x", nx), problem.spacecraft).numel()))[1]
+            hi = np.concatenate([c.bounds(int(c.expression(xs, problem.spacecraft).numel()))[1]
                                  for c in problem.constraints])
             lbg[tr.n_gaps:] = np.tile(lo, N)
             ubg[tr.n_gaps:] = np.tile(hi, N)
@@ -467,7 +499,7 @@ class MultipleShooting:
         lbx, ubx, lbg, ubg = self.bounds(tr, problem, x0, path, sigma_bound)
         args = {**args, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": tr.parameters(problem)}
         if guess is not None:
-            args["x0"] = np.clip(tr.pack(guess), lbx, ubx)
+            args["x0"] = np.clip(tr.pack(guess, problem.duration), lbx, ubx)
         solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot)
         construction_s = time.perf_counter() - t0
         cb.lbg, cb.ubg, cb.iterations = lbg, ubg, 0
@@ -483,7 +515,11 @@ class MultipleShooting:
         stats = solver.stats()
         w = np.array(res["x"], dtype=float).ravel()
         g = np.array(res["g"], dtype=float).ravel()
+        requested = problem
+        if tr.free:  # the solution flies the fixed-time problem at the duration found
+            problem = problem.fixed(min(max(tr.duration_of(w), problem.duration_min), problem.duration_max))
         return SlewSolution(
+            requested=requested,
             problem=problem, layout=problem.layout, t=np.linspace(0.0, problem.duration, problem.intervals + 1),
             trajectory=tr.unpack(w), objective=float(res["f"]), status=str(stats["return_status"]),
             success=bool(stats["success"]), iterations=int(stats["iter_count"]), solve_s=solve_s,

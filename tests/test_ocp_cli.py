@@ -51,6 +51,14 @@ BAD = {
     "bad_hub": (edit(BASE, "hub", "mHub", "-1.0"), "hub.mHub", "positive"),
     "not_toml": ("[slew\nduration = 1", "-", "not valid TOML"),
     "zero_starts": (edit(BASE, "slew", "starts", "0"), "slew.starts", "between 1"),
+    "duration_bounds_reversed": (edit(edit(edit(BASE, "slew", "duration", '"free"'), "slew", "duration_min", "30.0"),
+                                      "slew", "duration_max", "10.0"), "slew.duration_max", "reversed"),
+    "free_duration_without_bounds": (edit(BASE, "slew", "duration", '"free"'), "slew.duration_min", "needs"),
+    "duration_word": (edit(BASE, "slew", "duration", '"fast"'), "slew.duration", '"free"'),
+    "time_weight_fixed_duration": (edit(BASE, "slew", "time_weight", "1.0"), "slew.time_weight", "only with"),
+    "negative_time_weight": (edit(edit(edit(edit(BASE, "slew", "duration", '"free"'), "slew", "duration_min", "10.0"),
+                                       "slew", "duration_max", "30.0"), "slew", "time_weight", "-1.0"),
+                             "slew.time_weight", ">= 0"),
 }
 
 
