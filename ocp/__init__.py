@@ -13,6 +13,7 @@ The problem (``vscmg.ocp.problem``) knows nothing of how it is solved; the trans
 """
 
 from .attitude import attitude_error, eigen_axis_path, shadow
+from .continuation import duration_continuation, stretched
 from .guess import Trajectory, eigen_axis_guess
 from .problem import (NodeConstraint, SlewProblem, gimbal_torque_axes, load_problem, manipulability,
                       manipulability_bound, problem_from_dict)
@@ -23,4 +24,4 @@ from .transcription import MultipleShooting, Transcription, solve_slew
 __all__ = ["MultipleShooting", "NodeConstraint", "ReplayResult", "ServoGains", "SlewProblem", "SlewSolution",
            "Trajectory", "Transcription", "attitude_error", "eigen_axis_guess", "eigen_axis_path",
            "gimbal_torque_axes", "load_problem", "manipulability", "manipulability_bound", "problem_from_dict",
-           "replay", "shadow", "solve_slew"]
+           "replay", "shadow", "solve_slew", "duration_continuation", "stretched"]
