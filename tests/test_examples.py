@@ -15,3 +15,21 @@ def test_simulate_seed_example(tmp_path):
     err = float(p.stdout.split("relative error against the seed:")[1].split()[0])
     assert err < 1e-7  # the seed's tolerance
     assert (tmp_path / "jitter_fully_coupled_gravity.png").exists()
+
+
+def test_control_vs_optimum_example(tmp_path):
+    """The steering chain against the optimum: the optimum is the reference slew's (7.565 N^2 m^2 s,
+    docs/slew.md) and each flight of the chain costs more and settles later (the optimum is the minimum
+    of that cost, and reaches the target in its 20 s)."""
+    import json
+
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / "control_vs_optimum.py"), str(tmp_path)],
+                       capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(p.stdout.split("json: ")[1].splitlines()[0])
+    opt = rows.pop("optimum (vscmg slew, 20 s)")
+    assert abs(opt["J"] - 7.56509) < 1e-4 and opt["settle"] <= 20.0
+    assert len(rows) == 2
+    for r in rows.values():
+        assert r["J"] > opt["J"] and r["settle"] > opt["settle"]
+    assert (tmp_path / "control_vs_optimum.png").exists()
