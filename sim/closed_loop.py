@@ -124,14 +124,19 @@ class ClosedLoop:
         self._periods: dict[int, cs.Function] = {}
         self._blocks: dict[tuple[int, int], cs.Function] = {}
         self.compile_seconds = 0.0
+        self._tag_value: str | None = None
 
     def _tag(self) -> str:
-        """A name unique to this model, chain and step (C symbols of two runs never collide)."""
-        import hashlib
+        """A name unique to this model (its Functions and numbers), chain and step: the C symbols of two
+        closed loops never collide, and it is part of the cache key."""
+        if self._tag_value is None:
+            import hashlib
 
-        h = hashlib.sha256(self.model.hash.encode())
-        h.update(repr((self.ctrl, self.numbers.ISCPntB_B.tolist(), self.numbers.h_bar2, self.dt)).encode())
-        return h.hexdigest()[:10]
+            h = hashlib.sha256(self.model.hash.encode())
+            h.update(np.asarray(self.model.p, dtype=float).tobytes())
+            h.update(repr((self.ctrl, self.numbers.ISCPntB_B.tolist(), self.numbers.h_bar2, self.dt)).encode())
+            self._tag_value = h.hexdigest()[:16]
+        return self._tag_value
 
     def period(self, steps: int) -> cs.Function:
         if steps not in self._periods:
@@ -163,16 +168,41 @@ class ClosedLoop:
         return tk, calls
 
     def compile(self, n_steps: int, cache_dir=None, notice=None) -> None:
-        """Generate and compile every block the run of ``n_steps`` calls, and the energy map."""
-        from vscmg.codegen import compile_functions
+        """Generate and compile every block the run of ``n_steps`` calls (or find them in the cache).
+
+        The cache key is a record of what the C depends on, known without generating it: the model's
+        hash, the chain's numbers (gains, inertia, h_bar, step: the tag), the blocks, the toolchain and
+        the sources that write the C (codegen's, vscmg.control's and this module's). The C is generated
+        only when the entry is not there.
+        """
+        from vscmg.codegen import build as cb
+        from vscmg.codegen.cache import cache_root, cached, key_of
 
         _, calls = self.plan(n_steps)
         wanted = sorted({(steps, c) for _, c, steps in calls})
-        fns = [self.block(steps, c) for steps, c in wanted]
-        lib = compile_functions(fns, f"cl_{self._tag()}", cache_dir, folder="control", notice=notice)
+        name = f"cl_{self._tag()}"
+        cc = cb._require_compiler()
+        flags = cb.library_flags("-O2", True, cc)
+        record = {"kind": "closed-loop blocks", "name": name, "blocks": wanted,
+                  **cb._toolchain(flags, cc), "generator": cb.generator_digest(), "sources": _sources_digest()}
+        lib = f"lib{name}.so"
+
+        def make(tmp):
+            src = cb.source_of([self.block(steps, c) for steps, c in wanted], name)
+            (tmp / f"{name}.c").write_text(src)
+            cb._run([cc, *flags, "-shared", "-o", lib, f"{name}.c", "-lm"], tmp)
+            return {**record, "artefacts": [lib]}
+
+        def before(final):
+            if notice is not None:
+                notice(f"compiling the closed loop's FSW periods (once: cached in {final})")
+
+        entry = cached(cache_root(cache_dir) / "control", name, key_of(record), make, before)
+        symbols = {f"{name}_block_{steps}_{c}": None for steps, c in wanted}
+        loaded = cb.load_external(entry.path(lib), symbols)
         for (steps, c) in wanted:
-            self._blocks[steps, c] = lib.functions[f"cl_{self._tag()}_block_{steps}_{c}"]
-        self.compile_seconds = lib.seconds
+            self._blocks[steps, c] = loaded[f"{name}_block_{steps}_{c}"]
+        self.compile_seconds = entry.seconds
 
     def feedback_dt(self, k: np.ndarray) -> np.ndarray:
         """mrpFeedback's dt at call k: 0 at k = 0 and k = 1 (its priorTime == 0 test), then the period
@@ -246,6 +276,20 @@ class ClosedLoop:
         res.meta["scenario"] = self.scenario.source
         res.meta["cpu_s"] = cpu  # processor time of the same work as wall_s (a shared machine inflates wall_s)
         return res
+
+
+def _sources_digest() -> str:
+    """Digest of the sources that write the closed loop's Functions: vscmg.control's and this module's."""
+    import hashlib
+    from pathlib import Path
+
+    import vscmg.control
+
+    h = hashlib.sha256()
+    for f in sorted(Path(vscmg.control.__file__).resolve().parent.glob("*.py")) + [Path(__file__).resolve()]:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _subsample(rows: int, every: int) -> np.ndarray:

@@ -88,3 +88,23 @@ def test_compiled_closed_loop_equals_the_symbolic_one():
         assert np.linalg.norm(comp.state(k) - ref) <= 1e-13 * np.linalg.norm(ref), k
     assert np.abs(comp.fsw["u"] - sym.fsw["u"]).max() <= 1e-13 * np.abs(sym.fsw["u"]).max()
     assert np.allclose(comp.energy["totRotEnergy"], sym.energy["totRotEnergy"], rtol=1e-13, atol=0)
+
+
+def test_compiled_blocks_are_cached_on_what_they_depend_on(tmp_path):
+    """A second run finds the library without generating C; other gains are another library."""
+    from vscmg.model.build import build_model
+    from vscmg.sim.closed_loop import ClosedLoop
+
+    scn = load_scenario(case_path("pyramid_slew60"))
+    scn = dataclasses.replace(scn, integrator=dataclasses.replace(scn.integrator, duration=0.5))
+    model = build_model(scn.spacecraft)
+    first = ClosedLoop(model, scn, compiled=True)
+    first.compile(scn.integrator.steps, tmp_path)
+    again = ClosedLoop(model, scn, compiled=True)
+    again.compile(scn.integrator.steps, tmp_path)
+    assert first.compile_seconds > 0 and again.compile_seconds == 0 and not again._periods  # nothing generated
+    assert np.array_equal(first.run().x, again.run().x)
+    other = dataclasses.replace(scn, control=dataclasses.replace(scn.control, K=151.0))
+    third = ClosedLoop(model, other, compiled=True)
+    third.compile(scn.integrator.steps, tmp_path)
+    assert third.compile_seconds > 0 and len(list((tmp_path / "control").glob("cl_*"))) == 2
