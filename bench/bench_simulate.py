@@ -131,11 +131,11 @@ def breakdown(name: str, steps: int, repeat: int) -> dict:
     out["former loop: mapaccum(2000) over the external step, per step"] = 1e6 * _best(
         lambda: block(x0, u, dt), repeat) / 2000
     X = np.array(block(x0, u, dt))
-    emap = model["energy"].map(X.shape[1])
+    emap = model["energy"].map(X.shape[1])  # the former simulator mapped it over every logged sample
     out["former energy: energy.map over the logged samples, per sample"] = 1e6 * _best(lambda: emap(X), repeat) / X.shape[1]
-    out["former copy: DM block to numpy, per sample"] = 1e6 * _best(lambda: np.array(block(x0, u, dt), dtype=float),
-                                                                    repeat) / 2000 - out[
-        "former loop: mapaccum(2000) over the external step, per step"]
+    Xdm = block(x0, u, dt)
+    out["former copy: DM block to numpy, per sample"] = 1e6 * _best(lambda: np.array(Xdm, dtype=float),
+                                                                    repeat) / 2000
     # the generated loop
     sim = Simulator(model, log_every=1)
     loop = sim._loop  # the ctypes binding of <name>_rk4_run

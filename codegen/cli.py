@@ -154,9 +154,13 @@ def target_summary(m: dict) -> str:
              f"  flash (.text + .rodata): model {fb['model']} B, API {fb['api']} B"
              + (f", linked image with libm {fb['image']} B" if fb.get("image") else "")]
     if "instructions_per_step" in m:
-        lines.append(f"  one RK4 step (vscmg_api_step): {m['instructions_per_step']} instructions, "
-                     f"about {m['us_per_step_at_clock']:.0f} us at {m['clock_mhz']:g} MHz; stack "
-                     f"{m['stack_step_bytes']} B; soft-float double calls {m['soft_double_calls_per_step']}")
+        lines.append(f"  one RK4 step (vscmg_api_step): {m['instructions_per_step']} instructions (mean of steps "
+                     f"{', '.join(map(str, m['instructions_sampled_at_steps']))}; max {m['instructions_per_step_max']}), "
+                     f"about {m['us_per_step_at_clock']:.0f} us at {m['clock_mhz']:g} MHz; stack {m['stack_step_bytes']} B")
+        lines.append(f"  soft-float double calls per step: {m['soft_double_calls_per_step']:.1f}, of which from the "
+                     f"generated code and the API {m['soft_double_calls_per_step_from_own_code']:.1f}"
+                     + (f" (callers: {', '.join(f'{k.rsplit(chr(46), 1)[-1]} {v}' for k, v in m['soft_double_callers'].items())})"
+                        if m["soft_double_callers"] else ""))
     diff = m["rel_diff_vs_host"]
     lines.append(f"  final state after {m['steps']} steps against the host's {m['precision']} build: "
                  + ", ".join(f"{k} {v:.1e}" for k, v in diff.items()))

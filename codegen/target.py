@@ -252,6 +252,7 @@ class Emulator:
             uc.reg_write(reg, a)
         n = [0]
         calls = {w: 0 for w in watch}
+        callers: dict[tuple[str, int], int] = {}  # (watched function, return address) -> entries
         sp_at = {}
         hooks = []
         if count:
@@ -261,26 +262,73 @@ class Emulator:
         def entry_of(name: str):
             def entry(_uc, _addr, _size, _ud):
                 calls[name] += 1
+                key = (name, _uc.reg_read(arm.UC_ARM_REG_LR) & ~1)
+                callers[key] = callers.get(key, 0) + 1
                 sp_at.setdefault(name, _uc.reg_read(arm.UC_ARM_REG_SP))
             return entry
 
         for w in watch:
             addr = self.symbol(w)
             hooks.append(uc.hook_add(unicorn.UC_HOOK_CODE, entry_of(w), begin=addr, end=addr))
+        # code translated before a hook was added would not call it: translate afresh (and again after)
+        uc.ctl_flush_tb()
         try:
             uc.emu_start(self.symbol(function) | 1, self.RETURN)
         finally:
             for h in hooks:
                 uc.hook_del(h)
+            uc.ctl_flush_tb()
         stack = bytes(uc.mem_read(self.STACK, self.STACK_SIZE))
         lowest = next((i for i, v in enumerate(stack) if v != self.FILL), self.STACK_SIZE)
         return {"r0": uc.reg_read(arm.UC_ARM_REG_R0), "instructions": n[0], "calls": calls, "sp_at": sp_at,
-                "lowest": self.STACK + lowest}
+                "lowest": self.STACK + lowest, "callers": callers}
+
+    def function_at(self, addr: int) -> str | None:
+        """The function (FUNC symbol) whose code holds ``addr``."""
+        for name, (value, size, kind, _) in self.elf.symbols.items():
+            start = value & ~1
+            if kind == 2 and start <= addr < start + max(size, 1):
+                return name
+        return None
 
     def read(self, symbol: str, n: int, real: str) -> np.ndarray:
         size = 4 if real == "float" else 8
         raw = bytes(self.uc.mem_read(self.symbol(symbol), n * size))
         return np.array(struct.unpack(f"<{n}{'f' if real == 'float' else 'd'}", raw), dtype=float)
+
+
+def _run_sampled(emu: "Emulator", steps: int, watch: tuple[str, ...]) -> dict:
+    """The scenario's ``steps`` steps in the emulator, the soft-float helpers' entries counted throughout
+    and, at five steps spread over the run (the first, the quarters, the last), the instructions and the
+    stack of that one step (the work of a step depends on the state: libm's range reduction, the
+    command conditioning's branches)."""
+    def check(r: dict) -> dict:
+        if _signed(r["r0"]) != 0:
+            raise RuntimeError(f"the harness failed in the emulator (code {_signed(r['r0'])})")
+        return r
+
+    check(emu.call("harness_init"))
+    at = sorted({0, steps // 4, steps // 2, (3 * steps) // 4, steps - 1} - {-1}) if steps > 0 else []
+    done, instr, stack = 0, [], 0
+    by_function: dict[str, int] = {}
+
+    def add(r: dict) -> None:
+        for (callee, lr), c in r["callers"].items():
+            if callee in watch:
+                f = emu.function_at(lr) or "?"
+                by_function[f] = by_function.get(f, 0) + c
+
+    for k in at:
+        if k > done:
+            add(check(emu.call("harness_steps", k - done, watch=watch)))
+        r = check(emu.call("harness_steps", 1, count=True, watch=watch + ("vscmg_api_step",)))
+        add(r)
+        instr.append(r["instructions"])
+        stack = max(stack, r["sp_at"]["vscmg_api_step"] - r["lowest"])
+        done = k + 1
+    if steps > done:
+        add(check(emu.call("harness_steps", steps - done, watch=watch)))
+    return {"at": [k + 1 for k in at], "instructions": instr, "stack": stack, "soft_callers": by_function}
 
 
 def _signed(r0: int) -> int:
@@ -319,24 +367,23 @@ def measure_target(gen_dir, name: str, target: Target, groups: dict[str, slice],
             out["soft_double_symbols_in_objects"] = soft
             emu = Emulator(b["image"], target)
             helpers = tuple(sorted(s for s, v in emu.elf.symbols.items() if is_soft_double(s) and v[2] == 2))
-            one = emu.call("harness_run", 1, count=True, watch=("vscmg_api_step",) + helpers)
-            two = emu.call("harness_run", 2, count=True, watch=helpers)
-            if _signed(one["r0"]) != 0 or _signed(two["r0"]) != 0:
-                raise RuntimeError(f"{target.name}: harness_run failed ({_signed(one['r0'])}, {_signed(two['r0'])})")
-            per_step = two["instructions"] - one["instructions"]
-            # helpers share code under several names (aliases): count each address once
-            by_addr: dict[int, str] = {}
+            by_addr: dict[int, str] = {}  # helpers share code under several names: each address once
             for h in helpers:
                 by_addr.setdefault(emu.symbol(h), h)
-            soft_calls = sum(two["calls"][h] - one["calls"][h] for h in by_addr.values())
-            out["instructions_per_step"] = per_step
-            out["us_per_step_at_clock"] = per_step / target.clock_mhz if target.clock_mhz else None
+            watch = tuple(by_addr.values())
+            steps_run = _run_sampled(emu, steps, watch)
+            out["instructions_per_step"] = int(round(np.mean(steps_run["instructions"])))
+            out["instructions_per_step_max"] = int(max(steps_run["instructions"]))
+            out["instructions_sampled_at_steps"] = steps_run["at"]
+            out["us_per_step_at_clock"] = out["instructions_per_step"] / target.clock_mhz
             out["clock_mhz"] = target.clock_mhz
-            out["soft_double_calls_per_step"] = soft_calls
-            out["stack_step_bytes"] = one["sp_at"]["vscmg_api_step"] - one["lowest"]
-            full = emu.call("harness_run", steps)
-            if _signed(full["r0"]) != 0:
-                raise RuntimeError(f"{target.name}: harness_run({steps}) failed ({_signed(full['r0'])})")
+            # who calls the helpers: the generated code and the API (must be nobody in a float build), or libm
+            own = {n for e in objs.values() for n, (_, _, kind, shndx) in e.symbols.items() if kind == 2 and shndx}
+            callers = steps_run["soft_callers"]
+            out["soft_double_calls_per_step"] = sum(callers.values()) / steps
+            out["soft_double_calls_per_step_from_own_code"] = sum(c for f, c in callers.items() if f in own) / steps
+            out["soft_double_callers"] = dict(sorted(callers.items(), key=lambda kv: -kv[1]))
+            out["stack_step_bytes"] = steps_run["stack"]
             x = emu.read("harness_x", nx, b["real"])
         else:
             sizes = {k: _host_sizes(o) for k, o in b["objects"].items()}

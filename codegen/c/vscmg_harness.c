@@ -2,9 +2,10 @@
  * runs (an ARM core in an emulator, or the host).
  *
  * harness_run(steps) integrates the scenario baked into the generated header (<NAME>_SCENARIO_*) for
- * `steps` steps with the C API, from its initial state, and leaves the final state in harness_x.
- * The emulator calls it directly (no C start-up code runs: nothing here needs it) and reads harness_x
- * from memory. main() runs the scenario's steps; with -DVSCMG_HARNESS_PRINT (the host build) it then
+ * `steps` steps with the C API, from its initial state, and leaves the final state in harness_x;
+ * harness_init() and harness_steps(n) do the same in parts. The emulator calls them directly (no C
+ * start-up code runs: nothing here needs it; the static data below is zero-initialised or constant,
+ * as the image's loaded segments hold it) and reads harness_x from memory. main() runs the scenario's steps; with -DVSCMG_HARNESS_PRINT (the host build) it then
  * prints harness_x, one entry per line with 17 significant digits.
  *
  * Compile with -DMODEL=<name> -DMODEL_UC=<NAME> -DVSCMG_API_REAL=<double|float> and the generated
@@ -26,31 +27,53 @@
 
 #include STR(MODEL.h)
 
+long harness_init(void);
+long harness_steps(long steps);
 long harness_run(long steps);
 
+/* The harness's own state (file scope: the emulator calls it step by step). The generated code and
+ * the API keep none. */
 vscmg_api_real harness_x[K(_NX)];
+static vscmg_api_real x_low[K(_NX)], w[K(_WORK_W)], dx[K(_NX)];
+static const vscmg_api_real *arg[K(_WORK_ARG)];
+static vscmg_api_real *res[K(_WORK_RES)];
+static vscmg_api_int iw[K(_WORK_IW)];
+static vscmg_api_model model = K(_MODEL);
+static vscmg_api_sim sim;
+static const vscmg_api_real x0[K(_NX)] = K(_SCENARIO_X0);
+static const vscmg_api_real u[K(_NU)] = K(_SCENARIO_U);
+#if K(_NP) > 0
+static const vscmg_api_real p[K(_NP)] = K(_SCENARIO_P);
+#else
+static const vscmg_api_real *p = 0;
+#endif
 
+/* Start the scenario over: harness_x = x0. */
+long harness_init(void)
+{
+    vscmg_api_work work = VSCMG_API_WORK(arg, res, iw, w, dx);
+    return vscmg_api_init(&sim, &model, p, harness_x, x_low, x0, work);
+}
+
+/* `steps` more steps of the scenario, one vscmg_api_step call each (the emulator measures that call). */
+long harness_steps(long steps)
+{
+    long k;
+    int rc;
+    for (k = 0; k < steps; ++k) {
+        rc = vscmg_api_step(&sim, u, K(_SCENARIO_DT));
+        if (rc != VSCMG_API_OK) {
+            return rc;
+        }
+    }
+    return VSCMG_API_OK;
+}
+
+/* The scenario from its start, `steps` steps. */
 long harness_run(long steps)
 {
-    const vscmg_api_model model = K(_MODEL);
-    static const vscmg_api_real x0[K(_NX)] = K(_SCENARIO_X0);
-    static const vscmg_api_real u[K(_NU)] = K(_SCENARIO_U);
-#if K(_NP) > 0
-    static const vscmg_api_real p[K(_NP)] = K(_SCENARIO_P);
-#else
-    const vscmg_api_real *p = 0;
-#endif
-    const vscmg_api_real *arg[K(_WORK_ARG)];
-    vscmg_api_real *res[K(_WORK_RES)];
-    vscmg_api_int iw[K(_WORK_IW)];
-    vscmg_api_real w[K(_WORK_W)], dx[K(_NX)], x_low[K(_NX)];
-    vscmg_api_work work = VSCMG_API_WORK(arg, res, iw, w, dx);
-    vscmg_api_sim sim;
-    int rc = vscmg_api_init(&sim, &model, p, harness_x, x_low, x0, work);
-    if (rc == VSCMG_API_OK) {
-        rc = vscmg_api_run(&sim, u, K(_SCENARIO_DT), steps);
-    }
-    return rc;
+    long rc = harness_init();
+    return rc == VSCMG_API_OK ? harness_steps(steps) : rc;
 }
 
 #ifdef VSCMG_HARNESS_PRINT
