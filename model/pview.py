@@ -1,7 +1,9 @@
 """Symbolic access to a spacecraft's numbers by name, from the parameter vector ``p``.
 
-The symbolic model is always written against a :class:`ParamView`; the baked build substitutes the
-numbers of one spacecraft for ``p`` afterwards (see :mod:`vscmg.model.build`).
+The symbolic model is always written against a :class:`ParamView`. In the parameter-vector build
+(``ParamMode.VECTOR``) ``p`` is a symbol; in the baked build it is the spacecraft's numbers as SX
+constants from the start, so that CasADi folds them as the graph is built (see
+:func:`vscmg.model.build.build_model`).
 """
 
 from __future__ import annotations

@@ -285,7 +285,3 @@ def progress_bar(total: int, enabled: bool | None = None):
         enabled = sys.stderr.isatty()
     return tqdm(total=total, unit="step", unit_scale=True, delay=1.0, disable=not enabled,
                 file=sys.stderr, leave=False)
-
-
-def steps_of(duration: float, dt: float) -> int:
-    return int(math.floor(duration / dt + 0.5))

@@ -35,6 +35,10 @@ from .results import Journal, check_results_path, journal_path, read_journal, re
 from .spec import Case, Sweep, shape_of
 
 PLUGIN_NAME = "vscmg-sweep-models"
+TASKS_PER_WORKER = 64
+"""Cases in flight per worker (the submission window): enough that no worker waits for the client to
+submit its next case, few enough that the scheduler holds a bounded number of tasks whatever N is."""
+WINDOW_MIN = 256  # in flight at the least, for a cluster of few workers
 
 
 def make_task(sweep: Sweep, case: Case, backend: Backend | str = Backend.AUTO) -> Task:
@@ -247,7 +251,7 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike | None = None, *, client=None
                 t_run = time.perf_counter()
                 _run_on(client, sweep, todo, by_hash, results, journal, backend=stats["backend"],
                         progress=progress, on_row=on_row, n_total=len(cases), n_done=skipped,
-                        window=window or max(256, 64 * max(stats["workers"], 1)))
+                        window=window or max(WINDOW_MIN, TASKS_PER_WORKER * max(stats["workers"], 1)))
                 wall = time.perf_counter() - t_run
     finally:
         rows = []

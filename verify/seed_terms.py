@@ -25,6 +25,7 @@ rho_G = m_G / m_V and rho_W = m_W / m_V, with which [P] = m_W [r_WcG~] and [Q] =
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import casadi as cs
 
@@ -50,6 +51,8 @@ CONDITIONS = {
 ALL_CONDITIONS = tuple(CONDITIONS)
 
 GROUPS = ("translation", "rotation", "gimbal", "wheel")
+T, R, G, W = GROUPS  # short names in the term tables below
+MASS_AT_G = ("rGcG", "L", "l", "d")  # the conditions that put both device masses at G
 
 
 @dataclass
@@ -138,10 +141,27 @@ def fully_coupled(shape: Shape, x, u, a, p, mutate=None) -> Equations:
     pv = ParamView(shape, p)
     s = _unpack(shape, x, a)
     n = shape.n
-    w = s["w"]
-    wt = tilde(w)
     angles = cs.vertcat(s["gamma"], *s["theta"])
     rates = cs.vertcat(s["gammaDot"], s["Omega"])
+    dev, bodies = _coupled_devices(pv, n, s)
+    m, c, cP, I_sc, I_scP = _mass_properties(bodies, angles, rates)
+    F, L_B, g_B = _gravity(pv, shape, s["r"], s["sigma"], m, c)
+    eqs = Equations(shape)
+    H = lambda key, e: _hook(mutate, key, e)  # noqa: E731
+    wt = tilde(s["w"])
+    _hub_terms(eqs, H, s, wt, m, c, cP, I_sc, I_scP, F, L_B)
+    for i, k in enumerate(dev):
+        v = _device_motion(k, s, i, wt)
+        add = _adder(eqs, H, i)
+        _device_hub_terms(add, v)
+        _gimbal_terms(add, v, u[i], g_B if shape.gravity else None)
+        _wheel_terms(add, v, u[n + i], g_B if shape.gravity else None)
+    return eqs
+
+
+def _coupled_devices(pv: ParamView, n: int, s: dict) -> tuple[list[dict], list]:
+    """Each fully coupled device's frames, numbers, positions and inertias (dicts), and every body's
+    (mass, r_cB, I_c), the hub first."""
     dev = []
     bodies = [(pv.mHub, pv.r_BcB_B, pv.IHubPntBc_B)]
     for i in range(n):
@@ -166,15 +186,15 @@ def fully_coupled(shape: Shape, x, u, a, p, mutate=None) -> Equations:
         bodies += [(mG, rGB + r_GcG, I_G), (mW, rGB + r_WcG, I_W)]
         dev.append(dict(gs=gs, gt=gt, gg=gg, w2=w2, w3=w3, ct=ct, st=st, mG=mG, mW=mW, d=d, l=l, L=L,
                         J11=J11, J12=J12, J13=J13, rGB=rGB, r_GcG=r_GcG, r_WcG=r_WcG, I_G=I_G, I_W=I_W))
-    m, c, cP, I_sc, I_scP = _mass_properties(bodies, angles, rates)
-    F, L_B, g_B = _gravity(pv, shape, s["r"], s["sigma"], m, c)
+    return dev, bodies
 
-    eqs = Equations(shape)
-    H = lambda key, e: _hook(mutate, key, e)  # noqa: E731
-    T, R, G, W = "translation", "rotation", "gimbal", "wheel"
+
+def _hub_terms(eqs: "Equations", H, s: dict, wt, m, c, cP, I_sc, I_scP, F, L_B) -> None:
+    """Eqs. 25 and 27's terms of the spacecraft as a whole (mass properties, external force and torque);
+    ``wt`` is [w~]."""
+    w = s["w"]
     rDD, wD = s["rDDot"], s["wDot"]
     ct_ = tilde(c)
-    mass_at_G = ("rGcG", "L", "l", "d")
     eqs.add("25", T, "m_sc rDDot", None, H("25:m_sc rDDot", m * rDD), becomes="eq. 14: same")
     eqs.add("25", T, "-m_sc [c~] omegaDot", None, H("25:-m_sc [c~] omegaDot", -m * ct_ @ wD),
             becomes="eq. 14: same, c equal when the device masses sit at G (rGcG = L = l = d = 0)")
@@ -189,131 +209,171 @@ def fully_coupled(shape: Shape, x, u, a, p, mutate=None) -> Equations:
     eqs.add("27", R, "[I_sc,B]' w", None, H("27:[I_sc,B]' w", I_scP @ w), becomes="eq. 15: same")
     eqs.add("27", R, "[w~][I_sc,B] w", None, H("27:[w~][I_sc,B] w", wt @ I_sc @ w), becomes="eq. 15: same")
 
-    for i, k in enumerate(dev):
-        gs, gt, gg, w2, w3 = k["gs"], k["gt"], k["gg"], k["w2"], k["w3"]
-        ct, st, mG, mW, d, l = k["ct"], k["st"], k["mG"], k["mW"], k["d"], k["l"]
-        J11, J12, J13 = k["J11"], k["J12"], k["J13"]
-        I_G, I_W, r_GcG, r_WcG, rGB = k["I_G"], k["I_W"], k["r_GcG"], k["r_WcG"], k["rGB"]
-        ang = cs.vertcat(s["gamma"][i], s["theta"][i])
-        rat = cs.vertcat(s["gammaDot"][i], s["Omega"][i])
-        gd, Om, gdd, odd = s["gammaDot"][i], s["Omega"][i], s["gdd"][i], s["odd"][i]
-        ggt = tilde(gg)
-        r_GcB, r_WcB = rGB + r_GcG, rGB + r_WcG
-        r_GcB_p, r_WcB_p = jdot(r_GcB, ang, rat), jdot(r_WcB, ang, rat)
-        r_GcG_p = r_GcB_p
-        I_G_p, I_W_p = jdot(I_G, ang, rat), jdot(I_W, ang, rat)
-        om_GB = gd * gg
-        om_WB = gd * gg + Om * gs
-        om_GN, om_WN = w + om_GB, w + om_WB
-        kbr = (2 * d * gd * Om * st - l * gd ** 2) * gs - d * gd ** 2 * ct * gt - d * Om ** 2 * w2
-        # the VSCMG V = gimbal + wheel (eqs. 30-34)
-        mV = mG + mW
-        rhoG, rhoW = mG / mV, mW / mV
-        r_VcG = (mG * r_GcG + mW * r_WcG) / mV
-        r_GcVc, r_WcVc = r_GcG - r_VcG, r_WcG - r_VcG
-        r_VcB = rGB + r_VcG
-        r_GcVc_p, r_WcVc_p, r_VcB_p = (jdot(v, ang, rat) for v in (r_GcVc, r_WcVc, r_VcB))
-        I_V = (I_G + mG * tilde(r_GcVc) @ tilde(r_GcVc).T + I_W + mW * tilde(r_WcVc) @ tilde(r_WcVc).T)
-        P = mW * rhoG * tilde(r_WcVc) - mG * rhoW * tilde(r_GcVc) + mW * tilde(r_VcG)
-        Q = mG * rhoW * tilde(r_GcVc) - mW * rhoG * tilde(r_WcVc) + mG * tilde(r_VcG)
 
-        def add(eq, grp, name, expr, **kw):
-            eqs.add(eq, grp, name, i, H(f"{eq}:{name}[{i}]", expr), **kw)
+def _device_motion(k: dict, s: dict, i: int, wt) -> SimpleNamespace:
+    """Device ``i``'s positions, rates and inertias of eqs. 25-37 (and those of V = gimbal + wheel,
+    eqs. 30-34), with the state's rates and accelerations ([w~] is ``wt``), for the term tables."""
+    w = s["w"]
+    rDD, wD = s["rDDot"], s["wDot"]
+    gs, gt, gg, w2, w3 = k["gs"], k["gt"], k["gg"], k["w2"], k["w3"]
+    ct, st, mG, mW, d, l = k["ct"], k["st"], k["mG"], k["mW"], k["d"], k["l"]
+    J11, J12, J13 = k["J11"], k["J12"], k["J13"]
+    I_G, I_W, r_GcG, r_WcG, rGB = k["I_G"], k["I_W"], k["r_GcG"], k["r_WcG"], k["rGB"]
+    ang = cs.vertcat(s["gamma"][i], s["theta"][i])
+    rat = cs.vertcat(s["gammaDot"][i], s["Omega"][i])
+    gd, Om, gdd, odd = s["gammaDot"][i], s["Omega"][i], s["gdd"][i], s["odd"][i]
+    ggt = tilde(gg)
+    r_GcB, r_WcB = rGB + r_GcG, rGB + r_WcG
+    r_GcB_p, r_WcB_p = jdot(r_GcB, ang, rat), jdot(r_WcB, ang, rat)
+    r_GcG_p = r_GcB_p
+    I_G_p, I_W_p = jdot(I_G, ang, rat), jdot(I_W, ang, rat)
+    om_GB = gd * gg
+    om_WB = gd * gg + Om * gs
+    om_GN, om_WN = w + om_GB, w + om_WB
+    kbr = (2 * d * gd * Om * st - l * gd ** 2) * gs - d * gd ** 2 * ct * gt - d * Om ** 2 * w2
+    # the VSCMG V = gimbal + wheel (eqs. 30-34)
+    mV = mG + mW
+    rhoG, rhoW = mG / mV, mW / mV
+    r_VcG = (mG * r_GcG + mW * r_WcG) / mV
+    r_GcVc, r_WcVc = r_GcG - r_VcG, r_WcG - r_VcG
+    r_VcB = rGB + r_VcG
+    r_GcVc_p, r_WcVc_p, r_VcB_p = (jdot(v, ang, rat) for v in (r_GcVc, r_WcVc, r_VcB))
+    I_V = (I_G + mG * tilde(r_GcVc) @ tilde(r_GcVc).T + I_W + mW * tilde(r_WcVc) @ tilde(r_WcVc).T)
+    P = mW * rhoG * tilde(r_WcVc) - mG * rhoW * tilde(r_GcVc) + mW * tilde(r_VcG)
+    Q = mG * rhoW * tilde(r_GcVc) - mW * rhoG * tilde(r_WcVc) + mG * tilde(r_VcG)
+    return SimpleNamespace(w=w, wt=wt, rDD=rDD, wD=wD, gs=gs, gt=gt, gg=gg, w2=w2, w3=w3, ct=ct, st=st, mG=mG, mW=mW,
+                           d=d, l=l, J11=J11, J12=J12, J13=J13, I_G=I_G, I_W=I_W, r_GcG=r_GcG, r_WcG=r_WcG, rGB=rGB,
+                           ang=ang, rat=rat, gd=gd, Om=Om, gdd=gdd, odd=odd, ggt=ggt, r_GcB=r_GcB, r_WcB=r_WcB,
+                           r_GcB_p=r_GcB_p, r_WcB_p=r_WcB_p, r_GcG_p=r_GcG_p, I_G_p=I_G_p, I_W_p=I_W_p, om_GB=om_GB,
+                           om_WB=om_WB, om_GN=om_GN, om_WN=om_WN, kbr=kbr, mV=mV, rhoG=rhoG, rhoW=rhoW, r_VcG=r_VcG,
+                           r_GcVc=r_GcVc, r_WcVc=r_WcVc, r_VcB=r_VcB, r_GcVc_p=r_GcVc_p, r_WcVc_p=r_WcVc_p,
+                           r_VcB_p=r_VcB_p, I_V=I_V, P=P, Q=Q)
 
-        # eq. 25 (times m_sc): u_r gammaDDot, v_r OmegaDot, k_r (eqs. 40-42)
-        add("25", T, "u_r: m_G [gg~] r_GcG gammaDDot", mG * ggt @ r_GcG * gdd, vanish=("rGcG",))
-        add("25", T, "u_r: -m_W d c(theta) gs gammaDDot", -mW * d * ct * gs * gdd, vanish=("d",))
-        add("25", T, "u_r: m_W l gt gammaDDot", mW * l * gt * gdd, vanish=("l",))
-        add("25", T, "v_r: m_W d w3 OmegaDot", mW * d * w3 * odd, vanish=("d",))
-        add("25", T, "k_r: m_G gammaDot [gg~] r'_GcB", mG * gd * ggt @ r_GcB_p, vanish=("rGcG",))
-        add("25", T, "k_r: m_W (2 d gammaDot Omega s(theta) - l gammaDot^2) gs",
-            mW * (2 * d * gd * Om * st - l * gd ** 2) * gs, vanish=("d", "l"))
-        add("25", T, "k_r: -m_W d gammaDot^2 c(theta) gt", -mW * d * gd ** 2 * ct * gt, vanish=("d",))
-        add("25", T, "k_r: -m_W d Omega^2 w2", -mW * d * Om ** 2 * w2, vanish=("d",))
-        # eq. 27: u_w gammaDDot, v_w OmegaDot, k_w (eqs. 45-47)
-        add("27", R, "u_w: [I_G] gg gammaDDot", I_G @ gg * gdd,
-            becomes="eq. 15: part of I_Vg gg gammaDDot (IG3; along gg when IG13 = IG23 = 0)")
-        add("27", R, "u_w: m_G [r_GcB~][gg~] r_GcG gammaDDot", mG * tilde(r_GcB) @ ggt @ r_GcG * gdd,
+
+def _adder(eqs: "Equations", H, i: int):
+    """``add(eq, group, name, expr, **kw)``: a term of device ``i``, hook key ``"<eq>:<name>[<i>]"``."""
+    def add(eq, grp, name, expr, **kw):
+        eqs.add(eq, grp, name, i, H(f"{eq}:{name}[{i}]", expr), **kw)
+
+    return add
+
+
+def _device_hub_terms(add, v: SimpleNamespace) -> None:
+    """Device terms of eqs. 25 (times m_sc) and 27: u_r, v_r, k_r (eqs. 40-42), u_w, v_w, k_w
+    (eqs. 45-47)."""
+    gdd, odd, r_GcB_p, gs, gt, w2, I_G_p = v.gdd, v.odd, v.r_GcB_p, v.gs, v.gt, v.w2, v.I_G_p
+    r_GcG_p, I_W, I_W_p, om_WB, r_WcB_p, kbr = v.r_GcG_p, v.I_W, v.I_W_p, v.om_WB, v.r_WcB_p, v.kbr
+    r_GcG, w3, ggt, mW, ct, I_G, gg, gd, wt = v.r_GcG, v.w3, v.ggt, v.mW, v.ct, v.I_G, v.gg, v.gd, v.wt
+    mG, l, d, Om, r_GcB, r_WcB, st = v.mG, v.l, v.d, v.Om, v.r_GcB, v.r_WcB, v.st
+    # eq. 25 (times m_sc): u_r gammaDDot, v_r OmegaDot, k_r (eqs. 40-42)
+    add("25", T, "u_r: m_G [gg~] r_GcG gammaDDot", mG * ggt @ r_GcG * gdd, vanish=("rGcG",))
+    add("25", T, "u_r: -m_W d c(theta) gs gammaDDot", -mW * d * ct * gs * gdd, vanish=("d",))
+    add("25", T, "u_r: m_W l gt gammaDDot", mW * l * gt * gdd, vanish=("l",))
+    add("25", T, "v_r: m_W d w3 OmegaDot", mW * d * w3 * odd, vanish=("d",))
+    add("25", T, "k_r: m_G gammaDot [gg~] r'_GcB", mG * gd * ggt @ r_GcB_p, vanish=("rGcG",))
+    add("25", T, "k_r: m_W (2 d gammaDot Omega s(theta) - l gammaDot^2) gs",
+        mW * (2 * d * gd * Om * st - l * gd ** 2) * gs, vanish=("d", "l"))
+    add("25", T, "k_r: -m_W d gammaDot^2 c(theta) gt", -mW * d * gd ** 2 * ct * gt, vanish=("d",))
+    add("25", T, "k_r: -m_W d Omega^2 w2", -mW * d * Om ** 2 * w2, vanish=("d",))
+    # eq. 27: u_w gammaDDot, v_w OmegaDot, k_w (eqs. 45-47)
+    add("27", R, "u_w: [I_G] gg gammaDDot", I_G @ gg * gdd,
+        becomes="eq. 15: part of I_Vg gg gammaDDot (IG3; along gg when IG13 = IG23 = 0)")
+    add("27", R, "u_w: m_G [r_GcB~][gg~] r_GcG gammaDDot", mG * tilde(r_GcB) @ ggt @ r_GcG * gdd,
+        vanish=("rGcG",))
+    add("27", R, "u_w: [I_W] gg gammaDDot", I_W @ gg * gdd,
+        becomes="eq. 15: part of I_Vg gg gammaDDot (IW3; along gg when J13 = 0, IW2 = IW3)")
+    add("27", R, "u_w: m_W [r_WcB~](l gt - d c(theta) gs) gammaDDot",
+        mW * tilde(r_WcB) @ (l * gt - d * ct * gs) * gdd, vanish=("l", "d"))
+    add("27", R, "v_w: [I_W] gs OmegaDot", I_W @ gs * odd,
+        becomes="eq. 15: I_Ws gs OmegaDot (gs a principal axis when J13 = 0)")
+    add("27", R, "v_w: m_W d [r_WcB~] w3 OmegaDot", mW * d * tilde(r_WcB) @ w3 * odd, vanish=("d",))
+    add("27", R, "k_w: [I_G]' gammaDot gg", I_G_p @ (gd * gg), vanish=("IG13", "IG23"))
+    add("27", R, "k_w: [w~][I_G] gammaDot gg", wt @ I_G @ (gd * gg), becomes="eq. 15: same")
+    add("27", R, "k_w: m_G [w~][r_GcB~] r'_GcB", mG * wt @ tilde(r_GcB) @ r_GcB_p, vanish=("rGcG",))
+    add("27", R, "k_w: m_G gammaDot [r_GcB~][gg~] r'_GcG", mG * gd * tilde(r_GcB) @ ggt @ r_GcG_p,
+        vanish=("rGcG",))
+    add("27", R, "k_w: [I_W] Omega gammaDot gt", I_W @ (Om * gd * gt),
+        becomes="eq. 15: I_Wt Omega gammaDot gt (needs J13 = 0, IW2 = IW3)")
+    add("27", R, "k_w: [I_W]' omega_W/B", I_W_p @ om_WB,
+        becomes="eq. 15: Omega gammaDot (I_Ws - I_Wt) gt (needs J13 = 0, IW2 = IW3)")
+    add("27", R, "k_w: [w~][I_W] omega_W/B", wt @ I_W @ om_WB, becomes="eq. 15: same")
+    add("27", R, "k_w: m_W [w~][r_WcB~] r'_WcB", mW * wt @ tilde(r_WcB) @ r_WcB_p, vanish=("l", "d"))
+    add("27", R, "k_w: m_W [r_WcB~] (k_r bracket)", mW * tilde(r_WcB) @ kbr, vanish=("l", "d"))
+
+
+def _gimbal_terms(add, v: SimpleNamespace, u_g, g_B) -> None:
+    """Eq. 29 (gimbal torque), LHS - RHS; ``g_B`` the gravity at C (None without gravity)."""
+    gg, rDD, wD, gdd, odd, kbr, om_GN, om_WN = v.gg, v.rDD, v.wD, v.gdd, v.odd, v.kbr, v.om_GN, v.om_WN
+    I_V, r_GcG, gs, r_GcG_p, P, I_G_p, I_G, I_W = v.I_V, v.r_GcG, v.gs, v.r_GcG_p, v.P, v.I_G_p, v.I_G, v.I_W
+    gt, I_W_p, mV, ggt, d, w3, wt, Om, gd, mG = v.gt, v.I_W_p, v.mV, v.ggt, v.d, v.w3, v.wt, v.Om, v.gd, v.mG
+    mW, r_VcG, l, Q, r_GcVc, r_GcVc_p, r_WcVc = v.mW, v.r_VcG, v.l, v.Q, v.r_GcVc, v.r_GcVc_p, v.r_WcVc
+    r_WcVc_p, r_VcB_p, r_VcB, ct = v.r_WcVc_p, v.r_VcB_p, v.r_VcB, v.ct
+    # eq. 29 (gimbal torque), LHS - RHS
+    ggT = gg.T
+    add("29", G, "gg^T m_V [r_VcG~] rDDot", ggT @ (mV * tilde(r_VcG)) @ rDD, vanish=MASS_AT_G)
+    add("29", G, "gg^T [I_V,Vc] omegaDot", ggT @ I_V @ wD,
+        becomes="eq. 16: I_Vg gg^T omegaDot (gg principal: IG13 = IG23 = 0, J13 = 0, IW2 = IW3)")
+    add("29", G, "gg^T m_V [r_VcG~][r_VcB~]^T omegaDot", ggT @ (mV * tilde(r_VcG) @ tilde(r_VcB).T) @ wD,
+        vanish=MASS_AT_G)
+    add("29", G, "gg^T [I_G] gg gammaDDot", ggT @ I_G @ gg * gdd, becomes="eq. 16: IG3 gammaDDot")
+    add("29", G, "gg^T [I_W] gg gammaDDot", ggT @ I_W @ gg * gdd,
+        becomes="eq. 16: IW3 gammaDDot (IW2 s^2 + IW3 c^2: needs IW2 = IW3)")
+    add("29", G, "gg^T [P](l gt - d c(theta) gs) gammaDDot", ggT @ P @ (l * gt - d * ct * gs) * gdd,
+        vanish=("l", "d"))
+    add("29", G, "gg^T [Q][gg~] r_GcG gammaDDot", ggT @ Q @ ggt @ r_GcG * gdd, vanish=("rGcG",))
+    add("29", G, "gg^T [I_W] gs OmegaDot", ggT @ I_W @ gs * odd, vanish=("J13",))
+    add("29", G, "gg^T [P] d w3 OmegaDot", ggT @ P @ (d * w3) * odd, vanish=("d",))
+    add("29", G, "gg^T gammaDot [Q][gg~] r'_GcG", ggT @ (gd * Q @ ggt @ r_GcG_p), vanish=("rGcG",))
+    add("29", G, "gg^T [P] (k_r bracket)", ggT @ P @ kbr, vanish=("l", "d"))
+    add("29", G, "gg^T [I_G]' omega_G/N", ggT @ I_G_p @ om_GN,
+        becomes="eq. 16: part of -(I_Vs - I_Vt) w_s w_t")
+    add("29", G, "gg^T [w~][I_G] omega_G/N", ggT @ wt @ I_G @ om_GN,
+        becomes="eq. 16: part of -(I_Vs - I_Vt) w_s w_t")
+    add("29", G, "gg^T [I_W] Omega gammaDot gt", ggT @ I_W @ (Om * gd * gt), vanish=("J13", "IW2=IW3"))
+    add("29", G, "gg^T [I_W]' omega_W/N", ggT @ I_W_p @ om_WN,
+        becomes="eq. 16: part of -(I_Vs - I_Vt) w_s w_t - I_Ws Omega w_t")
+    add("29", G, "gg^T [w~][I_W] omega_W/N", ggT @ wt @ I_W @ om_WN,
+        becomes="eq. 16: part of -(I_Vs - I_Vt) w_s w_t - I_Ws Omega w_t")
+    add("29", G, "gg^T m_G [r_GcVc~](2[w~] r'_GcVc + [w~]^2 r_GcVc)",
+        ggT @ (mG * tilde(r_GcVc) @ (2 * wt @ r_GcVc_p + wt @ wt @ r_GcVc)), vanish=MASS_AT_G)
+    add("29", G, "gg^T m_W [r_WcVc~](2[w~] r'_WcVc + [w~]^2 r_WcVc)",
+        ggT @ (mW * tilde(r_WcVc) @ (2 * wt @ r_WcVc_p + wt @ wt @ r_WcVc)), vanish=MASS_AT_G)
+    add("29", G, "gg^T m_V [r_VcG~](2[w~] r'_VcB + [w~]^2 r_VcB)",
+        ggT @ (mV * tilde(r_VcG) @ (2 * wt @ r_VcB_p + wt @ wt @ r_VcB)), vanish=MASS_AT_G)
+    add("29", G, "-u_g", -u_g, becomes="eq. 16: same")
+    if g_B is not None:
+        add("29", G, "-gg^T m_G [r_GcG~] g (reference gravity)", -ggT @ (mG * cs.cross(r_GcG, g_B)),
             vanish=("rGcG",))
-        add("27", R, "u_w: [I_W] gg gammaDDot", I_W @ gg * gdd,
-            becomes="eq. 15: part of I_Vg gg gammaDDot (IW3; along gg when J13 = 0, IW2 = IW3)")
-        add("27", R, "u_w: m_W [r_WcB~](l gt - d c(theta) gs) gammaDDot",
-            mW * tilde(r_WcB) @ (l * gt - d * ct * gs) * gdd, vanish=("l", "d"))
-        add("27", R, "v_w: [I_W] gs OmegaDot", I_W @ gs * odd,
-            becomes="eq. 15: I_Ws gs OmegaDot (gs a principal axis when J13 = 0)")
-        add("27", R, "v_w: m_W d [r_WcB~] w3 OmegaDot", mW * d * tilde(r_WcB) @ w3 * odd, vanish=("d",))
-        add("27", R, "k_w: [I_G]' gammaDot gg", I_G_p @ (gd * gg), vanish=("IG13", "IG23"))
-        add("27", R, "k_w: [w~][I_G] gammaDot gg", wt @ I_G @ (gd * gg), becomes="eq. 15: same")
-        add("27", R, "k_w: m_G [w~][r_GcB~] r'_GcB", mG * wt @ tilde(r_GcB) @ r_GcB_p, vanish=("rGcG",))
-        add("27", R, "k_w: m_G gammaDot [r_GcB~][gg~] r'_GcG", mG * gd * tilde(r_GcB) @ ggt @ r_GcG_p,
-            vanish=("rGcG",))
-        add("27", R, "k_w: [I_W] Omega gammaDot gt", I_W @ (Om * gd * gt),
-            becomes="eq. 15: I_Wt Omega gammaDot gt (needs J13 = 0, IW2 = IW3)")
-        add("27", R, "k_w: [I_W]' omega_W/B", I_W_p @ om_WB,
-            becomes="eq. 15: Omega gammaDot (I_Ws - I_Wt) gt (needs J13 = 0, IW2 = IW3)")
-        add("27", R, "k_w: [w~][I_W] omega_W/B", wt @ I_W @ om_WB, becomes="eq. 15: same")
-        add("27", R, "k_w: m_W [w~][r_WcB~] r'_WcB", mW * wt @ tilde(r_WcB) @ r_WcB_p, vanish=("l", "d"))
-        add("27", R, "k_w: m_W [r_WcB~] (k_r bracket)", mW * tilde(r_WcB) @ kbr, vanish=("l", "d"))
-        # eq. 29 (gimbal torque), LHS - RHS
-        ggT = gg.T
-        add("29", G, "gg^T m_V [r_VcG~] rDDot", ggT @ (mV * tilde(r_VcG)) @ rDD, vanish=mass_at_G)
-        add("29", G, "gg^T [I_V,Vc] omegaDot", ggT @ I_V @ wD,
-            becomes="eq. 16: I_Vg gg^T omegaDot (gg principal: IG13 = IG23 = 0, J13 = 0, IW2 = IW3)")
-        add("29", G, "gg^T m_V [r_VcG~][r_VcB~]^T omegaDot", ggT @ (mV * tilde(r_VcG) @ tilde(r_VcB).T) @ wD,
-            vanish=mass_at_G)
-        add("29", G, "gg^T [I_G] gg gammaDDot", ggT @ I_G @ gg * gdd, becomes="eq. 16: IG3 gammaDDot")
-        add("29", G, "gg^T [I_W] gg gammaDDot", ggT @ I_W @ gg * gdd,
-            becomes="eq. 16: IW3 gammaDDot (IW2 s^2 + IW3 c^2: needs IW2 = IW3)")
-        add("29", G, "gg^T [P](l gt - d c(theta) gs) gammaDDot", ggT @ P @ (l * gt - d * ct * gs) * gdd,
-            vanish=("l", "d"))
-        add("29", G, "gg^T [Q][gg~] r_GcG gammaDDot", ggT @ Q @ ggt @ r_GcG * gdd, vanish=("rGcG",))
-        add("29", G, "gg^T [I_W] gs OmegaDot", ggT @ I_W @ gs * odd, vanish=("J13",))
-        add("29", G, "gg^T [P] d w3 OmegaDot", ggT @ P @ (d * w3) * odd, vanish=("d",))
-        add("29", G, "gg^T gammaDot [Q][gg~] r'_GcG", ggT @ (gd * Q @ ggt @ r_GcG_p), vanish=("rGcG",))
-        add("29", G, "gg^T [P] (k_r bracket)", ggT @ P @ kbr, vanish=("l", "d"))
-        add("29", G, "gg^T [I_G]' omega_G/N", ggT @ I_G_p @ om_GN,
-            becomes="eq. 16: part of -(I_Vs - I_Vt) w_s w_t")
-        add("29", G, "gg^T [w~][I_G] omega_G/N", ggT @ wt @ I_G @ om_GN,
-            becomes="eq. 16: part of -(I_Vs - I_Vt) w_s w_t")
-        add("29", G, "gg^T [I_W] Omega gammaDot gt", ggT @ I_W @ (Om * gd * gt), vanish=("J13", "IW2=IW3"))
-        add("29", G, "gg^T [I_W]' omega_W/N", ggT @ I_W_p @ om_WN,
-            becomes="eq. 16: part of -(I_Vs - I_Vt) w_s w_t - I_Ws Omega w_t")
-        add("29", G, "gg^T [w~][I_W] omega_W/N", ggT @ wt @ I_W @ om_WN,
-            becomes="eq. 16: part of -(I_Vs - I_Vt) w_s w_t - I_Ws Omega w_t")
-        add("29", G, "gg^T m_G [r_GcVc~](2[w~] r'_GcVc + [w~]^2 r_GcVc)",
-            ggT @ (mG * tilde(r_GcVc) @ (2 * wt @ r_GcVc_p + wt @ wt @ r_GcVc)), vanish=mass_at_G)
-        add("29", G, "gg^T m_W [r_WcVc~](2[w~] r'_WcVc + [w~]^2 r_WcVc)",
-            ggT @ (mW * tilde(r_WcVc) @ (2 * wt @ r_WcVc_p + wt @ wt @ r_WcVc)), vanish=mass_at_G)
-        add("29", G, "gg^T m_V [r_VcG~](2[w~] r'_VcB + [w~]^2 r_VcB)",
-            ggT @ (mV * tilde(r_VcG) @ (2 * wt @ r_VcB_p + wt @ wt @ r_VcB)), vanish=mass_at_G)
-        add("29", G, "-u_g", -u[i], becomes="eq. 16: same")
-        if shape.gravity:
-            add("29", G, "-gg^T m_G [r_GcG~] g (reference gravity)", -ggT @ (mG * cs.cross(r_GcG, g_B)),
-                vanish=("rGcG",))
-        # eq. 37 (wheel torque), LHS - RHS
-        gsT = gs.T
-        add("37", W, "m_W d w3^T rDDot", mW * d * w3.T @ rDD, vanish=("d",))
-        add("37", W, "gs^T [I_W] omegaDot", gsT @ I_W @ wD, becomes="eq. 17: I_Ws gs^T omegaDot (J13 = 0)")
-        add("37", W, "m_W d gs^T [w2~][r_WcB~]^T omegaDot", mW * d * gsT @ tilde(w2) @ tilde(r_WcB).T @ wD,
+
+
+def _wheel_terms(add, v: SimpleNamespace, u_s, g_B) -> None:
+    """Eq. 37 (wheel torque), LHS - RHS; ``g_B`` the gravity at C (None without gravity)."""
+    gs, rDD, wD, gdd, J11, odd, om_WN, gd, st = v.gs, v.rDD, v.wD, v.gdd, v.J11, v.odd, v.om_WN, v.gd, v.st
+    I_W, mW, I_W_p, Om, ct, d, w3, J12, J13 = v.I_W, v.mW, v.I_W_p, v.Om, v.ct, v.d, v.w3, v.J12, v.J13
+    l, wt, w2, w, r_WcB, r_WcB_p = v.l, v.wt, v.w2, v.w, v.r_WcB, v.r_WcB_p
+    # eq. 37 (wheel torque), LHS - RHS
+    gsT = gs.T
+    add("37", W, "m_W d w3^T rDDot", mW * d * w3.T @ rDD, vanish=("d",))
+    add("37", W, "gs^T [I_W] omegaDot", gsT @ I_W @ wD, becomes="eq. 17: I_Ws gs^T omegaDot (J13 = 0)")
+    add("37", W, "m_W d gs^T [w2~][r_WcB~]^T omegaDot", mW * d * gsT @ tilde(w2) @ tilde(r_WcB).T @ wD,
+        vanish=("d",))
+    add("37", W, "(J12 s(theta) + J13 c(theta)) gammaDDot", (J12 * st + J13 * ct) * gdd, vanish=("J13",))
+    add("37", W, "-m_W d l s(theta) gammaDDot", -mW * d * l * st * gdd, vanish=("d",))
+    add("37", W, "J11 OmegaDot", J11 * odd, becomes="eq. 17: I_Ws OmegaDot")
+    add("37", W, "m_W d^2 OmegaDot", mW * d ** 2 * odd, vanish=("d",))
+    add("37", W, "gs^T [I_W]' omega_W/N", gsT @ I_W_p @ om_WN,
+        becomes="eq. 17: part of I_Ws w_t gammaDot (needs IW2 = IW3)")
+    add("37", W, "gs^T [w~][I_W] omega_W/N", gsT @ wt @ I_W @ om_WN,
+        becomes="eq. 17: part of I_Ws w_t gammaDot (needs IW2 = IW3)")
+    add("37", W, "gs^T m_W d [w2~](2 [r'_WcB~]^T w + [w~]^2 r_WcB)",
+        mW * d * gsT @ tilde(w2) @ (2 * tilde(r_WcB_p).T @ w + wt @ wt @ r_WcB), vanish=("d",))
+    add("37", W, "-(J13 s(theta) - J12 c(theta)) Omega gammaDot", -(J13 * st - J12 * ct) * Om * gd,
+        vanish=("J13",))
+    add("37", W, "m_W d^2 gammaDot^2 c(theta) s(theta)", mW * d ** 2 * gd ** 2 * ct * st, vanish=("d",))
+    add("37", W, "-u_s", -u_s, becomes="eq. 17: same")
+    if g_B is not None:
+        add("37", W, "-gs^T m_W [(d w2)~] g (reference gravity)", -gsT @ (mW * cs.cross(d * w2, g_B)),
             vanish=("d",))
-        add("37", W, "(J12 s(theta) + J13 c(theta)) gammaDDot", (J12 * st + J13 * ct) * gdd, vanish=("J13",))
-        add("37", W, "-m_W d l s(theta) gammaDDot", -mW * d * l * st * gdd, vanish=("d",))
-        add("37", W, "J11 OmegaDot", J11 * odd, becomes="eq. 17: I_Ws OmegaDot")
-        add("37", W, "m_W d^2 OmegaDot", mW * d ** 2 * odd, vanish=("d",))
-        add("37", W, "gs^T [I_W]' omega_W/N", gsT @ I_W_p @ om_WN,
-            becomes="eq. 17: part of I_Ws w_t gammaDot (needs IW2 = IW3)")
-        add("37", W, "gs^T [w~][I_W] omega_W/N", gsT @ wt @ I_W @ om_WN,
-            becomes="eq. 17: part of I_Ws w_t gammaDot (needs IW2 = IW3)")
-        add("37", W, "gs^T m_W d [w2~](2 [r'_WcB~]^T w + [w~]^2 r_WcB)",
-            mW * d * gsT @ tilde(w2) @ (2 * tilde(r_WcB_p).T @ w + wt @ wt @ r_WcB), vanish=("d",))
-        add("37", W, "-(J13 s(theta) - J12 c(theta)) Omega gammaDot", -(J13 * st - J12 * ct) * Om * gd,
-            vanish=("J13",))
-        add("37", W, "m_W d^2 gammaDot^2 c(theta) s(theta)", mW * d ** 2 * gd ** 2 * ct * st, vanish=("d",))
-        add("37", W, "-u_s", -u[n + i], becomes="eq. 17: same")
-        if shape.gravity:
-            add("37", W, "-gs^T m_W [(d w2)~] g (reference gravity)", -gsT @ (mW * cs.cross(d * w2, g_B)),
-                vanish=("d",))
-    return eqs
 
 
 def balanced(shape: Shape, x, u, a, p, mutate=None, rotation_form: str = "15") -> Equations:
@@ -341,7 +401,6 @@ def balanced(shape: Shape, x, u, a, p, mutate=None, rotation_form: str = "15") -
     F, L_B, _ = _gravity(pv, shape, s["r"], s["sigma"], m, c)
     eqs = Equations(shape)
     H = lambda key, e: _hook(mutate, key, e)  # noqa: E731
-    T, R, G, W = "translation", "rotation", "gimbal", "wheel"
     rDD, wD = s["rDDot"], s["wDot"]
     ct_ = tilde(c)
     eqs.add("14", T, "m_sc rDDot", None, H("14:m_sc rDDot", m * rDD))
