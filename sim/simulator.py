@@ -20,6 +20,7 @@ collects the blocks into a :class:`SimResult`. A step whose result is not finite
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import sys
 import time
@@ -139,17 +140,19 @@ class _CLoop:
                                                                  dbl, dbl]
         fn.restype = ctypes.c_long
         self._fn, self._lib = fn, lib
-        self._p = np.ascontiguousarray(model.p, dtype=float) if vector else None
+        self._vector = vector
         self._energy = model["energy"]
 
     @staticmethod
     def _ptr(a: np.ndarray):
         return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
-    def run(self, x: np.ndarray, u: np.ndarray, dt: float, n_samples: int, log_every: int,
+    def run(self, model: Model, x: np.ndarray, u: np.ndarray, dt: float, n_samples: int, log_every: int,
             X: np.ndarray, E: np.ndarray) -> int:
-        """Steps taken (n_samples * log_every unless a step was not finite); x updated in place."""
-        p = [self._ptr(self._p)] if self._p is not None else []
+        """Steps taken (n_samples * log_every unless a step was not finite); x updated in place. The
+        parameter vector is ``model``'s at this call (a sweep sets each case's on the same simulator)."""
+        p_vec = np.ascontiguousarray(model.p, dtype=float) if self._vector else None
+        p = [self._ptr(p_vec)] if p_vec is not None else []
         done = self._fn(self._ptr(x), self._ptr(u), *p, float(dt), n_samples, log_every, self._ptr(X),
                         self._ptr(E))
         if done < 0:
@@ -237,7 +240,7 @@ class Simulator:
                 for k in range(0, n_samples, self.samples_per_call)]
         if rest:
             plan.append((1, rest))
-        run = self._loop.run if self._loop is not None else self._casadi_run
+        run = functools.partial(self._loop.run, self.model) if self._loop is not None else self._casadi_run
         done = 0
         for n, every in plan:
             X = np.empty((n, lay.nx))
