@@ -177,115 +177,166 @@ class Transcription:
         return self._solvers[key]
 
 
+THREADS_MAX = 8
+"""Default cap on the threads that evaluate the intervals (``threads=None``): the mapped interval
+Functions of a slew of 100 or so intervals have too little work per call for more threads to pay."""
+
+
 def build_transcription(model: Model, problem: SlewProblem, backend: Backend, opt: str = "-O2",
                         cache_dir=None, threads: int | None = None, notice=None,
                         native: bool = True) -> Transcription:
     """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs)."""
     t0 = time.perf_counter()
-    lay = model.layout
     free = problem.free_duration
-    nxl = lay.nx  # the model's states; nx: per node in the NLP (and the duration when free)
-    nx, nu = nxl + int(free), lay.nu
-    nz = nx + nu
-    N, M = problem.intervals, problem.steps_per_interval
-    n = lay.n
+    M = problem.steps_per_interval
     name = f"slew_{_digest(model.hash, str(M))}" + ("t" if free else "")
     fns = interval_functions(model, M, name, free)
+    nodes = _node_functions(problem, model.layout.nx + int(free))
+    t_build = time.perf_counter() - t0
+    compiled = _Compiled()
+    if backend is Backend.COMPILED:
+        fns, nodes = compiled.load(name, fns, nodes, cache_dir, opt, native, notice)
+    t1 = time.perf_counter()
+    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or min(os.cpu_count() or 1, THREADS_MAX))
+    problem_nlp, jac_g, hess_lag = nlp.functions()
+    t2 = time.perf_counter()
+    return Transcription(model, problem.intervals, M, backend, fns, nodes, problem_nlp, jac_g, hess_lag,
+                         t_build + (t2 - t1), compiled.seconds, compiled.compiles, tuple(compiled.libraries), free)
+
+
+def _node_functions(problem: SlewProblem, nx: int) -> NodeFunctions | None:
+    """The problem's node constraints as Functions of a node's x (None without constraints)."""
     xs = cs.SX.sym("x", nx)
     exprs = [c.expression(xs, problem.spacecraft) for c in problem.constraints]
-    nodes = None
-    if exprs:
-        cname = f"slewc_{_digest(*(cs.Function('c', [xs], [e]).serialize() for e in exprs))}"
-        nodes = node_functions(exprs, xs, cname)
-    compile_s = 0.0
-    compiles = 0
-    libraries = []
-    t_build = time.perf_counter() - t0
-    if backend is Backend.COMPILED:
-        lib = compile_functions(fns.all(), name, cache_dir, opt, native, notice=notice)
-        compile_s += lib.seconds
-        compiles += int(not lib.reused)
-        libraries.append(lib.directory)
-        f = lib.functions
+    if not exprs:
+        return None
+    cname = f"slewc_{_digest(*(cs.Function('c', [xs], [e]).serialize() for e in exprs))}"
+    return node_functions(exprs, xs, cname)
+
+
+@dataclass
+class _Compiled:
+    """The interval (and node) Functions compiled through :func:`vscmg.codegen.compile_functions`."""
+
+    seconds: float = 0.0
+    compiles: int = 0
+    libraries: list = field(default_factory=list)
+
+    def _compile(self, functions: list, name: str, cache_dir, opt, native, notice) -> dict[str, cs.Function]:
+        lib = compile_functions(functions, name, cache_dir, opt, native, notice=notice)
+        self.seconds += lib.seconds
+        self.compiles += int(not lib.reused)
+        self.libraries.append(lib.directory)
+        return lib.functions
+
+    def load(self, name: str, fns: IntervalFunctions, nodes: NodeFunctions | None, cache_dir, opt, native, notice):
+        f = self._compile(fns.all(), name, cache_dir, opt, native, notice)
         fns = IntervalFunctions(f[fns.F.name()], f[fns.JF.name()], f[fns.HF.name()], fns.ode, fns.shared)
         if nodes is not None:
-            lib = compile_functions(nodes.all(), nodes.C.name(), cache_dir, opt, native, notice=notice)
-            compile_s += lib.seconds
-            compiles += int(not lib.reused)
-            libraries.append(lib.directory)
-            f = lib.functions
+            f = self._compile(nodes.all(), nodes.C.name(), cache_dir, opt, native, notice)
             nodes = NodeFunctions(f[nodes.C.name()], f[nodes.JC.name()], f[nodes.HC.name()], nodes.size)
-    t1 = time.perf_counter()
-    threads = threads or min(os.cpu_count() or 1, 8)
+        return fns, nodes
 
-    def mapped(fn: cs.Function, count: int) -> cs.Function:
-        return fn.map(count, "thread", threads) if threads > 1 else fn.map(count)
 
-    w = cs.MX.sym("w", nz * N + nx)
-    shared = fns.shared
-    np_sc = n_params(model.shape) if shared else 0
-    # [h, wheel_torque_weight (, time_weight when free) (, the spacecraft's parameter vector)]; free: h = 1/N
-    p = cs.MX.sym("p", 2 + int(free) + np_sc)
-    h, weight = p[0], p[1]
-    psc = [p[2 + int(free):]] if shared else []
-    Z = cs.reshape(w[: nz * N], nz, N)
-    Xk, Uk = Z[:nx, :], Z[nx:, :]
-    XN = w[nz * N:]
-    Xnext = cs.horzcat(Xk[:, 1:], XN)
-    if free:  # sum_k (T_k h) q(u_k) + time_weight T, T_k the duration at node k (all equal at the optimum)
-        q = cs.sum1(Uk[:n, :] ** 2) + weight * cs.sum1(Uk[n:, :] ** 2)
-        f = h * cs.dot(Xk[nxl, :], q) + p[2] * Xk[nxl, 0]
-    else:
-        f = h * (cs.sumsqr(Uk[:n, :]) + weight * cs.sumsqr(Uk[n:, :]))
+class _NLP:
+    """The NLP {x, p, f, g} over w = [x_0, u_0, ..., x_N] and its ready-made derivatives: the Jacobian
+    of the gaps and node constraints (jac_g) and the Lagrangian's Hessian (hess_lag), block-diagonal
+    from one mapped call of each interval Function. With a free duration each node's x carries the
+    duration T after the model's states."""
 
-    # constraints: gaps, then the node constraints at x_1..x_N
-    x_next, jac = mapped(fns.JF, N)(Xk, Uk, h, *psc)
-    g_parts = [cs.vec(mapped(fns.F, N)(Xk, Uk, h, *psc) - Xnext)]
-    J_gap = cs.horzcat(cs.diagcat(*cs.horzsplit(jac, nz)), cs.MX(nx * N, nx))
-    rows = [k * nx + i for k in range(N) for i in range(nx)]
-    cols = [(k + 1) * nz + i for k in range(N) for i in range(nx)]
-    J_gap = J_gap + cs.DM(cs.Sparsity.triplet(nx * N, nz * N + nx, rows, cols), -1.0)
-    J_parts = [J_gap]
-    lam_f = cs.MX.sym("lam_f")
-    lam_g = cs.MX.sym("lam_g", nx * N + (nodes.size * N if nodes else 0))
-    L_gap = cs.reshape(lam_g[: nx * N], nx, N)
-    H_blocks = cs.horzsplit(mapped(fns.HF, N)(Xk, Uk, h, L_gap, *psc), nz)
-    D = np.zeros(nz)
-    D[nx:nx + n] = 2.0
-    Dw = np.zeros(nz)
-    Dw[nx + n:] = 2.0
-    obj_hess = cs.diag(cs.DM(D)) + weight * cs.diag(cs.DM(Dw))
-    if free:  # d2/du2 = T h 2 D, d2/dT du = h 2 D u: one small SX Function, mapped
-        zs, hs, ws, ls = cs.SX.sym("z", nz), cs.SX.sym("h"), cs.SX.sym("w"), cs.SX.sym("lam_f")
-        qs = cs.sumsqr(zs[nx:nx + n]) + ws * cs.sumsqr(zs[nx + n:])
-        cost_hess = cs.Function("cost_hess", [zs, hs, ws, ls], [cs.triu(cs.hessian(ls * hs * zs[nxl] * qs, zs)[0])])
-        CH = cs.horzsplit(cost_hess.map(N)(Z, h, weight, lam_f), nz)
-        H_blocks = [b + c for b, c in zip(H_blocks, CH)]
-    else:
-        H_blocks = [b + lam_f * h * obj_hess for b in H_blocks]
-    H_final = cs.MX(nx, nx)
-    if nodes is not None:
+    def __init__(self, model: Model, N: int, fns: IntervalFunctions, nodes: NodeFunctions | None, free: bool,
+                 threads: int):
+        lay = model.layout
+        self.fns, self.nodes, self.free, self.threads, self.N, self.n = fns, nodes, free, threads, N, lay.n
+        self.nxl = lay.nx  # the model's states; nx: per node in the NLP (and the duration when free)
+        self.nx, self.nu = self.nxl + int(free), lay.nu
+        self.nz = nz = self.nx + self.nu
+        self.w = w = cs.MX.sym("w", nz * N + self.nx)
+        np_sc = n_params(model.shape) if fns.shared else 0
+        # [h, wheel_torque_weight (, time_weight when free) (, the spacecraft's parameter vector)]; free: h = 1/N
+        self.p = p = cs.MX.sym("p", 2 + int(free) + np_sc)
+        self.h, self.weight = p[0], p[1]
+        self.psc = [p[2 + int(free):]] if fns.shared else []
+        self.Z = cs.reshape(w[: nz * N], nz, N)
+        self.Xk, self.Uk = self.Z[:self.nx, :], self.Z[self.nx:, :]
+        self.XN = w[nz * N:]
+        self.lam_f = cs.MX.sym("lam_f")
+        self.lam_g = cs.MX.sym("lam_g", self.nx * N + (nodes.size * N if nodes else 0))
+
+    def mapped(self, fn: cs.Function, count: int) -> cs.Function:
+        return fn.map(count, "thread", self.threads) if self.threads > 1 else fn.map(count)
+
+    def objective(self) -> cs.MX:
+        n, h, weight, Uk = self.n, self.h, self.weight, self.Uk
+        if self.free:  # sum_k (T_k h) q(u_k) + time_weight T, T_k the duration at node k (all equal at the optimum)
+            q = cs.sum1(Uk[:n, :] ** 2) + weight * cs.sum1(Uk[n:, :] ** 2)
+            return h * cs.dot(self.Xk[self.nxl, :], q) + self.p[2] * self.Xk[self.nxl, 0]
+        return h * (cs.sumsqr(Uk[:n, :]) + weight * cs.sumsqr(Uk[n:, :]))
+
+    def gaps(self) -> tuple[cs.MX, cs.MX]:
+        """The shooting gaps F(x_k, u_k) - x_{k+1} and their Jacobian."""
+        nx, nz, N, fns = self.nx, self.nz, self.N, self.fns
+        Xnext = cs.horzcat(self.Xk[:, 1:], self.XN)
+        x_next, jac = self.mapped(fns.JF, N)(self.Xk, self.Uk, self.h, *self.psc)
+        g = cs.vec(self.mapped(fns.F, N)(self.Xk, self.Uk, self.h, *self.psc) - Xnext)
+        J = cs.horzcat(cs.diagcat(*cs.horzsplit(jac, nz)), cs.MX(nx * N, nx))
+        rows = [k * nx + i for k in range(N) for i in range(nx)]
+        cols = [(k + 1) * nz + i for k in range(N) for i in range(nx)]
+        return g, J + cs.DM(cs.Sparsity.triplet(nx * N, nz * N + nx, rows, cols), -1.0)
+
+    def hessian_blocks(self) -> list[cs.MX]:
+        """Per interval, the Lagrangian's Hessian block of the gaps and the objective."""
+        nx, nz, nxl, n, N = self.nx, self.nz, self.nxl, self.n, self.N
+        L_gap = cs.reshape(self.lam_g[: nx * N], nx, N)
+        H_blocks = cs.horzsplit(self.mapped(self.fns.HF, N)(self.Xk, self.Uk, self.h, L_gap, *self.psc), nz)
+        if self.free:  # d2/du2 = T h 2 D, d2/dT du = h 2 D u: one small SX Function, mapped
+            zs, hs, ws, ls = cs.SX.sym("z", nz), cs.SX.sym("h"), cs.SX.sym("w"), cs.SX.sym("lam_f")
+            qs = cs.sumsqr(zs[nx:nx + n]) + ws * cs.sumsqr(zs[nx + n:])
+            cost_hess = cs.Function("cost_hess", [zs, hs, ws, ls], [cs.triu(cs.hessian(ls * hs * zs[nxl] * qs, zs)[0])])
+            CH = cs.horzsplit(cost_hess.map(N)(self.Z, self.h, self.weight, self.lam_f), nz)
+            return [b + c for b, c in zip(H_blocks, CH)]
+        D = np.zeros(nz)
+        D[nx:nx + n] = 2.0
+        Dw = np.zeros(nz)
+        Dw[nx + n:] = 2.0
+        obj_hess = cs.diag(cs.DM(D)) + self.weight * cs.diag(cs.DM(Dw))
+        return [b + self.lam_f * self.h * obj_hess for b in H_blocks]
+
+    def node_parts(self, H_blocks: list) -> tuple[cs.MX, cs.MX, list, cs.MX]:
+        """The node constraints at x_1..x_N: their values, Jacobian rows, the Hessian blocks with their
+        share added, and the last node's block."""
+        nodes, nx, nxl, nz, nu, N = self.nodes, self.nx, self.nxl, self.nz, self.nu, self.N
         nc = nodes.size
-        Xnodes = cs.horzcat(Xk[:, 1:], XN)[:nxl, :]  # x_1 .. x_N (the model's states)
-        c_val, c_jac = mapped(nodes.JC, N)(Xnodes)
-        g_parts.append(cs.vec(mapped(nodes.C, N)(Xnodes)))
+        Xnodes = cs.horzcat(self.Xk[:, 1:], self.XN)[:nxl, :]  # x_1 .. x_N (the model's states)
+        c_val, c_jac = self.mapped(nodes.JC, N)(Xnodes)
+        g = cs.vec(self.mapped(nodes.C, N)(Xnodes))
         jb = cs.horzsplit(c_jac, nxl)
-        J_parts.append(cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nz - nxl)) for b in jb[:-1]],
-                                  cs.horzcat(jb[-1], cs.MX(nc, nx - nxl))))
-        L_c = cs.reshape(lam_g[nx * N:], nc, N)
-        hb = cs.horzsplit(mapped(nodes.HC, N)(Xnodes, L_c), nxl)
+        J = cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nz - nxl)) for b in jb[:-1]],
+                       cs.horzcat(jb[-1], cs.MX(nc, nx - nxl)))
+        L_c = cs.reshape(self.lam_g[nx * N:], nc, N)
+        hb = cs.horzsplit(self.mapped(nodes.HC, N)(Xnodes, L_c), nxl)
         H_blocks = [H_blocks[0]] + [H_blocks[k] + cs.diagcat(hb[k - 1], cs.MX(nz - nxl, nz - nxl)) for k in range(1, N)]
-        H_final = cs.diagcat(hb[-1], cs.MX(nx - nxl, nx - nxl))
-    g = cs.vertcat(*g_parts)
-    J = cs.vertcat(*J_parts)
-    H = cs.diagcat(*H_blocks, H_final)
-    nlp = {"x": w, "p": p, "f": f, "g": g}
-    jac_g = cs.Function("jac_g", [w, p], [g, J], ["x", "p"], ["g", "jac_g_x"])
-    hess_lag = cs.Function("hess_lag", [w, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
-                           ["triu_hess_gamma_x_x"])
-    t2 = time.perf_counter()
-    return Transcription(model, N, M, backend, fns, nodes, nlp, jac_g, hess_lag, t_build + (t2 - t1), compile_s,
-                         compiles, tuple(libraries), free)
+        return g, J, H_blocks, cs.diagcat(hb[-1], cs.MX(nx - nxl, nx - nxl))
+
+    def functions(self) -> tuple[dict, cs.Function, cs.Function]:
+        """(the nlp dict, jac_g, hess_lag)."""
+        w, p = self.w, self.p
+        f = self.objective()
+        g_gap, J_gap = self.gaps()  # constraints: gaps, then the node constraints at x_1..x_N
+        g_parts, J_parts = [g_gap], [J_gap]
+        H_blocks = self.hessian_blocks()
+        H_final = cs.MX(self.nx, self.nx)
+        if self.nodes is not None:
+            g_c, J_c, H_blocks, H_final = self.node_parts(H_blocks)
+            g_parts.append(g_c)
+            J_parts.append(J_c)
+        g = cs.vertcat(*g_parts)
+        J = cs.vertcat(*J_parts)
+        H = cs.diagcat(*H_blocks, H_final)
+        jac_g = cs.Function("jac_g", [w, p], [g, J], ["x", "p"], ["g", "jac_g_x"])
+        hess_lag = cs.Function("hess_lag", [w, p, self.lam_f, self.lam_g], [H], ["x", "p", "lam_f", "lam_g"],
+                               ["triu_hess_gamma_x_x"])
+        return {"x": w, "p": p, "f": f, "g": g}, jac_g, hess_lag
 
 
 def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED) -> tuple:
