@@ -30,3 +30,22 @@ def test_closed_loop_json_out_and_plot(tmp_path, capsys):
     d = np.load(npz)
     assert d["x"].shape[0] == 61 and d["fsw_u"].shape == (6001, 8) and d["u"].shape == (61, 8)
     assert d["fsw_t"][-1] == 60.0
+
+
+def test_a_singular_steering_stops_the_run_and_writes_nothing(tmp_path, capsys):
+    """Every gimbal at pi/2 (the pyramid's singular array: no gimbal torque about b3), a target about b3
+    and a wheel-mode weight of 1e-300: the 3x3 solve is singular, the commands are not finite, and
+    the run stops at the first FSW period with the step and time named (exit 1), writing nothing."""
+    from toml_edit import edit
+
+    text = case_path("pyramid_slew60").read_text()
+    for i in range(4):
+        text = edit(text, "vscmg", "gamma", "1.5707963267948966", i)
+    text = edit(edit(text, "control", "W0_s", "1e-300"), "control", "sigma_RN", "[0.0, 0.0, 0.2]")
+    f = tmp_path / "singular.toml"
+    f.write_text(text)
+    out = tmp_path / "run.csv"
+    status = main(["simulate", str(f), "--backend", "casadi", "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 1 and len(err) == 1 and "not finite after step 10" in err[0] and "nothing written" in err[0]
+    assert not out.exists()
