@@ -176,3 +176,29 @@ def test_json_never_holds_nan(tmp_path):
                               "--no-progress"])
     assert status == 0
     json.loads(stdout, parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+
+
+@pytest.mark.parametrize("backend", ["compiled", "casadi"])
+def test_a_simulator_reused_for_another_spacecraft_uses_its_numbers(backend):
+    """A sweep keeps one Simulator per shape and swaps its model (same shape, new parameter vector p)
+    between cases: each run must use the p of the model it holds now, as a fresh Simulator does
+    (the compiled C loop once kept the first case's p)."""
+    if backend == "compiled" and not compiler_available():
+        pytest.skip("no C compiler")
+    from dataclasses import replace
+
+    from vscmg.model.params import ParamMode, pack
+
+    scn = load_scenario(scenario_path("jitter_fully_coupled"))
+    model, _ = prepare_model(scn, Backend(backend), ParamMode.VECTOR)
+    other = scn.spacecraft.with_devices(U_s=0.01, U_d=0.002, massW=7.0)
+    a, b = replace(model, p=pack(scn.spacecraft)), replace(model, p=pack(other))
+    x0, u = model_initial_state(a, scn.spacecraft), initial_command(scn.spacecraft)
+    shared = Simulator(a, log_every=100)
+    shared.run(x0, u, 1e-5, 1000)
+    shared.model = b
+    reused = shared.run(x0, u, 1e-5, 1000).x[-1]
+    fresh = Simulator(b, log_every=100).run(x0, u, 1e-5, 1000).x[-1]
+    assert np.array_equal(reused, fresh)  # the same operations on the same numbers: bit for bit
+    first = Simulator(a, log_every=100).run(x0, u, 1e-5, 1000).x[-1]
+    assert not np.allclose(first, fresh, rtol=1e-9, atol=0)  # and the two spacecraft do differ
