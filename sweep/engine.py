@@ -306,15 +306,14 @@ def _run_on(client, sweep: Sweep, todo: list[Case], by_hash: dict, results: dict
     with _progress_bar(n_total, n_done, progress) as bar:
         for fut in ac:
             task = pending.pop(fut)
-            if fut.status == "finished":
-                row = fut.result()
-            elif fut.status == "cancelled":
+            if fut.status == "cancelled":
                 raise RuntimeError(f"case {task.index}: its task was cancelled (the scheduler went away?)")
-            else:
-                try:
-                    exc = fut.exception()
-                except Exception as e:  # noqa: BLE001
-                    exc = e
+            # A finished case's result can be lost before it is read (its worker killed while holding
+            # it): the future is then pending again and the scheduler recomputes it. result() waits for
+            # that; only a task that itself failed (KilledWorker: it killed too many workers) raises.
+            try:
+                row = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the scheduler's verdict on the task, recorded
                 row = _error_row(task, exc)
             fut.release()
             if task.case_hash not in results or results[task.case_hash].get("status") != "ok":

@@ -199,6 +199,44 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(client, tmp_path
     client.wait_for_workers(2, timeout=60)
 
 
+def test_a_worker_killed_while_holding_finished_results_loses_nothing(client, tmp_path, alone_rows):
+    """A worker killed while it holds results not yet collected (finished cases still in its memory):
+    those cases come back lost and are recomputed elsewhere. They are not failures (they used to be
+    recorded as error rows "NoneType: None": a lost future was read as a failed one)."""
+    sw = sweep_file(tmp_path)
+    client.wait_for_workers(2, timeout=120)
+    pids = client.run(os.getpid)
+    killed = {}
+
+    def kill_a_holder(row):
+        if killed:
+            return
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:  # a finished case whose result waits on its worker
+            held = {k: ws for k, ws in client.who_has().items() if str(k).startswith("vscmg-case-") and ws}
+            holders = [w for ws in held.values() for w in ws if w in pids]
+            if holders:
+                break
+            time.sleep(0.005)
+        else:
+            return
+        killed["keys"] = [k for k, ws in held.items() if holders[0] in ws]
+        os.kill(pids[holders[0]], signal.SIGKILL)
+        # let the scheduler notice and tell the client those results are lost before the sweep reads them
+        deadline = time.monotonic() + 30
+        while holders[0] in client.scheduler_info()["workers"] and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.2)
+
+    res = run_sweep(sw, tmp_path / "res.parquet", client=client, progress=False, on_row=kill_a_holder)
+    assert killed.get("keys"), "no finished result was held when the worker was killed"
+    assert res.failed == 0, [r.get("error") for r in res.rows if r["status"] != "ok"]
+    assert sorted(r["case"] for r in res.rows) == list(range(20))
+    for r in res.rows:
+        assert result_part(r) == result_part(alone_rows[r["case_hash"]])
+    client.wait_for_workers(2, timeout=120)
+
+
 def test_one_model_per_shape(tmp_path):
     sw = sweep_file(tmp_path)
     specs, stats = prepare_models(sw, sw.cases())
