@@ -70,9 +70,15 @@ def test_example_prints_the_seed_truth(outputs, variant, key, truth_index):
 
 @pytest.mark.parametrize("key", ["totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N"])
 def test_example_conserves_energy_and_momentum(outputs, key):
-    vals = outputs["double"][key]
-    first, last = vals[: len(vals) // 2], vals[len(vals) // 2:]
+    first, last = outputs["double"][f"{key}.initial"], outputs["double"][f"{key}.final"]
+    assert len(first) == len(last) == (1 if "Energy" in key else 3)
     assert _rel(last, first) < CONSERVATION_TOL
+
+
+def test_example_labels_every_line(outputs):
+    out = outputs["double"]
+    assert out["theta"] == "none (no device in a jitter mode)"  # balanced_wheels has no wheel angle
+    assert all(isinstance(v, str) or len(v) > 0 for v in out.values())  # no empty "key =" line
 
 
 @pytest.mark.parametrize("group", GROUPS)

@@ -37,15 +37,16 @@ static void print_vec(const char *key, const vscmg_api_real *v, int n)
     printf("\n");
 }
 
-static void print_pair(const char *key, const vscmg_api_real *a, const vscmg_api_real *b, int n)
+static void print_pair(const char *key, const vscmg_api_real *start, const vscmg_api_real *end, int n)
 {
     int i;
-    printf("%s =", key);
+    printf("%s.initial =", key);
     for (i = 0; i < n; ++i) {
-        printf(" %.17g", (double) a[i]);
+        printf(" %.17g", (double) start[i]);
     }
+    printf("\n%s.final =", key);
     for (i = 0; i < n; ++i) {
-        printf(" %.17g", (double) b[i]);
+        printf(" %.17g", (double) end[i]);
     }
     printf("\n");
 }
@@ -98,7 +99,11 @@ int main(void)
     print_vec("gamma", v.gamma, model.n_devices);
     print_vec("gammaDot", v.gammaDot, model.n_devices);
     print_vec("Omega", v.Omega, model.n_devices);
-    print_vec("theta", v.theta, model.n_theta);
+    if (model.n_theta > 0) {
+        print_vec("theta", v.theta, model.n_theta);
+    } else {
+        printf("theta = none (no device in a jitter mode)\n");
+    }
     print_pair("totOrbEnergy", &e0.totOrbEnergy, &e1.totOrbEnergy, 1);
     print_pair("totRotEnergy", &e0.totRotEnergy, &e1.totRotEnergy, 1);
     print_pair("totOrbAngMomPntN_N", e0.totOrbAngMomPntN_N, e1.totOrbAngMomPntN_N, 3);
