@@ -53,7 +53,7 @@ def run(args) -> int:
     from vscmg.sim import Backend, NonFiniteState, prepare_model, simulate
     from vscmg.sim.budget import check_trajectory_file
     from vscmg.sim.conserved import not_conserved
-    from vscmg.sim.output import check_output_path
+    from vscmg.model.files import check_output_path
     from vscmg.sim.plot import relative_drift
 
     scenario = load_scenario(args.scenario)

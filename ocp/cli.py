@@ -67,7 +67,7 @@ def register(sub) -> None:
 
 def _check_args(args) -> None:
     from vscmg.model.scenario import InputError
-    from vscmg.sim.output import check_output_path
+    from vscmg.model.files import check_output_path
 
     if args.out:
         check_output_path(args.out)

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from vscmg.sim.output import atomic_write, check_output_path
+from vscmg.model.files import atomic_write, check_output_path
 
 from .replay import ReplayResult
 from .solution import SlewSolution

@@ -25,7 +25,7 @@ from vscmg.control.schedule import runs, ticks
 from vscmg.model.build import Model, model_initial_state
 from vscmg.model.params import Scenario
 
-from .output import atomic_write, check_output_path
+from vscmg.model.files import atomic_write, check_output_path
 from .simulator import NonFiniteState, SimResult, energy_dict, progress_bar
 
 STEPS_PER_CALL = 4000

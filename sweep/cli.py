@@ -33,7 +33,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from vscmg.model.scenario import InputError
-    from vscmg.sim.output import check_output_path
+    from vscmg.model.files import check_output_path
 
     from .engine import run_sweep
     from .results import check_results_path

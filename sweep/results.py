@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from vscmg.model.scenario import InputError
-from vscmg.sim.output import atomic_write, check_writable
+from vscmg.model.files import atomic_write, check_writable
 
 FORMATS = (".parquet", ".csv")
 BASE_COLUMNS = ("case", "case_hash", "draw", "status", "error")
