@@ -9,6 +9,7 @@ from collections import Counter
 
 import numpy as np
 
+from .labels import label
 from .spec import Sweep
 
 DEFAULT_COMPARE = ("jitter.attitude_error_peak_rad", "jitter.pointing_peak_rad", "jitter.rate_peak",
@@ -257,7 +258,7 @@ def _plot_jitter(plt, sweep: Sweep, ok: list[dict]):
         ax.set_xlim(0, fmax)
         fig.colorbar(im, ax=ax, label="log10 amplitude [rad/s]")
         ax.set_xlabel("frequency [Hz]")
-        ax.set_ylabel(f"cases sorted by {x_key}")
+        ax.set_ylabel(f"cases sorted by {label(x_key)}")
         ax.set_title("body-rate jitter spectrum" + (f" ({cmp_key} = {last})" if cmp_key else ""), fontsize=10)
     # (b) the jitter at a wheel's spin frequency against its speed, coloured by its imbalance
     ax = axs[0, 1]
@@ -284,10 +285,10 @@ def _plot_jitter(plt, sweep: Sweep, ok: list[dict]):
                         marker=next(markers), cmap="plasma", norm=norm, label=str(v) if v is not None else None,
                         alpha=0.8, edgecolors="none")
     if sc is not None and c_key:
-        fig.colorbar(sc, ax=ax, label=c_key)
+        fig.colorbar(sc, ax=ax, label=label(c_key))
     ax.set_yscale("log")
-    ax.set_xlabel(x_key or "")
-    ax.set_ylabel(f"{y_key} [rad/s]")
+    ax.set_xlabel(label(x_key))
+    ax.set_ylabel(label(y_key))
     ax.set_title("body-rate jitter at the wheel's spin frequency against its speed and imbalance", fontsize=9)
     if cmp_key:
         ax.legend(fontsize=7)
@@ -299,12 +300,12 @@ def _plot_jitter(plt, sweep: Sweep, ok: list[dict]):
     if pairs:
         lo, hi = np.inf, -np.inf
         for (f, p), mk in zip(pairs, "o^"):
-            ax.loglog(p["y"], p["x"], mk, ms=3, alpha=0.7, label=f)
+            ax.loglog(p["y"], p["x"], mk, ms=3, alpha=0.7, label=label(f))
             lo, hi = min(lo, p["x"].min(), p["y"].min()), max(hi, p["x"].max(), p["y"].max())
         ax.loglog([lo, hi], [lo, hi], "k--", lw=0.8, label="equal")
         a, b = pairs[0][1]["values"]
-        ax.set_xlabel(f"{b}")
-        ax.set_ylabel(f"{a}")
+        ax.set_xlabel(f"{b}: the figure [rad or rad/s]")
+        ax.set_ylabel(f"{a}: the figure [rad or rad/s]")
         ax.legend(fontsize=7)
         ax.set_title("the two models, draw by draw: pointing jitter [rad], wheel line [rad/s]", fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
@@ -313,7 +314,7 @@ def _plot_jitter(plt, sweep: Sweep, ok: list[dict]):
             ratio = p["x"] / p["y"]
             ratio = ratio[np.isfinite(ratio) & (ratio > 0)]
             ax.hist(np.log10(ratio), bins=50, alpha=0.6,
-                    label=f"{f}: median ratio {np.median(ratio):.3g}")
+                    label=f"{label(f)}: median ratio {np.median(ratio):.3g}")
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xlabel(f"log10 ({a} / {b})")
         ax.set_ylabel("draws")
@@ -322,8 +323,8 @@ def _plot_jitter(plt, sweep: Sweep, ok: list[dict]):
         ax.grid(True, alpha=0.3)
     else:
         ax.scatter(_values(ok, c_key) if c_key else [], _values(ok, "jitter.pointing_peak_rad") if c_key else [], s=8)
-        ax.set_xlabel(c_key or "")
-        ax.set_ylabel("pointing jitter [rad]")
+        ax.set_xlabel(label(c_key))
+        ax.set_ylabel(label("jitter.pointing_peak_rad"))
         axs[1, 1].axis("off")
     fig.suptitle(f"{sweep.name}: {len(ok)} cases", fontsize=12)
     fig.tight_layout()
@@ -345,16 +346,16 @@ def _plot_trade(plt, sweep: Sweep, rows: list[dict]):
         ax.plot(x[bad], y[bad], "rx", ms=9, label="not solved (objective at the last iterate)")
         for xi in x[~okm & ~np.isfinite(y)]:
             ax.axvline(xi, color="r", alpha=0.3, lw=1)
-    ax.set_xlabel(x_key)
-    ax.set_ylabel(y_key)
+    ax.set_xlabel(label(x_key))
+    ax.set_ylabel(label(y_key))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"{y_key} against {x_key}", fontsize=10)
+    ax.set_title(f"{label(y_key)} against {label(x_key)}", fontsize=10)
     ax = axs[1]
     it = _values(rows, "slew.iterations")
     ts = _values(rows, "slew.solve_s")
     ax.plot(x, it, "s-", label="iterations")
-    ax.set_xlabel(x_key)
+    ax.set_xlabel(label(x_key))
     ax.set_ylabel("IPOPT iterations")
     ax2 = ax.twinx()
     ax2.plot(x, ts, "d--", color="C1", label="solve time [s]")
@@ -375,11 +376,11 @@ def _plot_scatter(plt, sweep: Sweep, ok: list[dict]):
     c_key = sweep.summary.get("color")
     for ax, f in zip(axs[0], figs):
         sc = ax.scatter(_values(ok, x_key), _values(ok, f), c=_values(ok, c_key) if c_key else None, s=10)
-        ax.set_xlabel(x_key)
-        ax.set_ylabel(f)
+        ax.set_xlabel(label(x_key))
+        ax.set_ylabel(label(f))
         ax.grid(True, alpha=0.3)
     if c_key and figs:
-        fig.colorbar(sc, ax=axs[0].tolist(), label=c_key)
+        fig.colorbar(sc, ax=axs[0].tolist(), label=label(c_key))
     fig.suptitle(f"{sweep.name}: {len(ok)} cases", fontsize=12)
     if not c_key:
         fig.tight_layout()
