@@ -15,7 +15,7 @@ import os
 import signal
 import sys
 
-# (module, what it adds); a module that is not there yet is skipped
+# the modules that each add one sub-command (``register(subparsers)``), in the order of --help
 SUBCOMMAND_MODULES = (
     "vscmg.cli.simulate",
     "vscmg.codegen.cli",
@@ -47,13 +47,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--version", action="version", version=f"vscmg {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue
-        mod.register(sub)
+        importlib.import_module(name).register(sub)
     return ap
 
 

@@ -15,9 +15,10 @@ wheel inertia Iws instead of Basilisk's Js = IG1 + IW1.
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 from typing import Any
+
+from . import validate
 
 Vec3 = tuple[float, float, float]
 
@@ -132,9 +133,7 @@ def _weights(r, key: str, value, n: int) -> tuple[float, ...]:
             raise r.err(key, f"expected {n} weights (one per [[vscmg]]) or one number, got {len(value)}")
         out = []
         for j, v in enumerate(value):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-                raise r.err(f"{key}[{j}]", f"expected a finite number, got {v!r}")
-            out.append(float(v))
+            out.append(validate.number(r.source, r.full_key(f"{key}[{j}]"), v))
     else:
         out = [r.get(key, "scalar")] * n
     for j, v in enumerate(out):

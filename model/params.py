@@ -8,7 +8,6 @@ numbers, either baked in as constants or packed into a parameter vector (:func:`
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
@@ -239,7 +238,3 @@ def initial_command(sc: Spacecraft) -> np.ndarray:
 
 def device_field_names() -> tuple[str, ...]:
     return tuple(f.name for f in fields(Vscmg))
-
-
-def is_finite_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(float(x))

@@ -13,18 +13,12 @@ from typing import Any
 
 import numpy as np
 
+from . import validate
 from .params import Hub, Integrator, Mode, Scenario, Spacecraft, Vscmg
+from .validate import InputError
 
 ORTHONORMAL_TOL = 1e-6  # gimbal frames are given to ~1e-16; 1e-6 catches real mistakes only
 MAX_STEPS = 10**10  # RK4 steps of one run: hours of computing at a few microseconds a step
-
-
-class InputError(ValueError):
-    """Bad input: ``file: key: problem``."""
-
-    def __init__(self, source: str, key: str, problem: str):
-        self.source, self.key, self.problem = source, key, problem
-        super().__init__(f"{source}: {key}: {problem}")
 
 
 HUB_KEYS = {
@@ -59,7 +53,7 @@ class Reader:
         self.table = table
 
     def err(self, key: str, problem: str) -> InputError:
-        return InputError(self.source, f"{self.prefix}.{key}" if key else self.prefix, problem)
+        return InputError(self.source, self.full_key(key), problem)
 
     def check_keys(self, required: dict[str, str], optional: dict[str, str]) -> None:
         for k in self.table:
@@ -82,47 +76,13 @@ class Reader:
         return tuple(arr.tolist()) if kind == "vec3" else tuple(tuple(r) for r in arr.tolist())
 
     def _number(self, key: str, value) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.err(key, f"expected a number, got {_show(value)}")
-        try:
-            x = float(value)
-        except OverflowError:  # a TOML integer beyond the range of a double
-            raise self.err(key, f"{_show(value)} is too large for a number") from None
-        if not math.isfinite(x):
-            raise self.err(key, f"must be finite, got {value!r}")
-        return x
+        return validate.number(self.source, self.full_key(key), value)
 
     def _array(self, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
-        what = "a 3-vector" if shape == (3,) else "a 3x3 matrix"
-        leaves = list(_leaves(value))
-        if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in leaves):
-            raise self.err(key, f"expected {what} of numbers, got {_show(value)}")
-        try:
-            arr = np.array(value, dtype=float)
-        except OverflowError:  # a TOML integer beyond the range of a double
-            raise self.err(key, f"{_show(value)} holds a number too large for a double") from None
-        except (TypeError, ValueError):
-            raise self.err(key, f"expected {what} of numbers, got {_show(value)}") from None
-        if arr.shape != shape:
-            raise self.err(key, f"expected {what}, got shape {list(arr.shape)}")
-        if not np.all(np.isfinite(arr)):
-            raise self.err(key, "must be finite (NaN or inf found)")
-        return arr
+        return validate.vector(self.source, self.full_key(key), value, shape)
 
-
-def _leaves(value):
-    """The scalars of a (nested) TOML array; a non-array is its own leaf."""
-    if isinstance(value, list):
-        for v in value:
-            yield from _leaves(v)
-    else:
-        yield value
-
-
-def _show(value, limit: int = 60) -> str:
-    """``value`` as TOML text (true, not True), shortened: for messages."""
-    text = repr(value).replace("True", "true").replace("False", "false")
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    def full_key(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if key else self.prefix
 
 
 def _check_spd(r: Reader, key: str, m: np.ndarray) -> None:

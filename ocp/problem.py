@@ -45,6 +45,7 @@ from vscmg.model.bodies import device_frame
 from vscmg.model.layout import Layout
 from vscmg.model.params import CONDITIONING_FIELDS, Mode, Spacecraft, pack
 from vscmg.model.pview import ParamView
+from vscmg.model import validate as validate_
 from vscmg.model.scenario import InputError, Reader, parse_spacecraft, read_toml
 
 Vec3 = tuple[float, float, float]
@@ -189,7 +190,7 @@ class SlewProblem:
 
 
 def _positive(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+    return validate_.is_real(v) and math.isfinite(v) and v > 0
 
 
 def _validate_duration(p: SlewProblem) -> None:
@@ -203,15 +204,12 @@ def _validate_duration(p: SlewProblem) -> None:
     for key, v in (("duration_min", lo), ("duration_max", hi)):
         if v is None:
             raise _err(p, f"slew.{key}", 'missing: a free duration needs duration_min and duration_max')
-        if not _positive(v):
-            raise _err(p, f"slew.{key}", f"must be a positive number, got {v!r}")
+        validate_.number(p.source, f"slew.{key}", v, positive=True)
     if not lo < hi:
         raise _err(p, "slew.duration_max", f"must exceed duration_min: the bounds are reversed or equal "
                                            f"(duration_min = {lo}, duration_max = {hi})")
-    v = p.time_weight
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-        raise _err(p, "slew.time_weight", f"must be a finite number >= 0, got {v!r}")
-    if _positive(p.duration) and not lo <= p.duration <= hi:
+    validate_.number(p.source, "slew.time_weight", p.time_weight, nonnegative=True)
+    if validate_.is_real(p.duration) and p.duration > 0 and not lo <= p.duration <= hi:
         raise _err(p, "slew.duration", f"the guess {p.duration} s is outside [duration_min, duration_max] = "
                                        f"[{lo}, {hi}]")
 
@@ -224,17 +222,12 @@ def validate(p: SlewProblem) -> None:
     """Raise :class:`InputError` (file, key, problem) for anything a solve could not honour."""
     if not isinstance(p.spacecraft, Spacecraft):
         raise _err(p, "spacecraft", "must be a vscmg.model.params.Spacecraft")
-    s = np.asarray(p.sigma_BN_final, dtype=float)
-    if s.shape != (3,) or not np.all(np.isfinite(s)):
-        raise _err(p, "slew.sigma_BN_final", "must be a finite 3-vector")
+    validate_.vector(p.source, "slew.sigma_BN_final", list(p.sigma_BN_final), (3,))
     _validate_duration(p)
-    for key in ("duration", "wheel_torque_weight", "u_g_max", "u_s_max", "gammaDot_max", "Omega_min", "Omega_max"):
-        v = getattr(p, key)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise _err(p, f"slew.{key}", f"must be a finite number, got {v!r}")
     for key in ("duration", "u_g_max", "u_s_max", "gammaDot_max"):
-        if getattr(p, key) <= 0:
-            raise _err(p, f"slew.{key}", f"must be positive, got {getattr(p, key)}")
+        validate_.number(p.source, f"slew.{key}", getattr(p, key), positive=True)
+    for key in ("wheel_torque_weight", "Omega_min", "Omega_max"):
+        validate_.number(p.source, f"slew.{key}", getattr(p, key))
     if p.wheel_torque_weight <= 0:
         raise _err(p, "slew.wheel_torque_weight",
                    f"must be positive (with 0 the wheel torques are not determined), got {p.wheel_torque_weight}")
@@ -242,17 +235,9 @@ def validate(p: SlewProblem) -> None:
         raise _err(p, "slew.Omega_max", f"the wheel speed band is empty: Omega_min = {p.Omega_min} >= "
                                         f"Omega_max = {p.Omega_max}")
     for key, top in (("intervals", MAX_INTERVALS), ("steps_per_interval", MAX_STEPS_PER_INTERVAL)):
-        v = getattr(p, key)
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise _err(p, f"slew.{key}", f"must be a whole number, got {v!r}")
-        if not 1 <= v <= top:
-            raise _err(p, f"slew.{key}", f"must be between 1 and {top}, got {v}")
+        validate_.integer(p.source, f"slew.{key}", getattr(p, key), 1, top)
     if p.starts is not None:
-        v = p.starts
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise _err(p, "slew.starts", f"must be a whole number, got {v!r}")
-        if not 1 <= v <= MAX_STARTS:
-            raise _err(p, "slew.starts", f"must be between 1 and {MAX_STARTS}, got {v}")
+        validate_.integer(p.source, "slew.starts", p.starts, 1, MAX_STARTS)
     sc = p.spacecraft
     for i, v in enumerate(sc.vscmgs):
         if v.mode is not Mode.BALANCED:
@@ -304,13 +289,6 @@ def _check_constraint_at_start(p: SlewProblem, c: NodeConstraint) -> None:
 # Files
 
 
-def _get_int(r: Reader, key: str) -> int:
-    v = r.table[key]
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise r.err(key, f"expected a whole number, got {v!r}")
-    return v
-
-
 def _bad_duration(r: Reader, v: str):
     raise r.err("duration", f'expected a number of seconds or "free", got {v!r}')
 
@@ -323,7 +301,7 @@ def parse_slew(source: str, table: Any, sc: Spacecraft) -> SlewProblem:
         if k not in r.table:
             continue
         if kind == "int":
-            vals[k] = _get_int(r, k)
+            vals[k] = validate_.integer(source, f"slew.{k}", r.table[k])
         elif kind == "duration":
             v = r.table[k]
             vals[k] = v if isinstance(v, str) and v == "free" else r.get(k, "scalar") if not isinstance(v, str) \

@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from vscmg.model import validate
 from vscmg.model.library import pyramid_geometry
 from vscmg.model.params import Mode, Shape
 from vscmg.model.scenario import (HUB_KEYS, INTEGRATOR_KEYS, VSCMG_OPTIONAL, VSCMG_REQUIRED, InputError,
@@ -175,18 +176,6 @@ def set_pyramid_skew(data: dict, skew_deg: float) -> None:
 # Values: grid lists and random distributions
 
 
-def _number(source: str, where: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(source, where, f"expected a finite number, got {v!r}")
-    try:
-        x = float(v)
-    except OverflowError:  # a TOML integer beyond the range of a double
-        raise InputError(source, where, f"{v} is too large for a number") from None
-    if not math.isfinite(x):
-        raise InputError(source, where, f"expected a finite number, got {v!r}")
-    return x
-
-
 def _value(source: str, where: str, key: Key, v):
     """A grid or reference value: a number, or a string for string keys (``model``)."""
     if key.table == "vscmg" and key.name == "model":
@@ -200,8 +189,8 @@ def _value(source: str, where: str, key: Key, v):
             raise InputError(source, where, f"expected a {_KINDS[key.name]} value, got {v!r}")
         return json.loads(json.dumps(v))
     if isinstance(v, list):  # a vector slew key (e.g. slew.sigma_BN_final)
-        return [_number(source, where, x) for x in v]
-    x = _number(source, where, v)
+        return [validate.number(source, where, x) for x in v]
+    x = validate.number(source, where, v)
     return v if isinstance(v, int) else x  # whole numbers stay whole (slew.intervals)
 
 
@@ -212,10 +201,8 @@ def grid_values(source: str, where: str, key: Key, spec) -> list:
         ls = spec["linspace"]
         if not (isinstance(ls, list) and len(ls) == 3):
             raise InputError(source, where, "linspace = [start, stop, num]")
-        start, stop = _number(source, where, ls[0]), _number(source, where, ls[1])
-        num = ls[2]
-        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            raise InputError(source, where, f"linspace num must be a positive integer, got {num!r}")
+        start, stop = validate.number(source, where, ls[0]), validate.number(source, where, ls[1])
+        num = validate.integer(source, f"{where}.linspace[2]", ls[2], 1)
         if num > MAX_CASES:
             raise InputError(source, where, f"linspace num = {num} gives {num:.3g} cases, more than the "
                                             f"{MAX_CASES:.0e} a sweep runs")
@@ -249,7 +236,7 @@ def distribution(source: str, where: str, key: Key, spec) -> Distribution:
     names = DISTRIBUTIONS[kind]
     if not (isinstance(args, list) and len(args) == 2):
         raise InputError(source, where, f"{kind} = [{', '.join(names)}]")
-    a, b = (_number(source, where, x) for x in args)
+    a, b = (validate.number(source, where, x) for x in args)
     if kind in ("uniform", "loguniform") and not b >= a:
         raise InputError(source, where, f"{kind} needs low <= high, got [{a}, {b}]")
     if kind == "loguniform" and not a > 0:
@@ -391,6 +378,20 @@ def load_sweep(path: str | Path) -> Sweep:
     for k in data:
         if k not in TOP_KEYS:
             raise wrong_kind(source, data, "sweep") or InputError(source, k, "unknown key")
+    kind, base_path, base = _base(source, data)
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise InputError(source, "name", "expected a string")
+    grid, random, seed, N, log_every = _varied(source, _table(source, data, "sweep", SWEEP_KEYS), base, kind)
+    figures, reference, bins, fmax = _collect(source, _table(source, data, "collect", COLLECT_KEYS), base, kind)
+    summ = _summary(source, _table(source, data, "summary", SUMMARY_KEYS), grid, random)
+    return Sweep(source=source, name=name, kind=kind, base_path=base_path, base=base, grid=grid, random=random,
+                 seed=seed, N=N, log_every=log_every, figures=figures, reference=reference, spectrum_bins=bins,
+                 spectrum_max_hz=fmax, summary=summ)
+
+
+def _base(source: str, data: dict) -> tuple[str, Path, dict]:
+    """(kind: "scenario" or "slew", the base file's path, its tables), the base checked as a file."""
     if ("scenario" in data) == ("problem" in data):
         raise InputError(source, "scenario", "give exactly one of scenario = PATH or problem = PATH")
     kind = "scenario" if "scenario" in data else "slew"
@@ -404,11 +405,11 @@ def load_sweep(path: str | Path) -> Sweep:
     if kind == "scenario" and "slew" in base:
         raise InputError(source, "scenario", f"{base_source} is a slew problem: use problem = ...")
     check_base(source, base_source, base, kind)
-    name = data.get("name", Path(source).stem)
-    if not isinstance(name, str):
-        raise InputError(source, "name", "expected a string")
+    return kind, base_path, base
 
-    sw = _table(source, data, "sweep", SWEEP_KEYS)
+
+def _varied(source: str, sw: dict, base: dict, kind: str):
+    """The [sweep] table: (grid, random, seed, N or None, log_every)."""
     grid_t = sw.get("grid", {})
     rand_t = sw.get("random", {})
     if not isinstance(grid_t, dict) or not isinstance(rand_t, dict):
@@ -427,13 +428,12 @@ def load_sweep(path: str | Path) -> Sweep:
             raise InputError(source, where, "is also in [sweep.grid]")
         k = parse_key(source, where, t, base, kind)
         random[k] = distribution(source, where, k, spec)
-    seed = sw.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(source, "sweep.seed", f"expected a non-negative integer, got {seed!r}")
+    seed = validate.integer(source, "sweep.seed", sw.get("seed", 0), 0)
     N = sw.get("N")
     if random:
-        if isinstance(N, bool) or not isinstance(N, int) or N < 1:
-            raise InputError(source, "sweep.N", f"random draws need N, a positive integer (got {N!r})")
+        if N is None:
+            raise InputError(source, "sweep.N", "random draws need N, a positive integer")
+        N = validate.integer(source, "sweep.N", N, 1)
     elif N is not None:
         raise InputError(source, "sweep.N", "N counts random draws, but [sweep.random] is empty")
     n_cases = math.prod(len(v) for v in grid.values()) * (N if random else 1)
@@ -442,11 +442,12 @@ def load_sweep(path: str | Path) -> Sweep:
         raise InputError(source, "sweep.N" if random else "sweep.grid",
                          f"{sizes} is {n_cases:.3g} cases, more than the {MAX_CASES:.0e} a sweep runs "
                          "(each case is held in memory)")
-    log_every = sw.get("log_every", 1)
-    if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
-        raise InputError(source, "sweep.log_every", f"expected an integer >= 1, got {log_every!r}")
+    log_every = validate.integer(source, "sweep.log_every", sw.get("log_every", 1), 1)
+    return grid, random, seed, N, log_every
 
-    col = _table(source, data, "collect", COLLECT_KEYS)
+
+def _collect(source: str, col: dict, base: dict, kind: str):
+    """The [collect] table: (figures, reference case's values, spectrum bins, spectrum top or None)."""
     allowed_fig = SCENARIO_FIGURES if kind == "scenario" else SLEW_FIGURES
     figures = col.get("figures", list(("final_state", "drift") if kind == "scenario" else SLEW_FIGURES))
     if not isinstance(figures, list) or not figures:
@@ -470,17 +471,15 @@ def load_sweep(path: str | Path) -> Sweep:
         if k.table in ("integrator", "pyramid"):
             raise InputError(source, where, "the reference case must keep the case's time grid and geometry")
         reference[k] = _value(source, where, k, v)
-    bins = col.get("spectrum_bins", 128)
-    if isinstance(bins, bool) or not isinstance(bins, int) or not 1 <= bins <= MAX_SPECTRUM_BINS:
-        raise InputError(source, "collect.spectrum_bins",
-                         f"expected an integer between 1 and {MAX_SPECTRUM_BINS:.0e}, got {bins!r}")
+    bins = validate.integer(source, "collect.spectrum_bins", col.get("spectrum_bins", 128), 1, MAX_SPECTRUM_BINS)
     fmax = col.get("spectrum_max_hz")
     if fmax is not None:
-        fmax = _number(source, "collect.spectrum_max_hz", fmax)
-        if fmax <= 0:
-            raise InputError(source, "collect.spectrum_max_hz", "must be positive")
+        fmax = validate.number(source, "collect.spectrum_max_hz", fmax, positive=True)
+    return tuple(figures), reference, bins, fmax
 
-    summ = _table(source, data, "summary", SUMMARY_KEYS)
+
+def _summary(source: str, summ: dict, grid: dict, random: dict) -> dict:
+    """The [summary] table, checked against the varied keys."""
     all_keys = {k.text for k in list(grid) + list(random)}
     if "compare" in summ:
         if summ["compare"] not in {k.text for k in grid}:
@@ -497,7 +496,4 @@ def load_sweep(path: str | Path) -> Sweep:
             raise InputError(source, f"summary.{k}", "expected a figure (column) name")
     if "table" in summ and not (isinstance(summ["table"], list) and all(isinstance(s, str) for s in summ["table"])):
         raise InputError(source, "summary.table", "expected a list of column names")
-
-    return Sweep(source=source, name=name, kind=kind, base_path=base_path, base=base, grid=grid, random=random,
-                 seed=seed, N=N if random else None, log_every=log_every, figures=tuple(figures),
-                 reference=reference, spectrum_bins=bins, spectrum_max_hz=fmax, summary=summ)
+    return summ

@@ -1,0 +1,104 @@
+"""The checks of every number read from an input file or given as a parameter, in one place.
+
+Each function returns the value, converted, or raises :class:`InputError` naming the file (or the
+object), the key and what is wrong, so that the command line prints one line and exits with status 2.
+Used by the scenario reader (:mod:`vscmg.model.scenario`), the slew problem (:mod:`vscmg.ocp.problem`)
+and the sweep file (:mod:`vscmg.sweep.spec`).
+
+* :func:`number`: a finite real number (not a boolean; an integer too large for a double is named);
+* :func:`integer`: a whole number (not a boolean, not 2.0), optionally within bounds;
+* :func:`vector`: a (nested) array of finite numbers of a given shape (a 3-vector, a 3x3 matrix).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_REALS = (int, float, np.integer, np.floating)
+_BOOLS = (bool, np.bool_)
+
+
+class InputError(ValueError):
+    """Bad input: ``file: key: problem``."""
+
+    def __init__(self, source: str, key: str, problem: str):
+        self.source, self.key, self.problem = source, key, problem
+        super().__init__(f"{source}: {key}: {problem}")
+
+
+def show(value, limit: int = 60) -> str:
+    """``value`` as TOML text (true, not True), shortened: for messages."""
+    text = repr(value).replace("True", "true").replace("False", "false")
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def is_real(value) -> bool:
+    """Whether ``value`` is a real number (an int or float, numpy's too), not a boolean."""
+    return isinstance(value, _REALS) and not isinstance(value, _BOOLS)
+
+
+def number(source: str, key: str, value, positive: bool = False, nonnegative: bool = False) -> float:
+    """``value`` as a float: a finite real number (``positive``: > 0; ``nonnegative``: >= 0)."""
+    if not is_real(value):
+        raise InputError(source, key, f"expected a finite number, got {show(value)}")
+    try:
+        x = float(value)
+    except OverflowError:  # a TOML integer beyond the range of a double
+        raise InputError(source, key, f"{show(value)} is too large for a number") from None
+    if not math.isfinite(x):
+        raise InputError(source, key, f"expected a finite number, got {show(value)}")
+    if positive and not x > 0:
+        raise InputError(source, key, f"must be positive, got {x:g}")
+    if nonnegative and x < 0:
+        raise InputError(source, key, f"must be >= 0, got {x:g}")
+    return x
+
+
+def integer(source: str, key: str, value, minimum: int | None = None, maximum: int | None = None) -> int:
+    """``value`` as an int: a whole number (``2.0`` is refused: a count is written as one), within
+    [minimum, maximum] where given."""
+    if minimum == 1 and maximum is None:
+        what = "a positive integer"
+    elif minimum == 0 and maximum is None:
+        what = "a non-negative integer"
+    elif minimum is not None and maximum is not None:
+        what = f"a whole number between {minimum} and {maximum}"
+    elif minimum is not None:
+        what = f"a whole number >= {minimum}"
+    else:
+        what = "a whole number"
+    if isinstance(value, _BOOLS) or not isinstance(value, (int, np.integer)):
+        raise InputError(source, key, f"expected {what}, got {show(value)}")
+    v = int(value)
+    if (minimum is not None and v < minimum) or (maximum is not None and v > maximum):
+        raise InputError(source, key, f"expected {what}, got {v}")
+    return v
+
+
+def _leaves(value):
+    """The scalars of a (nested) array; a non-array is its own leaf."""
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            yield from _leaves(v)
+    else:
+        yield value
+
+
+def vector(source: str, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a float array of ``shape``: finite real numbers only (no booleans)."""
+    what = {(3,): "a 3-vector", (3, 3): "a 3x3 matrix"}.get(shape, f"an array of shape {list(shape)}")
+    if any(not is_real(v) for v in _leaves(value)):
+        raise InputError(source, key, f"expected {what} of numbers, got {show(value)}")
+    try:
+        arr = np.array(value, dtype=float)
+    except OverflowError:  # a TOML integer beyond the range of a double
+        raise InputError(source, key, f"{show(value)} holds a number too large for a double") from None
+    except (TypeError, ValueError):  # ragged
+        raise InputError(source, key, f"expected {what} of numbers, got {show(value)}") from None
+    if arr.shape != shape:
+        raise InputError(source, key, f"expected {what}, got shape {list(arr.shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(source, key, f"expected {what} of finite numbers, got {show(value)}")
+    return arr
