@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import numbers
 import sys
 
 
@@ -38,9 +39,13 @@ def whole_number(low: int, high: int, what: str = ""):
 
 
 def finite(obj):
-    """``obj`` with every NaN or infinity replaced by None (JSON null): JSON has no NaN."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
+    """``obj`` with every NaN or infinity replaced by None (JSON null): JSON has no NaN. numpy scalars
+    become plain numbers, tuples lists."""
+    if isinstance(obj, numbers.Integral) and not isinstance(obj, bool):
+        return int(obj)
+    if isinstance(obj, numbers.Real) and not isinstance(obj, bool):
+        x = float(obj)
+        return x if math.isfinite(x) else None
     if isinstance(obj, dict):
         return {k: finite(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

@@ -61,6 +61,21 @@ def check_steps(source: str, key: str, steps: float, what: str) -> None:
                                       "takes (hours of computing at a few microseconds a step)")
 
 
+def logged_bytes(scenario, log_every: int) -> float:
+    """Bytes a run holds when it keeps every logged sample in memory (a sweep case: its figures use the
+    whole logged trajectory): the samples, their stacked copy and the energy figures."""
+    samples = scenario.integrator.steps // max(log_every, 1) + 2
+    return 3.0 * samples * 8 * (1 + nx_of(scenario.spacecraft.shape) + ENERGY_COMPONENTS)
+
+
+def check_logged(scenario, log_every: int, key: str = "sweep.log_every", copies: int = 1) -> None:
+    """Refuse a run that keeps its whole logged trajectory (``copies`` of it: a case and its reference)
+    when that cannot fit in the memory available now."""
+    check_memory(scenario.source, key, copies * logged_bytes(scenario, log_every),
+                 f"{scenario.integrator.steps} steps logged every {log_every}", ": log fewer samples "
+                 "(a larger sweep.log_every) or a shorter integrator.duration")
+
+
 CSV_BYTES_PER_VALUE = 24  # "%.17g" and a comma: up to 24 characters, 21 to 23 typically
 NPZ_COPIES = 2  # the .npy members while streaming, then the zip made of them
 

@@ -21,6 +21,7 @@ from vscmg.codegen import Backend, resolve_backend
 from vscmg.model.build import Model, model_initial_state
 from vscmg.model.params import Scenario, Shape, initial_command, pack
 from vscmg.model.scenario import InputError, scenario_from_dict
+from vscmg.sim.budget import check_logged
 from vscmg.sim.simulator import SimResult, Simulator
 
 from . import figures as fig
@@ -123,6 +124,7 @@ def scenario_figures(task: Task, store: ModelStore) -> dict:
     collect = task.collect
     log_every = collect["log_every"]
     scn = _scenario(task.data, task.source)
+    check_logged(scn, log_every, copies=2 if task.reference is not None else 1)  # before the run, not OOM
     res = store.simulate(scn, log_every, task.backend)
     out: dict = {}
     if "final_state" in collect["figures"]:

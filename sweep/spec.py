@@ -383,6 +383,8 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(name, str):
         raise InputError(source, "name", "expected a string")
     grid, random, seed, N, log_every = _varied(source, _table(source, data, "sweep", SWEEP_KEYS), base, kind)
+    if kind == "scenario":
+        _check_base_memory(source, scenario_from_dict(base, str(base_path)), log_every, data)
     figures, reference, bins, fmax = _collect(source, _table(source, data, "collect", COLLECT_KEYS), base, kind)
     summ = _summary(source, _table(source, data, "summary", SUMMARY_KEYS), grid, random)
     return Sweep(source=source, name=name, kind=kind, base_path=base_path, base=base, grid=grid, random=random,
@@ -406,6 +408,18 @@ def _base(source: str, data: dict) -> tuple[str, Path, dict]:
         raise InputError(source, "scenario", f"{base_source} is a slew problem: use problem = ...")
     check_base(source, base_source, base, kind)
     return kind, base_path, base
+
+
+def _check_base_memory(source: str, base, log_every: int, data: dict) -> None:
+    """Every case keeps its logged run (and its reference's) in memory for its figures: the base's must fit."""
+    from vscmg.sim.budget import check_logged
+
+    collect = data.get("collect")
+    reference = isinstance(collect, dict) and bool(collect.get("reference"))
+    try:
+        check_logged(base, log_every, copies=2 if reference else 1)
+    except InputError as exc:
+        raise InputError(source, "sweep.log_every", f"the base scenario: {exc.problem}") from None
 
 
 def _varied(source: str, sw: dict, base: dict, kind: str):

@@ -105,3 +105,28 @@ def test_verify_devices_out_of_range(value):
     status, out, err = run_main(["verify", "--devices", value])
     assert status == 2 and out == "" and err.count("\n") == 1, err
     assert "--devices" in err and "Traceback" not in err and "OverflowError" not in err
+
+
+def test_a_sweep_whose_base_run_cannot_be_held_is_refused(tmp_path):
+    # every case keeps its logged trajectory for its figures: 1e9 steps logged at every step cannot
+    sw = tmp_path / "long.toml"
+    base = tmp_path / "base.toml"
+    base.write_text(edit(SCENARIO.read_text(), "integrator", "duration", "1e6"))
+    sw.write_text(f'scenario = "{base.as_posix()}"\n[sweep.grid]\n"hub.mHub" = [740.0, 760.0]\n')
+    status, out, err = run_main(["sweep", str(sw), "--out", str(tmp_path / "r.csv"), "--dry-run"])
+    assert_refused(status, out, err, str(sw), "sweep.log_every", "the base scenario", "in memory")
+
+
+def test_a_sweep_case_that_cannot_be_held_fails_alone_before_running(tmp_path):
+    from vscmg.sweep.cases import run_alone
+    from vscmg.sweep.spec import load_sweep
+
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'scenario = "{SCENARIO.as_posix()}"\n[sweep]\nlog_every = 10\n'
+                  '[sweep.grid]\n"integrator.duration" = [0.01, 1e7]\n')
+    sweep = load_sweep(sw)
+    t0 = time.perf_counter()
+    fine, huge = (run_alone(sweep, c, backend="casadi") for c in sweep.cases())
+    assert fine["status"] == "ok"
+    assert huge["status"] == "error" and "in memory" in huge["error"] and "sweep.log_every" in huge["error"]
+    assert time.perf_counter() - t0 < 60

@@ -144,3 +144,16 @@ def test_a_cold_compile_says_so_on_a_terminal(tmp_path):
     assert p.returncode == 0
     assert b"compiling the model to C" in err and b"once" in err
     assert "on compiled C in" in out.splitlines()[0]
+
+
+def test_verify_json_is_strict_when_a_residual_is_not_finite():
+    import numpy as np
+
+    from vscmg.verify.result import CheckResult, to_json
+
+    r = CheckResult("reduction/rotation", "seed3", "random 10", float("nan"), 1e-12, False)
+    s = CheckResult("balance/power", "seed3", "random 10", np.float32("inf"), 1e-12, False)
+    text = to_json([r, s], {"wall_s": np.float64(1.5), "points": np.int64(10)})
+    out = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    assert [c["residual"] for c in out["checks"]] == [None, None]
+    assert out["wall_s"] == 1.5 and out["points"] == 10 and out["passed"] is False

@@ -70,4 +70,6 @@ def to_json(results: list[CheckResult], extra: dict | None = None) -> str:
            "passed": all(r.passed for r in results)}
     if extra:
         out.update(extra)
-    return json.dumps(out, indent=2, default=float)
+    from vscmg.cli.args import finite
+
+    return json.dumps(finite(out), indent=2, default=float, allow_nan=False)  # strict JSON: no NaN
