@@ -12,7 +12,8 @@
    (vscmg.oracle.basilisk.time_per_step, same spacecraft, dt and commands); also (d) the cached
    library through casadi.external, fold over the steps (compile_model: -O2 -march=native), the path
    of the Python simulator. Ratios Basilisk / C, with
-   the issue's floors: 30x (balanced, simple jitter), 10x (fully coupled).
+   the floors (:data:`FLOORS`): 100x balanced, 30x fully coupled with gravity, 20x the pyramid (issue 13),
+   30x simple jitter and 10x the 2-device fully coupled scenario (earlier).
 2. Generation and compile (-O2) time of 1, 4 and 8 fully coupled devices (pyramid), with and without
    the Jacobians. The issue's bound: the 8-device build without Jacobians in under 60 s.
 3. Code size (.text, -O2) of the double and float builds for 3 and 8 devices (every function but the
@@ -42,8 +43,10 @@ from vscmg.model.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "examples" / "scenarios"
 HARNESS = ROOT / "bench" / "bench_step.c"
-FLOORS = {"balanced_wheels": 30, "jitter_simple": 30, "jitter_fully_coupled": 10,
-          "jitter_fully_coupled_gravity": 10, "pyramid4_fully_coupled": 10}
+FLOORS = {"balanced_wheels": 100, "jitter_simple": 30, "jitter_fully_coupled": 10,
+          "jitter_fully_coupled_gravity": 30, "pyramid4_fully_coupled": 20}
+"""Basilisk / C floors: issue 13's for balanced (100x), fully coupled with gravity (30x) and the 4-device
+pyramid (20x); the earlier ones (30x, 10x) for the other two."""
 FLAGS = {"portable": ["-O2"], "native": ["-O2", "-march=native"]}
 
 
