@@ -7,6 +7,11 @@ from dataclasses import dataclass
 from .params import Shape
 
 
+def _per_device(start: int, block: int) -> property:
+    """The slice of the ``block``-th group of one entry per device after the first ``start`` entries."""
+    return property(lambda self: slice(start + block * self.n, start + (block + 1) * self.n))
+
+
 @dataclass(frozen=True)
 class Layout:
     """x = [r_BN_N, v_BN_N, sigma_BN, omega_BN_B, gamma(N), gammaDot(N), Omega(N), theta(J)].
@@ -38,46 +43,19 @@ class Layout:
         """Number of generalised accelerations (degrees of freedom)."""
         return self.OmegaDot.stop
 
-    r_BN_N = slice(0, 3)
-    v_BN_N = slice(3, 6)
-    sigma_BN = slice(6, 9)
-    omega_BN_B = slice(9, 12)
-
-    @property
-    def gamma(self) -> slice:
-        return slice(12, 12 + self.n)
-
-    @property
-    def gammaDot(self) -> slice:
-        return slice(12 + self.n, 12 + 2 * self.n)
-
-    @property
-    def Omega(self) -> slice:
-        return slice(12 + 2 * self.n, 12 + 3 * self.n)
+    # the state x
+    r_BN_N, v_BN_N, sigma_BN, omega_BN_B = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
+    gamma, gammaDot, Omega = _per_device(12, 0), _per_device(12, 1), _per_device(12, 2)
 
     @property
     def theta(self) -> slice:
         return slice(12 + 3 * self.n, self.nx)
 
-    @property
-    def u_g(self) -> slice:
-        return slice(0, self.n)
-
-    @property
-    def u_s(self) -> slice:
-        return slice(self.n, 2 * self.n)
-
+    # the controls u
+    u_g, u_s = _per_device(0, 0), _per_device(0, 1)
     # the generalised accelerations a (and the rows of M a = f, in the same order)
-    rDDot = slice(0, 3)
-    omegaDot = slice(3, 6)
-
-    @property
-    def gammaDDot(self) -> slice:
-        return slice(6, 6 + self.n)
-
-    @property
-    def OmegaDot(self) -> slice:
-        return slice(6 + self.n, 6 + 2 * self.n)
+    rDDot, omegaDot = slice(0, 3), slice(3, 6)
+    gammaDDot, OmegaDot = _per_device(6, 0), _per_device(6, 1)
 
     def gimbal_row(self, device: int) -> int:
         """Index into a (and row of M a = f) of ``device``'s gammaDDot."""

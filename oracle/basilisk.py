@@ -100,6 +100,76 @@ def config_payload(dev: Vscmg, messaging=None):
     return cfg
 
 
+def spacecraft_with_vscmgs(m: dict, sc: Spacecraft):
+    """Basilisk's spacecraft with the hub of ``sc`` (integrated by RK4) and its VSCMG effector holding
+    every device: (scObject, integrator, effector, the devices' config payloads), all to be kept alive."""
+    scObject = m["spacecraft"].Spacecraft()
+    scObject.ModelTag = "spacecraftBody"
+    hub = sc.hub
+    scObject.hub.mHub = float(hub.mHub)
+    scObject.hub.r_BcB_B = _col(hub.r_BcB_B)
+    scObject.hub.IHubPntBc_B = [[float(x) for x in row] for row in hub.IHubPntBc_B]
+    scObject.hub.r_CN_NInit = _col(hub.r_CN_NInit)
+    scObject.hub.v_CN_NInit = _col(hub.v_CN_NInit)
+    scObject.hub.sigma_BNInit = _col(hub.sigma_BNInit)
+    scObject.hub.omega_BN_BInit = _col(hub.omega_BN_BInit)
+    integrator = m["svIntegrators"].svIntegratorRK4(scObject)
+    scObject.setIntegrator(integrator)
+    eff = m["vscmgStateEffector"].VSCMGStateEffector()
+    eff.ModelTag = "VSCMGs"
+    configs = [config_payload(dev, m["messaging"]) for dev in sc.vscmgs]
+    for cfg in configs:
+        eff.AddVSCMG(cfg)
+    scObject.addStateEffector(eff)
+    return scObject, integrator, eff, configs
+
+
+def add_gravity(m: dict, scObject, mu: float | None):
+    """A point-mass central body of ``mu`` on the spacecraft (None without gravity); keep it alive."""
+    if mu is None:
+        return None
+    grav = m["gravityEffector"].GravBodyData()
+    grav.planetName = "earth_planet_data"
+    grav.mu = float(mu)
+    grav.isCentralBody = True
+    scObject.gravField.gravBodies = m["spacecraft"].GravBodyVector([grav])
+    return grav
+
+
+def energy_of(scObject) -> dict[str, Any]:
+    """The spacecraft's current energy and momentum outputs (valid once a task pass has run)."""
+    return {k: (float(getattr(scObject, k)) if k.endswith("Energy")
+                else np.asarray(getattr(scObject, k), dtype=float).ravel().tolist()) for k in ENERGY_NAMES}
+
+
+def state_of(scObject, name: str) -> np.ndarray:
+    return np.asarray(scObject.dynManager.getStateObject(name).getState(), dtype=float).ravel()
+
+
+def final_states(scObject, eff) -> dict[str, list]:
+    """The hub's and the devices' states of the JSON contract (``vscmg simulate --json``), now."""
+    hub = scObject.hub
+    return {k: state_of(scObject, name).tolist() for k, name in (
+        ("r_BN_N", hub.nameOfHubPosition), ("v_BN_N", hub.nameOfHubVelocity), ("sigma_BN", hub.nameOfHubSigma),
+        ("omega_BN_B", hub.nameOfHubOmega), ("gamma", eff.nameOfVSCMGGammasState),
+        ("gammaDot", eff.nameOfVSCMGGammaDotsState), ("Omega", eff.nameOfVSCMGOmegasState))}
+
+
+def execute_two_passes(sim, stop_ns: int, scObject) -> tuple[dict, dict, float]:
+    """The pass at t = 0 (which integrates nothing but computes the initial energy and momentum), then
+    the run to ``stop_ns``: (initial figures, final figures, seconds in ``ExecuteSimulation`` only)."""
+    sim.ConfigureStopTime(0)
+    t0 = time.perf_counter()
+    sim.ExecuteSimulation()
+    wall = time.perf_counter() - t0
+    initial = energy_of(scObject)
+    sim.ConfigureStopTime(stop_ns)
+    t0 = time.perf_counter()
+    sim.ExecuteSimulation()
+    wall += time.perf_counter() - t0
+    return initial, energy_of(scObject), wall
+
+
 class _Sim:
     """A built (not yet initialised) Basilisk simulation of one spacecraft."""
 
@@ -117,25 +187,7 @@ class _Sim:
         proc = self.sim.CreateNewProcess("oracleProcess")
         proc.addTask(self.sim.CreateNewTask("oracleTask", self.dt_ns))
 
-        scObject = m["spacecraft"].Spacecraft()
-        scObject.ModelTag = "spacecraftBody"
-        hub = sc.hub
-        scObject.hub.mHub = float(hub.mHub)
-        scObject.hub.r_BcB_B = _col(hub.r_BcB_B)
-        scObject.hub.IHubPntBc_B = [[float(x) for x in row] for row in hub.IHubPntBc_B]
-        scObject.hub.r_CN_NInit = _col(hub.r_CN_NInit)
-        scObject.hub.v_CN_NInit = _col(hub.v_CN_NInit)
-        scObject.hub.sigma_BNInit = _col(hub.sigma_BNInit)
-        scObject.hub.omega_BN_BInit = _col(hub.omega_BN_BInit)
-        self.integrator = m["svIntegrators"].svIntegratorRK4(scObject)
-        scObject.setIntegrator(self.integrator)
-
-        eff = m["vscmgStateEffector"].VSCMGStateEffector()
-        eff.ModelTag = "VSCMGs"
-        self.configs = [config_payload(dev, m["messaging"]) for dev in sc.vscmgs]
-        for cfg in self.configs:
-            eff.AddVSCMG(cfg)
-        scObject.addStateEffector(eff)
+        scObject, self.integrator, eff, self.configs = spacecraft_with_vscmgs(m, sc)
 
         cmd = m["messaging"].VSCMGArrayTorqueMsgPayload()
         # The payload holds fixed-size arrays (MAX_EFF_CNT); pad with zeros.
@@ -152,13 +204,7 @@ class _Sim:
         self.sim.AddModelToTask("oracleTask", eff)
         self.sim.AddModelToTask("oracleTask", scObject)
 
-        if sc.mu is not None:
-            grav = m["gravityEffector"].GravBodyData()
-            grav.planetName = "earth_planet_data"
-            grav.mu = float(sc.mu)
-            grav.isCentralBody = True
-            self.grav = grav
-            scObject.gravField.gravBodies = m["spacecraft"].GravBodyVector([grav])
+        self.grav = add_gravity(m, scObject, sc.mu)
 
         # Energy and momentum are read from the spacecraft's attributes after the t = 0 pass and at the end
         # (a ``scObject.logger`` is a Python module called every step: it would slow the run down).
@@ -175,32 +221,14 @@ class _Sim:
     def initialize(self) -> None:
         self.sim.InitializeSimulation()
 
-    def energy(self) -> dict[str, Any]:
-        """The spacecraft's current energy and momentum outputs (valid once a task pass has run)."""
-        sc = self.scObject
-        return {k: (float(getattr(sc, k)) if k.endswith("Energy")
-                    else np.asarray(getattr(sc, k), dtype=float).ravel().tolist()) for k in ENERGY_NAMES}
-
     def execute(self) -> float:
-        """Run the simulation; return the wall time of ``ExecuteSimulation`` alone.
-
-        Two calls: the pass at t = 0 (which integrates nothing but computes the initial energy and
-        momentum, stored in :attr:`initial`), then the ``steps`` steps (final values in :attr:`final`).
-        """
-        self.sim.ConfigureStopTime(0)
-        t0 = time.perf_counter()
-        self.sim.ExecuteSimulation()
-        wall = time.perf_counter() - t0
-        self.initial = self.energy()
-        self.sim.ConfigureStopTime(self.dt_ns * self.steps)
-        t0 = time.perf_counter()
-        self.sim.ExecuteSimulation()
-        wall += time.perf_counter() - t0
-        self.final = self.energy()
+        """Run the simulation (:func:`execute_two_passes`: initial figures in :attr:`initial`, final ones
+        in :attr:`final`); return the wall time of ``ExecuteSimulation`` alone."""
+        self.initial, self.final, wall = execute_two_passes(self.sim, self.dt_ns * self.steps, self.scObject)
         return wall
 
     def state(self, name: str) -> np.ndarray:
-        return np.asarray(self.scObject.dynManager.getStateObject(name).getState(), dtype=float).ravel()
+        return state_of(self.scObject, name)
 
 
 def run(sc: Spacecraft, dt: float, steps: int, log_every: int = 0) -> dict:
@@ -218,20 +246,10 @@ def run(sc: Spacecraft, dt: float, steps: int, log_every: int = 0) -> dict:
     s = _Sim(sc, dt, steps, log_every)
     s.initialize()
     wall = s.execute()
-    hub = s.scObject.hub
     eff = s.eff
-    out: dict[str, Any] = {
-        "r_BN_N": s.state(hub.nameOfHubPosition).tolist(),
-        "v_BN_N": s.state(hub.nameOfHubVelocity).tolist(),
-        "sigma_BN": s.state(hub.nameOfHubSigma).tolist(),
-        "omega_BN_B": s.state(hub.nameOfHubOmega).tolist(),
-        "gamma": s.state(eff.nameOfVSCMGGammasState).tolist(),
-        "gammaDot": s.state(eff.nameOfVSCMGGammaDotsState).tolist(),
-        "Omega": s.state(eff.nameOfVSCMGOmegasState).tolist(),
-        # Extra (not in the CLI contract): wheel angles of the devices that carry theta, in file order.
-        "theta": (s.state(eff.nameOfVSCMGThetasState).tolist()
-                  if any(d.mode.has_theta for d in sc.vscmgs) else []),
-    }
+    out: dict[str, Any] = final_states(s.scObject, eff)
+    # Extra (not in the CLI contract): wheel angles of the devices that carry theta, in file order.
+    out["theta"] = s.state(eff.nameOfVSCMGThetasState).tolist() if any(d.mode.has_theta for d in sc.vscmgs) else []
     for key in ENERGY_NAMES:
         out[key] = {"initial": s.initial[key], "final": s.final[key]}
     out["steps"] = int(steps)

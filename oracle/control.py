@@ -24,7 +24,7 @@ from vscmg.model.control_table import ControlConfig, NominalMomentum, Sampling, 
 from vscmg.model.energy import ENERGY_NAMES
 from vscmg.model.params import Spacecraft
 
-from .basilisk import _modules, config_payload
+from .basilisk import _modules, add_gravity, execute_two_passes, final_states, spacecraft_with_vscmgs
 
 
 def _fsw_modules():
@@ -37,10 +37,6 @@ def _fsw_modules():
     return {"messaging": messaging, "attTrackingError": attTrackingError, "inertial3D": inertial3D,
             "mrpFeedback": mrpFeedback, "vscmgGimbalRateServo": vscmgGimbalRateServo,
             "vscmgVelocitySteering": vscmgVelocitySteering, "simpleNav": simpleNav, "fswSetupVSCMGs": fswSetupVSCMGs}
-
-
-def _col(v):
-    return [[float(x)] for x in v]
 
 
 class ClosedLoopSim:
@@ -64,31 +60,8 @@ class ClosedLoopSim:
         for name, rate in order:
             proc.addTask(sim.CreateNewTask(name, rate))
 
-        scObject = m["spacecraft"].Spacecraft()
-        scObject.ModelTag = "spacecraftBody"
-        hub = sc.hub
-        scObject.hub.mHub = float(hub.mHub)
-        scObject.hub.r_BcB_B = _col(hub.r_BcB_B)
-        scObject.hub.IHubPntBc_B = [[float(x) for x in row] for row in hub.IHubPntBc_B]
-        scObject.hub.r_CN_NInit = _col(hub.r_CN_NInit)
-        scObject.hub.v_CN_NInit = _col(hub.v_CN_NInit)
-        scObject.hub.sigma_BNInit = _col(hub.sigma_BNInit)
-        scObject.hub.omega_BN_BInit = _col(hub.omega_BN_BInit)
-        self.integrator = m["svIntegrators"].svIntegratorRK4(scObject)
-        scObject.setIntegrator(self.integrator)
-        eff = m["vscmgStateEffector"].VSCMGStateEffector()
-        eff.ModelTag = "VSCMGs"
-        self.configs = [config_payload(dev, m["messaging"]) for dev in sc.vscmgs]
-        for cfg in self.configs:
-            eff.AddVSCMG(cfg)
-        scObject.addStateEffector(eff)
-        if sc.mu is not None:
-            grav = m["gravityEffector"].GravBodyData()
-            grav.planetName = "earth_planet_data"
-            grav.mu = float(sc.mu)
-            grav.isCentralBody = True
-            self.grav = grav
-            scObject.gravField.gravBodies = m["spacecraft"].GravBodyVector([grav])
+        scObject, self.integrator, eff, self.configs = spacecraft_with_vscmgs(m, sc)
+        self.grav = add_gravity(m, scObject, sc.mu)
         sim.AddModelToTask("dyn", eff)
         sim.AddModelToTask("dyn", scObject)
 
@@ -151,26 +124,9 @@ class ClosedLoopSim:
         self.sim, self.scObject, self.eff = sim, scObject, eff
         self.keep = (nav, ref, err, fb, steer, servo)
 
-    def energy(self) -> dict:
-        sc = self.scObject
-        return {k: (float(getattr(sc, k)) if k.endswith("Energy")
-                    else np.asarray(getattr(sc, k), dtype=float).ravel().tolist()) for k in ENERGY_NAMES}
-
-    def state(self, name: str) -> np.ndarray:
-        return np.asarray(self.scObject.dynManager.getStateObject(name).getState(), dtype=float).ravel()
-
     def execute(self) -> tuple[dict, dict, float]:
         self.sim.InitializeSimulation()
-        self.sim.ConfigureStopTime(0)
-        t0 = time.perf_counter()
-        self.sim.ExecuteSimulation()
-        wall = time.perf_counter() - t0
-        initial = self.energy()
-        self.sim.ConfigureStopTime(self.dt_ns * self.steps)
-        t0 = time.perf_counter()
-        self.sim.ExecuteSimulation()
-        wall += time.perf_counter() - t0
-        return initial, self.energy(), wall
+        return execute_two_passes(self.sim, self.dt_ns * self.steps, self.scObject)
 
 
 def run(sc: Spacecraft, ctrl: ControlConfig, dt: float, steps: int, ISCPntB_B) -> dict:
@@ -178,16 +134,8 @@ def run(sc: Spacecraft, ctrl: ControlConfig, dt: float, steps: int, ISCPntB_B) -
     plus ``closed_loop`` (see the module docstring)."""
     s = ClosedLoopSim(sc, ctrl, dt, steps, ISCPntB_B)
     initial, final, wall = s.execute()
-    hub, eff, n = s.scObject.hub, s.eff, sc.n
-    out = {
-        "r_BN_N": s.state(hub.nameOfHubPosition).tolist(),
-        "v_BN_N": s.state(hub.nameOfHubVelocity).tolist(),
-        "sigma_BN": s.state(hub.nameOfHubSigma).tolist(),
-        "omega_BN_B": s.state(hub.nameOfHubOmega).tolist(),
-        "gamma": s.state(eff.nameOfVSCMGGammasState).tolist(),
-        "gammaDot": s.state(eff.nameOfVSCMGGammaDotsState).tolist(),
-        "Omega": s.state(eff.nameOfVSCMGOmegasState).tolist(),
-    }
+    n = sc.n
+    out = final_states(s.scObject, s.eff)
     for key in ENERGY_NAMES:
         out[key] = {"initial": initial[key], "final": final[key]}
     out["steps"] = int(steps)

@@ -22,6 +22,16 @@ def relative_drift(e: np.ndarray) -> np.ndarray:
 ROUND_OFF = float(np.finfo(float).eps) / 2  # where a figure that never changes is drawn on the log axis
 
 
+STATE_PANELS = [
+    ("sigma_BN", "attitude sigma_BN [-]", ["sigma_1", "sigma_2", "sigma_3"]),
+    ("omega_BN_B", "body rate omega_BN_B [rad/s]", ["omega_1", "omega_2", "omega_3"]),
+    ("gamma", "gimbal angle gamma [rad]", None),
+    ("gammaDot", "gimbal rate gammaDot [rad/s]", None),
+    ("Omega", "wheel speed Omega [rad/s]", None),
+]
+"""The state panels of a run's plot: (layout entry, axis label, legend; None: one line per device)."""
+
+
 def plot_simulation(res: SimResult, path: str, title: str = "",
                     not_conserved: dict[str, str | None] | None = None) -> None:
     """Attitude, body rates, gimbal angles and rates, wheel speeds, and the relative change of the four
@@ -34,14 +44,7 @@ def plot_simulation(res: SimResult, path: str, title: str = "",
 
     t = res.t
     fig, axs = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
-    panels = [
-        ("sigma_BN", "attitude sigma_BN [-]", ["sigma_1", "sigma_2", "sigma_3"]),
-        ("omega_BN_B", "body rate omega_BN_B [rad/s]", ["omega_1", "omega_2", "omega_3"]),
-        ("gamma", "gimbal angle gamma [rad]", None),
-        ("gammaDot", "gimbal rate gammaDot [rad/s]", None),
-        ("Omega", "wheel speed Omega [rad/s]", None),
-    ]
-    for ax, (name, label, legend) in zip(axs.flat, panels):
+    for ax, (name, label, legend) in zip(axs.flat, STATE_PANELS):
         y = res.series(name)
         labels = legend or [f"VSCMG {i + 1}" for i in range(y.shape[1])]
         for j in range(y.shape[1]):

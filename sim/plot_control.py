@@ -7,6 +7,7 @@ import numpy as np
 
 from .closed_loop import ClosedLoopResult, attitude_error_deg
 from .plot import relative_drift
+from .plot import STATE_PANELS
 from .simulator import ENERGY_NAMES
 
 FLOOR = 1e-17  # below double round-off: keeps log axes finite where a quantity is exact
@@ -20,15 +21,8 @@ def plot_closed_loop(res: ClosedLoopResult, path: str, title: str = "") -> None:
 
     t, tf, n = res.t, res.fsw_t, res.layout.n
     fig, axs = plt.subplots(5, 2, figsize=(11, 14), sharex=True)
-    panels = [
-        ("sigma_BN", "attitude sigma_BN [-]", ["sigma_1", "sigma_2", "sigma_3"]),
-        ("omega_BN_B", "body rate omega_BN_B [rad/s]", ["omega_1", "omega_2", "omega_3"]),
-        ("gamma", "gimbal angle gamma [rad]", None),
-        ("gammaDot", "gimbal rate gammaDot [rad/s]", None),
-        ("Omega", "wheel speed Omega [rad/s]", None),
-    ]
     devices = [f"VSCMG {i + 1}" for i in range(n)]
-    for ax, (name, label, legend) in zip(axs.flat, panels):
+    for ax, (name, label, legend) in zip(axs.flat, STATE_PANELS):
         y = res.series(name)
         for j in range(y.shape[1]):
             ax.plot(t, y[:, j], label=(legend or devices)[j])

@@ -56,6 +56,17 @@ def run_process(argv: list[str], *, unprivileged: bool = False, timeout: float =
     return p.returncode, out, err
 
 
+def assert_simulate_refuses(tmp_path: Path, name: str, text: str, *words: str) -> None:
+    """``vscmg simulate`` of a scenario file holding ``text`` is refused (:func:`assert_refused`, the
+    file's path and ``words`` in the line) and writes nothing."""
+    f = tmp_path / f"{name}.toml"
+    f.write_text(text)
+    out = tmp_path / "traj.csv"
+    status, stdout, stderr = run_main(["simulate", str(f), "--backend", "casadi", "--out", str(out), "--no-progress"])
+    assert_refused(status, stdout, stderr, str(f), *words)
+    assert not out.exists()
+
+
 def assert_refused(status: int, out: str, err: str, *words: str) -> None:
     """Exit status 2, nothing on stdout, one line on stderr holding every one of ``words``, no traceback."""
     assert status == 2, (status, err)

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import pytest
 
-from vscmg.cli.main import main
 from vscmg.model.control_table import NominalMomentum, Sampling, Schedule
 from vscmg.model.scenario import load_scenario
 
+from cli_support import assert_simulate_refuses
 from control_cases import case_path
 from toml_edit import edit
 
@@ -40,18 +40,9 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_bad_control_table_exits_2_with_one_line(case, tmp_path, capsys):
+def test_bad_control_table_exits_2_with_one_line(case, tmp_path):
     text, key, words = CASES[case]
-    f = tmp_path / f"{case}.toml"
-    f.write_text(text)
-    out = tmp_path / "traj.csv"
-    status = main(["simulate", str(f), "--backend", "casadi", "--out", str(out), "--no-progress"])
-    err = capsys.readouterr().err
-    assert status == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert str(f) in lines[0] and key in lines[0] and words in lines[0], lines[0]
-    assert not out.exists()
+    assert_simulate_refuses(tmp_path, case, text, key, words)
 
 
 def test_the_defaults_are_basilisks(tmp_path):
