@@ -190,6 +190,8 @@ def parse_gravity(source: str, table: Any) -> float:
 
 def read_toml(path: str | Path) -> tuple[str, dict]:
     source = str(path)
+    if not source.strip():
+        raise InputError("''", "-", "no file name given")
     try:
         with open(path, "rb") as fh:
             return source, tomllib.load(fh)

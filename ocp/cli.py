@@ -10,6 +10,8 @@ import contextlib
 import math
 import sys
 
+import numpy as np
+
 from vscmg.cli.args import print_json, whole_number
 
 from .solution import SINGULAR_THRESHOLD
@@ -108,6 +110,37 @@ def _check_opt(args) -> None:
                                                     "(e.g. --opt=-O1, --opt=-O3)")
 
 
+RK4_STABLE = 2.5  # |lambda| dt below RK4's stability limit (2.78 on the real axis, 2.83 on the imaginary)
+
+
+def _check_servo_step(args, problem) -> None:
+    """The servo's fastest pole on the replay's step must lie inside RK4's stability region: a bandwidth
+    of 1e300 rad/s would fly the slew to NaN. (The fully coupled replay's step is only shorter.)"""
+    from vscmg.model.scenario import InputError
+
+    shortest = problem.duration_min if problem.free_duration and problem.duration_min else problem.duration
+    dt = shortest / problem.intervals / args.substeps
+    w, z, ww = args.gimbal_bandwidth, args.gimbal_damping, args.wheel_bandwidth
+    gimbal = w * (z + math.sqrt(z * z - 1.0)) if z > 1.0 else w  # fastest root of s^2 + 2 z w s + w^2
+    for key, pole, hint in (("--gimbal-bandwidth", gimbal, "--gimbal-bandwidth or --gimbal-damping"),
+                            ("--wheel-bandwidth", ww, "--wheel-bandwidth")):
+        if pole * dt > RK4_STABLE:
+            raise InputError(args.problem, key, f"the servo's pole at {pole:.3g} rad/s is unstable on the replay's "
+                                                f"RK4 step of {dt:.3g} s (it needs {RK4_STABLE / dt:.3g} rad/s at "
+                                                f"most): lower {hint}, or more --substeps")
+
+
+def _diverged(flown) -> str | None:
+    """Why a replay is not a result (a non-finite state), or None."""
+    for r in flown:
+        bad = ~np.isfinite(r.x).all(axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            model = "fully coupled" if r.coupled else "balanced"
+            return f"the replay on the {model} model diverged: its state is not finite at t = {r.t[k]:.6g} s"
+    return None
+
+
 def run(args) -> int:
     from vscmg.codegen import Backend
 
@@ -122,6 +155,8 @@ def run(args) -> int:
     if not args.no_replay:
         check_replay(problem.source, problem.spacecraft.shape, problem.intervals, args.substeps,
                      replays=2 if args.coupled else 1)
+        if not args.open_loop:
+            _check_servo_step(args, problem)
     def notice(message: str) -> None:
         print(f"vscmg slew: {message}", file=sys.stderr, flush=True)
 
@@ -156,6 +191,10 @@ def run(args) -> int:
         flown.append(replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop))
         if args.coupled:
             flown.append(replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop, coupled=True))
+        why = _diverged(flown)
+        if why is not None:
+            print(f"vscmg slew: error: {problem.source}: {why}; nothing written", file=sys.stderr)
+            return 1
         summary["replay"] = flown[0].summary()
         if args.coupled:
             summary["replay_coupled"] = flown[1].summary()

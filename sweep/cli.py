@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+MAX_WORKERS_PER_CORE = 8
 DEFAULT_CONNECT_TIMEOUT = 5.0  # [s] a scheduler on a network answers in milliseconds
 
 
@@ -35,7 +36,7 @@ def run(args) -> int:
     from vscmg.model.scenario import InputError
     from vscmg.model.files import check_output_path
 
-    from .engine import run_sweep
+    from .engine import run_sweep, worker_count
     from .results import check_results_path
     from .spec import load_sweep, shape_of
     from .summary import plot_sweep, summary_text
@@ -44,6 +45,9 @@ def run(args) -> int:
     out = check_results_path(args.out)
     if args.workers is not None and args.workers < 1:
         raise InputError(args.sweep, "--workers", f"must be >= 1, got {args.workers}")
+    if args.workers is not None and args.workers > MAX_WORKERS_PER_CORE * worker_count():
+        raise InputError(args.sweep, "--workers", f"{args.workers} worker processes on {worker_count()} cores: at "
+                                                  f"most {MAX_WORKERS_PER_CORE} per core (each is a Python process)")
     if not (math.isfinite(args.connect_timeout) and args.connect_timeout > 0):
         raise InputError(args.sweep, "--connect-timeout", f"must be a positive number of seconds, got "
                                                           f"{args.connect_timeout}")

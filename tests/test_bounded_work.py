@@ -130,3 +130,34 @@ def test_a_sweep_case_that_cannot_be_held_fails_alone_before_running(tmp_path):
     assert fine["status"] == "ok"
     assert huge["status"] == "error" and "in memory" in huge["error"] and "sweep.log_every" in huge["error"]
     assert time.perf_counter() - t0 < 60
+
+
+def test_a_sweep_asking_for_thousands_of_local_workers_is_refused(tmp_path):
+    sw = tmp_path / "s.toml"
+    sw.write_text(SWEEP_HEAD + '[sweep.grid]\n"hub.mHub" = [740.0, 760.0]\n')
+    status, out, err = run_main(["sweep", str(sw), "--out", str(tmp_path / "r.csv"), "--workers", "100000"])
+    assert_refused(status, out, err, str(sw), "--workers", "per core")
+    assert not (tmp_path / "r.csv").exists()
+
+
+@pytest.mark.parametrize("option,value", [("--gimbal-bandwidth", "1e300"), ("--gimbal-damping", "1e5"),
+                                          ("--wheel-bandwidth", "400")])
+def test_a_servo_too_fast_for_the_replay_step_is_refused_before_the_solve(option, value):
+    t0 = time.perf_counter()
+    status, out, err = run_main(["slew", str(PROBLEM), "--backend", "casadi", "--no-progress", option, value])
+    key = "--wheel-bandwidth" if option == "--wheel-bandwidth" else "--gimbal-bandwidth"
+    assert_refused(status, out, err, str(PROBLEM), key, "unstable on the replay's RK4 step of 0.01 s", "--substeps")
+    assert time.perf_counter() - t0 < 30  # before the solve
+
+
+def test_a_replay_that_diverges_is_named_not_reported():
+    import numpy as np
+    from types import SimpleNamespace
+
+    from vscmg.ocp.cli import _diverged
+
+    fine = SimpleNamespace(x=np.zeros((4, 3)), t=np.arange(4.0), coupled=False)
+    bad = SimpleNamespace(x=np.array([[0.0] * 3, [0.0] * 3, [np.nan, 0.0, 0.0], [np.inf] * 3]), t=np.arange(4.0) * 0.5,
+                          coupled=True)
+    assert _diverged([fine]) is None
+    assert _diverged([fine, bad]) == "the replay on the fully coupled model diverged: its state is not finite at t = 1 s"

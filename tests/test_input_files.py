@@ -116,3 +116,7 @@ def test_a_mass_that_overflows_the_energy_is_refused_without_warnings(tmp_path):
     status, out, err = run_main(command("simulate", f, tmp_path))
     assert_refused(status, out, err, str(f), "hub.mHub", "overflows a double")
     assert "RuntimeWarning" not in err
+
+
+def test_an_empty_file_name():
+    assert_refused(*run_main(["simulate", ""]), "no file name given")
