@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import numbers
 import sys
+
+from vscmg.model.files import finite
 
 
 def whole_number(low: int, high: int, what: str = ""):
@@ -36,21 +37,6 @@ def whole_number(low: int, high: int, what: str = ""):
 
     parse.__name__ = "whole number"  # argparse names the type in its messages
     return parse
-
-
-def finite(obj):
-    """``obj`` with every NaN or infinity replaced by None (JSON null): JSON has no NaN. numpy scalars
-    become plain numbers, tuples lists."""
-    if isinstance(obj, numbers.Integral) and not isinstance(obj, bool):
-        return int(obj)
-    if isinstance(obj, numbers.Real) and not isinstance(obj, bool):
-        x = float(obj)
-        return x if math.isfinite(x) else None
-    if isinstance(obj, dict):
-        return {k: finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [finite(v) for v in obj]
-    return obj
 
 
 def print_json(obj, file=None) -> None:

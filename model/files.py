@@ -3,11 +3,13 @@
 Every command that writes (trajectories, slews, sweep results, plots) refuses an output location that
 cannot be written before it starts (:func:`check_output_path`, :func:`check_writable`: one
 :class:`~vscmg.model.scenario.InputError` naming the path and the option), and never leaves a
-half-written file (:func:`atomic_write`).
+half-written file (:func:`atomic_write`). JSON is strict: :func:`finite` turns NaN and infinities into null.
 """
 
 from __future__ import annotations
 
+import math
+import numbers
 import os
 import tempfile
 from pathlib import Path
@@ -63,3 +65,18 @@ def atomic_write(path: Path, write) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def finite(obj):
+    """``obj`` with every NaN or infinity replaced by None (JSON null): JSON has no NaN. numpy scalars
+    become plain numbers, tuples lists."""
+    if isinstance(obj, numbers.Integral) and not isinstance(obj, bool):
+        return int(obj)
+    if isinstance(obj, numbers.Real) and not isinstance(obj, bool):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    return obj

@@ -70,6 +70,6 @@ def to_json(results: list[CheckResult], extra: dict | None = None) -> str:
            "passed": all(r.passed for r in results)}
     if extra:
         out.update(extra)
-    from vscmg.cli.args import finite
+    from vscmg.model.files import finite
 
     return json.dumps(finite(out), indent=2, default=float, allow_nan=False)  # strict JSON: no NaN
