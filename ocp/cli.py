@@ -59,6 +59,8 @@ def register(sub) -> None:
     ap.add_argument("--starts", type=int, default=None, metavar="K",
                     help=f"multi-start: solve from K different guesses and keep the best (default: the problem's "
                          f"slew.starts, else {DEFAULT_STARTS}; 1 = the documented guess alone)")
+    ap.add_argument("--solver", default=None, metavar="NAME",
+                    help="NLP solver: ipopt or fatrop (default: the problem's slew.solver, else ipopt)")
     ap.add_argument("--workers", type=int, default=None, metavar="N",
                     help="threads running the starts (default: one per core)")
     ap.add_argument("--singular-threshold", type=float, default=SINGULAR_THRESHOLD, metavar="M",
@@ -79,6 +81,8 @@ def _check_args(args) -> None:
         v = getattr(args, key)
         if v is not None and v < 1:
             raise InputError(args.problem, f"--{key}", f"must be a whole number >= 1, got {v}")
+    if args.solver is not None and args.solver not in ("ipopt", "fatrop"):
+        raise InputError(args.problem, "--solver", f"unknown solver {args.solver!r}: one of ipopt, fatrop")
     t = args.singular_threshold
     if not (math.isfinite(t) and t > 0):
         raise InputError(args.problem, "--singular-threshold", f"must be a finite number > 0, got {t}")
@@ -152,6 +156,8 @@ def run(args) -> int:
 
     problem = load_problem(args.problem)
     _check_args(args)
+    if args.solver is not None:
+        problem = problem.replace(solver=args.solver)  # validated again: fatrop's limits are checked
     if not args.no_replay:
         check_replay(problem.source, problem.spacecraft.shape, problem.intervals, args.substeps,
                      replays=2 if args.coupled else 1)

@@ -49,9 +49,10 @@ class IntervalFunctions:
     HF: cs.Function  # (x, u, h, lam [, p]) -> hess (upper triangle, (nx + nu)^2) of lam' x_next
     ode: cs.Function  # (x, u [, p]) -> xdot, the SX Function the others call
     shared: bool = False  # True: every Function takes the parameter vector p last (ParamMode.VECTOR)
+    external: tuple = ()  # jac_F, adj1_F, jac_adj1_F: F's derivatives under casadi.external's names
 
     def all(self) -> list[cs.Function]:
-        return [self.F, self.JF, self.HF]
+        return [self.F, self.JF, self.HF, *self.external]
 
 
 def is_shared(model: Model) -> bool:
@@ -96,11 +97,20 @@ def ode_functions(model: Model, name: str, free_time: bool = False) -> tuple[cs.
     return ode, jac, hess
 
 
-def interval_functions(model: Model, steps: int, name: str = "slew", free_time: bool = False) -> IntervalFunctions:
+def interval_functions(model: Model, steps: int, name: str = "slew", free_time: bool = False,
+                       external: bool = False) -> IntervalFunctions:
     """F, JF and HF of one interval of ``steps`` RK4 steps of ``model``'s xdot.
 
     On the parameter-vector model every Function takes ``p`` last (one build per shape).
     ``free_time``: of the time-normalised ODE with the duration as a last state (:func:`ode_functions`).
+
+    ``external``: also F's derivatives as the Functions ``casadi.external`` looks up when a solver
+    differentiates the compiled F itself (fatrop builds its own derivatives from the NLP's expression):
+    ``jac_<F>`` (the Jacobian, from the forward sweep), ``adj1_<F>`` (the adjoint) and
+    ``jac_adj1_<F>`` (its Jacobian: the Hessian of lam' F from the reverse sweep, and the Jacobian's
+    transpose), with CasADi's own names and inputs. The interval length h is an NLP parameter, never a
+    decision variable: its first derivatives are given (dF/dh from the forward sweep), its second
+    derivatives are not (structural zeros in ``jac_adj1_<F>``'s h blocks and in d adj_h / d(x, u)).
     """
     lay = model.layout
     nx, nu = lay.nx + int(free_time), lay.nu
@@ -143,16 +153,23 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
     Eu = cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu))  # d u / d z
     y = X
     Y = cs.horzcat(cs.MX.eye(nx), cs.MX(nx, nu))  # d y / d z
+    yh = cs.MX(nx, 1)  # d y / d h
     stages = []
     for _ in range(steps):
-        ks, Ks, step = [], [], []
+        ks, Ks, khs, step = [], [], [], []
         for i in range(4):
-            a, A = (y, Y) if i == 0 else (y + coef[i] * ks[-1], Y + coef[i] * Ks[-1])
+            if i == 0:
+                a, A, ah = y, Y, yh
+            else:
+                a, A = y + coef[i] * ks[-1], Y + coef[i] * Ks[-1]
+                ah = yh + (coef[i] / h) * ks[-1] + coef[i] * khs[-1]
             k, J = ode_jac(a, U)
             W = cs.vertcat(A, Eu)
             ks.append(k)
             Ks.append(cs.mtimes(J, W))
+            khs.append(cs.mtimes(J[:, :nx], ah))
             step.append((a, W, J))
+        yh = yh + sum((w / h) * k + w * kh for w, k, kh in zip(weights, ks, khs))
         y = y + sum(w * k for w, k in zip(weights, ks))
         Y = Y + sum(w * K for w, K in zip(weights, Ks))
         stages.append(step)
@@ -173,7 +190,29 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
             H = H + cs.mtimes([W.T, ode_hess(a, U, kbar[i]), W])
         ybar = y_adj
     HF = cs.Function(f"{name}_HF", [X, U, h, lam, *pin], [cs.triu(H)], ["x", "u", "h", "lam", *pname], ["hess"])
-    return IntervalFunctions(F, JF, HF, ode0, shared)
+    ext = ()
+    if external:
+        if shared:
+            raise ValueError("F's external derivatives are built for the baked model only")
+        Fn = F.name()
+        out = cs.MX.sym("out_x_next", nx)
+        oa, ou, oh = cs.MX.sym("out_adj_x", nx), cs.MX.sym("out_adj_u", nu), cs.MX.sym("out_adj_h")
+        Yx, Yu = Y[:, :nx], Y[:, nx:]
+        jac = cs.Function(f"jac_{Fn}", [X, U, h, out], [Yx, Yu, yh], ["x", "u", "h", "out_x_next"],
+                          ["jac_x_next_x", "jac_x_next_u", "jac_x_next_h"])
+        adj = cs.Function(f"adj1_{Fn}", [X, U, h, out, lam], [Yx.T @ lam, Yu.T @ lam, yh.T @ lam],
+                          ["x", "u", "h", "out_x_next", "adj_x_next"], ["adj_x", "adj_u", "adj_h"])
+        Hs = 0.5 * (H + H.T)  # H is symmetric; this keeps its full pattern
+        blocks = {"adj_x": [Hs[:nx, :nx], Hs[:nx, nx:], cs.MX(nx, 1), cs.MX(nx, nx), Yx.T],
+                  "adj_u": [Hs[nx:, :nx], Hs[nx:, nx:], cs.MX(nu, 1), cs.MX(nu, nx), Yu.T],
+                  "adj_h": [cs.MX(1, nx), cs.MX(1, nu), cs.MX(1, 1), cs.MX(1, nx), yh.T]}
+        wrt = ["x", "u", "h", "out_x_next", "adj_x_next"]
+        jadj = cs.Function(f"jac_adj1_{Fn}", [X, U, h, out, lam, oa, ou, oh],
+                           [b for o in blocks for b in blocks[o]],
+                           ["x", "u", "h", "out_x_next", "adj_x_next", "out_adj_x", "out_adj_u", "out_adj_h"],
+                           [f"jac_{o}_{i}" for o in blocks for i in wrt])
+        ext = (jac, adj, jadj)
+    return IntervalFunctions(F, JF, HF, ode0, shared, ext)
 
 
 @dataclass(frozen=True)

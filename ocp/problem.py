@@ -19,6 +19,7 @@ gammaDot_max            rad/s    |gimbal rate| bound
 Omega_min, Omega_max    rad/s    wheel speed band
 manipulability_min      -        optional: lower bound on det(A A^T) at every node (off if absent)
 starts                  -        optional: starts of the multi-start (``vscmg slew`` default 4)
+solver                  -        optional: "ipopt" (default) or "fatrop"
 ======================  =======  ===============================================================
 
 End conditions (rest to rest): ``sigma_BN = sigma_BN_final``, ``omega_BN_B = 0``, ``gammaDot = 0``;
@@ -56,7 +57,8 @@ SLEW_KEYS = {
     "Omega_min": "scalar", "Omega_max": "scalar",
 }
 SLEW_OPTIONAL = {"manipulability_min": "scalar", "starts": "int", "duration_min": "scalar",
-                 "duration_max": "scalar", "time_weight": "scalar"}
+                 "duration_max": "scalar", "time_weight": "scalar", "solver": "str"}
+SOLVERS = ("ipopt", "fatrop")
 MAX_STARTS = 1000
 MAX_INTERVALS = 100_000
 MAX_STEPS_PER_INTERVAL = 1000
@@ -149,6 +151,7 @@ class SlewProblem:
     duration_min: float | None = None  # [s] free final time: lower bound
     duration_max: float | None = None  # [s] free final time: upper bound
     time_weight: float = 0.0  # [N^2 m^2] objective: + time_weight * duration (free final time)
+    solver: str = "ipopt"  # NLP solver: "ipopt" or "fatrop" (fixed duration, no node constraints)
     source: str = "<memory>"
 
     def __post_init__(self):
@@ -224,6 +227,11 @@ def validate(p: SlewProblem) -> None:
         raise _err(p, "spacecraft", "must be a vscmg.model.params.Spacecraft")
     validate_.vector(p.source, "slew.sigma_BN_final", list(p.sigma_BN_final), (3,))
     _validate_duration(p)
+    if p.solver not in SOLVERS:
+        raise _err(p, "slew.solver", f"unknown solver {p.solver!r}: one of {', '.join(SOLVERS)}")
+    if p.solver == "fatrop" and (p.free_duration or p.constraints):
+        raise _err(p, "slew.solver", 'fatrop is offered for fixed-duration slews without node constraints '
+                                     '(manipulability_min): use "ipopt"')
     for key in ("duration", "u_g_max", "u_s_max", "gammaDot_max"):
         validate_.number(p.source, f"slew.{key}", getattr(p, key), positive=True)
     for key in ("wheel_torque_weight", "Omega_min", "Omega_max"):

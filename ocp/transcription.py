@@ -67,6 +67,8 @@ IPOPT_DEFAULTS = {
     "bound_relax_factor": 0.0,
     "max_iter": 1000,
 }
+FATROP_DEFAULTS = {"tol": 1e-8, "max_iter": 1000}
+SOLVERS = ("ipopt", "fatrop")
 WARM_START = {
     "warm_start_init_point": "yes",
     "warm_start_bound_push": 1e-9,
@@ -103,6 +105,7 @@ class Transcription:
     compiles: int = 0  # libraries compiled now (0 when they came from the cache, or on the VM)
     libraries: tuple = ()  # folders of the compiled libraries in the cache (compiled backend)
     free: bool = False  # free final time: the duration is a last state of every node (time normalised)
+    solver_name: str = "ipopt"  # "ipopt" (our derivatives handed over) or "fatrop" (it differentiates F)
     _solvers: dict = field(default_factory=dict)
 
     @property
@@ -163,6 +166,12 @@ class Transcription:
         """An IPOPT instance on this NLP (cached per set of options and ``slot``, one slot per thread of
         a multi-start: creating one builds nothing, the NLP's Functions are shared)."""
         key = (verbose, warm, tuple(sorted(ipopt.items())), slot)
+        if key not in self._solvers and self.solver_name == "fatrop":
+            opts = {**FATROP_DEFAULTS, **ipopt, "print_level": 10 if verbose else 0}
+            s = cs.nlpsol("slew", "fatrop", self.nlp, {
+                "structure_detection": "auto", "equality": [True] * self.ng, "expand": False,
+                "print_time": verbose, "fatrop": opts, "error_on_fail": False})
+            self._solvers[key] = (s, None)
         if key not in self._solvers:
             cb = IterationCallback(f"progress_{len(self._solvers)}", self.nw, self.ng, 2)
             opts = {**IPOPT_DEFAULTS, **(WARM_START if warm else {}), **ipopt,
@@ -184,24 +193,38 @@ Functions of a slew of 100 or so intervals have too little work per call for mor
 
 def build_transcription(model: Model, problem: SlewProblem, backend: Backend, opt: str = "-O2",
                         cache_dir=None, threads: int | None = None, notice=None,
-                        native: bool = True) -> Transcription:
-    """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs)."""
+                        native: bool = True, solver: str = "ipopt") -> Transcription:
+    """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs).
+
+    ``solver = "fatrop"``: the gaps are written x_{k+1} - F(x_k, u_k) (fatrop's structure detection
+    wants them so) and F's derivatives are compiled under the names casadi.external looks up (fatrop
+    differentiates the NLP itself); no node constraints, fixed duration, baked model."""
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
+    fat = solver == "fatrop"
+    if fat and (problem.constraints or problem.free_duration or model.param_mode is ParamMode.VECTOR):
+        raise ValueError("fatrop is offered for fixed-duration slews without node constraints on the baked "
+                         "model; use solver = \"ipopt\"")
     t0 = time.perf_counter()
     free = problem.free_duration
     M = problem.steps_per_interval
-    name = f"slew_{_digest(model.hash, str(M))}" + ("t" if free else "")
-    fns = interval_functions(model, M, name, free)
-    nodes = _node_functions(problem, model.layout.nx + int(free))
+    name = f"slew_{_digest(model.hash, str(M))}" + ("t" if free else "") + ("x" if fat else "")
+    fns = interval_functions(model, M, name, free, external=fat)
+    nodes = _node_functions(problem, model.layout.nx)  # a node constraint sees the model's states
     t_build = time.perf_counter() - t0
     compiled = _Compiled()
     if backend is Backend.COMPILED:
         fns, nodes = compiled.load(name, fns, nodes, cache_dir, opt, native, notice)
     t1 = time.perf_counter()
     nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or min(os.cpu_count() or 1, THREADS_MAX))
-    problem_nlp, jac_g, hess_lag = nlp.functions()
+    if fat:  # fatrop differentiates this NLP itself, through F's compiled derivatives
+        problem_nlp, jac_g, hess_lag = nlp.fatrop_nlp(), None, None
+    else:
+        problem_nlp, jac_g, hess_lag = nlp.functions()
     t2 = time.perf_counter()
     return Transcription(model, problem.intervals, M, backend, fns, nodes, problem_nlp, jac_g, hess_lag,
-                         t_build + (t2 - t1), compiled.seconds, compiled.compiles, tuple(compiled.libraries), free)
+                         t_build + (t2 - t1), compiled.seconds, compiled.compiles, tuple(compiled.libraries), free,
+                         solver)
 
 
 def _node_functions(problem: SlewProblem, nx: int) -> NodeFunctions | None:
@@ -231,7 +254,8 @@ class _Compiled:
 
     def load(self, name: str, fns: IntervalFunctions, nodes: NodeFunctions | None, cache_dir, opt, native, notice):
         f = self._compile(fns.all(), name, cache_dir, opt, native, notice)
-        fns = IntervalFunctions(f[fns.F.name()], f[fns.JF.name()], f[fns.HF.name()], fns.ode, fns.shared)
+        fns = IntervalFunctions(f[fns.F.name()], f[fns.JF.name()], f[fns.HF.name()], fns.ode, fns.shared,
+                                tuple(f[e.name()] for e in fns.external))
         if nodes is not None:
             f = self._compile(nodes.all(), nodes.C.name(), cache_dir, opt, native, notice)
             nodes = NodeFunctions(f[nodes.C.name()], f[nodes.JC.name()], f[nodes.HC.name()], nodes.size)
@@ -272,6 +296,12 @@ class _NLP:
             q = cs.sum1(Uk[:n, :] ** 2) + weight * cs.sum1(Uk[n:, :] ** 2)
             return h * cs.dot(self.Xk[self.nxl, :], q) + self.p[2] * self.Xk[self.nxl, 0]
         return h * (cs.sumsqr(Uk[:n, :]) + weight * cs.sumsqr(Uk[n:, :]))
+
+    def fatrop_nlp(self) -> dict:
+        """The NLP with the gaps as x_{k+1} - F(x_k, u_k), for fatrop (which differentiates it itself)."""
+        Xnext = cs.horzcat(self.Xk[:, 1:], self.XN)
+        g = cs.vec(Xnext - self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc))
+        return {"x": self.w, "p": self.p, "f": self.objective(), "g": g}
 
     def gaps(self) -> tuple[cs.MX, cs.MX]:
         """The shooting gaps F(x_k, u_k) - x_{k+1} and their Jacobian."""
@@ -339,14 +369,22 @@ class _NLP:
         return {"x": w, "p": p, "f": f, "g": g}, jac_g, hess_lag
 
 
-def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED) -> tuple:
+def _status(tr: Transcription, stats: dict) -> str:
+    """IPOPT's return status, or fatrop's unified one prefixed by its name (e.g. "fatrop SOLVER_RET_SUCCESS")."""
+    if tr.solver_name == "fatrop":
+        return f"fatrop {stats.get('unified_return_status', stats.get('return_status'))}"
+    return str(stats["return_status"])
+
+
+def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED,
+               solver: str = "ipopt") -> tuple:
     """What the NLP depends on: the spacecraft itself (baked), or only its shape (shared), with the
     intervals, the RK4 steps, the node constraints' expressions and the backend."""
     xs = cs.SX.sym("x", problem.layout.nx)
     cons = tuple((c.name, cs.Function("c", [xs], [c.expression(xs, problem.spacecraft)]).serialize())
                  for c in problem.constraints)
     sc = problem.spacecraft.shape if params is ParamMode.VECTOR else problem.spacecraft
-    return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration)
+    return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration, solver)
 
 
 class MultipleShooting:
@@ -369,7 +407,10 @@ class MultipleShooting:
 
     def __init__(self, backend: Backend = Backend.AUTO, opt: str = "-O2", cache_dir=None,
                  threads: int | None = None, ipopt: dict | None = None, notice=None,
-                 params: ParamMode | str = ParamMode.BAKED, native: bool = True):
+                 params: ParamMode | str = ParamMode.BAKED, native: bool = True, solver: str | None = None):
+        if solver is not None and solver not in SOLVERS:
+            raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
+        self.solver = solver
         self.params = ParamMode(params)
         self.native = native
         self.backend = resolve_backend(backend, who="vscmg slew")
@@ -397,14 +438,19 @@ class MultipleShooting:
 
     def transcribe(self, problem: SlewProblem) -> tuple[Transcription, bool]:
         """The problem's NLP and whether it was built now (False: reused)."""
-        key = _shape_key(problem, self.backend, self.params)
+        solver = self.solver_for(problem)
+        key = _shape_key(problem, self.backend, self.params, solver)
         if key in self._transcriptions:
             return self._transcriptions[key], False
         tr = build_transcription(self.model_of(problem), problem, self.backend, self.opt, self.cache_dir,
-                                 self.threads, self.notice, self.native)
+                                 self.threads, self.notice, self.native, solver)
         self._transcriptions[key] = tr
         self.compiles += tr.compiles
         return tr, True
+
+    def solver_for(self, problem: SlewProblem) -> str:
+        """The NLP solver of ``problem``: this method's ``solver``, else the problem's (default "ipopt")."""
+        return self.solver or problem.solver
 
     @property
     def transcriptions(self) -> int:
@@ -553,14 +599,16 @@ class MultipleShooting:
             args["x0"] = np.clip(tr.pack(guess, problem.duration), lbx, ubx)
         solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot)
         construction_s = time.perf_counter() - t0
-        cb.lbg, cb.ubg, cb.iterations = lbg, ubg, 0
-        line = ProgressLine(False if verbose else progress)
-        cb.report = line
+        line = ProgressLine(False if verbose or cb is None else progress)
+        if cb is not None:
+            cb.lbg, cb.ubg, cb.iterations = lbg, ubg, 0
+            cb.report = line
         t1 = time.perf_counter()
         try:
             res = solver(**args)
         finally:
-            cb.report = None
+            if cb is not None:
+                cb.report = None
             line.close()
         solve_s = time.perf_counter() - t1
         stats = solver.stats()
@@ -572,7 +620,7 @@ class MultipleShooting:
         return SlewSolution(
             requested=requested,
             problem=problem, layout=problem.layout, t=np.linspace(0.0, problem.duration, problem.intervals + 1),
-            trajectory=tr.unpack(w), objective=float(res["f"]), status=str(stats["return_status"]),
+            trajectory=tr.unpack(w), objective=float(res["f"]), status=_status(tr, stats),
             success=bool(stats["success"]), iterations=int(stats["iter_count"]), solve_s=solve_s,
             construction_s=construction_s, compile_s=tr.compile_s if built else 0.0, backend=tr.backend.value,
             guess=guess_kind, sigma_final=path.sigma_final, w=w, g=g, lam_x=np.array(res["lam_x"]).ravel(),
@@ -643,7 +691,7 @@ class MultipleShooting:
     def settings(self) -> dict:
         """What a worker needs to make the same method (for :func:`_remote_start`)."""
         return {"backend": self.backend.value, "opt": self.opt, "cache_dir": self.cache_dir, "threads": 1,
-                "ipopt": self.ipopt, "params": self.params.value, "native": self.native}
+                "ipopt": self.ipopt, "params": self.params.value, "native": self.native, "solver": self.solver}
 
 
 def _remote_start(settings: dict, problem: SlewProblem, x0, path, bound, guess, name) -> SlewSolution:

@@ -51,6 +51,9 @@ BAD = {
     "bad_hub": (edit(BASE, "hub", "mHub", "-1.0"), "hub.mHub", "positive"),
     "not_toml": ("[slew\nduration = 1", "-", "not valid TOML"),
     "zero_starts": (edit(BASE, "slew", "starts", "0"), "slew.starts", "between 1"),
+    "unknown_solver": (edit(BASE, "slew", "solver", '"snopt"'), "slew.solver", "unknown solver"),
+    "fatrop_with_node_constraint": (edit(edit(BASE, "slew", "solver", '"fatrop"'), "slew", "manipulability_min", "0.1"),
+                                    "slew.solver", "fatrop"),
     "duration_bounds_reversed": (edit(edit(edit(BASE, "slew", "duration", '"free"'), "slew", "duration_min", "30.0"),
                                       "slew", "duration_max", "10.0"), "slew.duration_max", "reversed"),
     "free_duration_without_bounds": (edit(BASE, "slew", "duration", '"free"'), "slew.duration_min", "needs"),
@@ -80,7 +83,8 @@ def test_missing_file_exits_2(tmp_path):
     assert status == 2 and "file not found" in err
 
 
-@pytest.mark.parametrize("flag, value", [("--starts", "0"), ("--workers", "0"), ("--singular-threshold", "-1")])
+@pytest.mark.parametrize("flag, value", [("--starts", "0"), ("--workers", "0"), ("--singular-threshold", "-1"),
+                                         ("--solver", "snopt")])
 def test_bad_option_exits_2_before_solving(flag, value):
     status, out, err = run_cli(["slew", str(PROBLEM), *QUICK, flag, value])
     assert status == 2 and out == ""

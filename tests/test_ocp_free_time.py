@@ -21,7 +21,7 @@ import pytest
 
 from vscmg.codegen import compiler_available
 from vscmg.ocp import MultipleShooting, load_problem
-from vscmg.sim.run import Backend
+from vscmg.codegen import Backend
 
 from ocp_common import ROOT, TEST_OPT
 

@@ -16,7 +16,7 @@ from vscmg.codegen import compiler_available
 from vscmg.ocp import MultipleShooting, load_problem, manipulability_bound
 from vscmg.ocp.guess import start_specs
 from vscmg.ocp.solution import time_below
-from vscmg.sim.run import Backend
+from vscmg.codegen import Backend
 
 from ocp_common import PROBLEM, TEST_OPT
 
