@@ -1,38 +1,51 @@
-"""The reference slew three ways: ours, rockit, and the NLP written by hand in casadi MX.
+"""The reference slew against its peers, side by side, and IPOPT against fatrop on two sizes.
 
-    python bench/bench_slew.py [--skip-hand] [--skip-rockit] [--opt -O2]
+    python bench/bench_slew.py [--skip-rockit] [--skip-hand] [--skip-solvers] [--opt -O2]
 
-All three get the same dynamics Function (the model's ``xdot``), the same grid (multiple shooting,
-100 intervals, 2 RK4 steps per interval, piecewise-constant torques), the same initial guess (the
-eigen-axis profile of examples/problems/slew_pyramid.toml) and the same IPOPT tolerance (1e-8).
+Peers (every one on the same dynamics Function, the model's ``xdot``, the same grid, multiple
+shooting with 100 intervals of 2 RK4 steps and piecewise-constant torques, the same initial guess, the
+eigen-axis profile of examples/problems/slew_pyramid.toml, and the same tolerance, 1e-8):
 
-* ours: ``vscmg.ocp.MultipleShooting`` (compiled interval functions with generated derivatives; the
-  compile is cached, and a cold compile is reported on its own line);
-* rockit (``pip install rockit-meco``): ``Ocp`` + ``MultipleShooting(N=100, M=2, intg="rk")``, the
-  bounds as rockit constraints, with casadi's ``detect_simple_bounds`` (without it rockit's general
-  constraints lead IPOPT to a different, worse local minimum of the same problem) and our IPOPT options;
+* ours: ``vscmg.ocp.MultipleShooting`` with IPOPT (compiled interval functions and their derivatives,
+  the library found in the build cache; a cold compile is reported on its own line), and with fatrop;
+* rockit (``pip install rockit-meco``) as a user writes it: ``Ocp`` + ``MultipleShooting(N=100, M=2,
+  intg="rk")``, the bounds as rockit constraints, IPOPT with the tolerance only (rockit turns the bounds
+  into general constraints, and IPOPT then ends at another local optimum);
+* rockit's fastest set-up that reaches our optimum: the integrator expanded to SX
+  (``MultipleShooting(..., expand=True)``), casadi's ``detect_simple_bounds`` and our IPOPT options;
+* rockit with fatrop (expanded integrator, ``structure_detection="auto"``);
 * by hand: casadi MX variables, the RK4 steps as an expression of ``xdot`` calls, ``nlpsol`` with
-  IPOPT's defaults, no code generation.
+  IPOPT's defaults and the tolerance, no code generation.
 
-Construction is everything before IPOPT's first iteration (building the NLP and the solver, compiling
-when not cached); solve is IPOPT's own wall time (``t_wall_total``). The table prints the objective,
-the iterations and both times for each, and each one's total as a multiple of ours.
+Construction is everything before the solver's first iteration (building the NLP and the solver;
+compiling when not cached, which the table's runs are not); solve is the solver's own wall time. The
+table prints objective, iterations, both times, the total as a multiple of ours (IPOPT), and the CPU
+seconds of the process over the run (the machine may be shared: the ratios are the point). Then the
+issue's floors: at least 25x for rockit's fastest set-up at the same optimum, at least 10x for the
+hand-written MX.
+
+The solver table solves the reference problem and a 6-device, 200-interval pyramid (the reference's
+devices re-aimed by ``pyramid.skew_deg``'s geometry) with IPOPT and with fatrop from the documented
+guess, and says whether they reach the same optimum (1e-6 relative).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import time
 from pathlib import Path
 
 import casadi as cs
 import numpy as np
 
-from vscmg.ocp import MultipleShooting, load_problem
-from vscmg.ocp.transcription import IPOPT_DEFAULTS, SIGMA_BOUND
 from vscmg.codegen import Backend
+from vscmg.model.scenario import read_toml
+from vscmg.ocp import MultipleShooting, load_problem, problem_from_dict
+from vscmg.ocp.transcription import IPOPT_DEFAULTS, SIGMA_BOUND
 
 PROBLEM = Path(__file__).resolve().parents[1] / "examples" / "problems" / "slew_pyramid.toml"
+TOL = 1e-8
 
 
 def setup():
@@ -43,10 +56,29 @@ def setup():
     return problem, model, guess
 
 
-def ours(problem, opt: str) -> dict:
+def six_devices(intervals: int = 200):
+    """The reference problem with six devices on the same pyramid skew, on ``intervals`` intervals."""
+    from vscmg.sweep.spec import set_pyramid_skew
+
+    source, data = read_toml(PROBLEM)
+    data = copy.deepcopy(data)
+    data["vscmg"] = [copy.deepcopy(data["vscmg"][0]) for _ in range(6)]
+    set_pyramid_skew(data, float(np.degrees(np.arccos(1 / np.sqrt(3)))))
+    data["slew"]["intervals"] = intervals
+    return problem_from_dict(data, f"{source} (6 devices, {intervals} intervals)")
+
+
+def timed(fn):
+    c0 = time.process_time()
+    r = fn()
+    r["cpu"] = time.process_time() - c0
+    return r
+
+
+def ours(problem, opt: str, solver: str = "ipopt", starts: int = 1) -> dict:
     t0 = time.perf_counter()
-    method = MultipleShooting(Backend.COMPILED, opt=opt)
-    sol = method.solve(problem, progress=False)
+    method = MultipleShooting(Backend.COMPILED, opt=opt, solver=solver)
+    sol = method.solve(problem, progress=False, starts=starts)
     total = time.perf_counter() - t0
     return {"objective": sol.objective, "iterations": sol.iterations, "construction": total - sol.solve_s,
             "solve": sol.solve_s, "status": sol.status, "compile": sol.compile_s}
@@ -61,7 +93,7 @@ def limits(problem, lay):
             (lambda x, u: x[lay.sigma_BN], -SIGMA_BOUND, SIGMA_BOUND)]
 
 
-def with_rockit(problem, model, guess) -> dict:
+def with_rockit(problem, model, guess, solver: str, solver_opts: dict, expand: bool) -> dict:
     import rockit
 
     lay = model.layout
@@ -81,15 +113,14 @@ def with_rockit(problem, model, guess) -> dict:
     ocp.add_objective(ocp.integral(cs.sumsqr(u[:n]) + problem.wheel_torque_weight * cs.sumsqr(u[n:]), grid="control"))
     ocp.set_initial(x, guess.x.T)
     ocp.set_initial(u, guess.u.T)
-    ocp.solver("ipopt", {"detect_simple_bounds": True, "print_time": False, "record_time": True,
-                         "ipopt": {**IPOPT_DEFAULTS, "print_level": 0, "sb": "yes"}})
-    ocp.method(rockit.MultipleShooting(N=N, M=problem.steps_per_interval, intg="rk"))
+    ocp.solver(solver, {"print_time": False, "record_time": True, **solver_opts})
+    ocp.method(rockit.MultipleShooting(N=N, M=problem.steps_per_interval, intg="rk", expand=expand))
     sol = ocp.solve_limited() if hasattr(ocp, "solve_limited") else ocp.solve()
     total = time.perf_counter() - t0
     stats = sol.stats
     return {"objective": float(sol.value(ocp.objective)), "iterations": int(stats["iter_count"]),
             "construction": total - stats["t_wall_total"], "solve": stats["t_wall_total"],
-            "status": stats["return_status"]}
+            "status": str(stats.get("return_status"))}
 
 
 def by_hand(problem, model, guess) -> dict:
@@ -130,7 +161,7 @@ def by_hand(problem, model, guess) -> dict:
             lo = np.r_[np.full(n, -problem.u_g_max), np.full(n, -problem.u_s_max)]
             w.append(U[k]), lb.append(lo), ub.append(-lo), w0.append(guess.u[k])
     S = cs.nlpsol("hand", "ipopt", {"x": cs.vertcat(*w), "f": J, "g": cs.vertcat(*g)},
-                  {"print_time": False, "record_time": True, "ipopt": {"print_level": 0, "sb": "yes"}})
+                  {"print_time": False, "record_time": True, "ipopt": {"print_level": 0, "sb": "yes", "tol": TOL}})
     construction = time.perf_counter() - t0
     res = S(x0=np.concatenate(w0), lbx=np.concatenate(lb), ubx=np.concatenate(ub), lbg=0, ubg=0)
     stats = S.stats()
@@ -138,41 +169,78 @@ def by_hand(problem, model, guess) -> dict:
             "solve": stats["t_wall_total"], "status": stats["return_status"]}
 
 
+def table(rows: dict, ref_name: str) -> None:
+    ref = rows[ref_name]
+    ref_total = ref["construction"] + ref["solve"]
+    head = (f"{'':<34}{'objective':>16}{'rel. diff':>10}{'iter':>6}{'construct s':>12}{'solve s':>9}"
+            f"{'total s':>9}{'x ours':>8}{'CPU s':>8}  status")
+    print(head)
+    print("-" * len(head))
+    for name, r in rows.items():
+        if "error" in r:
+            print(f"{name:<34}failed: {r['error']}")
+            continue
+        total = r["construction"] + r["solve"]
+        rel = abs(r["objective"] - ref["objective"]) / abs(ref["objective"])
+        print(f"{name:<34}{r['objective']:>16.11g}{rel:>10.1e}{r['iterations']:>6d}{r['construction']:>12.2f}"
+              f"{r['solve']:>9.2f}{total:>9.2f}{total / ref_total:>7.1f}x{r['cpu']:>8.1f}  {r['status']}", flush=True)
+
+
+def attempt(fn) -> dict:
+    try:
+        return timed(fn)
+    except Exception as exc:  # a peer that fails is a row saying so, not the end of the benchmark
+        return {"error": str(exc).splitlines()[-1][:120]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--opt", default="-O2", help="our C optimisation level (default -O2)")
     ap.add_argument("--skip-rockit", action="store_true")
     ap.add_argument("--skip-hand", action="store_true")
+    ap.add_argument("--skip-solvers", action="store_true", help="skip the IPOPT / fatrop table")
+    ap.add_argument("--skip-peers", action="store_true", help="only the IPOPT / fatrop table")
     args = ap.parse_args()
     problem, model, guess = setup()
-    rows = {}
-    first = ours(problem, args.opt)
-    if first["compile"] > 0:
-        print(f"(ours: compiled the interval functions once at {args.opt} in {first['compile']:.1f} s; "
-              "the table's run finds them in the cache)")
-    rows["ours"] = ours(problem, args.opt)
-    if not args.skip_rockit:
-        rows["rockit"] = with_rockit(problem, model, guess)
-    if not args.skip_hand:
-        rows["hand-written MX"] = by_hand(problem, model, guess)
-    ref = rows["ours"]
-    ref_total = ref["construction"] + ref["solve"]
-    head = (f"{'':<17}{'objective':>18}{'rel. diff':>11}{'iter':>6}{'construct s':>13}{'solve s':>10}"
-            f"{'total s':>10}{'x ours':>9}  status")
-    print(head)
-    print("-" * len(head))
-    for name, r in rows.items():
-        total = r["construction"] + r["solve"]
-        rel = abs(r["objective"] - ref["objective"]) / abs(ref["objective"])
-        print(f"{name:<17}{r['objective']:>18.12g}{rel:>11.1e}{r['iterations']:>6d}{r['construction']:>13.2f}"
-              f"{r['solve']:>10.2f}{total:>10.2f}{total / ref_total:>8.1f}x  {r['status']}", flush=True)
-    for name, floor in (("rockit", 3.0), ("hand-written MX", 5.0)):
-        if name in rows:
-            r = rows[name]
+    for solver in ("ipopt", "fatrop"):
+        first = ours(problem, args.opt, solver)
+        if first["compile"] > 0:
+            print(f"(ours, {solver}: compiled the interval functions once at {args.opt} in {first['compile']:.1f} s; "
+                  "the table's runs find them in the cache)")
+    if not args.skip_peers:
+        rows = {"ours (IPOPT, cached library)": timed(lambda: ours(problem, args.opt)),
+                "ours (fatrop, cached library)": timed(lambda: ours(problem, args.opt, "fatrop")),
+                "ours, 4-start multi-start": timed(lambda: ours(problem, args.opt, starts=4))}
+        ipopt_ours = {**IPOPT_DEFAULTS, "print_level": 0, "sb": "yes"}
+        if not args.skip_rockit:
+            rows["rockit + IPOPT (as written)"] = attempt(lambda: with_rockit(
+                problem, model, guess, "ipopt", {"ipopt": {"tol": TOL, "print_level": 0, "sb": "yes"}}, False))
+            rows["rockit fastest (expand, bounds)"] = attempt(lambda: with_rockit(
+                problem, model, guess, "ipopt", {"detect_simple_bounds": True, "ipopt": ipopt_ours}, True))
+            rows["rockit + fatrop (expand)"] = attempt(lambda: with_rockit(
+                problem, model, guess, "fatrop", {"structure_detection": "auto", "fatrop": {"tol": TOL, "print_level": 0}},
+                True))
+        if not args.skip_hand:
+            rows["hand-written MX nlpsol"] = attempt(lambda: by_hand(problem, model, guess))
+        print(f"\n{problem.source}: the documented guess, tolerance {TOL:g}\n")
+        table(rows, "ours (IPOPT, cached library)")
+        ref = rows["ours (IPOPT, cached library)"]
+        ref_total = ref["construction"] + ref["solve"]
+        for name, floor in (("rockit fastest (expand, bounds)", 25.0), ("hand-written MX nlpsol", 10.0)):
+            r = rows.get(name)
+            if r is None or "error" in r:
+                continue
             ratio = (r["construction"] + r["solve"]) / ref_total
             rel = abs(r["objective"] - ref["objective"]) / abs(ref["objective"])
             print(f"{name}: {ratio:.1f}x our time (floor {floor:g}x: {'met' if ratio >= floor else 'NOT met'}); "
-                  f"objective within 1e-6 relative: {'yes' if rel <= 1e-6 else 'NO'}")
+                  f"same optimum (1e-6 relative): {'yes' if rel <= 1e-6 else 'NO'}")
+    if not args.skip_solvers:
+        for p in (problem, six_devices()):
+            rows = {s: timed(lambda s=s: ours(p, args.opt, s)) for s in ("ipopt", "fatrop")}
+            print(f"\n{p.source}\n")
+            table(rows, "ipopt")
+            rel = abs(rows["fatrop"]["objective"] - rows["ipopt"]["objective"]) / abs(rows["ipopt"]["objective"])
+            print(f"same optimum from the same start (1e-6 relative): {'yes' if rel <= 1e-6 else 'no'} ({rel:.1e})")
 
 
 if __name__ == "__main__":

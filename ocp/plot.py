@@ -1,14 +1,53 @@
-"""Plot of a slew: the optimum at the nodes (markers, torques as steps) and the servo replay (lines)."""
+"""Plot of a slew: the optimum at the nodes (markers, torques as steps) and the servo replay (lines).
+
+Every panel is scaled to its data; a bound is drawn as a dashed line only when it lies near the data
+(within a quarter of the data's span), otherwise the panel's legend says where it is. Every axis
+carries its unit; the title is the problem's name (the file's stem), the angle, the duration and the
+objective with its unit.
+"""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from .attitude import attitude_error
 from .replay import ReplayResult
 from .solution import SINGULAR_THRESHOLD, SlewSolution
+
+NEAR = 0.25  # a bound within this fraction of the data's span of the data is drawn
+
+
+def problem_name(source: str) -> str:
+    """The problem's name for titles: the file's stem (``<memory>`` and the like kept as they are)."""
+    if source.startswith("<"):
+        return source
+    head = source.split(" (")[0]
+    rest = source[len(head):]
+    return Path(head).stem + rest
+
+
+def _view(ax, values, bounds, unit: str) -> None:
+    """Scale ``ax`` to ``values``; draw the bounds that are near, list the others in the legend."""
+    v = np.asarray([x for x in np.ravel(values) if np.isfinite(x)], dtype=float)
+    lo, hi = (float(v.min()), float(v.max())) if v.size else (-1.0, 1.0)
+    span = hi - lo if hi > lo else max(abs(hi), 1e-12)
+    off = []
+    for b in bounds:
+        if b is None or not math.isfinite(b):
+            continue
+        if lo - NEAR * span <= b <= hi + NEAR * span:
+            ax.axhline(b, color="k", ls="--", lw=0.8)
+            lo, hi = min(lo, b), max(hi, b)
+        else:
+            off.append(b)
+    span = hi - lo if hi > lo else max(abs(hi), 1e-12)
+    ax.set_ylim(lo - 0.06 * span, hi + 0.06 * span)
+    if off:
+        ax.plot([], [], color="k", ls="--", lw=0.8,
+                label="bound " + ", ".join(f"{b:g}" for b in off) + f" {unit} (off scale)")
 
 
 def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None, title: str = "",
@@ -29,15 +68,14 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
 
     def nodes_and_replay(ax, name, labels, scale=1.0):
         y = sol.series(name) * scale
+        seen = [y]
         for j in range(y.shape[1]):
             if replayed is not None:
-                ax.plot(replayed.t, replayed.series(name)[:, j] * scale, color=colors[j], lw=1.0)
+                r = replayed.series(name)[:, j] * scale
+                ax.plot(replayed.t, r, color=colors[j], lw=1.0)
+                seen.append(r)
             ax.plot(t, y[:, j], "o", ms=2.5, color=colors[j], label=labels[j])
-
-    def bounds(ax, lo, hi):
-        for b in (lo, hi):
-            if b is not None and math.isfinite(b):
-                ax.axhline(b, color="k", ls="--", lw=0.8)
+        return np.concatenate([np.ravel(s) for s in seen])
 
     dev = [f"VSCMG {i + 1}" for i in range(n)]
     ax = axs[0, 0]
@@ -48,27 +86,30 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
                     label="replay")
     ax.semilogy(t, np.maximum(err, floor), "o", ms=2.5, label="optimum (nodes)")
     ax.set_ylabel("attitude error to target [deg]")
-    ax.legend(fontsize=7)
 
-    nodes_and_replay(axs[0, 1], "omega_BN_B", ["omega_1", "omega_2", "omega_3"])
-    axs[0, 1].set_ylabel("body rate omega_BN_B [rad/s]")
-    nodes_and_replay(axs[1, 0], "gamma", dev)
-    axs[1, 0].set_ylabel("gimbal angle gamma [rad]")
-    nodes_and_replay(axs[1, 1], "gammaDot", dev)
-    bounds(axs[1, 1], -p.gammaDot_max, p.gammaDot_max)
-    axs[1, 1].set_ylabel("gimbal rate gammaDot [rad/s]")
-    nodes_and_replay(axs[2, 0], "Omega", dev)
-    bounds(axs[2, 0], p.Omega_min, p.Omega_max)
-    axs[2, 0].set_ylabel("wheel speed Omega [rad/s]")
+    ax = axs[0, 1]
+    _view(ax, nodes_and_replay(ax, "omega_BN_B", ["omega_1", "omega_2", "omega_3"]), (), "rad/s")
+    ax.set_ylabel("body rate omega_BN_B [rad/s]")
+    ax = axs[1, 0]
+    _view(ax, nodes_and_replay(ax, "gamma", dev), (), "rad")
+    ax.set_ylabel("gimbal angle gamma [rad]")
+    ax = axs[1, 1]
+    _view(ax, nodes_and_replay(ax, "gammaDot", dev), (-p.gammaDot_max, p.gammaDot_max), "rad/s")
+    ax.set_ylabel("gimbal rate gammaDot [rad/s]")
+    ax = axs[2, 0]
+    _view(ax, nodes_and_replay(ax, "Omega", dev), (p.Omega_min, p.Omega_max), "rad/s")
+    ax.set_ylabel("wheel speed Omega [rad/s]")
 
     for ax, sl, bound, label in ((axs[2, 1], slice(0, n), p.u_g_max, "gimbal torque u_g [N m]"),
                                  (axs[3, 0], slice(n, 2 * n), p.u_s_max, "wheel torque u_s [N m]")):
         u = sol.u[:, sl]
+        seen = [np.ravel(u)]
         for j in range(n):
             if replayed is not None:
                 ax.plot(replayed.t[:-1], replayed.u[:, sl][:, j], color=colors[j], lw=0.6, alpha=0.7)
+                seen.append(replayed.u[:, sl][:, j])
             ax.step(t, np.append(u[:, j], u[-1, j]), where="post", color=colors[j], lw=1.2, label=dev[j])
-        bounds(ax, -bound, bound)
+        _view(ax, np.concatenate(seen), (-bound, bound), "N m")
         ax.set_ylabel(label)
 
     ax = axs[3, 1]
@@ -84,18 +125,17 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
     ax.set_ylim(bottom=low)
     for c in p.constraints:
         if c.name == "manipulability":
-            bounds(ax, float(np.min(c.lower)), None)
+            ax.axhline(float(np.min(c.lower)), color="k", ls="--", lw=0.8, label="bound")
     ax.set_ylabel("manipulability det(A A^T) [-]")
-    ax.legend(fontsize=7)
     for a in axs.flat:
         a.grid(True, alpha=0.3)
-    for a in (axs[0, 1], axs[1, 0], axs[1, 1], axs[2, 0], axs[2, 1], axs[3, 0]):
         a.legend(fontsize=7, loc="best")
     for a in axs[-1]:
         a.set_xlabel("time [s]")
     angle = math.degrees(attitude_error(p.spacecraft.hub.sigma_BNInit, p.sigma_BN_final))
-    fig.suptitle(title or f"{p.source}: {angle:.1f} deg in {sol.duration:.4g} s, objective {sol.objective:.6g} "
-                          f"({sol.status}, {sol.iterations} iterations)")
+    when = f"in {sol.duration:.4g} s" + (" (free)" if sol.free_duration else "")
+    fig.suptitle(title or f"{problem_name(p.source)}: {angle:.1f} deg {when}, objective {sol.objective:.6g} "
+                          f"N^2 m^2 s ({sol.status}, {sol.iterations} iterations, {sol.guess} start)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
