@@ -20,7 +20,8 @@ eigen-axis profile of examples/problems/slew_pyramid.toml, and the same toleranc
 Construction is everything before the solver's first iteration (building the NLP and the solver;
 compiling when not cached, which the table's runs are not); solve is the solver's own wall time. The
 table prints objective, iterations, both times, the total as a multiple of ours (IPOPT), and the CPU
-seconds of the process over the run (the machine may be shared: the ratios are the point). Then the
+seconds of the process over the run with their multiple of ours (on a shared machine the wall times
+wait for other jobs; the CPU seconds measure the work). Then the
 issue's floors: at least 25x for rockit's fastest set-up at the same optimum, at least 10x for the
 hand-written MX.
 
@@ -173,7 +174,7 @@ def table(rows: dict, ref_name: str) -> None:
     ref = rows[ref_name]
     ref_total = ref["construction"] + ref["solve"]
     head = (f"{'':<34}{'objective':>16}{'rel. diff':>10}{'iter':>6}{'construct s':>12}{'solve s':>9}"
-            f"{'total s':>9}{'x ours':>8}{'CPU s':>8}  status")
+            f"{'total s':>9}{'x ours':>8}{'CPU s':>8}{'x ours':>8}  status")
     print(head)
     print("-" * len(head))
     for name, r in rows.items():
@@ -183,7 +184,8 @@ def table(rows: dict, ref_name: str) -> None:
         total = r["construction"] + r["solve"]
         rel = abs(r["objective"] - ref["objective"]) / abs(ref["objective"])
         print(f"{name:<34}{r['objective']:>16.11g}{rel:>10.1e}{r['iterations']:>6d}{r['construction']:>12.2f}"
-              f"{r['solve']:>9.2f}{total:>9.2f}{total / ref_total:>7.1f}x{r['cpu']:>8.1f}  {r['status']}", flush=True)
+              f"{r['solve']:>9.2f}{total:>9.2f}{total / ref_total:>7.1f}x{r['cpu']:>8.1f}"
+              f"{r['cpu'] / ref['cpu']:>7.1f}x  {r['status']}", flush=True)
 
 
 def attempt(fn) -> dict:
@@ -231,8 +233,10 @@ def main() -> None:
             if r is None or "error" in r:
                 continue
             ratio = (r["construction"] + r["solve"]) / ref_total
+            cpu = r["cpu"] / ref["cpu"]
             rel = abs(r["objective"] - ref["objective"]) / abs(ref["objective"])
-            print(f"{name}: {ratio:.1f}x our time (floor {floor:g}x: {'met' if ratio >= floor else 'NOT met'}); "
+            print(f"{name}: {ratio:.1f}x our wall time, {cpu:.1f}x our CPU time (floor {floor:g}x: "
+                  f"{'met' if min(ratio, cpu) >= floor else 'NOT met'}); "
                   f"same optimum (1e-6 relative): {'yes' if rel <= 1e-6 else 'NO'}")
     if not args.skip_solvers:
         for p in (problem, six_devices()):

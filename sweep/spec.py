@@ -103,10 +103,12 @@ def parse_key(source: str, where: str, text: str, base: dict, kind: str) -> Key:
     if table == "slew":
         if kind != "slew":
             raise InputError(source, where, "slew keys need a slew problem (problem = ...), not a scenario")
+        from vscmg.ocp.problem import SLEW_OPTIONAL
+
         slew = base.get("slew", {})
-        if name not in slew:
+        if name not in slew and name not in SLEW_OPTIONAL:  # an optional key (slew.starts) may be added
             raise InputError(source, where, f"the base problem's [slew] table has no key {name!r}")
-        if element is not None and not (isinstance(slew[name], list) and element < len(slew[name])):
+        if element is not None and not (name in slew and isinstance(slew[name], list) and element < len(slew[name])):
             raise InputError(source, where, f"slew.{name} has no element {element}")
         return key
     if table == "pyramid":

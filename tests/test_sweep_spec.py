@@ -118,6 +118,15 @@ def test_shipped_examples_parse():
     assert trade.kind == "slew"
     skews = [c.values["pyramid.skew_deg"] for c in trade.cases()]
     assert skews[0] == 40.0 and skews[-1] == 70.0
+    data, _ = trade.case_tables(trade.cases()[0].values)
+    assert data["slew"]["starts"] == 4 and isinstance(data["slew"]["starts"], int)  # an optional key, added
+
+
+def test_an_optional_slew_key_not_in_the_base_is_still_refused_when_unknown(tmp_path):
+    from vscmg.model.scenario import InputError
+
+    with pytest.raises(InputError, match="has no key 'startz'"):
+        load_sweep(write(tmp_path, f'problem = "{PROBLEM.as_posix()}"\n[sweep.grid]\n"slew.startz" = [4]\n'))
 
 
 BAD = [
