@@ -109,3 +109,4 @@ def test_weighted_time_and_torque_match_the_double_integrator(method, problem):
     assert sol.success and sol.duration == pytest.approx(T_ref, rel=10 * RK4_TOL)  # RK4 error, amplified by the flat optimum
     assert np.abs(sol.u[:, 1]).max() < TAU
     assert method.transcriptions == 1  # the weight and the bounds are data: one NLP for both problems
+

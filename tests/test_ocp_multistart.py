@@ -118,3 +118,20 @@ def test_bounded_optimum_is_not_reported_singular(method, problem):
     assert sol.success
     s = sol.singularity(0.05)
     assert not s["singular"] and s["time_below"] == 0.0 and sol.singularity_warning(0.05) is None
+
+
+@needs_cc
+def test_multi_start_on_a_dask_client_matches_the_threads(method):
+    """The starts as Dask tasks (an in-process cluster here) give the same answers as the threads
+    (the small minimum-time problem: fast)."""
+    from distributed import Client, LocalCluster
+
+    from ocp_common import ROOT
+
+    small = load_problem(ROOT / "examples" / "problems" / "reaction_wheel_mintime.toml")
+    threads = method.solve(small, starts=2, progress=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        tasks = method.solve(small, starts=2, client=client, progress=False)
+    assert [r.objective for r in tasks.starts] == [r.objective for r in threads.starts]
+    assert tasks.duration == threads.duration and tasks.reached_best == threads.reached_best == 2
