@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from vscmg.model.build import build_model
@@ -137,6 +138,9 @@ def _measure_target(model, scenario, out: Path, args, target, float_: bool, only
     from .target import measure_target
 
     groups = dict(state_groups(model.layout))
+    if target.emulated:
+        print(f"vscmg codegen: cross-compiling for {target.name} with ziglang and running it in unicorn (the "
+              "first build for a core also builds its musl: a few minutes, once)", file=sys.stderr)
     with tempfile.TemporaryDirectory(prefix="vscmg-double-") as ref:
         if float_:  # the same model in double, for the float build's comparison
             generate(model, ref, args.name, False, jacobians=False, functions=only, scenario=scenario)
