@@ -9,10 +9,12 @@ integrated with the C API) for a :class:`Target` and reports
   (with musl's libm and compiler-rt, what a firmware would hold);
 * the stack of one ``vscmg_api_step`` call: measured in the emulator, from the stack pointer at its
   entry to the lowest byte written below it (libm included), on a stack filled with a pattern;
-* instructions per RK4 step: executed instructions of the emulator's core, counted over two steps
-  minus one (so set-up is not counted), the microseconds this takes at the part's clock (one
-  instruction per cycle: an estimate), and for a single-precision FPU the soft-float double calls
-  (compiler-rt's ``__aeabi_d*`` and the like) per step, all of them inside libm;
+* instructions per RK4 step: instructions the emulated core executes in one ``vscmg_api_step``,
+  counted at five steps spread over the run (a step's work depends on the state), their mean and
+  maximum, and the microseconds at the part's clock (one instruction per cycle: an estimate);
+* soft-float double calls: entries into compiler-rt's double helpers (``__aeabi_d*`` and the like)
+  over the whole run, per step, by calling function (a float build's own code must make none; libm's
+  float sine and cosine may);
 * the scenario's final state on the target, against the host's build of the same code (gcc) in the
   same precision and in double.
 
