@@ -51,7 +51,7 @@ def compile_notice(enabled: bool):
 def run(args) -> int:
     from vscmg.model.scenario import load_scenario
     from vscmg.sim import Backend, NonFiniteState, prepare_model, simulate
-    from vscmg.sim.budget import check_trajectory_file
+    from vscmg.sim.budget import check_closed_loop, check_trajectory_file
     from vscmg.sim.conserved import not_conserved
     from vscmg.model.files import check_output_path
     from vscmg.sim.plot import relative_drift
@@ -63,6 +63,8 @@ def run(args) -> int:
         check_trajectory_file(scenario, log_every, args.out)
     if args.plot:
         check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
+    if scenario.control is not None:
+        check_closed_loop(scenario)
     model, backend = None, Backend(args.backend)
     if scenario.control is None:  # (a closed loop compiles its own library, with the FSW laws)
         with compile_notice(sys.stderr.isatty() and not args.no_progress and args.backend != "casadi"):

@@ -76,6 +76,18 @@ def check_logged(scenario, log_every: int, key: str = "sweep.log_every", copies:
                  "(a larger sweep.log_every) or a shorter integrator.duration")
 
 
+def check_closed_loop(scenario) -> None:
+    """A closed loop keeps every FSW call (its state, commands, steering outputs and energy figures) for
+    its summary and plot: refuse a run with more calls than can be held (about 2 KB a call for three
+    devices: 1e9 calls is terabytes)."""
+    calls = scenario.integrator.duration / scenario.control.fsw_dt + 1
+    shape = scenario.spacecraft.shape
+    per_call = 3 * 8 * (2 * nx_of(shape) + ENERGY_COMPONENTS + 6 * 2 * shape.n + 3)
+    check_memory(scenario.source, "control.fsw_dt", calls * per_call,
+                 f"{scenario.integrator.duration:g} s of FSW calls every {scenario.control.fsw_dt:g} s "
+                 f"({calls:.3g} calls)", ": a shorter integrator.duration or a longer control.fsw_dt")
+
+
 CSV_BYTES_PER_VALUE = 24  # "%.17g" and a comma: up to 24 characters, 21 to 23 typically
 NPZ_COPIES = 2  # the .npy members while streaming, then the zip made of them
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import resource
 import time
+from pathlib import Path
 
 import pytest
 
@@ -161,3 +162,14 @@ def test_a_replay_that_diverges_is_named_not_reported():
                           coupled=True)
     assert _diverged([fine]) is None
     assert _diverged([fine, bad]) == "the replay on the fully coupled model diverged: its state is not finite at t = 1 s"
+
+
+def test_a_closed_loop_with_more_fsw_calls_than_memory_is_refused(tmp_path):
+    # 1e9 s of FSW calls every 0.01 s: 1e11 calls, each kept for the summary and the plot
+    src = (Path(__file__).resolve().parents[1] / "examples" / "control" / "seed3_slew30.toml").read_text()
+    f = tmp_path / "forever.toml"
+    f.write_text(edit(src, "integrator", "duration", "1e7"))
+    t0 = time.perf_counter()
+    status, out, err = run_main(["simulate", str(f), "--backend", "casadi", "--no-progress"])
+    assert_refused(status, out, err, str(f), "control.fsw_dt", "1e+09 calls", "TB in memory")
+    assert time.perf_counter() - t0 < 30
