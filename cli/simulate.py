@@ -18,7 +18,8 @@ def register(sub) -> None:
     ap.add_argument("scenario", help="scenario TOML file")
     ap.add_argument("--json", action="store_true", help="print the final state and energy/momentum as JSON")
     ap.add_argument("--out", metavar="FILE", help="write the trajectory (.csv or .npz)")
-    ap.add_argument("--plot", metavar="FILE.png", help="plot attitude, rates, gimbals, wheels and the energy and momentum figures")
+    ap.add_argument("--plot", metavar="FILE.png",
+                    help="plot attitude, rates, gimbals, wheels and the energy and momentum figures")
     ap.add_argument("--log-every", type=whole_number(1, 10**15), default=1, metavar="K",
                     help="log every K-th step (default 1; more than the steps logs the start and the end)")
     ap.add_argument("--backend", choices=["auto", "compiled", "casadi"], default="auto",
