@@ -4,7 +4,9 @@ Three steps, each callable on its own: :func:`vscmg.codegen.generate` writes the
 :func:`build_library` compiles it into ``<cache>/<model hash>-<key>/`` (or finds it there);
 :func:`load_library` loads every function with ``casadi.external`` into a :class:`Model` that consumers
 call exactly like the symbolic one. :func:`compile_model` does all three. :func:`compile_functions`
-does the same for any set of casadi Functions (a slew's interval Functions, ``<cache>/ocp/``).
+does the same for any set of casadi Functions (a slew's interval Functions, ``<cache>/ocp/``; the
+closed loop's FSW blocks, ``<cache>/control/``, keyed on what their C depends on so that a cached run
+generates none). Every compiler call goes through :func:`run_compiler`.
 
 Both go through the one cache of :mod:`vscmg.codegen.cache` (key, temporary folder, rename into
 place, artefacts verified before loading). The key is a digest of everything that changes the
@@ -101,7 +103,8 @@ def compiler_available() -> bool:
     return find_compiler() is not None
 
 
-def _require_compiler() -> str:
+def require_compiler() -> str:
+    """The C compiler (see :func:`find_compiler`); :class:`CompilerNotFound` when there is none."""
     cc = find_compiler()
     if cc is None:
         raise CompilerNotFound("no C compiler found: set CC or install gcc")
@@ -126,7 +129,7 @@ def native_arch(cc: str) -> str | None:
 
 
 @functools.lru_cache(maxsize=None)
-def _accepts(cc: str, flag: str) -> bool:
+def accepts(cc: str, flag: str) -> bool:
     """Whether the compiler takes ``flag`` (compiles an empty file with it)."""
     with tempfile.TemporaryDirectory(prefix="vscmg-probe-") as tmp:
         src = Path(tmp) / "probe.c"
@@ -143,16 +146,16 @@ def library_flags(opt: str = "-O2", native: bool = True, cc: str | None = None) 
     -fno-semantic-interposition lets the compiler inline CasADi's helpers (casadi_sq...) in the shared
     library instead of calling each through the PLT.
     """
-    cc = cc or _require_compiler()
+    cc = cc or require_compiler()
     flags = ["-std=c99", *opt.split(), *WARNINGS, "-fPIC"]
-    if _accepts(cc, "-fno-semantic-interposition"):
+    if accepts(cc, "-fno-semantic-interposition"):
         flags.append("-fno-semantic-interposition")
     if native and native_arch(cc) is not None:
         flags.append("-march=native")
     return flags
 
 
-def _toolchain(flags: list[str], cc: str) -> dict:
+def toolchain(flags: list[str], cc: str) -> dict:
     """The part of every build key that names the compiler and what it is told."""
     return {"flags": flags, "cc": cc, "cc_version": compiler_version(cc),
             "march": native_arch(cc) if "-march=native" in flags else None, "casadi": cs.__version__}
@@ -176,7 +179,7 @@ def generator_digest() -> str:
 
 
 def build_key(model: Model, flags: list[str], cc: str, opts: Options) -> str:
-    return key_of({"model": model.hash, **_toolchain(flags, cc), "vscmg": vscmg.__version__,
+    return key_of({"model": model.hash, **toolchain(flags, cc), "vscmg": vscmg.__version__,
                    "format": FORMAT_VERSION, "generator": generator_digest(), "options": opts.as_dict()})
 
 
@@ -187,10 +190,11 @@ when it comes. The pipe closes when this process ends however it ends (even by S
 compiler (driver, cc1, as, ld) never outlives it."""
 
 
-def _run(cmd: list[str], cwd: Path) -> None:
-    """Run the compiler in its own process group, which dies with this process (see :data:`_WATCH`);
-    on any exception here (KeyboardInterrupt, SystemExit from a signal handler) the group is killed
-    before the exception goes on."""
+def run_compiler(cmd: list[str], cwd: Path) -> str:
+    """Run ``cmd`` (a compiler, or a program it built) in its own process group, which dies with this
+    process (see :data:`_WATCH`); on any exception here (KeyboardInterrupt, SystemExit from a signal
+    handler) the group is killed before the exception goes on. Returns its output (stdout and stderr);
+    :class:`CompileError` with the end of it when it fails. Every compile of vscmg goes through here."""
     sh = shutil.which("sh")
     argv = [sh, "-c", _WATCH, "sh", *cmd] if sh else cmd
     proc = subprocess.Popen(argv, cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -211,6 +215,7 @@ def _run(cmd: list[str], cwd: Path) -> None:
     if proc.returncode != 0:
         tail = "\n".join(out.splitlines()[-30:])
         raise CompileError(f"{' '.join(cmd)} failed (exit {proc.returncode}):\n{tail}")
+    return out
 
 
 def compile_objects(src_dir: Path, name: str, flags: list[str], cc: str, extra: tuple[str, ...] = ()) -> list[Path]:
@@ -218,7 +223,7 @@ def compile_objects(src_dir: Path, name: str, flags: list[str], cc: str, extra: 
     objs = []
     for stem in (name, "vscmg_api"):
         obj = src_dir / f"{stem}.o"
-        _run([cc, *flags, *extra, "-c", f"{stem}.c", "-o", obj.name], src_dir)
+        run_compiler([cc, *flags, *extra, "-c", f"{stem}.c", "-o", obj.name], src_dir)
         objs.append(obj)
     return objs
 
@@ -226,7 +231,7 @@ def compile_objects(src_dir: Path, name: str, flags: list[str], cc: str, extra: 
 def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: bool = True,
                   native: bool = True, avoid_stack: bool = False) -> Build:
     """The compiled library of ``model``: from the cache when its key is there, else built now."""
-    cc = _require_compiler()
+    cc = require_compiler()
     flags = library_flags(opt, native, cc)
     name = _library_name(model)
     opts = Options(name=name, jacobians=jacobians, avoid_stack=avoid_stack)
@@ -236,7 +241,7 @@ def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: 
         manifest = generate(model, folder, name, jacobians=jacobians, avoid_stack=avoid_stack)
         objs = compile_objects(folder, name, flags, cc)
         lib = f"lib{name}.so"
-        _run([cc, "-shared", "-o", lib, *[o.name for o in objs], "-lm"], folder)
+        run_compiler([cc, "-shared", "-o", lib, *[o.name for o in objs], "-lm"], folder)
         manifest["build"] = {"key": key, "cc": cc, "cc_version": compiler_version(cc), "flags": flags,
                              "library": lib}
         return {**manifest, "artefacts": [lib]}
@@ -288,32 +293,53 @@ def source_of(functions: Sequence[cs.Function], name: str) -> str:
     return cg.dump()
 
 
-def compile_functions(functions: Sequence[cs.Function], name: str, cache_dir=None, opt: str = "-O2",
-                      native: bool = True, notice: Callable[[str], None] | None = None,
-                      folder: str = "ocp") -> Library:
+def compile_functions(functions: Sequence[cs.Function] | Callable[[], Sequence[cs.Function]], name: str,
+                      cache_dir=None, opt: str = "-O2", native: bool = True,
+                      notice: Callable[[str], None] | None = None, folder: str = "ocp", *,
+                      depends_on: dict | None = None, names: Sequence[str] | None = None,
+                      what: str | None = None) -> Library:
     """``functions`` compiled into ``<cache>/<folder>/<name>-<key>/lib<name>.so`` (or found there) and
-    loaded by name. The key is a digest of their C text, the toolchain and the flags.
+    loaded by name.
 
-    ``notice(message)`` is called before a compile starts (not when the cache has the library).
+    Without ``depends_on`` the key is a digest of the Functions' C text, the toolchain and the flags.
+    With it, ``depends_on`` is a record of everything the C depends on, known before the C is written
+    (with the toolchain, the flags and the generator's digest it makes the key), and ``functions`` may
+    be a callable returning them: it is called only when the library is compiled, so a run that finds
+    the library in the cache generates no C. ``names`` are then the symbols to load (the Functions'
+    names; needed when ``functions`` is a callable).
+
+    ``notice(message)`` is called before a compile starts (not when the cache has the library);
+    ``what`` names what is compiled in it (default: the Functions' names).
     """
-    cc = _require_compiler()
+    cc = require_compiler()
     flags = library_flags(opt, native, cc)
-    src = source_of(functions, name)
-    record = {"name": name, "functions": [f.name() for f in functions], **_toolchain(flags, cc),
-              "format": FUNCTIONS_FORMAT, "source_sha256": hashlib.sha256(src.encode()).hexdigest()}
+    given = None if callable(functions) else list(functions)
+    if given is None and (depends_on is None or names is None):
+        raise TypeError("compile_functions: Functions given lazily need depends_on and names")
+    names = list(names) if names is not None else [f.name() for f in given]
+    record = {"name": name, "functions": names, **toolchain(flags, cc), "format": FUNCTIONS_FORMAT}
+    if depends_on is None:
+        src = source_of(given, name)
+        record["source_sha256"] = hashlib.sha256(src.encode()).hexdigest()
+    else:
+        record.update(depends_on=depends_on, generator=generator_digest())
     lib = f"lib{name}.so"
 
     def make(tmp: Path) -> dict:
-        (tmp / f"{name}.c").write_text(src)
-        _run([cc, *flags, "-shared", "-o", lib, f"{name}.c", "-lm"], tmp)
+        nonlocal given
+        if given is None:
+            given = list(functions())
+        (tmp / f"{name}.c").write_text(src if depends_on is None else source_of(given, name))
+        run_compiler([cc, *flags, "-shared", "-o", lib, f"{name}.c", "-lm"], tmp)
         return {**record, "artefacts": [lib]}
 
     def before(final: Path) -> None:
         if notice is not None:
-            notice(f"compiling {', '.join(f.name() for f in functions)} at {opt} (once: cached in {final})")
+            notice(f"compiling {what or ', '.join(names)} at {opt} (once: cached in {final})")
 
     entry = cached(cache_root(cache_dir) / folder, name, key_of(record), make, before)
-    loaded = load_external(entry.path(lib), {f.name(): f for f in functions})
+    refs = {f.name(): f for f in given} if given is not None else {}
+    loaded = load_external(entry.path(lib), {n: refs.get(n) for n in names})
     return Library(entry.directory, loaded, entry.record, entry.reused, entry.seconds)
 
 
@@ -376,7 +402,7 @@ def deepest_stack(ci_files: list[Path], root: str, indirect: dict[str, str]) -> 
 def measure(src_dir, name: str, opt: str = "-O2", cc: str | None = None) -> dict:
     """Compile a generated folder (copied to a temporary one) and report .text sizes and the stack of
     one vscmg_api_step (API + ``<name>_rk4_increment`` + what it calls), with portable flags (no -march)."""
-    cc = cc or _require_compiler()
+    cc = cc or require_compiler()
     src = Path(src_dir)
     with tempfile.TemporaryDirectory(prefix="vscmg-measure-") as tmp:
         t = Path(tmp)

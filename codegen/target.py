@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .build import find_compiler, run_compiler
 from .generate import C_DIR
 
 HARNESS = "vscmg_harness.c"
@@ -158,19 +159,9 @@ def _flags(target: Target, real: str) -> list[str]:
     return flags
 
 
-def _run(cmd: list[str], cwd: Path) -> str:
-    res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
-    if res.returncode != 0:
-        tail = "\n".join((res.stderr or res.stdout).splitlines()[-20:])
-        raise RuntimeError(f"{' '.join(cmd)} failed (exit {res.returncode}):\n{tail}")
-    return res.stdout
-
-
 def _compiler(target: Target) -> list[str]:
     if target.triple is not None:
         return _zig_cc()
-    from .build import find_compiler
-
     cc = find_compiler()
     if cc is None:
         raise TargetUnavailable("no host C compiler (set CC or install gcc)")
@@ -190,16 +181,16 @@ def build(gen_dir: Path, name: str, target: Target, work: Path) -> dict:
     objs = {}
     for stem, extra in ((name, ["-Wno-unused-parameter"]), ("vscmg_api", [])):
         obj = work / f"{stem}.o"
-        _run([*cc, *flags, *extra, *defs, "-c", str(gen_dir / f"{stem}.c"), "-o", str(obj)], work)
+        run_compiler([*cc, *flags, *extra, *defs, "-c", str(gen_dir / f"{stem}.c"), "-o", str(obj)], work)
         objs[stem] = obj
     harness_flags = [*flags, *defs] + ([] if target.emulated else ["-DVSCMG_HARNESS_PRINT"])
     if target.emulated:
         image = work / "harness.elf"
-        _run([*cc, *harness_flags, "-static", HARNESS, *(str(o) for o in objs.values()), "-o", str(image), "-lm"],
-             work)
+        run_compiler([*cc, *harness_flags, "-static", HARNESS, *(str(o) for o in objs.values()), "-o", str(image),
+                      "-lm"], work)
     else:
         image = work / "harness"
-        _run([*cc, *harness_flags, HARNESS, *(str(o) for o in objs.values()), "-o", str(image), "-lm"], work)
+        run_compiler([*cc, *harness_flags, HARNESS, *(str(o) for o in objs.values()), "-o", str(image), "-lm"], work)
     return {"real": real, "flags": flags, "objects": objs, "image": image}
 
 
@@ -340,7 +331,7 @@ def _signed(r0: int) -> int:
 def host_final_state(gen_dir: Path, name: str, work: Path) -> np.ndarray:
     """The scenario's final state from the host build of the same generated folder."""
     b = build(gen_dir, name, TARGETS["host"], work)
-    out = _run([str(b["image"])], work)
+    out = run_compiler([str(b["image"])], work)
     return np.array([float(v) for v in out.split()])
 
 
@@ -390,7 +381,7 @@ def measure_target(gen_dir, name: str, target: Target, groups: dict[str, slice],
         else:
             sizes = {k: _host_sizes(o) for k, o in b["objects"].items()}
             out["flash_bytes"] = {"model": sizes[name], "api": sizes["vscmg_api"], "image": None}
-            x = np.array([float(v) for v in _run([str(b["image"])], work / "t").split()])
+            x = np.array([float(v) for v in run_compiler([str(b["image"])], work / "t").split()])
         (work / "h").mkdir()
         host = host_final_state(gen_dir, name, work / "h")
         out["final_state"] = x.tolist()

@@ -97,7 +97,7 @@ def _check_args(args) -> None:
 
 def _check_opt(args) -> None:
     """Every --opt flag must be one the C compiler takes (probed once each on an empty file)."""
-    from vscmg.codegen.build import _accepts, find_compiler
+    from vscmg.codegen.build import accepts, find_compiler
     from vscmg.model.scenario import InputError
 
     if args.backend == "casadi":
@@ -109,7 +109,7 @@ def _check_opt(args) -> None:
     if not flags:
         raise InputError(args.problem, "--opt", "is empty (e.g. --opt=-O2)")
     for flag in flags:
-        if not flag.startswith("-") or not _accepts(cc, flag):
+        if not flag.startswith("-") or not accepts(cc, flag):
             raise InputError(args.problem, "--opt", f"the C compiler ({cc}) does not take {flag!r} "
                                                     "(e.g. --opt=-O1, --opt=-O3)")
 

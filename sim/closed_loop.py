@@ -175,34 +175,19 @@ class ClosedLoop:
         the sources that write the C (codegen's, vscmg.control's and this module's). The C is generated
         only when the entry is not there.
         """
-        from vscmg.codegen import build as cb
-        from vscmg.codegen.cache import cache_root, cached, key_of
+        from vscmg.codegen import compile_functions
 
         _, calls = self.plan(n_steps)
         wanted = sorted({(steps, c) for _, c, steps in calls})
         name = f"cl_{self._tag()}"
-        cc = cb._require_compiler()
-        flags = cb.library_flags("-O2", True, cc)
-        record = {"kind": "closed-loop blocks", "name": name, "blocks": wanted,
-                  **cb._toolchain(flags, cc), "generator": cb.generator_digest(), "sources": _sources_digest()}
-        lib = f"lib{name}.so"
-
-        def make(tmp):
-            src = cb.source_of([self.block(steps, c) for steps, c in wanted], name)
-            (tmp / f"{name}.c").write_text(src)
-            cb._run([cc, *flags, "-shared", "-o", lib, f"{name}.c", "-lm"], tmp)
-            return {**record, "artefacts": [lib]}
-
-        def before(final):
-            if notice is not None:
-                notice(f"compiling the closed loop's FSW periods (once: cached in {final})")
-
-        entry = cached(cache_root(cache_dir) / "control", name, key_of(record), make, before)
-        symbols = {f"{name}_block_{steps}_{c}": None for steps, c in wanted}
-        loaded = cb.load_external(entry.path(lib), symbols)
+        lib = compile_functions(lambda: [self.block(steps, c) for steps, c in wanted], name, cache_dir,
+                                notice=notice, folder="control", what="the closed loop's FSW periods",
+                                depends_on={"kind": "closed-loop blocks", "blocks": wanted,
+                                            "sources": _sources_digest()},
+                                names=[f"{name}_block_{steps}_{c}" for steps, c in wanted])
         for (steps, c) in wanted:
-            self._blocks[steps, c] = loaded[f"{name}_block_{steps}_{c}"]
-        self.compile_seconds = entry.seconds
+            self._blocks[steps, c] = lib.functions[f"{name}_block_{steps}_{c}"]
+        self.compile_seconds = lib.seconds
 
     def feedback_dt(self, k: np.ndarray) -> np.ndarray:
         """mrpFeedback's dt at call k: 0 at k = 0 and k = 1 (its priorTime == 0 test), then the period

@@ -153,7 +153,7 @@ def test_second_build_is_taken_from_the_cache(tiny, tmp_path, monkeypatch):
     first = build_library(tiny, tmp_path, "-O0", jacobians=False)
     assert not first.reused and first.library.is_file()
     mtime = first.library.stat().st_mtime_ns
-    monkeypatch.setattr(cbuild, "_run", _no_compiling)
+    monkeypatch.setattr(cbuild, "run_compiler", _no_compiling)
     monkeypatch.setattr(cbuild, "generate", _no_compiling)
     second = build_library(tiny, tmp_path, "-O0", jacobians=False)
     assert second.reused and second.library == first.library
