@@ -24,7 +24,7 @@ import casadi as cs
 
 from vscmg.model.build import Model, rk4_increment
 from vscmg.model.layout import Layout
-from vscmg.model.params import ParamMode, param_names
+from vscmg.model.params import PARAM_UNITS, ParamMode, param_names
 
 JACOBIAN = "xdot_jac"
 """Quantity name of the generated Jacobians of xdot (outputs ``dxdot_dx``, ``dxdot_du``)."""
@@ -121,19 +121,6 @@ SUMMARIES = {
     JACOBIAN: "Jacobians of the state derivative with respect to state and controls",
 }
 
-# Units of the entries of the parameter vector, by field name.
-PARAM_UNITS = {
-    "mHub": "kg", "r_BcB_B": "m", "IHubPntBc_B": "kg m^2 (row-major)", "mu": "m^3/s^2",
-    "rGB_B": "m", "gsHat0_B": "-", "gtHat0_B": "-", "ggHat_B": "-", "rGcG_G": "m",
-    "IW1": "kg m^2", "IW2": "kg m^2", "IW3": "kg m^2", "IG1": "kg m^2", "IG2": "kg m^2", "IG3": "kg m^2",
-    "IG12": "kg m^2", "IG13": "kg m^2", "IG23": "kg m^2", "U_s": "kg m", "U_d": "kg m^2", "l": "m", "L": "m",
-    "massW": "kg", "massG": "kg", "u_s_max": "N m", "u_g_max": "N m", "u_s_min": "N m", "u_g_min": "N m",
-    "Omega_max": "rad/s", "u_s_f": "N m", "u_g_f": "N m", "wheelLinearFrictionRatio": "-",
-    "gimbalLinearFrictionRatio": "-", "gammaDot_max": "rad/s",
-}
-
-STATE_UNITS = {"r_BN_N": "m", "v_BN_N": "m/s", "sigma_BN": "-", "omega_BN_B": "rad/s", "gamma": "rad",
-               "gammaDot": "rad/s", "Omega": "rad/s", "theta": "rad"}
 STATE_MEANING = {
     "r_BN_N": "position of the hub point B relative to N, in N",
     "v_BN_N": "inertial velocity of B, in N",
@@ -181,7 +168,8 @@ def check_name(name: str) -> None:
 def param_unit(entry: str) -> str:
     """Units of one parameter-vector entry named as in ``param_names`` (e.g. ``vscmg[0].rGB_B[1]``)."""
     field = entry.split(".")[-1].split("[")[0]
-    return PARAM_UNITS.get(field, "")
+    unit = PARAM_UNITS.get(field, "")
+    return f"{unit} (row-major)" if field == "IHubPntBc_B" else unit  # the one matrix: 9 entries
 
 
 def state_groups(lay: Layout) -> list[tuple[str, slice]]:

@@ -33,10 +33,11 @@ import numpy as np
 
 import vscmg
 from vscmg.model.build import Model
+from vscmg.model.layout import STATE_UNITS
 from vscmg.model.params import ParamMode, Scenario, initial_command
 
-from .functions import (INCREMENT, JACOBIAN, STATE_MEANING, STATE_UNITS, Argument, Generated, generated_functions,
-                        param_table, state_groups)
+from .functions import (INCREMENT, JACOBIAN, STATE_MEANING, Argument, Generated, generated_functions, param_table,
+                        state_groups)
 
 C_DIR = Path(__file__).resolve().parent / "c"
 """The hand-written C: the API (``vscmg_api.[ch]``) and the example (``example/``)."""

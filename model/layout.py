@@ -6,6 +6,10 @@ from dataclasses import dataclass
 
 from .params import Shape
 
+STATE_UNITS = {"r_BN_N": "m", "v_BN_N": "m/s", "sigma_BN": "-", "omega_BN_B": "rad/s", "gamma": "rad",
+               "gammaDot": "rad/s", "Omega": "rad/s", "theta": "rad"}
+"""Units of each group of the state x."""
+
 
 def _per_device(start: int, block: int) -> property:
     """The slice of the ``block``-th group of one entry per device after the first ``start`` entries."""

@@ -192,6 +192,17 @@ CONDITIONING_FIELDS = (
     "u_s_max", "u_g_max", "u_s_min", "u_g_min", "Omega_max", "u_s_f", "u_g_f",
     "wheelLinearFrictionRatio", "gimbalLinearFrictionRatio", "gammaDot_max",
 )
+PARAM_UNITS = {
+    "mHub": "kg", "r_BcB_B": "m", "IHubPntBc_B": "kg m^2", "mu": "m^3/s^2",
+    "rGB_B": "m", "gsHat0_B": "-", "gtHat0_B": "-", "ggHat_B": "-", "rGcG_G": "m",
+    "IW1": "kg m^2", "IW2": "kg m^2", "IW3": "kg m^2", "IG1": "kg m^2", "IG2": "kg m^2", "IG3": "kg m^2",
+    "IG12": "kg m^2", "IG13": "kg m^2", "IG23": "kg m^2", "U_s": "kg m", "U_d": "kg m^2", "l": "m", "L": "m",
+    "massW": "kg", "massG": "kg", "u_s_max": "N m", "u_g_max": "N m", "u_s_min": "N m", "u_g_min": "N m",
+    "Omega_max": "rad/s", "u_s_f": "N m", "u_g_f": "N m", "wheelLinearFrictionRatio": "-",
+    "gimbalLinearFrictionRatio": "-", "gammaDot_max": "rad/s",
+}
+"""Units of every field of the parameter vector (the one table: the generated code and the sweep plots
+read it)."""
 
 
 def _size(value) -> int:

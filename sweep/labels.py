@@ -8,34 +8,39 @@ from __future__ import annotations
 
 import re
 
-# scenario and slew keys: (what it is, unit); units as docs/scenarios.md and docs/slew.md give them
+from vscmg.model.layout import STATE_UNITS
+from vscmg.model.params import PARAM_UNITS
+
+# scenario and slew keys: what each is (its unit: the model's, or OTHER_UNITS)
 KEYS = {
-    "mHub": ("hub mass", "kg"), "r_BcB_B": ("hub centre of mass", "m"), "IHubPntBc_B": ("hub inertia", "kg m^2"),
-    "r_CN_NInit": ("initial position", "m"), "v_CN_NInit": ("initial velocity", "m/s"),
-    "sigma_BNInit": ("initial attitude (MRP)", "-"), "omega_BN_BInit": ("initial body rate", "rad/s"),
-    "model": ("model", ""), "rGB_B": ("gimbal position", "m"), "gsHat0_B": ("spin axis", "-"),
-    "gtHat0_B": ("transverse axis", "-"), "ggHat_B": ("gimbal axis", "-"),
-    "rGcG_G": ("gimbal centre of mass offset", "m"), "Omega": ("wheel speed", "rad/s"),
-    "gamma": ("gimbal angle", "rad"), "gammaDot": ("gimbal rate", "rad/s"),
-    "IW1": ("wheel spin inertia", "kg m^2"), "IW2": ("wheel transverse inertia", "kg m^2"),
-    "IW3": ("wheel transverse inertia", "kg m^2"), "IG1": ("gimbal inertia", "kg m^2"),
-    "IG2": ("gimbal inertia", "kg m^2"), "IG3": ("gimbal inertia", "kg m^2"),
-    "IG12": ("gimbal product of inertia", "kg m^2"), "IG13": ("gimbal product of inertia", "kg m^2"),
-    "IG23": ("gimbal product of inertia", "kg m^2"), "U_s": ("static imbalance", "kg m"),
-    "U_d": ("dynamic imbalance", "kg m^2"), "l": ("wheel offset along the spin axis", "m"),
-    "L": ("wheel offset along the gimbal axis", "m"), "massW": ("wheel mass", "kg"), "massG": ("gimbal mass", "kg"),
-    "u_s": ("wheel torque", "N m"), "u_g": ("gimbal torque", "N m"),
-    "u_s_max": ("wheel torque limit", "N m"), "u_g_max": ("gimbal torque limit", "N m"),
-    "u_s_min": ("wheel torque deadband", "N m"), "u_g_min": ("gimbal torque deadband", "N m"),
-    "Omega_max": ("wheel speed cut-off", "rad/s"), "u_s_f": ("wheel friction", "N m"),
-    "u_g_f": ("gimbal friction", "N m"), "gammaDot_max": ("gimbal rate reference", "rad/s"),
-    "wheelLinearFrictionRatio": ("wheel friction band", "-"), "gimbalLinearFrictionRatio": ("gimbal friction band", "-"),
-    "dt": ("step", "s"), "duration": ("duration", "s"), "mu": ("gravity parameter", "m^3/s^2"),
-    "skew_deg": ("pyramid skew angle", "deg"), "sigma_BN_final": ("target attitude (MRP)", "-"),
-    "intervals": ("control intervals", "-"), "steps_per_interval": ("RK4 steps per interval", "-"),
-    "wheel_torque_weight": ("wheel torque weight", "-"), "Omega_min": ("lowest wheel speed", "rad/s"),
-    "manipulability_min": ("smallest manipulability", "-"),
+    "mHub": "hub mass", "r_BcB_B": "hub centre of mass", "IHubPntBc_B": "hub inertia",
+    "r_CN_NInit": "initial position", "v_CN_NInit": "initial velocity", "sigma_BNInit": "initial attitude (MRP)",
+    "omega_BN_BInit": "initial body rate", "model": "model", "rGB_B": "gimbal position", "gsHat0_B": "spin axis",
+    "gtHat0_B": "transverse axis", "ggHat_B": "gimbal axis", "rGcG_G": "gimbal centre of mass offset",
+    "Omega": "wheel speed", "gamma": "gimbal angle", "gammaDot": "gimbal rate", "IW1": "wheel spin inertia",
+    "IW2": "wheel transverse inertia", "IW3": "wheel transverse inertia", "IG1": "gimbal inertia",
+    "IG2": "gimbal inertia", "IG3": "gimbal inertia", "IG12": "gimbal product of inertia",
+    "IG13": "gimbal product of inertia", "IG23": "gimbal product of inertia", "U_s": "static imbalance",
+    "U_d": "dynamic imbalance", "l": "wheel offset along the spin axis", "L": "wheel offset along the gimbal axis",
+    "massW": "wheel mass", "massG": "gimbal mass", "u_s": "wheel torque", "u_g": "gimbal torque",
+    "u_s_max": "wheel torque limit", "u_g_max": "gimbal torque limit", "u_s_min": "wheel torque deadband",
+    "u_g_min": "gimbal torque deadband", "Omega_max": "wheel speed cut-off", "u_s_f": "wheel friction",
+    "u_g_f": "gimbal friction", "gammaDot_max": "gimbal rate reference",
+    "wheelLinearFrictionRatio": "wheel friction band", "gimbalLinearFrictionRatio": "gimbal friction band",
+    "dt": "step", "duration": "duration", "mu": "gravity parameter", "skew_deg": "pyramid skew angle",
+    "sigma_BN_final": "target attitude (MRP)", "intervals": "control intervals",
+    "steps_per_interval": "RK4 steps per interval", "wheel_torque_weight": "wheel torque weight",
+    "Omega_min": "lowest wheel speed", "manipulability_min": "smallest manipulability",
 }
+
+# units of the keys that are neither a parameter nor a state of the model (docs/scenarios.md, docs/slew.md)
+OTHER_UNITS = {
+    "r_CN_NInit": "m", "v_CN_NInit": "m/s", "sigma_BNInit": "-", "omega_BN_BInit": "rad/s", "model": "",
+    "u_s": "N m", "u_g": "N m", "dt": "s", "duration": "s", "skew_deg": "deg", "sigma_BN_final": "-",
+    "intervals": "-", "steps_per_interval": "-", "wheel_torque_weight": "-", "Omega_min": "rad/s",
+    "manipulability_min": "-",
+}
+UNITS = {**PARAM_UNITS, **STATE_UNITS, **OTHER_UNITS}
 
 FIGURES = {
     "slew.objective": ("objective", "N^2 m^2 s"), "slew.iterations": ("IPOPT iterations", "-"),
@@ -50,9 +55,6 @@ FIGURES = {
     "jitter.wheel_line_max": ("largest body-rate jitter at a wheel's spin frequency", "rad/s"),
     "jitter.rate_peak_hz": ("frequency of the jitter peak", "Hz"), "jitter.rate_peak_amp": ("jitter peak", "rad/s"),
 }
-
-STATE_UNITS = {"r_BN_N": "m", "v_BN_N": "m/s", "sigma_BN": "-", "omega_BN_B": "rad/s", "gamma": "rad",
-               "gammaDot": "rad/s", "Omega": "rad/s", "theta": "rad"}
 
 _KEY = re.compile(r"^(hub|integrator|gravity|slew|pyramid|vscmg\[(\d+|\*)\])\.(\w+)(?:\[(\d+)\])?$")
 
@@ -82,7 +84,7 @@ def label(key: str | None) -> str:
     if not m or m.group(3) not in KEYS:
         return key
     head, dev, name, elem = m.groups()
-    what, unit = KEYS[name]
+    what, unit = KEYS[name], UNITS[name]
     where = {"slew": "slew ", "integrator": "integrator "}.get(head, "")
     if head.startswith("vscmg"):
         where = "every device's " if dev == "*" else f"device {int(dev) + 1} "

@@ -31,15 +31,21 @@ else()
 endif()
 message(STATUS "vscmg model ${NAME} (${REAL}) from ${GEN}")
 
+# ISO C99 without GNU extensions: with it GCC does not fuse multiplies and adds, so the C performs
+# the symbolic model's operations with the same rounding. Never -ffast-math (it deletes the API's
+# compensated summation). Every warning is an error.
+function(vscmg_strict_c99 target)
+  set_target_properties(${target} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
+  endif()
+endfunction()
+
 add_library(${NAME}_model STATIC "${GEN}/${NAME}.c" "${GEN}/vscmg_api.c")
 target_include_directories(${NAME}_model PUBLIC "${GEN}")
 target_compile_definitions(${NAME}_model PUBLIC VSCMG_API_REAL=${REAL})
-# Keep ISO C99 (no GNU extensions): with it GCC does not fuse multiplies and adds, so the C performs
-# the symbolic model's operations with the same rounding. Never -ffast-math (it deletes the API's
-# compensated summation).
-set_target_properties(${NAME}_model PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+vscmg_strict_c99(${NAME}_model)
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(${NAME}_model PRIVATE -Wall -Wextra -Wpedantic -Werror)
   # CasADi's generated functions do not use all of their arguments (iw, w, mem): the only warning
   # turned off, and only for the generated file.
   set_source_files_properties("${GEN}/${NAME}.c" PROPERTIES COMPILE_OPTIONS -Wno-unused-parameter)
@@ -49,21 +55,17 @@ if(MATH_LIBRARY)
   target_link_libraries(${NAME}_model PUBLIC ${MATH_LIBRARY})
 endif()
 
-add_executable(example main.c)
-target_compile_definitions(example PRIVATE MODEL=${NAME} MODEL_UC=${NAME_UC})
-set_target_properties(example PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
-if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-  target_compile_options(example PRIVATE -Wall -Wextra -Wpedantic -Werror)
-endif()
-target_link_libraries(example PRIVATE ${NAME}_model)
+# An example program: SOURCES with the model's name, linked with the model.
+function(vscmg_example target)
+  add_executable(${target} ${ARGN})
+  target_compile_definitions(${target} PRIVATE MODEL=${NAME} MODEL_UC=${NAME_UC})
+  vscmg_strict_c99(${target})
+  target_link_libraries(${target} PRIVATE ${NAME}_model)
+endfunction()
+
+vscmg_example(example main.c)
 
 # The closed loop (a scenario with a [control] table: vscmg codegen writes vscmg_api_control.[ch]).
 if(EXISTS "${GEN}/vscmg_api_control.c")
-  add_executable(control_example control_main.c "${GEN}/vscmg_api_control.c")
-  target_compile_definitions(control_example PRIVATE MODEL=${NAME} MODEL_UC=${NAME_UC})
-  set_target_properties(control_example PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
-  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-    target_compile_options(control_example PRIVATE -Wall -Wextra -Wpedantic -Werror)
-  endif()
-  target_link_libraries(control_example PRIVATE ${NAME}_model)
+  vscmg_example(control_example control_main.c "${GEN}/vscmg_api_control.c")
 endif()
