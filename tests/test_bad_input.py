@@ -12,33 +12,33 @@ from vscmg.cli.main import main
 
 from cli_support import assert_simulate_refuses
 from conftest import scenario_path
-from toml_edit import edit
+from toml_edit import bad, edit
 
 BASE = scenario_path("balanced_wheels").read_text()
 
 
 CASES = {
     # name: (edited text, key named in the message, words of the problem)
-    "missing_key": (edit(BASE, "hub", "mHub", None), "hub.mHub", "missing"),
-    "unknown_key": (edit(BASE, "vscmg", "massWheel", "6.0", 1), "vscmg[1].massWheel", "unknown key"),
-    "wrong_shape": (edit(BASE, "vscmg", "rGB_B", "[0.1, 0.2]"), "vscmg[0].rGB_B", "3-vector"),
-    "not_orthonormal": (edit(BASE, "vscmg", "gtHat0_B", "[0.0, 0.6, 0.8]"), "vscmg[0]", "orthonormal"),
-    "left_handed": (edit(BASE, "vscmg", "ggHat_B", "[0.0, 0.0, -1.0]"), "vscmg[0].ggHat_B", "left-handed"),
-    "nonpositive_mass": (edit(BASE, "vscmg", "massG", "0.0", 2), "vscmg[2].massG", "positive"),
-    "nonpositive_hub_mass": (edit(BASE, "hub", "mHub", "-750.0"), "hub.mHub", "positive"),
-    "nonpositive_dt": (edit(BASE, "integrator", "dt", "0.0"), "integrator.dt", "positive"),
+    "missing_key": bad(BASE, "hub.mHub", None, "missing"),
+    "unknown_key": bad(BASE, "vscmg[1].massWheel", "6.0", "unknown key"),
+    "wrong_shape": bad(BASE, "vscmg[0].rGB_B", "[0.1, 0.2]", "3-vector"),
+    "not_orthonormal": bad(BASE, "vscmg.gtHat0_B", "[0.0, 0.6, 0.8]", "orthonormal", named="vscmg[0]"),
+    "left_handed": bad(BASE, "vscmg[0].ggHat_B", "[0.0, 0.0, -1.0]", "left-handed"),
+    "nonpositive_mass": bad(BASE, "vscmg[2].massG", "0.0", "positive"),
+    "nonpositive_hub_mass": bad(BASE, "hub.mHub", "-750.0", "positive"),
+    "nonpositive_dt": bad(BASE, "integrator.dt", "0.0", "positive"),
     "inertia_not_spd": (edit(BASE, "hub", "IHubPntBc_B", "[[900.0, 0.0, 0.0], [0.0, -800.0, 0.0], [0.0, 0.0, 600.0]]"),
                         "hub.IHubPntBc_B", "positive definite"),
     "inertia_not_symmetric": (edit(BASE, "hub", "IHubPntBc_B", "[[900.0, 5.0, 0.0], [0.0, 800.0, 0.0], [0.0, 0.0, 600.0]]"),
                               "hub.IHubPntBc_B", "symmetric"),
-    "nan": (edit(BASE, "vscmg", "Omega", "nan"), "vscmg[0].Omega", "finite"),
-    "inf_in_vector": (edit(BASE, "hub", "omega_BN_BInit", "[0.08, inf, 0.0]"), "hub.omega_BN_BInit", "finite"),
-    "unknown_model": (edit(BASE, "vscmg", "model", '"jitter_complex"'), "vscmg[0].model", "unknown model"),
+    "nan": bad(BASE, "vscmg[0].Omega", "nan", "finite"),
+    "inf_in_vector": bad(BASE, "hub.omega_BN_BInit", "[0.08, inf, 0.0]", "finite"),
+    "unknown_model": bad(BASE, "vscmg[0].model", '"jitter_complex"', "unknown model"),
     # the seed's own Table 6: VSCMG 3 gsHat0 = [0, 0, 1] is not perpendicular to its ggHat
-    "seed_table6_frame": (edit(BASE, "vscmg", "gsHat0_B", "[0.0, 0.0, 1.0]", 2), "vscmg[2]", "orthonormal"),
+    "seed_table6_frame": bad(BASE, "vscmg[2].gsHat0_B", "[0.0, 0.0, 1.0]", "orthonormal", named="vscmg[2]"),
     "not_toml": ("[hub\nmHub = 1", "-", "not valid TOML"),
     "unknown_table": (BASE + "\n[thrusters]\nn = 2\n", "thrusters", "unknown table"),
-    "partial_steps": (edit(BASE, "integrator", "duration", "1.0005"), "integrator.duration", "whole number"),
+    "partial_steps": bad(BASE, "integrator.duration", "1.0005", "whole number"),
 }
 
 

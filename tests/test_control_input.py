@@ -10,28 +10,28 @@ from vscmg.model.scenario import load_scenario
 
 from cli_support import assert_simulate_refuses
 from control_cases import case_path
-from toml_edit import edit
+from toml_edit import bad, edit
 
 BASE = case_path("pyramid_slew60").read_text()
 
 CASES = {
-    "period_not_a_multiple": (edit(BASE, "control", "fsw_dt", "0.0105"), "control.fsw_dt", "multiple"),
-    "period_shorter_than_dt": (edit(BASE, "control", "fsw_dt", "0.0005"), "control.fsw_dt", "multiple"),
-    "zero_K": (edit(BASE, "control", "K", "0.0"), "control.K", "positive"),
-    "negative_P": (edit(BASE, "control", "P", "-370.0"), "control.P", "positive"),
-    "zero_K_gammaDot": (edit(BASE, "control", "K_gammaDot", "0.0"), "control.K_gammaDot", "positive"),
-    "negative_mu": (edit(BASE, "control", "mu", "-1.0"), "control.mu", "negative"),
-    "weights_wrong_length": (edit(BASE, "control", "W0_s", "[200.0, 200.0, 200.0]"), "control.W0_s", "expected 4"),
-    "weight_not_positive": (edit(BASE, "control", "W_g", "[1.0, 1.0, 0.0, 1.0]"), "control.W_g[2]", "positive"),
-    "weight_not_a_number": (edit(BASE, "control", "W_g", '[1.0, "a", 1.0, 1.0]'), "control.W_g[1]", "number"),
-    "unknown_key": (edit(BASE, "control", "Kd", "1.0"), "control.Kd", "unknown key"),
-    "unknown_schedule": (edit(BASE, "control", "schedule", '"fsw_last"'), "control.schedule", "unknown schedule"),
-    "missing_gain": (edit(BASE, "control", "K", None), "control.K", "missing"),
-    "law_type": (edit(BASE, "control", "controlLawType", "2"), "control.controlLawType", "0 or 1"),
-    "negative_limit": (edit(BASE, "control", "integralLimit", "-0.1"), "control.integralLimit", "negative"),
-    "target_shape": (edit(BASE, "control", "sigma_RN", "[0.1, 0.0]"), "control.sigma_RN", "3-vector"),
-    "unknown_sampling": (edit(BASE, "control", "sampling", '"late"'), "control.sampling", "unknown sampling"),
-    "unknown_h_bar": (edit(BASE, "control", "h_bar", '"IW2"'), "control.h_bar", "unknown h_bar"),
+    "period_not_a_multiple": bad(BASE, "control.fsw_dt", "0.0105", "multiple"),
+    "period_shorter_than_dt": bad(BASE, "control.fsw_dt", "0.0005", "multiple"),
+    "zero_K": bad(BASE, "control.K", "0.0", "positive"),
+    "negative_P": bad(BASE, "control.P", "-370.0", "positive"),
+    "zero_K_gammaDot": bad(BASE, "control.K_gammaDot", "0.0", "positive"),
+    "negative_mu": bad(BASE, "control.mu", "-1.0", "negative"),
+    "weights_wrong_length": bad(BASE, "control.W0_s", "[200.0, 200.0, 200.0]", "expected 4"),
+    "weight_not_positive": bad(BASE, "control.W_g", "[1.0, 1.0, 0.0, 1.0]", "positive", named="control.W_g[2]"),
+    "weight_not_a_number": bad(BASE, "control.W_g", '[1.0, "a", 1.0, 1.0]', "number", named="control.W_g[1]"),
+    "unknown_key": bad(BASE, "control.Kd", "1.0", "unknown key"),
+    "unknown_schedule": bad(BASE, "control.schedule", '"fsw_last"', "unknown schedule"),
+    "missing_gain": bad(BASE, "control.K", None, "missing"),
+    "law_type": bad(BASE, "control.controlLawType", "2", "0 or 1"),
+    "negative_limit": bad(BASE, "control.integralLimit", "-0.1", "negative"),
+    "target_shape": bad(BASE, "control.sigma_RN", "[0.1, 0.0]", "3-vector"),
+    "unknown_sampling": bad(BASE, "control.sampling", '"late"', "unknown sampling"),
+    "unknown_h_bar": bad(BASE, "control.h_bar", '"IW2"', "unknown h_bar"),
     "synchronous_fsw_first": (edit(edit(BASE, "control", "sampling", '"synchronous"'), "control", "schedule",
                                    '"fsw_first"'), "control.sampling", "fsw_first"),
     "zero_nominal_momentum": (edit(edit(BASE, "vscmg", "Omega", "-418.87902047863906", 0), "vscmg", "Omega",

@@ -2,45 +2,36 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 
 import numpy as np
 import pytest
 
-from vscmg.cli.main import main
 from vscmg.codegen import compiler_available
 
+from cli_support import assert_refused, run_main as run_cli
 from ocp_common import PROBLEM, TEST_OPT
-from toml_edit import edit
+from toml_edit import bad, edit
 
 BASE = PROBLEM.read_text()
 QUICK = [f"--opt={TEST_OPT}", "--no-progress"]
 FAST = [*QUICK, "--starts", "1"]
 
 
-def run_cli(args: list[str]) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        status = main(args)
-    return status, out.getvalue(), err.getvalue()
-
-
 BAD = {
-    "missing_key": (edit(BASE, "slew", "duration", None), "slew.duration", "missing"),
-    "unknown_key": (edit(BASE, "slew", "durration", "20.0"), "slew.durration", "unknown key"),
-    "fractional_intervals": (edit(BASE, "slew", "intervals", "100.5"), "slew.intervals", "whole number"),
-    "zero_intervals": (edit(BASE, "slew", "intervals", "0"), "slew.intervals", "between 1"),
-    "negative_duration": (edit(BASE, "slew", "duration", "-20.0"), "slew.duration", "positive"),
-    "zero_weight": (edit(BASE, "slew", "wheel_torque_weight", "0.0"), "slew.wheel_torque_weight", "positive"),
-    "empty_band": (edit(BASE, "slew", "Omega_min", "700.0"), "slew.Omega_max", "empty"),
-    "start_outside_band": (edit(BASE, "slew", "Omega_max", "400.0"), "vscmg[0].Omega", "outside"),
-    "start_too_fast": (edit(BASE, "vscmg", "gammaDot", "2.0", 2), "vscmg[2].gammaDot", "beyond"),
-    "target_shape": (edit(BASE, "slew", "sigma_BN_final", "[0.2, 0.0]"), "slew.sigma_BN_final", "3-vector"),
-    "target_nan": (edit(BASE, "slew", "sigma_BN_final", "[nan, 0.0, 0.0]"), "slew.sigma_BN_final", "finite"),
-    "jitter_device": (edit(BASE, "vscmg", "model", '"jitter_simple"', 1), "vscmg[1].model", "balanced"),
-    "conditioning_key": (edit(BASE, "vscmg", "u_g_max", "5.0", 3), "vscmg[3].u_g_max", "conditioning"),
+    "missing_key": bad(BASE, "slew.duration", None, "missing"),
+    "unknown_key": bad(BASE, "slew.durration", "20.0", "unknown key"),
+    "fractional_intervals": bad(BASE, "slew.intervals", "100.5", "whole number"),
+    "zero_intervals": bad(BASE, "slew.intervals", "0", "between 1"),
+    "negative_duration": bad(BASE, "slew.duration", "-20.0", "positive"),
+    "zero_weight": bad(BASE, "slew.wheel_torque_weight", "0.0", "positive"),
+    "empty_band": bad(BASE, "slew.Omega_min", "700.0", "empty", named="slew.Omega_max"),
+    "start_outside_band": bad(BASE, "slew.Omega_max", "400.0", "outside", named="vscmg[0].Omega"),
+    "start_too_fast": bad(BASE, "vscmg[2].gammaDot", "2.0", "beyond"),
+    "target_shape": bad(BASE, "slew.sigma_BN_final", "[0.2, 0.0]", "3-vector"),
+    "target_nan": bad(BASE, "slew.sigma_BN_final", "[nan, 0.0, 0.0]", "finite"),
+    "jitter_device": bad(BASE, "vscmg[1].model", '"jitter_simple"', "balanced"),
+    "conditioning_key": bad(BASE, "vscmg[3].u_g_max", "5.0", "conditioning"),
     "manipulability_negative": (edit(BASE, "slew", "manipulability_min", "-1.0"), "slew.manipulability_min",
                                 "negative"),
     "manipulability_above_start": (edit(BASE, "slew", "manipulability_min", "2.0"), "slew.manipulability_min",
@@ -48,17 +39,17 @@ BAD = {
     "no_slew_table": (BASE.split("[slew]")[0], "slew", "missing"),
     "integrator_table": (BASE + "\n[integrator]\nmethod = \"rk4\"\ndt = 0.1\nduration = 1.0\n", "integrator",
                          "unknown table"),
-    "bad_hub": (edit(BASE, "hub", "mHub", "-1.0"), "hub.mHub", "positive"),
+    "bad_hub": bad(BASE, "hub.mHub", "-1.0", "positive"),
     "not_toml": ("[slew\nduration = 1", "-", "not valid TOML"),
-    "zero_starts": (edit(BASE, "slew", "starts", "0"), "slew.starts", "between 1"),
-    "unknown_solver": (edit(BASE, "slew", "solver", '"snopt"'), "slew.solver", "unknown solver"),
+    "zero_starts": bad(BASE, "slew.starts", "0", "between 1"),
+    "unknown_solver": bad(BASE, "slew.solver", '"snopt"', "unknown solver"),
     "fatrop_with_node_constraint": (edit(edit(BASE, "slew", "solver", '"fatrop"'), "slew", "manipulability_min", "0.1"),
                                     "slew.solver", "fatrop"),
     "duration_bounds_reversed": (edit(edit(edit(BASE, "slew", "duration", '"free"'), "slew", "duration_min", "30.0"),
                                       "slew", "duration_max", "10.0"), "slew.duration_max", "reversed"),
-    "free_duration_without_bounds": (edit(BASE, "slew", "duration", '"free"'), "slew.duration_min", "needs"),
-    "duration_word": (edit(BASE, "slew", "duration", '"fast"'), "slew.duration", '"free"'),
-    "time_weight_fixed_duration": (edit(BASE, "slew", "time_weight", "1.0"), "slew.time_weight", "only with"),
+    "free_duration_without_bounds": bad(BASE, "slew.duration", '"free"', "needs", named="slew.duration_min"),
+    "duration_word": bad(BASE, "slew.duration", '"fast"', '"free"'),
+    "time_weight_fixed_duration": bad(BASE, "slew.time_weight", "1.0", "only with"),
     "negative_time_weight": (edit(edit(edit(edit(BASE, "slew", "duration", '"free"'), "slew", "duration_min", "10.0"),
                                        "slew", "duration_max", "30.0"), "slew", "time_weight", "-1.0"),
                              "slew.time_weight", ">= 0"),
@@ -70,12 +61,7 @@ def test_bad_problem_file_exits_2(tmp_path, case):
     text, key, words = BAD[case]
     f = tmp_path / "bad.toml"
     f.write_text(text)
-    status, out, err = run_cli(["slew", str(f), "--json", *FAST])
-    assert status == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert str(f) in lines[0] and key in lines[0] and words in lines[0], lines[0]
-    assert "Traceback" not in err
+    assert_refused(*run_cli(["slew", str(f), "--json", *FAST]), str(f), key, words)
 
 
 def test_missing_file_exits_2(tmp_path):
@@ -86,10 +72,7 @@ def test_missing_file_exits_2(tmp_path):
 @pytest.mark.parametrize("flag, value", [("--starts", "0"), ("--workers", "0"), ("--singular-threshold", "-1"),
                                          ("--solver", "snopt")])
 def test_bad_option_exits_2_before_solving(flag, value):
-    status, out, err = run_cli(["slew", str(PROBLEM), *QUICK, flag, value])
-    assert status == 2 and out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and flag in lines[0] and str(PROBLEM) in lines[0] and "Traceback" not in err
+    assert_refused(*run_cli(["slew", str(PROBLEM), *QUICK, flag, value]), flag, str(PROBLEM))
 
 
 @pytest.mark.parametrize("flag, name", [("--out", "traj.txt"), ("--plot", "plot.gif")])

@@ -2,45 +2,18 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
-
 import pytest
 
 pytest.importorskip("distributed", reason="sweeps need dask[distributed]: pip install -e .[test]")
 
-from vscmg.cli.main import main  # noqa: E402
 
+from cli_support import run_main as run  # noqa: E402
 from conftest import scenario_path  # noqa: E402
+from sweep_common import jitter_sweep  # noqa: E402
 
-SWEEP = f"""
-scenario = "{scenario_path("jitter_fully_coupled").as_posix()}"
-name = "cli_test"
-[sweep]
-seed = 1
-N = 3
-log_every = 10
-[sweep.grid]
-"vscmg[*].model" = ["jitter_simple", "jitter_fully_coupled"]
-"integrator.dt" = [1e-4]
-"integrator.duration" = [0.1]
-[sweep.random]
-"vscmg[0].Omega" = {{ uniform = [150.0, 400.0] }}
-"vscmg[1].U_s" = {{ loguniform = [1e-4, 0.05] }}
-[collect]
-figures = ["final_state", "drift", "jitter"]
-reference = {{ "vscmg[*].U_s" = 0.0, "vscmg[*].U_d" = 0.0 }}
-spectrum_bins = 16
-[summary]
-compare = "vscmg[*].model"
-"""
-
-
-def run(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        status = main(argv)
-    return status, out.getvalue(), err.getvalue()
+SWEEP = jitter_sweep("seed = 1\nN = 3\nlog_every = 10",
+                     '"vscmg[0].Omega" = { uniform = [150.0, 400.0] }\n"vscmg[1].U_s" = { loguniform = [1e-4, 0.05] }',
+                     head='name = "cli_test"\n', tail='[summary]\ncompare = "vscmg[*].model"\n')
 
 
 def test_sweep_command_runs_summarises_plots_and_resumes(tmp_path):

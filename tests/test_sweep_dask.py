@@ -23,34 +23,17 @@ from vscmg.sweep.engine import local_cluster, prepare_models, run_sweep  # noqa:
 from vscmg.sweep.results import journal_path, read_results  # noqa: E402
 from vscmg.sweep.spec import load_sweep  # noqa: E402
 
-from conftest import scenario_path  # noqa: E402
+from sweep_common import jitter_sweep  # noqa: E402
 
-SWEEP = f"""
-scenario = "{scenario_path("jitter_fully_coupled").as_posix()}"
-[sweep]
-seed = 7
-N = {{N}}
-log_every = 2
-[sweep.grid]
-"vscmg[*].model" = ["jitter_simple", "jitter_fully_coupled"]
-"integrator.dt" = [1e-4]
-"integrator.duration" = [0.1]
-[sweep.random]
-"vscmg[0].Omega" = {{{{ uniform = [150.0, 400.0] }}}}
-"vscmg[1].U_s" = {{U_s}}
-"vscmg[0].U_d" = {{{{ loguniform = [1e-5, 1e-2] }}}}
-[collect]
-figures = ["final_state", "drift", "jitter"]
-reference = {{{{ "vscmg[*].U_s" = 0.0, "vscmg[*].U_d" = 0.0 }}}}
-spectrum_bins = 16
-"""
 GOOD_US = "{ loguniform = [1e-5, 0.05] }"
 BAD_US = "{ normal = [0.0, 0.02] }"  # about half the draws are negative: those cases must fail
 
 
 def sweep_file(tmp_path, N=10, U_s=GOOD_US, name="sweep.toml"):
     p = tmp_path / name
-    p.write_text(SWEEP.format(N=N, U_s=U_s))
+    p.write_text(jitter_sweep(f"seed = 7\nN = {N}\nlog_every = 2",
+                              f'"vscmg[0].Omega" = {{ uniform = [150.0, 400.0] }}\n"vscmg[1].U_s" = {U_s}\n'
+                              '"vscmg[0].U_d" = { loguniform = [1e-5, 1e-2] }'))
     return load_sweep(p)
 
 

@@ -20,3 +20,14 @@ def edit(text: str, table: str, key: str, value: str | None, nth: int = 0) -> st
     else:
         body = f"\n{key} = {value}" + body
     return text[:start] + body + text[end:]
+
+
+_KEY = re.compile(r"^([a-z]+)(?:\[(\d+)\])?\.(\w+)$")
+
+
+def bad(text: str, key: str, value: str | None, words: str, named: str | None = None) -> tuple[str, str, str]:
+    """A bad-input case: ``text`` with ``key`` set to ``value`` (None: deleted), and what the one line of
+    the refusal must hold: the key it names (``named``, default ``key``) and ``words``. ``key`` is
+    ``table.key`` or ``table[n].key`` (in the nth ``[[table]]``)."""
+    table, nth, name = _KEY.match(key).groups()
+    return edit(text, table, name, value, int(nth or 0)), named or key, words
