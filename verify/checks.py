@@ -16,6 +16,7 @@ Tolerances (docs/verification.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Iterator
 
 import casadi as cs
 import numpy as np
@@ -77,6 +78,14 @@ def setup(sc: Spacecraft, seed: int, options: ModelOptions, extra_theta: int = 0
     return Setup(sc, S, lay, x, u, q, P, ex)
 
 
+def variant_setups(subject: Subject, seed: int, options: ModelOptions, gravity: bool | None = None
+                   ) -> Iterator[tuple[str, Setup]]:
+    """(label, :func:`setup`) of each mode variant of ``subject`` (:func:`variants`); ``gravity``: the
+    subject's unless given."""
+    for label, modes in variants(subject):
+        yield label, setup(subject.spacecraft(modes, gravity), seed, options)
+
+
 def _batch(exprs, inputs, values):
     """Evaluate on all points; vectors come back (npts, k), matrices (npts, r, c)."""
     npts = values[0].shape[1]
@@ -104,8 +113,7 @@ def _m_norm_rel(d: np.ndarray, z: np.ndarray, M: np.ndarray) -> np.ndarray:
 def backsub(subject: Subject, npts: int = 1000, seed: int = 2, options: ModelOptions = ModelOptions()
             ) -> list[CheckResult]:
     out = []
-    for label, modes in variants(subject):
-        st = setup(subject.spacecraft(modes), seed, options)
+    for label, st in variant_setups(subject, seed, options):
         S = st.sampler
         vals = [S.states(npts), S.controls(npts), S.params(npts)]
         a, a_bs, M = _batch([st.ex["a"], st.ex["a_bs"], st.ex["M"]], [st.x, st.u, st.q], vals)
@@ -126,8 +134,7 @@ def backsub(subject: Subject, npts: int = 1000, seed: int = 2, options: ModelOpt
 def mass_matrix(subject: Subject, npts: int = 1000, seed: int = 3, options: ModelOptions = ModelOptions()
                 ) -> list[CheckResult]:
     out = []
-    for label, modes in variants(subject):
-        st = setup(subject.spacecraft(modes), seed, options)
+    for label, st in variant_setups(subject, seed, options):
         S = st.sampler
         vals = [S.states(npts), S.params(npts)]
         M = st.ex["M"]
@@ -194,8 +201,7 @@ def _jitter_loads(st: Setup):
 def balance(subject: Subject, npts: int = 1000, seed: int = 4, options: ModelOptions = ModelOptions()
             ) -> list[CheckResult]:
     out = []
-    for label, modes in variants(subject):
-        st = setup(subject.spacecraft(modes, gravity=False), seed, options)
+    for label, st in variant_setups(subject, seed, options, gravity=False):
         S, lay, x, u, n = st.sampler, st.layout, st.x, st.u, st.shape.n
         em, xd, mp = st.ex["em"], st.ex["xdot"], st.ex["mp"]
         E = em["totOrbEnergy"] + em["totRotEnergy"]
@@ -212,7 +218,7 @@ def balance(subject: Subject, npts: int = 1000, seed: int = 4, options: ModelOpt
         vals = [S.states(npts), S.controls(npts), S.params(npts)]
         rE, rH, rP = _batch([cs.fabs(dE - power) / scE, cs.fabs(dH - Tj) / scH, cs.fabs(dP - Fj) / scP],
                             [x, u, st.q], vals)
-        has_jitter = any(m is Mode.JITTER_SIMPLE for m in modes)
+        has_jitter = any(m is Mode.JITTER_SIMPLE for m in st.shape.modes)
         what = "jitter torque" if has_jitter else "0"
         whatP = "jitter force" if has_jitter else "0"
         whatE = "u.rates" + (" + jitter power" if has_jitter else "")
