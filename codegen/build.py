@@ -346,11 +346,11 @@ def compile_functions(functions: Sequence[cs.Function] | Callable[[], Sequence[c
 # --------------------------------------------------------------------------------------------------
 # Measurement: code size and stack
 
-def text_size(obj: Path) -> int:
-    """Bytes of the .text section(s) of an object file (``size -A``)."""
+def text_size(obj: Path, sections: tuple[str, ...] = ("text",)) -> int:
+    """Bytes of the .text section(s) of an object file (``size -A``), or of every one of ``sections``."""
     out = subprocess.run(["size", "-A", str(obj)], capture_output=True, text=True, check=True).stdout
     return sum(int(parts[1]) for parts in (ln.split() for ln in out.splitlines())
-               if len(parts) >= 2 and (parts[0] == ".text" or parts[0].startswith(".text.")))
+               if len(parts) >= 2 and any(parts[0] == f".{k}" or parts[0].startswith(f".{k}.") for k in sections))
 
 
 _CI_NODE = re.compile(r'node: \{ title: "([^"]+)" label: "[^"]*?\\n[^"]*?\\n(\d+) bytes \((\w+)\)')

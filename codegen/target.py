@@ -28,7 +28,6 @@ from __future__ import annotations
 import importlib.util
 import shutil
 import struct
-import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -36,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import find_compiler, run_compiler
+from .build import find_compiler, run_compiler, text_size
 from .generate import C_DIR
 
 HARNESS = "vscmg_harness.c"
@@ -379,7 +378,7 @@ def measure_target(gen_dir, name: str, target: Target, groups: dict[str, slice],
             out["stack_step_bytes"] = steps_run["stack"]
             x = emu.read("harness_x", nx, b["real"])
         else:
-            sizes = {k: _host_sizes(o) for k, o in b["objects"].items()}
+            sizes = {k: text_size(o, ("text", "rodata")) for k, o in b["objects"].items()}
             out["flash_bytes"] = {"model": sizes[name], "api": sizes["vscmg_api"], "image": None}
             x = np.array([float(v) for v in run_compiler([str(b["image"])], work / "t").split()])
         (work / "h").mkdir()
@@ -392,15 +391,6 @@ def measure_target(gen_dir, name: str, target: Target, groups: dict[str, slice],
             ref = host_final_state(Path(reference_dir), name, work / "d")
             out["rel_diff_vs_host_double"] = _rel_by_group(x, ref, groups)
     return out
-
-
-def _host_sizes(obj: Path) -> int:
-    res = subprocess.run(["size", "-A", str(obj)], capture_output=True, text=True, check=True).stdout
-    total = 0
-    for parts in (ln.split() for ln in res.splitlines()):
-        if len(parts) >= 2 and any(parts[0] == f".{k}" or parts[0].startswith(f".{k}.") for k in ("text", "rodata")):
-            total += int(parts[1])
-    return total
 
 
 def _rel_by_group(x: np.ndarray, ref: np.ndarray, groups: dict[str, slice]) -> dict[str, float]:
