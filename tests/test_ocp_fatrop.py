@@ -5,7 +5,8 @@ names casadi.external looks up (jac_F, adj1_F, jac_adj1_F, assembled from the sa
 reverse sweeps as IPOPT's): checked here against CasADi's own differentiation of the symbolic F. Then
 both solvers start from the documented guess on the reference problem; the statement of the issue's
 test: they reach the same optimum to 1e-6 (relative; fatrop's bounds are relaxed by about 1e-8, hence
-its objective 8.5e-9 below IPOPT's).
+its objective 8.5e-9 below IPOPT's). From the steered cubic start they do not: IPOPT's optimum is the
+lower, by 0.19 %.
 """
 
 from __future__ import annotations
@@ -79,3 +80,19 @@ def test_fatrop_refuses_what_it_does_not_support(problem):
         problem.replace(solver="snopt")
     with pytest.raises(ValueError, match="unknown solver"):
         MultipleShooting(Backend.CASADI, solver="snopt")
+
+
+@needs_cc
+def test_from_the_steered_cubic_start_they_reach_different_optima_and_ipopt_is_lower(problem):
+    """The same steered start (docs/slew.md, multi-start): IPOPT reaches 7.03362, fatrop 7.04687, a
+    different local optimum 0.19 % higher (measured here); both are solved, both feasible."""
+    ipopt_method = MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
+    spec, guess, _, _ = ipopt_method.start_guesses(problem, 2)[1]
+    assert spec.name == "steered cubic"
+    ipopt = ipopt_method.solve(problem, guess=guess, progress=False)
+    fat = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, solver="fatrop").solve(problem, guess=guess,
+                                                                                  progress=False)
+    assert ipopt.success and fat.success
+    rel = (fat.objective - ipopt.objective) / ipopt.objective
+    assert 1e-6 < rel < 1e-2  # different optima; IPOPT's is the lower one
+    assert max(fat.bound_excess().values()) <= 1e-8 and fat.gap <= 1e-8
