@@ -107,7 +107,7 @@ def slew_figures(task, store) -> dict:
     problem = problem_from_dict(task.data, task.source)
     method = _method(store, task.backend)
     with _lock:  # one solve at a time per process (IPOPT instances are shared per NLP)
-        sol = method.solve(problem, progress=False)
+        sol = method.solve(problem, progress=False, workers=1)  # a multi-start runs its starts in turn: the workers are the parallelism
     s = sol.summary()
     out = {
         "slew.status": s["status"], "slew.success": 1.0 if s["success"] else 0.0,
