@@ -11,21 +11,7 @@
 #include <time.h>
 
 #include "vscmg_api.h"
-
-#ifndef MODEL
-#define MODEL vscmg
-#endif
-#ifndef MODEL_UC
-#define MODEL_UC VSCMG
-#endif
-#define STR_(s) #s
-#define STR(s) STR_(s)
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define K(suffix) CAT(MODEL_UC, suffix)
-#define F(suffix) CAT(MODEL, suffix)
-
-#include STR(MODEL.h)
+#include "vscmg_example_util.h" /* MODEL's generated header, K() and F() */
 
 static double now_ns(void)
 {
@@ -37,13 +23,7 @@ static double now_ns(void)
 int main(int argc, char **argv)
 {
     const vscmg_api_model model = K(_MODEL);
-    static const vscmg_api_real x0[K(_NX)] = K(_SCENARIO_X0);
-    static const vscmg_api_real u[K(_NU)] = K(_SCENARIO_U);
-#if K(_NP) > 0
-    static const vscmg_api_real p[K(_NP)] = K(_SCENARIO_P);
-#else
-    const vscmg_api_real *p = NULL;
-#endif
+    const vscmg_api_real *x0 = scenario.x0, *u = scenario.u, *p = SCENARIO_P;
     const vscmg_api_real dt = K(_SCENARIO_DT);
     const vscmg_api_real *arg[K(_WORK_ARG) + 4];
     vscmg_api_real *res[K(_WORK_RES) + 1];

@@ -20,9 +20,10 @@ SOURCE = "vscmg codegen"
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "codegen", help="write embeddable C of a scenario's spacecraft",
-        description="Write <NAME>.c, <NAME>.h, <NAME>_manifest.json and the C API (vscmg_api.[ch]) "
-                    "for the spacecraft of SCENARIO.toml. The header also holds the scenario's initial "
-                    "state, commands and step, for the example program (docs/embedding.md).")
+        description="Write <NAME>.c, <NAME>.h, <NAME>_manifest.json, the C API (vscmg_api.[ch]) and the "
+                    "examples' header (vscmg_example_util.h) for the spacecraft of SCENARIO.toml. <NAME>.h "
+                    "also holds the scenario's initial state, commands and step, for the example program "
+                    "(docs/embedding.md).")
     p.add_argument("scenario", metavar="SCENARIO.toml")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write (created if needed)")
     p.add_argument("--force", action="store_true",

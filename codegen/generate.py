@@ -42,6 +42,8 @@ from .functions import (INCREMENT, JACOBIAN, STATE_MEANING, Argument, Generated,
 C_DIR = Path(__file__).resolve().parent / "c"
 """The hand-written C: the API (``vscmg_api.[ch]``) and the example (``example/``)."""
 API_FILES = ("vscmg_api.h", "vscmg_api.c")
+EXAMPLE_FILES = ("vscmg_example_util.h",)
+"""Hand-written C written beside the API for the programs built on an output (examples, harness, bench)."""
 API_FUNCTIONS = ("rk4_increment", "energy")
 """Generated functions the API calls: its work arrays are sized for the larger of the two."""
 
@@ -118,7 +120,7 @@ def render(model: Model, opts: Options, scenario: Scenario | None = None) -> dic
         f"{opts.name}.h": _header(model, opts, gen, work, h_text, scen),
         f"{opts.name}_manifest.json": json.dumps(manifest, indent=1) + "\n",
     }
-    for f in API_FILES:
+    for f in API_FILES + EXAMPLE_FILES:
         files[f] = (C_DIR / f).read_text()
     if closed_loop:
         from .control import add_control_files

@@ -38,7 +38,7 @@ def balanced_out(tmp_path_factory):
 
 def test_writes_the_files_and_nothing_else(balanced_out):
     out, manifest = balanced_out
-    expected = {"bw.c", "bw.h", "bw_manifest.json", "vscmg_api.c", "vscmg_api.h"}
+    expected = {"bw.c", "bw.h", "bw_manifest.json", "vscmg_api.c", "vscmg_api.h", "vscmg_example_util.h"}
     assert {p.name for p in out.iterdir()} == expected
     assert set(manifest["files"]) == expected
 

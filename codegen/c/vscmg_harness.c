@@ -12,20 +12,7 @@
  * folder on the include path.
  */
 #include "vscmg_api.h"
-
-#ifndef MODEL
-#define MODEL vscmg
-#endif
-#ifndef MODEL_UC
-#define MODEL_UC VSCMG
-#endif
-#define STR_(s) #s
-#define STR(s) STR_(s)
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define K(suffix) CAT(MODEL_UC, suffix)
-
-#include STR(MODEL.h)
+#include "vscmg_example_util.h" /* MODEL's generated header, K() and F() */
 
 long harness_init(void);
 long harness_steps(long steps);
@@ -40,19 +27,12 @@ static vscmg_api_real *res[K(_WORK_RES)];
 static vscmg_api_int iw[K(_WORK_IW)];
 static vscmg_api_model model = K(_MODEL);
 static vscmg_api_sim sim;
-static const vscmg_api_real x0[K(_NX)] = K(_SCENARIO_X0);
-static const vscmg_api_real u[K(_NU)] = K(_SCENARIO_U);
-#if K(_NP) > 0
-static const vscmg_api_real p[K(_NP)] = K(_SCENARIO_P);
-#else
-static const vscmg_api_real *p = 0;
-#endif
 
-/* Start the scenario over: harness_x = x0. */
+/* Start the scenario over: harness_x = scenario.x0. */
 long harness_init(void)
 {
     vscmg_api_work work = VSCMG_API_WORK(arg, res, iw, w, dx);
-    return vscmg_api_init(&sim, &model, p, harness_x, x_low, x0, work);
+    return vscmg_api_init(&sim, &model, SCENARIO_P, harness_x, x_low, scenario.x0, work);
 }
 
 /* `steps` more steps of the scenario, one vscmg_api_step call each (the emulator measures that call). */
@@ -61,7 +41,7 @@ long harness_steps(long steps)
     long k;
     int rc;
     for (k = 0; k < steps; ++k) {
-        rc = vscmg_api_step(&sim, u, K(_SCENARIO_DT));
+        rc = vscmg_api_step(&sim, scenario.u, K(_SCENARIO_DT));
         if (rc != VSCMG_API_OK) {
             return rc;
         }

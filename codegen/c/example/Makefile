@@ -5,7 +5,8 @@
 #   out/build/example
 #
 # Variables:
-#   GEN    folder written by `vscmg codegen` (holds NAME.c, NAME.h, vscmg_api.c, vscmg_api.h)
+#   GEN    folder written by `vscmg codegen` (holds NAME.c, NAME.h, vscmg_api.c, vscmg_api.h,
+#          vscmg_example_util.h)
 #   NAME   the --name given to vscmg codegen; read from GEN's NAME_manifest.json when not given
 #   BUILD  where objects and the program go (default: GEN/build)
 #   OPT    optimisation flags (default -O2)
@@ -41,7 +42,7 @@ $(BUILD)/$(NAME).o: $(GEN)/$(NAME).c $(GEN)/$(NAME).h | $(BUILD)
 $(BUILD)/vscmg_api.o: $(GEN)/vscmg_api.c $(GEN)/vscmg_api.h | $(BUILD)
 	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -c '$(GEN)/vscmg_api.c' -o '$@'
 
-$(BUILD)/main.o: $(SRCDIR)main.c $(GEN)/$(NAME).h $(GEN)/vscmg_api.h | $(BUILD)
+$(BUILD)/main.o: $(SRCDIR)main.c $(GEN)/$(NAME).h $(GEN)/vscmg_api.h $(GEN)/vscmg_example_util.h | $(BUILD)
 	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -DMODEL=$(NAME) -DMODEL_UC=$(NAME_UC) -c '$(SRCDIR)main.c' -o '$@'
 
 $(BUILD)/example: $(BUILD)/main.o $(BUILD)/$(NAME).o $(BUILD)/vscmg_api.o
@@ -58,7 +59,7 @@ control: $(BUILD)/control_example
 $(BUILD)/vscmg_api_control.o: $(GEN)/vscmg_api_control.c $(GEN)/vscmg_api_control.h $(GEN)/vscmg_api.h | $(BUILD)
 	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -c '$(GEN)/vscmg_api_control.c' -o '$@'
 
-$(BUILD)/control_main.o: $(SRCDIR)control_main.c $(GEN)/$(NAME).h $(GEN)/vscmg_api_control.h | $(BUILD)
+$(BUILD)/control_main.o: $(SRCDIR)control_main.c $(GEN)/$(NAME).h $(GEN)/vscmg_api_control.h $(GEN)/vscmg_example_util.h | $(BUILD)
 	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -DMODEL=$(NAME) -DMODEL_UC=$(NAME_UC) -c '$(SRCDIR)control_main.c' -o '$@'
 
 $(BUILD)/control_example: $(BUILD)/control_main.o $(BUILD)/$(NAME).o $(BUILD)/vscmg_api.o $(BUILD)/vscmg_api_control.o

@@ -18,20 +18,7 @@
 #include "vscmg_api.h"
 #include "vscmg_api_control.h"
 
-#ifndef MODEL
-#define MODEL vscmg
-#endif
-#ifndef MODEL_UC
-#define MODEL_UC VSCMG
-#endif
-
-#define STR_(s) #s
-#define STR(s) STR_(s)
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define K(suffix) CAT(MODEL_UC, suffix) /* K(_NX) -> VSCMG_NX */
-
-#include STR(MODEL.h)
+#include "vscmg_example_util.h" /* MODEL's generated header, K() and F() */
 
 static void print_list(const char *key, const vscmg_api_real *v, int n, const char *end)
 {
@@ -74,14 +61,8 @@ int main(void)
 {
     const vscmg_api_model model = K(_MODEL);
     const vscmg_api_control control = K(_CONTROL);
-    static const vscmg_api_real x0[K(_NX)] = K(_SCENARIO_X0);
-    const vscmg_api_real *arg[K(_WORK_ARG)];
-    vscmg_api_real *res[K(_WORK_RES)];
-    vscmg_api_int iw[K(_WORK_IW)];
-    vscmg_api_real w[K(_WORK_W)];
-    vscmg_api_real dx[K(_NX)];
-    vscmg_api_real x[K(_NX)], x_low[K(_NX)];
-    vscmg_api_work work = VSCMG_API_WORK(arg, res, iw, w, dx);
+    example_memory m;
+    vscmg_api_work work = EXAMPLE_WORK(m);
     const vscmg_api_real *carg[K(_CONTROL_WORK_ARG)];
     vscmg_api_real *cres[K(_CONTROL_WORK_RES)];
     vscmg_api_int ciw[K(_CONTROL_WORK_IW)];
@@ -99,7 +80,7 @@ int main(void)
     clock_t c0;
     int rc;
 
-    rc = vscmg_api_init(&sim, &model, NULL, x, x_low, x0, work);
+    rc = vscmg_api_init(&sim, &model, NULL, m.x, m.x_low, scenario.x0, work);
     if (rc == VSCMG_API_OK) {
         rc = vscmg_api_control_init(&fsw, &control, &sim, mem, K(_CONTROL_MEM), cwork);
     }

@@ -11,21 +11,7 @@
 #include <stdio.h>
 
 #include "vscmg_api.h"
-
-#ifndef MODEL
-#define MODEL vscmg
-#endif
-#ifndef MODEL_UC
-#define MODEL_UC VSCMG
-#endif
-
-#define STR_(s) #s
-#define STR(s) STR_(s)
-#define CAT_(a, b) a##b
-#define CAT(a, b) CAT_(a, b)
-#define K(suffix) CAT(MODEL_UC, suffix) /* K(_NX) -> VSCMG_NX */
-
-#include STR(MODEL.h)
+#include "vscmg_example_util.h" /* MODEL's generated header, K() and F() */
 
 static void print_vec(const char *key, const vscmg_api_real *v, int n)
 {
@@ -54,31 +40,19 @@ static void print_pair(const char *key, const vscmg_api_real *start, const vscmg
 int main(void)
 {
     const vscmg_api_model model = K(_MODEL);
-    static const vscmg_api_real x0[K(_NX)] = K(_SCENARIO_X0);
-    static const vscmg_api_real u[K(_NU)] = K(_SCENARIO_U);
-#if K(_NP) > 0
-    static const vscmg_api_real p[K(_NP)] = K(_SCENARIO_P);
-#else
-    const vscmg_api_real *p = NULL;
-#endif
-    const vscmg_api_real *arg[K(_WORK_ARG)];
-    vscmg_api_real *res[K(_WORK_RES)];
-    vscmg_api_int iw[K(_WORK_IW)];
-    vscmg_api_real w[K(_WORK_W)];
-    vscmg_api_real dx[K(_NX)];
-    vscmg_api_real x[K(_NX)], x_low[K(_NX)];
-    vscmg_api_work work = VSCMG_API_WORK(arg, res, iw, w, dx);
+    example_memory m;
+    vscmg_api_work work = EXAMPLE_WORK(m);
     vscmg_api_sim sim;
     vscmg_api_figures e0, e1;
     vscmg_api_view v;
     int rc;
 
-    rc = vscmg_api_init(&sim, &model, p, x, x_low, x0, work);
+    rc = vscmg_api_init(&sim, &model, SCENARIO_P, m.x, m.x_low, scenario.x0, work);
     if (rc == VSCMG_API_OK) {
         rc = vscmg_api_energy(&sim, &e0);
     }
     if (rc == VSCMG_API_OK) {
-        rc = vscmg_api_run(&sim, u, K(_SCENARIO_DT), K(_SCENARIO_STEPS));
+        rc = vscmg_api_run(&sim, scenario.u, K(_SCENARIO_DT), K(_SCENARIO_STEPS));
     }
     if (rc == VSCMG_API_OK) {
         rc = vscmg_api_energy(&sim, &e1);
