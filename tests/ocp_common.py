@@ -11,3 +11,28 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "examples" / "problems" / "slew_pyramid.toml"
 TEST_OPT = "-O1"
+
+
+def slew_fixtures(path: Path = PROBLEM, solved: str = "solution", **solve):
+    """The module fixtures of a slew test file: ``problem`` (``path`` loaded), ``method`` (the compiled
+    backend, intervals at TEST_OPT) and, named ``solved``, the method's solution of the problem
+    (``solve``: more arguments of ``MultipleShooting.solve``). Assign them to module names:
+    ``problem, method, solution = slew_fixtures()``."""
+    import pytest
+
+    from vscmg.codegen import Backend
+    from vscmg.ocp import MultipleShooting, load_problem
+
+    @pytest.fixture(scope="module", name="problem")
+    def problem():
+        return load_problem(path)
+
+    @pytest.fixture(scope="module", name="method")
+    def method():
+        return MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
+
+    @pytest.fixture(scope="module", name=solved)
+    def solution(method, problem):
+        return method.solve(problem, progress=False, **solve)
+
+    return problem, method, solution

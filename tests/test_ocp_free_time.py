@@ -20,10 +20,8 @@ import numpy as np
 import pytest
 
 from vscmg.codegen import compiler_available
-from vscmg.ocp import MultipleShooting, load_problem
-from vscmg.codegen import Backend
 
-from ocp_common import ROOT, TEST_OPT
+from ocp_common import ROOT, slew_fixtures
 
 pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler: the compiled backend is tested")
 
@@ -34,20 +32,7 @@ I_EFF = 20.0 + 0.1 + 0.1 - 0.1  # [kg m^2] hub I_11 + gimbal IG1 + wheel IW1, le
 T_BANG = math.sqrt(4 * THETA * I_EFF / TAU)
 RK4_TOL = 1e-6  # relative: the MRP kinematics is nonlinear, RK4 (2 steps per interval) is not exact for it
 
-
-@pytest.fixture(scope="module")
-def problem():
-    return load_problem(PROBLEM)
-
-
-@pytest.fixture(scope="module")
-def method():
-    return MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
-
-
-@pytest.fixture(scope="module")
-def fastest(method, problem):
-    return method.solve(problem, progress=False)
+problem, method, fastest = slew_fixtures(PROBLEM, "fastest")
 
 
 def test_the_file_asks_for_a_free_duration(problem):

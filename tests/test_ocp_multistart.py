@@ -18,27 +18,14 @@ from vscmg.ocp.guess import start_specs
 from vscmg.ocp.solution import time_below
 from vscmg.codegen import Backend
 
-from ocp_common import PROBLEM, TEST_OPT
+from ocp_common import PROBLEM, slew_fixtures
 
 needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler: the compiled backend is tested")
 
 DOCUMENTED = 7.5650918688  # [N^2 m^2 s] the documented guess's optimum (issue 11; test_ocp_solve)
 TOL = 1e-8  # end conditions and bounds at the nodes, as for single starts
 
-
-@pytest.fixture(scope="module")
-def problem():
-    return load_problem(PROBLEM)
-
-
-@pytest.fixture(scope="module")
-def method():
-    return MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
-
-
-@pytest.fixture(scope="module")
-def best(method, problem):
-    return method.solve(problem, starts=3, progress=False)
+problem, method, best = slew_fixtures(PROBLEM, "best", starts=3)
 
 
 def test_start_kinds_differ_and_are_fixed():

@@ -9,30 +9,17 @@ import numpy as np
 import pytest
 
 from vscmg.codegen import compiler_available
-from vscmg.ocp import MultipleShooting, Trajectory, load_problem, manipulability_bound, replay
+from vscmg.ocp import MultipleShooting, Trajectory, manipulability_bound, replay
 from vscmg.ocp.transcription import SIGMA_BOUND
 from vscmg.codegen import Backend
 
-from ocp_common import PROBLEM, TEST_OPT
+from ocp_common import slew_fixtures
 
 pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler: the compiled backend is tested")
 
 TOL = 1e-8  # the tolerance for the end conditions and the bounds at the nodes
 
-
-@pytest.fixture(scope="module")
-def problem():
-    return load_problem(PROBLEM)
-
-
-@pytest.fixture(scope="module")
-def method():
-    return MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
-
-
-@pytest.fixture(scope="module")
-def solution(method, problem):
-    return method.solve(problem, progress=False)
+problem, method, solution = slew_fixtures()
 
 
 @pytest.fixture(scope="module")
