@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
+import shutil
 import sys
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from vscmg.model.build import build_model
@@ -73,23 +78,45 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(args.scenario, "--params", "a closed-loop scenario ([control]) is generated with "
                          "--params baked only (its laws' frames and gains are constants)")
     model = build_model(scenario.spacecraft, ParamMode(args.params))
-    try:
-        manifest = generate(model, out, args.name, float_, jacobians=args.jacobians,
-                            avoid_stack=args.avoid_stack, functions=only, scenario=scenario)
-    except ValueError as exc:  # an unknown function name
-        raise InputError(SOURCE, "--functions", str(exc)) from None
-    if args.measure:
-        manifest["measured"] = measure(out, args.name)
-    if target is not None:
-        manifest["target"] = _measure_target(model, scenario, out, args, target, float_, only)
-    if args.measure or target is not None:
-        (out / f"{args.name}_manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    with staged_output(out) as stage:
+        try:
+            manifest = generate(model, stage, args.name, float_, jacobians=args.jacobians,
+                                avoid_stack=args.avoid_stack, functions=only, scenario=scenario)
+        except ValueError as exc:  # an unknown function name
+            raise InputError(SOURCE, "--functions", str(exc)) from None
+        if args.measure:
+            manifest["measured"] = measure(stage, args.name)
+        if target is not None:
+            manifest["target"] = _measure_target(model, scenario, stage, args, target, float_, only)
+        if args.measure or target is not None:
+            (stage / f"{args.name}_manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
     step = next(f for f in manifest["functions"] if f["quantity"] == "rk4_increment")
     print(f"{out}: {', '.join(manifest['files'])} ({len(manifest['functions'])} functions; "
           f"{step['name']}: {step['instructions']} instructions)")
     if target is not None:
         print(target_summary(manifest["target"]))
     return 0
+
+
+@contextlib.contextmanager
+def staged_output(out: Path) -> Iterator[Path]:
+    """A temporary folder to write a whole output into: inside ``out`` when it exists, else in its
+    nearest existing parent (the same file system, so the files move by rename). When the block ends
+    normally, each file replaces its namesake in ``out`` (created if needed); on any failure (an
+    error, SIGINT, SIGTERM) the temporary folder goes and ``out`` stays as it was: nothing
+    half-written."""
+    base = out if out.is_dir() else next((up for up in out.parents if up.is_dir()), Path("."))
+    stage = Path(tempfile.mkdtemp(dir=base, prefix=".vscmg-codegen-"))
+    try:
+        yield stage
+        out.mkdir(parents=True, exist_ok=True)
+        for f in sorted(stage.iterdir()):
+            dest = out / f.name
+            if dest.is_dir() and not dest.is_symlink():
+                shutil.rmtree(dest)
+            os.replace(f, dest)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def earlier_output(folder: Path) -> bool:
@@ -107,9 +134,6 @@ def earlier_output(folder: Path) -> bool:
 def check_output_folder(out: Path, force: bool) -> None:
     """Refuse -o before any work: a file, a path through a file, a folder that cannot be written, or a
     folder of someone else's files (unless --force)."""
-    import os
-    import tempfile
-
     if out.exists() and not out.is_dir():
         raise InputError(SOURCE, "-o", f"{out} exists and is not a folder")
     for up in out.parents:
@@ -133,8 +157,6 @@ def check_output_folder(out: Path, force: bool) -> None:
 
 
 def _measure_target(model, scenario, out: Path, args, target, float_: bool, only) -> dict:
-    import tempfile
-
     from . import generate
     from .target import measure_target
 

@@ -124,3 +124,33 @@ def test_a_signal_while_writing_leaves_no_temporary_file(tmp_path, sig, status):
     assert p.returncode == status, err
     assert err.strip().splitlines()[-1].endswith(("terminated", "interrupted")) and "Traceback" not in err
     assert not out.exists() and not list(tmp_path.glob("*.part"))
+
+
+def test_codegen_that_fails_part_way_leaves_its_folder_as_it_was(tmp_path, monkeypatch):
+    # A failure after the C is generated (here the --measure compile, as a full disk or a broken
+    # compiler would fail it) must write nothing: no new folder, no change to an earlier output, no
+    # staging folder left behind.
+    import vscmg.codegen as codegen_pkg
+
+    def broken_measure(*_a, **_k):
+        raise OSError(28, "No space left on device")
+
+    def fails(argv):
+        try:
+            status = run_main(argv)[0]
+        except OSError:
+            return True
+        return status != 0
+
+    monkeypatch.setattr(codegen_pkg, "measure", broken_measure)
+    fresh = tmp_path / "fresh" / "out"
+    assert fails(["codegen", str(SCENARIO), "-o", str(fresh), "--no-jacobians", "--measure"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # neither the folder nor its parent nor a stage
+
+    earlier = tmp_path / "earlier"
+    monkeypatch.undo()
+    assert run_main(["codegen", str(SCENARIO), "-o", str(earlier), "--no-jacobians"])[0] == 0
+    before = {f.name: f.read_bytes() for f in earlier.iterdir()}
+    monkeypatch.setattr(codegen_pkg, "measure", broken_measure)
+    assert fails(["codegen", str(SCENARIO), "-o", str(earlier), "--name", "other", "--no-jacobians", "--measure"])
+    assert {f.name: f.read_bytes() for f in earlier.iterdir()} == before
