@@ -60,7 +60,70 @@ def is_shared(model: Model) -> bool:
     return model.param_mode is ParamMode.VECTOR
 
 
-def ode_functions(model: Model, name: str, free_time: bool = False) -> tuple[cs.Function, cs.Function, cs.Function]:
+TRANSLATION = tuple(range(6))
+"""Indices in x of r_BN_N and v_BN_N (docs/notation.md): the translation, which a slew carries only when
+the other states' xdot depends on it (:func:`carried_states`)."""
+
+
+def carried_states(model: Model, node_exprs: tuple = (), x: cs.SX | None = None) -> tuple[int, ...]:
+    """The model states the NLP carries at every node: all of them, or all but the translation.
+
+    Without gravity the translation (r_BN_N, v_BN_N) is a cyclic coordinate of a slew: the xdot of
+    sigma_BN, omega_BN_B, gamma, gammaDot, Omega (and theta) does not depend on it, no bound, end
+    condition or cost term names it, so the NLP need not carry it (r and v are recovered after the
+    solve by flying the full model's RK4 from the nodes, :func:`recovery_function`). This is decided
+    structurally on the model's own ``xdot`` Function (``casadi.depends_on``), and on the node
+    constraints' expressions ``node_exprs`` of the SX state ``x``: if any of them depends on the
+    translation (gravity, a constraint on r or v), every state is carried.
+    """
+    lay = model.layout
+    everything = tuple(range(lay.nx))
+    rest = tuple(i for i in everything if i not in TRANSLATION)
+    xs = cs.SX.sym("x", lay.nx)
+    u = cs.SX.sym("u", lay.nu)
+    pin = [cs.SX.sym("p", model["xdot"].size1_in(2))] if is_shared(model) else []
+    e = model["xdot"](xs, u, *pin)
+    trans = cs.vertcat(*[xs[i] for i in TRANSLATION])
+    if cs.depends_on(e[list(rest)], trans):
+        return everything
+    if node_exprs:
+        xt = cs.vertcat(*[x[i] for i in TRANSLATION])
+        if any(cs.depends_on(c, xt) for c in node_exprs):
+            return everything
+    return rest
+
+
+def embed(xr, states: tuple[int, ...], nx: int):
+    """The model's full state with the carried ``states`` taken from ``xr`` and the others 0 (they do
+    not enter what is computed from it, :func:`carried_states`)."""
+    if len(states) == nx:
+        return xr
+    pos = {i: j for j, i in enumerate(states)}
+    return cs.vertcat(*[xr[pos[i]] if i in pos else 0 for i in range(nx)])
+
+
+def _xdot(model: Model, name: str, free_time: bool, states: tuple[int, ...] | None):
+    """(xa, u, pin, pname, e): the SX ODE of the carried states (and the duration when free)."""
+    lay = model.layout
+    states = tuple(range(lay.nx)) if states is None else tuple(states)
+    nk = len(states)
+    xa = cs.SX.sym("x", nk + int(free_time))
+    u = cs.SX.sym("u", lay.nu)
+    if is_shared(model):
+        p = cs.SX.sym("p", model["xdot"].size1_in(2))
+        pin, pname = [p], ["p"]
+    else:
+        pin, pname = [], []
+    e = model["xdot"](embed(xa[:nk], states, lay.nx), u, *pin)
+    if nk < lay.nx:  # only the carried states' rates: CasADi keeps only the operations they need
+        e = e[list(states)]
+    if free_time:
+        e = cs.vertcat(xa[nk] * e, 0)
+    return xa, u, pin, pname, e
+
+
+def ode_functions(model: Model, name: str, free_time: bool = False,
+                  states: tuple[int, ...] | None = None) -> tuple[cs.Function, cs.Function, cs.Function]:
     """xdot, its Jacobian and the Hessian of mu' xdot as SX Functions of (x, u [, mu] [, p]).
 
     On the parameter-vector model (``ParamMode.VECTOR``) each takes ``p`` last, symbolic; the
@@ -69,24 +132,12 @@ def ode_functions(model: Model, name: str, free_time: bool = False) -> tuple[cs.
     ``free_time``: the state is augmented with the duration T (constant, d T / d tau = 0) and time is
     normalised, tau = t / T: the ODE is d(x, T)/d tau = (T xdot(x, u), 0), so an interval of length
     h = 1 / N in tau is one of T / N seconds, and T is a state the NLP chooses.
+
+    ``states``: the model states x holds (:func:`carried_states`; None: all of them); xdot is then the
+    model's xdot restricted to those rates, the others' states set to 0.
     """
-    lay = model.layout
-    nxa = lay.nx + int(free_time)
-    xa = cs.SX.sym("x", nxa)
-    u = cs.SX.sym("u", lay.nu)
-    mu = cs.SX.sym("mu", nxa)
-    if is_shared(model):
-        p = cs.SX.sym("p", model["xdot"].size1_in(2))
-        pin, pname = [p], ["p"]
-    else:
-        pin, pname = [], []
-    x = xa
-    if free_time:
-        x = xa[:lay.nx]
-        e = cs.vertcat(xa[lay.nx] * model["xdot"](x, u, *pin), 0)
-    else:
-        e = model["xdot"](x, u, *pin)
-    x = xa
+    x, u, pin, pname, e = _xdot(model, name, free_time, states)
+    mu = cs.SX.sym("mu", x.numel())
     z = cs.vertcat(x, u)
     opts = {"cse": True}
     ode = cs.Function(f"{name}_ode", [x, u, *pin], [e], ["x", "u", *pname], ["xdot"], opts)
@@ -97,12 +148,50 @@ def ode_functions(model: Model, name: str, free_time: bool = False) -> tuple[cs.
     return ode, jac, hess
 
 
+def _rk4(ode, X, U, h, steps: int):
+    """``steps`` classical RK4 steps of ``ode(x, u)`` over h with u held."""
+    dt = h / steps
+    y = X
+    for _ in range(steps):
+        k1 = ode(y, U)
+        k2 = ode(y + dt / 2 * k1, U)
+        k3 = ode(y + dt / 2 * k2, U)
+        k4 = ode(y + dt * k3, U)
+        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return y
+
+
+def recovery_function(model: Model, steps: int, states: tuple[int, ...], intervals: int) -> cs.Function:
+    """(x_0 of the states not carried, X (carried, nk x N), U (nu x N), h [s] [, p]) -> the states not
+    carried at nodes 1..N: the full model's interval map (the same ``steps`` RK4 steps) flown from each
+    node, its carried states taken from the NLP's node, the others from the previous interval's end.
+
+    So the full trajectory's shooting gaps are the NLP's on the carried states and 0 (to rounding) on
+    the others: the same discretisation, not an interpolation."""
+    lay = model.layout
+    drop = [i for i in range(lay.nx) if i not in states]
+    x, u, pin, pname, e = _xdot(model, "full", False, None)
+    ode_full = cs.Function("recover_ode", [x, u, *pin], [e])
+    xd = cs.MX.sym("xd", len(drop))
+    xr = cs.MX.sym("xr", len(states))
+    U = cs.MX.sym("u", lay.nu)
+    h = cs.MX.sym("h")
+    P = [cs.MX.sym("p", pin[0].numel())] if pin else []
+    pos_d, pos_r = {i: j for j, i in enumerate(drop)}, {i: j for j, i in enumerate(states)}
+    X = cs.vertcat(*[xd[pos_d[i]] if i in pos_d else xr[pos_r[i]] for i in range(lay.nx)])
+    y = _rk4(lambda a, v: ode_full(a, v, *P), X, U, h, steps)
+    one = cs.Function("recover_interval", [xd, xr, U, h, *P], [y[drop]])
+    return one.mapaccum("recover", intervals)
+
+
 def interval_functions(model: Model, steps: int, name: str = "slew", free_time: bool = False,
-                       external: bool = False) -> IntervalFunctions:
+                       external: bool = False, states: tuple[int, ...] | None = None) -> IntervalFunctions:
     """F, JF and HF of one interval of ``steps`` RK4 steps of ``model``'s xdot.
 
     On the parameter-vector model every Function takes ``p`` last (one build per shape).
     ``free_time``: of the time-normalised ODE with the duration as a last state (:func:`ode_functions`).
+
+    ``states``: of the carried model states only (:func:`carried_states`; None: all of them).
 
     ``external``: also F's derivatives as the Functions ``casadi.external`` looks up when a solver
     differentiates the compiled F itself (fatrop builds its own derivatives from the NLP's expression):
@@ -113,9 +202,9 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
     derivatives are not (structural zeros in ``jac_adj1_<F>``'s h blocks and in d adj_h / d(x, u)).
     """
     lay = model.layout
-    nx, nu = lay.nx + int(free_time), lay.nu
+    nx, nu = (lay.nx if states is None else len(states)) + int(free_time), lay.nu
     shared = is_shared(model)
-    ode0, ode_jac0, ode_hess0 = ode_functions(model, name, free_time)
+    ode0, ode_jac0, ode_hess0 = ode_functions(model, name, free_time, states)
     if shared:
         P = cs.MX.sym("p", ode0.size1_in(2))
         pin, pname = [P], ["p"]
@@ -140,13 +229,7 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
     weights = (dt / 6, dt / 3, dt / 3, dt / 6)
 
     # F alone: the plain RK4 steps
-    y = X
-    for _ in range(steps):
-        k1 = ode(y, U)
-        k2 = ode(y + coef[1] * k1, U)
-        k3 = ode(y + coef[2] * k2, U)
-        k4 = ode(y + coef[3] * k3, U)
-        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    y = _rk4(ode, X, U, h, steps)
     F = cs.Function(f"{name}_F", [X, U, h, *pin], [y], ["x", "u", "h", *pname], ["x_next"])
 
     # forward sensitivities, keeping every stage's input, its sensitivity and the stage Jacobian

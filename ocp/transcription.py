@@ -49,7 +49,8 @@ from vscmg.model.params import ParamMode, n_params, pack
 
 from .attitude import EigenAxisPath, eigen_axis_path, long_way
 from .guess import ArrayData, StartSpec, Trajectory, eigen_axis_guess, start_specs, steered_guess
-from .interval import IntervalFunctions, NodeFunctions, interval_functions, node_functions
+from .interval import (IntervalFunctions, NodeFunctions, carried_states, embed, interval_functions, node_functions,
+                       recovery_function)
 from .problem import SlewProblem, gimbal_torque_axes
 from .progress import IterationCallback, ProgressLine, StartsLine
 from .solution import SlewSolution, StartReport
@@ -106,7 +107,9 @@ class Transcription:
     libraries: tuple = ()  # folders of the compiled libraries in the cache (compiled backend)
     free: bool = False  # free final time: the duration is a last state of every node (time normalised)
     solver_name: str = "ipopt"  # "ipopt" (our derivatives handed over) or "fatrop" (it differentiates F)
+    states: tuple = ()  # the model states carried at every node (interval.carried_states); () all of them
     _solvers: dict = field(default_factory=dict)
+    _recover: list = field(default_factory=list)
 
     @property
     def shared(self) -> bool:
@@ -124,9 +127,33 @@ class Transcription:
         return self.model.layout
 
     @property
+    def carried(self) -> tuple[int, ...]:
+        """The model states in the NLP's nodes (all of them, or all but the translation when it is a
+        cyclic coordinate of the slew: :func:`vscmg.ocp.interval.carried_states`)."""
+        return self.states or tuple(range(self.layout.nx))
+
+    @property
+    def reduced(self) -> bool:
+        """Whether the NLP leaves out some model states (recovered after the solve)."""
+        return len(self.carried) < self.layout.nx
+
+    @property
     def nxa(self) -> int:
-        """States per node in the NLP: the model's, and the duration when it is free."""
-        return self.layout.nx + int(self.free)
+        """States per node in the NLP: the carried model states, and the duration when it is free."""
+        return len(self.carried) + int(self.free)
+
+    def z_index(self) -> np.ndarray:
+        """Where the NLP's entries of one node and its interval, [x, (T), u], sit in the full-layout
+        [x (model's), (T), u]."""
+        nx = self.layout.nx
+        tail = np.arange(nx, nx + int(self.free) + self.layout.nu)
+        return np.concatenate([np.asarray(self.carried, dtype=int), tail])
+
+    def w_index(self, node: int, states) -> np.ndarray:
+        """Positions in w of the model states ``states`` (a slice or indices of the model's x) at ``node``."""
+        idx = np.arange(self.layout.nx)[states]
+        pos = {i: j for j, i in enumerate(self.carried)}
+        return np.array([node * self.nz + pos[int(i)] for i in np.atleast_1d(idx)], dtype=int)
 
     @property
     def nz(self) -> int:
@@ -145,18 +172,38 @@ class Transcription:
         return self.n_gaps + (self.nodes.size * self.intervals if self.nodes else 0)
 
     def pack(self, traj: Trajectory, duration: float | None = None) -> np.ndarray:
-        x = traj.x
+        x = traj.x[:, list(self.carried)]
         if self.free:
             x = np.hstack([x, np.full((x.shape[0], 1), float(duration))])
         z = np.hstack([x[:-1], traj.u])  # (N, nz)
         return np.concatenate([z.ravel(), x[-1]])
 
-    def unpack(self, w) -> Trajectory:
+    def unpack(self, w, x0: np.ndarray | None = None, h: float | None = None, p=None) -> Trajectory:
+        """The trajectory in the model's full layout from the NLP variables ``w``. When the NLP leaves
+        out states (the translation), they are recovered from the start state ``x0`` by flying the full
+        model's interval map (the same RK4 steps, interval length ``h`` [s], parameter vector ``p`` on
+        the shared NLP) over each interval from the NLP's nodes
+        (:func:`vscmg.ocp.interval.recovery_function`)."""
         w = np.asarray(w, dtype=float).ravel()
-        nx, N = self.layout.nx, self.intervals
+        nk, N = len(self.carried), self.intervals
         z = w[: self.nz * N].reshape(N, self.nz)
-        x = np.vstack([z[:, :nx], w[self.nz * N:][:nx]])
-        return Trajectory(x, z[:, self.nxa:].copy())
+        xr = np.vstack([z[:, :nk], w[self.nz * N:][:nk]])
+        u = z[:, self.nxa:].copy()
+        if not self.reduced:
+            return Trajectory(xr, u)
+        if x0 is None or h is None:
+            raise ValueError("the NLP leaves out states: unpack needs the start state x0 and the interval h")
+        nx = self.layout.nx
+        drop = [i for i in range(nx) if i not in self.carried]
+        if not self._recover:
+            self._recover.append(recovery_function(self.model, self.steps, self.carried, N))
+        x0 = np.asarray(x0, dtype=float).ravel()
+        xd = np.array(self._recover[0](x0[drop], xr[:-1].T, u.T, h, *([] if p is None else [p])))
+        x = np.empty((N + 1, nx))
+        x[:, list(self.carried)] = xr
+        x[0, drop] = x0[drop]
+        x[1:, drop] = xd.T
+        return Trajectory(x, u)
 
     def duration_of(self, w) -> float | None:
         """The free duration in the NLP variables ``w`` (None for a fixed one)."""
@@ -193,12 +240,15 @@ Functions of a slew of 100 or so intervals have too little work per call for mor
 
 def build_transcription(model: Model, problem: SlewProblem, backend: Backend, opt: str = "-O2",
                         cache_dir=None, threads: int | None = None, notice=None,
-                        native: bool = True, solver: str = "ipopt") -> Transcription:
+                        native: bool = True, solver: str = "ipopt", reduce: bool = True) -> Transcription:
     """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs).
 
     ``solver = "fatrop"``: the gaps are written x_{k+1} - F(x_k, u_k) (fatrop's structure detection
     wants them so) and F's derivatives are compiled under the names casadi.external looks up (fatrop
-    differentiates the NLP itself); no node constraints, fixed duration, baked model."""
+    differentiates the NLP itself); no node constraints, fixed duration, baked model.
+
+    ``reduce``: leave out of the NLP the model states nothing else depends on (the translation
+    without gravity, :func:`vscmg.ocp.interval.carried_states`); False carries every state."""
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
     fat = solver == "fatrop"
@@ -208,15 +258,19 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     t0 = time.perf_counter()
     free = problem.free_duration
     M = problem.steps_per_interval
-    name = f"slew_{_digest(model.hash, str(M))}" + ("t" if free else "") + ("x" if fat else "")
-    fns = interval_functions(model, M, name, free, external=fat)
-    nodes = _node_functions(problem, model.layout.nx)  # a node constraint sees the model's states
+    states = _carried(model, problem) if reduce else tuple(range(model.layout.nx))
+    reduced = len(states) < model.layout.nx
+    name = (f"slew_{_digest(model.hash, str(M), repr(states) if reduced else '')}" + ("t" if free else "")
+            + ("x" if fat else ""))
+    fns = interval_functions(model, M, name, free, external=fat, states=states if reduced else None)
+    nodes = _node_functions(problem, model.layout.nx, states)  # a node constraint sees the model's states
     t_build = time.perf_counter() - t0
     compiled = _Compiled()
     if backend is Backend.COMPILED:
         fns, nodes = compiled.load(name, fns, nodes, cache_dir, opt, native, notice)
     t1 = time.perf_counter()
-    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or min(os.cpu_count() or 1, THREADS_MAX))
+    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or min(os.cpu_count() or 1, THREADS_MAX),
+               len(states))
     if fat:  # fatrop differentiates this NLP itself, through F's compiled derivatives
         problem_nlp, jac_g, hess_lag = nlp.fatrop_nlp(), None, None
     else:
@@ -224,15 +278,30 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     t2 = time.perf_counter()
     return Transcription(model, problem.intervals, M, backend, fns, nodes, problem_nlp, jac_g, hess_lag,
                          t_build + (t2 - t1), compiled.seconds, compiled.compiles, tuple(compiled.libraries), free,
-                         solver)
+                         solver, states if reduced else ())
 
 
-def _node_functions(problem: SlewProblem, nx: int) -> NodeFunctions | None:
-    """The problem's node constraints as Functions of a node's x (None without constraints)."""
+def _carried(model: Model, problem: SlewProblem) -> tuple[int, ...]:
+    """The model states the NLP carries: without the translation when neither the model's xdot of
+    the other states nor a node constraint depends on it (:func:`vscmg.ocp.interval.carried_states`)."""
+    xs = cs.SX.sym("x", model.layout.nx)
+    exprs = tuple(c.expression(xs, problem.spacecraft) for c in problem.constraints)
+    return carried_states(model, exprs, xs)
+
+
+def _node_functions(problem: SlewProblem, nx: int, states: tuple[int, ...]) -> NodeFunctions | None:
+    """The problem's node constraints as Functions of a node's carried states (None without
+    constraints): each constraint is written on the model's full x, the states not carried (which
+    it does not depend on, :func:`_carried`) set to 0."""
     xs = cs.SX.sym("x", nx)
     exprs = [c.expression(xs, problem.spacecraft) for c in problem.constraints]
     if not exprs:
         return None
+    if len(states) < nx:
+        xr = cs.SX.sym("x", len(states))
+        full = embed(xr, states, nx)
+        exprs = [cs.substitute(e, xs, full) for e in exprs]
+        xs = xr
     cname = f"slewc_{_digest(*(cs.Function('c', [xs], [e]).serialize() for e in exprs))}"
     return node_functions(exprs, xs, cname)
 
@@ -269,10 +338,10 @@ class _NLP:
     duration T after the model's states."""
 
     def __init__(self, model: Model, N: int, fns: IntervalFunctions, nodes: NodeFunctions | None, free: bool,
-                 threads: int):
+                 threads: int, carried: int):
         lay = model.layout
         self.fns, self.nodes, self.free, self.threads, self.N, self.n = fns, nodes, free, threads, N, lay.n
-        self.nxl = lay.nx  # the model's states; nx: per node in the NLP (and the duration when free)
+        self.nxl = carried  # the model states carried; nx: per node in the NLP (and the duration when free)
         self.nx, self.nu = self.nxl + int(free), lay.nu
         self.nz = nz = self.nx + self.nu
         self.w = w = cs.MX.sym("w", nz * N + self.nx)
@@ -337,7 +406,7 @@ class _NLP:
         share added, and the last node's block."""
         nodes, nx, nxl, nz, nu, N = self.nodes, self.nx, self.nxl, self.nz, self.nu, self.N
         nc = nodes.size
-        Xnodes = cs.horzcat(self.Xk[:, 1:], self.XN)[:nxl, :]  # x_1 .. x_N (the model's states)
+        Xnodes = cs.horzcat(self.Xk[:, 1:], self.XN)[:nxl, :]  # x_1 .. x_N (the carried model states)
         c_val, c_jac = self.mapped(nodes.JC, N)(Xnodes)
         g = cs.vec(self.mapped(nodes.C, N)(Xnodes))
         jb = cs.horzsplit(c_jac, nxl)
@@ -377,14 +446,15 @@ def _status(tr: Transcription, stats: dict) -> str:
 
 
 def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED,
-               solver: str = "ipopt") -> tuple:
+               solver: str = "ipopt", reduce: bool = True) -> tuple:
     """What the NLP depends on: the spacecraft itself (baked), or only its shape (shared), with the
     intervals, the RK4 steps, the node constraints' expressions and the backend."""
     xs = cs.SX.sym("x", problem.layout.nx)
     cons = tuple((c.name, cs.Function("c", [xs], [c.expression(xs, problem.spacecraft)]).serialize())
                  for c in problem.constraints)
     sc = problem.spacecraft.shape if params is ParamMode.VECTOR else problem.spacecraft
-    return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration, solver)
+    return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration, solver,
+            reduce)
 
 
 class MultipleShooting:
@@ -403,14 +473,25 @@ class MultipleShooting:
     a new spacecraft of that shape changes only the parameter value (for trades and sweeps).
     ``native``: compile for this machine's CPU (``-march=native``; False for libraries shipped to
     other machines).
+
+    ``reduce`` (default True): the NLP carries only the states the slew needs. Without gravity the
+    translation (r_BN_N, v_BN_N) is a cyclic coordinate (no other state's rate depends on it, and no
+    bound, cost or end condition names it), so the NLP's nodes hold the others (18 of 24 for four
+    balanced devices) and r_BN_N, v_BN_N of the solution are recovered after the solve by flying the full model's RK4 over
+    each interval from the nodes (the same discretisation: the full trajectory's shooting gaps are the
+    NLP's). Decided on the model's own xdot (``casadi.depends_on``): with gravity, or a node
+    constraint on r or v, every state is carried. Trajectories in and out (guesses, solutions, warm
+    starts' trajectories) are always in the model's full layout.
     """
 
     def __init__(self, backend: Backend = Backend.AUTO, opt: str = "-O2", cache_dir=None,
                  threads: int | None = None, ipopt: dict | None = None, notice=None,
-                 params: ParamMode | str = ParamMode.BAKED, native: bool = True, solver: str | None = None):
+                 params: ParamMode | str = ParamMode.BAKED, native: bool = True, solver: str | None = None,
+                 reduce: bool = True):
         if solver is not None and solver not in SOLVERS:
             raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
         self.solver = solver
+        self.reduce = bool(reduce)
         self.params = ParamMode(params)
         self.native = native
         self.backend = resolve_backend(backend, who="vscmg slew")
@@ -439,11 +520,11 @@ class MultipleShooting:
     def transcribe(self, problem: SlewProblem) -> tuple[Transcription, bool]:
         """The problem's NLP and whether it was built now (False: reused)."""
         solver = self.solver_for(problem)
-        key = _shape_key(problem, self.backend, self.params, solver)
+        key = _shape_key(problem, self.backend, self.params, solver, self.reduce)
         if key in self._transcriptions:
             return self._transcriptions[key], False
         tr = build_transcription(self.model_of(problem), problem, self.backend, self.opt, self.cache_dir,
-                                 self.threads, self.notice, self.native, solver)
+                                 self.threads, self.notice, self.native, solver, self.reduce)
         self._transcriptions[key] = tr
         self.compiles += tr.compiles
         return tr, True
@@ -474,9 +555,9 @@ class MultipleShooting:
     def bounds(self, tr: Transcription, problem: SlewProblem, x0: np.ndarray, path: EigenAxisPath,
                sigma_bound: float = SIGMA_BOUND):
         lay = tr.layout
-        nx, n, N = tr.nxa, lay.n, tr.intervals
-        lbz = np.full(tr.nz, -np.inf)
-        ubz = np.full(tr.nz, np.inf)
+        nx, n, N = lay.nx + int(tr.free), lay.n, tr.intervals  # the full layout [x, (T), u], then tr's part
+        lbz = np.full(nx + lay.nu, -np.inf)
+        ubz = np.full(nx + lay.nu, np.inf)
         lbz[lay.sigma_BN], ubz[lay.sigma_BN] = -sigma_bound, sigma_bound
         lbz[lay.gammaDot], ubz[lay.gammaDot] = -problem.gammaDot_max, problem.gammaDot_max
         lbz[lay.Omega], ubz[lay.Omega] = problem.Omega_min, problem.Omega_max
@@ -487,9 +568,12 @@ class MultipleShooting:
         lbN, ubN = lbz[:nx].copy(), ubz[:nx].copy()
         for sl, val in ((lay.sigma_BN, path.sigma_final), (lay.omega_BN_B, 0.0), (lay.gammaDot, 0.0)):
             lbN[sl] = ubN[sl] = val
-        lbx = np.concatenate([np.tile(lbz, N), lbN])
-        ubx = np.concatenate([np.tile(ubz, N), ubN])
-        lbx[:lay.nx] = ubx[:lay.nx] = x0
+        lb0, ub0 = lbz.copy(), ubz.copy()
+        lb0[:lay.nx] = ub0[:lay.nx] = x0
+        zi = tr.z_index()
+        xi = zi[:tr.nxa]
+        lbx = np.concatenate([lb0[zi], np.tile(lbz[zi], N - 1), lbN[xi]])
+        ubx = np.concatenate([ub0[zi], np.tile(ubz[zi], N - 1), ubN[xi]])
         lbg, ubg = np.zeros(tr.ng), np.zeros(tr.ng)
         if tr.nodes is not None:
             xs = cs.SX.sym("x", lay.nx)
@@ -620,7 +704,8 @@ class MultipleShooting:
         return SlewSolution(
             requested=requested,
             problem=problem, layout=problem.layout, t=np.linspace(0.0, problem.duration, problem.intervals + 1),
-            trajectory=tr.unpack(w), objective=float(res["f"]), status=_status(tr, stats),
+            trajectory=tr.unpack(w, x0, problem.interval, pack(problem.spacecraft) if tr.shared else None),
+            objective=float(res["f"]), status=_status(tr, stats),
             success=bool(stats["success"]), iterations=int(stats["iter_count"]), solve_s=solve_s,
             construction_s=construction_s, compile_s=tr.compile_s if built else 0.0, backend=tr.backend.value,
             guess=guess_kind, sigma_final=path.sigma_final, w=w, g=g, lam_x=np.array(res["lam_x"]).ravel(),
@@ -691,7 +776,8 @@ class MultipleShooting:
     def settings(self) -> dict:
         """What a worker needs to make the same method (for :func:`_remote_start`)."""
         return {"backend": self.backend.value, "opt": self.opt, "cache_dir": self.cache_dir, "threads": 1,
-                "ipopt": self.ipopt, "params": self.params.value, "native": self.native, "solver": self.solver}
+                "ipopt": self.ipopt, "params": self.params.value, "native": self.native, "solver": self.solver,
+                "reduce": self.reduce}
 
 
 def _remote_start(settings: dict, problem: SlewProblem, x0, path, bound, guess, name) -> SlewSolution:

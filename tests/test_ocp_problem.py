@@ -182,6 +182,6 @@ def test_bounds_put_the_target_on_its_shadow_set_beyond_180_deg(problem):
     q = p.replace(intervals=2)
     path = m.path(q)
     lbx, ubx, _, _ = m.bounds(tr, q, m.start_state(q), path)
-    end = slice(tr.nw - tr.layout.nx + 6, tr.nw - tr.layout.nx + 9)
+    end = tr.w_index(tr.intervals, tr.layout.sigma_BN)
     assert np.allclose(lbx[end], shadow(target)) and np.allclose(ubx[end], shadow(target))
     assert np.linalg.norm(shadow(target)) < 1

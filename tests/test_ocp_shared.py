@@ -56,10 +56,13 @@ def test_two_spacecraft_of_one_shape_solve_with_one_build(tmp_path):
     assert method.compiles == 1  # one library, compiled once (a fresh cache)
     assert sa.compile_s > 0 and sb.compile_s == 0
     assert len(list((tmp_path / "ocp").iterdir())) == 1
-    # the numbers reach the NLP: each optimum is the baked NLP's for its own spacecraft
+    # the numbers reach the NLP: each optimum is the baked NLP's for its own spacecraft (the baked NLP,
+    # started there, primal and dual, stays there; solving both from the guess is no test of this: on
+    # this coarse grid IPOPT's path from the guess runs through heavily regularised steps, and rounding
+    # alone takes it to different local optima, e.g. at 45 or 70 deg skew)
     baked = MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
     for problem, sol in ((a, sa), (b, sb)):
-        ref = baked.solve(problem, progress=False)
+        ref = baked.solve(problem, warm_start=sol, progress=False)
         assert ref.success and abs(sol.objective - ref.objective) <= 1e-8 * abs(ref.objective)
     assert baked.transcriptions == 2  # the default keeps one NLP per spacecraft
     assert abs(sa.objective - sb.objective) > 1e-3 * abs(sa.objective)
