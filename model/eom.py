@@ -47,7 +47,7 @@ import casadi as cs
 
 from .bodies import Bodies, Body, DeviceFrame, device_bodies, device_frame, hub_body
 from .layout import Layout
-from .linalg import dcm_BN, mrp_B, symmetric, tilde
+from .linalg import dcm_BN, mrp_B, reciprocal, symmetric, tilde
 from .params import Mode, Shape
 from .pview import ParamView
 
@@ -522,18 +522,83 @@ def accelerations(layout: Layout, a: cs.SX) -> dict[str, cs.SX]:
 
 
 def solve_accelerations(M: cs.SX, f: cs.SX, layout: Layout) -> cs.SX:
-    """a = M^-1 f by a sparse LDL^T, each device's gimbal and wheel eliminated first, the hub last.
+    """a = M^-1 f by block elimination of the arrowhead M, one reciprocal per pivot.
 
-    M is an arrowhead: the devices couple only through the hub's six rows. Eliminating every device's
-    two accelerations first (the seed's back-substitution, done by the factorisation) leaves no fill
-    outside the hub block; it takes a fifth fewer operations than CasADi's own fill-reducing order here.
+    M is an arrowhead: device i's gimbal and wheel rows (a 2x2 block P_i) couple only through the hub's
+    six rows (columns C_i, 6x2). Each device is eliminated first (the seed's back-substitution, eqs.
+    39-62, done as an LDL^T: no fill outside the hub block), then the hub's 6x6 Schur complement
+    S = M_hub - sum C_i P_i^-1 C_i^T is factorised as L D L^T, and the devices' accelerations follow:
+      P_i = [[1, 0], [l_i, 1]] diag(d_i) [[1, l_i], [0, 1]],  a_i = P_i^-1 (f_i - C_i^T a_hub).
+    Every pivot is inverted once and then multiplied by (31 divisions per xdot of the balanced seed
+    scenario with casadi's ldl, 6 here; for balanced devices the device pivots are constants and fold).
+    Zeros of M (a balanced device's translational columns, its gimbal-wheel coupling) fold away in SX.
     """
-    hub = range(layout.rDDot.start, layout.omegaDot.stop)
-    order = [k for i in range(layout.n) for k in (layout.gimbal_row(i), layout.wheel_row(i))] + list(hub)
-    D, LT, perm = cs.ldl(M[order, order], False)
-    a = cs.SX.zeros(M.size1())
-    a[order] = cs.ldl_solve(f[order], D, LT, perm)
-    return a
+    n = layout.n
+    hub = list(range(layout.rDDot.start, layout.omegaDot.stop))
+    devs = [(layout.gimbal_row(i), layout.wheel_row(i)) for i in range(n)]
+    for i, (gi, wi) in enumerate(devs):  # the arrowhead structure this elimination relies on
+        for j, (gj, wj) in enumerate(devs):
+            if i != j and not all(cs.SX(M[r, c]).is_zero() for r in (gi, wi) for c in (gj, wj)):
+                raise ValueError(f"M couples devices {i} and {j} directly: not an arrowhead")
+    S = [[M[r, c] for c in hub] for r in hub]
+    b = [f[r] for r in hub]
+    elim = []
+    for g, w in devs:
+        r1 = reciprocal(M[g, g])
+        l = M[w, g] * r1
+        r2 = reciprocal(M[w, w] - l * M[w, g])
+        c0 = [M[r, g] for r in hub]
+        y1 = [M[r, w] - l * M[r, g] for r in hub]  # C L^-T
+        z0 = f[g]
+        z1 = f[w] - l * z0
+        s0 = [v * r1 for v in c0]
+        s1 = [v * r2 for v in y1]
+        for p in range(6):
+            for q in range(p + 1):
+                S[p][q] = S[p][q] - (s0[p] * c0[q] + s1[p] * y1[q])
+            b[p] = b[p] - (s0[p] * z0 + s1[p] * z1)
+        elim.append((g, w, r1, r2, l))
+    # hub: S = L D L^T (its lower triangle), then the devices from the hub's accelerations
+    a_hub = _ldl_solve_dense(S, b)
+    a = [None] * M.size1()
+    for r, v in zip(hub, a_hub):
+        a[r] = v
+    for g, w, r1, r2, l in elim:
+        t0 = f[g] - sum((M[r, g] * a_hub[k] for k, r in enumerate(hub)), cs.SX(0))
+        t1 = f[w] - sum((M[r, w] * a_hub[k] for k, r in enumerate(hub)), cs.SX(0))
+        q1 = (t1 - l * t0) * r2
+        a[w] = q1
+        a[g] = t0 * r1 - l * q1
+    return cs.vertcat(*a)
+
+
+def _ldl_solve_dense(S: list, b: list) -> list:
+    """x with S x = b, S symmetric (its lower triangle given), by S = L D L^T with one reciprocal per
+    pivot: L[k][j] = (S[k][j] - sum_m L[j][m] D_m L[k][m]) / D_j, D_k = S[k][k] - sum_m L[k][m]^2 D_m."""
+    n = len(b)
+    LD = [[None] * n for _ in range(n)]  # L[k][j] D_j
+    L = [[None] * n for _ in range(n)]
+    rD = [None] * n
+    for k in range(n):
+        for j in range(k):
+            v = S[k][j]
+            for m in range(j):
+                v = v - LD[k][m] * L[j][m]
+            LD[k][j] = v
+            L[k][j] = v * rD[j]
+        d = S[k][k]
+        for m in range(k):
+            d = d - LD[k][m] * L[k][m]
+        rD[k] = reciprocal(d)
+    y = list(b)
+    for k in range(n):
+        for m in range(k):
+            y[k] = y[k] - L[k][m] * y[m]
+    x = [y[k] * rD[k] for k in range(n)]
+    for k in reversed(range(n)):
+        for m in range(k + 1, n):
+            x[k] = x[k] - L[m][k] * x[m]
+    return x
 
 
 def kinematics(layout: Layout, s: State, rDDot: cs.SX, omegaDot: cs.SX, gammaDDot: cs.SX,

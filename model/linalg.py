@@ -24,11 +24,19 @@ def cross(a, b):
     return cs.cross(a, b)
 
 
+def reciprocal(y):
+    """1 / y as a value to multiply by (one division, then products instead of divisions).
+
+    Written 2 / (2 y), which is exactly 1 / y (scaling by 2 is exact): CasADi rewrites x * (1 / y) into
+    x / y as the graph is built, which would bring every division back."""
+    return 2 / (2 * y)
+
+
 def dcm_BN(sigma):
     """Direction cosine matrix [BN] from the MRP sigma_BN (maps N components to B)."""
     s2 = cs.dot(sigma, sigma)
     st = tilde(sigma)
-    return cs.SX.eye(3) + (8 * st @ st - 4 * (1 - s2) * st) / (1 + s2) ** 2
+    return cs.SX.eye(3) + (8 * st @ st - 4 * (1 - s2) * st) * reciprocal((1 + s2) ** 2)
 
 
 def mrp_B(sigma):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import time
 
 import numpy as np
 
@@ -32,7 +33,8 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     ``out``: stream the logged trajectory to this .csv or .npz file block by block (moved into place
     only when the run completes). ``keep``: hold at most about this many evenly spaced samples in the
     result (the first and the last always; None: every sample), so that memory stays bounded by one
-    block plus ``keep`` samples whatever the duration. Raises :class:`NonFiniteState` at a step whose
+    block plus ``keep`` samples whatever the duration; the energy figures are then evaluated at the kept
+    samples only, after the run (inside ``wall_s``), unless ``out`` needs them at every sample. Raises :class:`NonFiniteState` at a step whose
     state is not finite (``out`` is then not written). A scenario with a ``[control]`` table is flown
     closed loop (:mod:`vscmg.sim.closed_loop`; ``keep`` does not apply: it logs once per FSW period).
     """
@@ -51,27 +53,41 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     stride = 1 if keep is None else max(1, -(-n_logged // max(keep, 2)))
     kept: list[Block] = []
     seen = 0
+    # the energy figures only where something keeps them: at every sample for a trajectory file, else
+    # at the kept samples, evaluated once at the end (2 of 100001 for the command line's summary)
+    every_sample = out is not None or stride == 1
     with contextlib.ExitStack() as stack:
         bar = stack.enter_context(progress_bar(steps, progress))
         sink = stack.enter_context(TrajectoryFile(out, model.layout, n_logged)) if out is not None else None
         last = None
-        for blk in sim.blocks(x0, u, dt, steps, progress=bar.update):
+        for blk in sim.blocks(x0, u, dt, steps, progress=bar.update, energy=every_sample):
             if sink is not None:
                 sink.write(blk)
             idx = np.arange(seen, seen + len(blk.t))
             pick = idx % stride == 0
             if pick.any():
-                kept.append(Block(blk.t[pick], blk.x[pick], blk.E[pick]))
-            last = Block(blk.t[-1:], blk.x[-1:], blk.E[-1:]) if len(blk.t) else last
+                kept.append(_pick(blk, pick))
+            last = _pick(blk, slice(-1, None)) if len(blk.t) else last
             seen += len(blk.t)
         if last is not None and (seen - 1) % stride != 0:
             kept.append(last)
         if sink is not None:
             sink.commit()
-    E = np.vstack([b.E for b in kept])
-    res = SimResult(model.layout, np.concatenate([b.t for b in kept]), np.vstack([b.x for b in kept]),
-                    energy_dict(E), steps, dt, sim.wall_s)
+    X = np.vstack([b.x for b in kept])
+    wall_s = sim.wall_s
+    if every_sample:
+        E = np.vstack([b.E for b in kept])
+    else:
+        t0 = time.perf_counter()
+        E = sim.energy(X)
+        wall_s += time.perf_counter() - t0
+    res = SimResult(model.layout, np.concatenate([b.t for b in kept]), X, energy_dict(E), steps, dt, wall_s)
     res.backend = Backend(backend).value
     res.meta["scenario"] = scenario.source
     res.meta["samples_logged"] = seen
     return res
+
+
+def _pick(blk: Block, which) -> Block:
+    """The samples ``which`` (a mask or a slice) of a block, energy figures included when it has them."""
+    return Block(blk.t[which], blk.x[which], None if blk.E is None else blk.E[which])

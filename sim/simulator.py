@@ -116,11 +116,12 @@ def table(t: np.ndarray, x: np.ndarray, energy: dict[str, np.ndarray]) -> np.nda
 
 @dataclass(frozen=True)
 class Block:
-    """Consecutive logged samples: times (n,), states (n, nx), energy figures (n, 8)."""
+    """Consecutive logged samples: times (n,), states (n, nx), energy figures (n, 8; None when the
+    blocks were asked for without them, :meth:`Simulator.blocks`)."""
 
     t: np.ndarray
     x: np.ndarray
-    E: np.ndarray
+    E: np.ndarray | None
 
     @property
     def energy(self) -> dict[str, np.ndarray]:
@@ -144,13 +145,14 @@ class _CLoop:
         self._energy = model["energy"]
 
     @staticmethod
-    def _ptr(a: np.ndarray):
-        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    def _ptr(a: np.ndarray | None):
+        return None if a is None else a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
     def run(self, model: Model, x: np.ndarray, u: np.ndarray, dt: float, n_samples: int, log_every: int,
-            X: np.ndarray, E: np.ndarray) -> int:
+            X: np.ndarray, E: np.ndarray | None) -> int:
         """Steps taken (n_samples * log_every unless a step was not finite); x updated in place. The
-        parameter vector is ``model``'s at this call (a sweep sets each case's on the same simulator)."""
+        parameter vector is ``model``'s at this call (a sweep sets each case's on the same simulator).
+        ``E`` None: no energy figures (the generated loop skips them)."""
         p_vec = np.ascontiguousarray(model.p, dtype=float) if self._vector else None
         p = [self._ptr(p_vec)] if p_vec is not None else []
         done = self._fn(self._ptr(x), self._ptr(u), *p, float(dt), n_samples, log_every, self._ptr(X),
@@ -190,13 +192,13 @@ class Simulator:
         return np.hstack([np.array(v, dtype=float).reshape(-1, n).T for v in out])
 
     def _casadi_run(self, x: np.ndarray, u: np.ndarray, dt: float, n: int, every: int,
-                    X: np.ndarray, E: np.ndarray) -> int:
+                    X: np.ndarray, E: np.ndarray | None) -> int:
         """The generated loop's contract on the symbolic Functions."""
         Xn = np.array(self._block(n, every)(x, u, dt, *self.model.extra_args()), dtype=float).T
         ok = np.isfinite(Xn).all(axis=1)
         good = n if ok.all() else int(np.argmin(ok))
         X[:good] = Xn[:good]
-        if good:
+        if good and E is not None:
             E[:good] = self.energy(Xn[:good])
             x[:] = Xn[good - 1]
         if good == n:
@@ -214,7 +216,7 @@ class Simulator:
 
     # -- both -----------------------------------------------------------------------------------
     def blocks(self, x0: np.ndarray, u: np.ndarray, dt: float, steps: int,
-               progress: Callable[[int], None] | None = None) -> Iterator[Block]:
+               progress: Callable[[int], None] | None = None, energy: bool = True) -> Iterator[Block]:
         """The trajectory block by block: the first block starts with the sample at t = 0; then one
         sample every ``log_every`` steps and, when ``steps`` is not a multiple of it, one at the final
         step. Each block holds at most ``samples_per_call`` samples (plus t = 0 in the first).
@@ -222,6 +224,9 @@ class Simulator:
         Raises :class:`NonFiniteState` at the first step whose state is not finite (the blocks before
         it have been yielded). ``progress(n)`` is called with the steps done after each block.
         ``self.wall_s`` accumulates the seconds spent integrating and logging.
+
+        ``energy`` False: the blocks carry no energy figures (``E`` None), for a consumer that needs
+        them at a few samples only (:meth:`energy` of those; the command line keeps 2 of 100001).
         """
         lay = self.model.layout
         x = np.array(x0, dtype=float).ravel()
@@ -232,7 +237,7 @@ class Simulator:
             raise NonFiniteState(0, 0.0, x, lay.state_names())
         self.wall_s = 0.0
         t0 = time.perf_counter()
-        E0 = self.energy(x[None, :])
+        E0 = self.energy(x[None, :]) if energy else None
         self.wall_s += time.perf_counter() - t0
         first = (np.zeros(1), x[None, :].copy(), E0)
         n_samples, rest = divmod(steps, self.log_every)
@@ -244,16 +249,16 @@ class Simulator:
         done = 0
         for n, every in plan:
             X = np.empty((n, lay.nx))
-            E = np.empty((n, N_FIGURES))
+            E = np.empty((n, N_FIGURES)) if energy else None
             t0 = time.perf_counter()
             taken = run(x, u, dt, n, every, X, E)
             self.wall_s += time.perf_counter() - t0
             good = taken // every
             t = (done + every * np.arange(1, good + 1)) * dt
-            blk = Block(t, X[:good], E[:good])
+            blk = Block(t, X[:good], E[:good] if energy else None)
             if first is not None:
                 blk = Block(np.concatenate([first[0], blk.t]), np.vstack([first[1], blk.x]),
-                            np.vstack([first[2], blk.E]))
+                            np.vstack([first[2], blk.E]) if energy else None)
                 first = None
             if taken < n * every:
                 if len(blk.t):

@@ -60,6 +60,33 @@ def test_compiled_loop_equals_the_casadi_path(log_every):
     assert _rel(comp.state("r_BN_N"), r) < SEED_TOL and _rel(comp.state("sigma_BN"), s) < SEED_TOL
 
 
+@pytest.mark.parametrize("backend", [Backend.COMPILED, Backend.CASADI])
+def test_energy_only_where_kept(backend, monkeypatch):
+    """With nothing streaming the trajectory, the energy figures are evaluated at the kept samples only
+    (the command line's keep=2: the first, the last and one between of 1001; the loop runs without them), with the same numbers as a run that
+    evaluates them at every sample (the same Function at the same states: bit for bit)."""
+    if backend is Backend.COMPILED and not compiler_available():
+        pytest.skip("no C compiler")
+    scn = load_scenario(scenario_path("jitter_fully_coupled_gravity"))
+    asked = []
+    blocks = Simulator.blocks
+
+    def spy(self, *args, **kw):
+        asked.append(kw.get("energy", True))
+        return blocks(self, *args, **kw)
+
+    monkeypatch.setattr(Simulator, "blocks", spy)
+    few = simulate(scn, backend, progress=False, keep=2)
+    every = simulate(scn, backend, progress=False)
+    assert asked == [False, True]
+    assert len(few.t) == 3 and len(every.t) == 1001
+    idx = np.searchsorted(every.t, few.t)
+    np.testing.assert_array_equal(every.t[idx], few.t)
+    np.testing.assert_array_equal(few.x, every.x[idx])
+    for k, e in every.energy.items():
+        np.testing.assert_array_equal(few.energy[k], e[idx], err_msg=k)
+
+
 @pytest.mark.parametrize("suffix", [".csv", ".npz"])
 def test_streamed_file_holds_every_sample(tmp_path, suffix):
     """--out streams the trajectory: every logged sample, the seed's truth in its last row."""
