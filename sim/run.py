@@ -34,8 +34,8 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     only when the run completes). ``keep``: hold at most about this many evenly spaced samples in the
     result (the first and the last always; None: every sample), so that memory stays bounded by one
     block plus ``keep`` samples whatever the duration; the energy figures are then evaluated at the kept
-    samples only, after the run (inside ``wall_s``), unless ``out`` needs them at every sample. Raises :class:`NonFiniteState` at a step whose
-    state is not finite (``out`` is then not written). A scenario with a ``[control]`` table is flown
+    samples only, after the run (inside ``wall_s``), unless ``out`` needs them at every sample. Raises
+    :class:`NonFiniteState` at a step whose state is not finite (``out`` is then not written). A scenario with a ``[control]`` table is flown
     closed loop (:mod:`vscmg.sim.closed_loop`; ``keep`` does not apply: it logs once per FSW period).
     """
     if scenario.control is not None:
