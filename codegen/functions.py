@@ -110,7 +110,7 @@ SUMMARIES = {
     "mass_properties": "mass, centre of mass and inertia of the whole spacecraft and their rates",
     "mass_matrix": "the mass matrix M of the equations of motion M a = f",
     "rhs": "the right-hand side f of M a = f",
-    "accel": "generalised accelerations a = M^-1 f by a sparse LDL^T factorisation (devices first: no fill)",
+    "accel": "generalised accelerations a = M^-1 f by a block LDL^T (devices first: no fill; one reciprocal per pivot)",
     "accel_backsub": "generalised accelerations by the seed's back-substitution (a 6x6 hub solve)",
     "backsub_matrices": "the seed's back-substitution system for the hub accelerations",
     "xdot": "state derivative",

@@ -12,7 +12,7 @@ name               inputs                 outputs
 mass_properties    x [, p]                m_sc, c_B, cPrime_B, ISCPntB_B, ISCPntBPrime_B
 mass_matrix        x [, p]                M (nq x nq, symmetric positive definite)
 rhs                x, u [, p]             f (nq)
-accel              x, u [, p]             a = M^-1 f, by a sparse LDL^T factorisation
+accel              x, u [, p]             a = M^-1 f, by a block LDL^T (devices, then the hub)
 accel_backsub      x, u [, p]             a by the seed's back-substitution (6x6 solve)
 backsub_matrices   x, u [, p]             A, B, C, D, v_trans, v_rot: [A B; C D][rDDot; omegaDot]
                                           = [v_trans; v_rot] (seed eqs. 39-62)
