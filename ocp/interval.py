@@ -47,7 +47,7 @@ class IntervalFunctions:
     F: cs.Function  # (x, u, h [, p]) -> x_next
     JF: cs.Function  # (x, u, h [, p]) -> x_next, jac (nx x (nx + nu))
     HF: cs.Function  # (x, u, h, lam [, p]) -> hess (upper triangle, (nx + nu)^2) of lam' x_next
-    ode: cs.Function  # (x, u [, p]) -> xdot, the SX Function the others call
+    ode: cs.Function | None  # (x, u [, p]) -> xdot, the SX Function the others call (None when loaded compiled)
     shared: bool = False  # True: every Function takes the parameter vector p last (ParamMode.VECTOR)
     external: tuple = ()  # jac_F, adj1_F, jac_adj1_F: F's derivatives under casadi.external's names
 
@@ -63,6 +63,13 @@ def is_shared(model: Model) -> bool:
 TRANSLATION = tuple(range(6))
 """Indices in x of r_BN_N and v_BN_N (docs/notation.md): the translation, which a slew carries only when
 the other states' xdot depends on it (:func:`carried_states`)."""
+
+
+def interval_names(name: str, external: bool = False) -> list[str]:
+    """The names of :func:`interval_functions`' Functions (F, JF, HF, then F's external derivatives),
+    known before any is built."""
+    F = f"{name}_F"
+    return [F, f"{name}_JF", f"{name}_HF"] + ([f"jac_{F}", f"adj1_{F}", f"jac_adj1_{F}"] if external else [])
 
 
 def carried_states(model: Model, node_exprs: tuple = (), x: cs.SX | None = None) -> tuple[int, ...]:

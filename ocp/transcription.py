@@ -34,10 +34,12 @@ every node's |sigma_i| is also bounded by :data:`SIGMA_BOUND`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import os
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as cs
 import numpy as np
@@ -49,8 +51,8 @@ from vscmg.model.params import ParamMode, n_params, pack
 
 from .attitude import EigenAxisPath, eigen_axis_path, long_way
 from .guess import ArrayData, StartSpec, Trajectory, eigen_axis_guess, start_specs, steered_guess
-from .interval import (IntervalFunctions, NodeFunctions, carried_states, embed, interval_functions, node_functions,
-                       recovery_function)
+from .interval import (IntervalFunctions, NodeFunctions, carried_states, embed, interval_functions, interval_names,
+                       is_shared, node_functions, recovery_function)
 from .problem import SlewProblem, gimbal_torque_axes
 from .progress import IterationCallback, ProgressLine, StartsLine
 from .solution import SlewSolution, StartReport
@@ -262,12 +264,23 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     reduced = len(states) < model.layout.nx
     name = (f"slew_{_digest(model.hash, str(M), repr(states) if reduced else '')}" + ("t" if free else "")
             + ("x" if fat else ""))
-    fns = interval_functions(model, M, name, free, external=fat, states=states if reduced else None)
+    carried = states if reduced else None
+
+    def symbolic() -> IntervalFunctions:
+        return interval_functions(model, M, name, free, external=fat, states=carried)
+
     nodes = _node_functions(problem, model.layout.nx, states)  # a node constraint sees the model's states
-    t_build = time.perf_counter() - t0
     compiled = _Compiled()
     if backend is Backend.COMPILED:
-        fns, nodes = compiled.load(name, fns, nodes, cache_dir, opt, native, notice)
+        # keyed on what the interval Functions are made from (the model's hash, the steps, the states,
+        # the code that builds them), so a cache hit builds none of them: no SX derivatives, no C
+        record = {"model": model.hash, "steps": M, "free": free, "external": fat, "states": list(states),
+                  "interval_code": _interval_code_digest()}
+        t_build = time.perf_counter() - t0
+        fns, nodes = compiled.load(name, symbolic, record, is_shared(model), nodes, cache_dir, opt, native, notice)
+    else:
+        fns = symbolic()
+        t_build = time.perf_counter() - t0
     t1 = time.perf_counter()
     nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or min(os.cpu_count() or 1, THREADS_MAX),
                len(states))
@@ -287,6 +300,14 @@ def _carried(model: Model, problem: SlewProblem) -> tuple[int, ...]:
     xs = cs.SX.sym("x", model.layout.nx)
     exprs = tuple(c.expression(xs, problem.spacecraft) for c in problem.constraints)
     return carried_states(model, exprs, xs)
+
+
+@functools.lru_cache(maxsize=None)
+def _interval_code_digest() -> str:
+    """Digest of the module that builds the interval Functions (part of their library's cache key)."""
+    from . import interval
+
+    return hashlib.sha256(Path(interval.__file__).read_bytes()).hexdigest()[:16]
 
 
 def _node_functions(problem: SlewProblem, nx: int, states: tuple[int, ...]) -> NodeFunctions | None:
@@ -321,10 +342,18 @@ class _Compiled:
         self.libraries.append(lib.directory)
         return lib.functions
 
-    def load(self, name: str, fns: IntervalFunctions, nodes: NodeFunctions | None, cache_dir, opt, native, notice):
-        f = self._compile(fns.all(), name, cache_dir, opt, native, notice)
-        fns = IntervalFunctions(f[fns.F.name()], f[fns.JF.name()], f[fns.HF.name()], fns.ode, fns.shared,
-                                tuple(f[e.name()] for e in fns.external))
+    def load(self, name: str, symbolic, record: dict, shared: bool, nodes: NodeFunctions | None, cache_dir, opt,
+             native, notice):
+        """The interval Functions ``symbolic()`` would build, compiled (built and compiled only when the
+        cache lacks the library keyed on ``record``), and the node constraints'."""
+        names = interval_names(name, record["external"])
+        lib = compile_functions(lambda: symbolic().all(), name, cache_dir, opt, native, notice=notice,
+                                depends_on=record, names=names)
+        self.seconds += lib.seconds
+        self.compiles += int(not lib.reused)
+        self.libraries.append(lib.directory)
+        f = lib.functions
+        fns = IntervalFunctions(f[names[0]], f[names[1]], f[names[2]], None, shared, tuple(f[n] for n in names[3:]))
         if nodes is not None:
             f = self._compile(nodes.all(), nodes.C.name(), cache_dir, opt, native, notice)
             nodes = NodeFunctions(f[nodes.C.name()], f[nodes.JC.name()], f[nodes.HC.name()], nodes.size)

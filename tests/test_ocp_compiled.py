@@ -48,3 +48,37 @@ def test_compiled_values_and_names_match(tmp_path):
         args = (xv, uv)[: fn.n_in()]
         for a, b in zip(ext.call(list(args)), fn.call(list(args))):
             assert np.allclose(np.array(a), np.array(b), rtol=1e-14, atol=0)
+
+
+def test_a_cached_slew_library_builds_no_interval_functions(tmp_path, monkeypatch):
+    """The slew library's key is what its Functions are made from (model hash, steps, carried states,
+    the code that builds them), known before they are built: a cache hit builds no SX derivatives and
+    generates no C, and gives the same values."""
+    import copy
+
+    from vscmg.codegen import Backend
+    from vscmg.model.scenario import read_toml
+    from vscmg.ocp import MultipleShooting, problem_from_dict
+    from vscmg.ocp import transcription
+
+    from ocp_common import PROBLEM, TEST_OPT
+
+    _, data = read_toml(PROBLEM)
+    data = copy.deepcopy(data)
+    data["slew"]["intervals"] = 3
+    problem = problem_from_dict(data, "3 intervals")
+    first, built = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, cache_dir=tmp_path).transcribe(problem)
+    assert built and first.compiles == 1
+
+    def refuse(*args, **kw):
+        raise AssertionError("the interval Functions were built on a cache hit")
+
+    monkeypatch.setattr(transcription, "interval_functions", refuse)
+    again, built = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, cache_dir=tmp_path).transcribe(problem)
+    assert built and again.compiles == 0 and again.libraries == first.libraries
+    rng = np.random.default_rng(3)
+    x, u = rng.normal(size=again.nxa), rng.normal(size=problem.layout.nu)
+    lam = rng.normal(size=again.nxa)
+    for a, b in ((first.functions.JF(x, u, 0.2)[1], again.functions.JF(x, u, 0.2)[1]),
+                 (first.functions.HF(x, u, 0.2, lam), again.functions.HF(x, u, 0.2, lam))):
+        assert np.array_equal(np.array(a), np.array(b))
