@@ -235,9 +235,11 @@ class Transcription:
         return self._solvers[key]
 
 
-THREADS_MAX = 8
-"""Default cap on the threads that evaluate the intervals (``threads=None``): the mapped interval
-Functions of a slew of 100 or so intervals have too little work per call for more threads to pay."""
+THREADS_DEFAULT = 1
+"""Threads that evaluate the intervals when ``threads=None``: one. Measured on the reference slew (100
+intervals, 2 cores shared with another job), the interval map on 2 threads gave no wall time back
+(13.7 ms per Hessian call against 13.2 ms on one) and cost CPU time; a multi-start runs its starts in
+parallel threads instead (docs/slew.md). ``threads=k`` still maps the intervals on k threads."""
 
 
 def build_transcription(model: Model, problem: SlewProblem, backend: Backend, opt: str = "-O2",
@@ -282,7 +284,7 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
         fns = symbolic()
         t_build = time.perf_counter() - t0
     t1 = time.perf_counter()
-    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or min(os.cpu_count() or 1, THREADS_MAX),
+    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or THREADS_DEFAULT,
                len(states))
     if fat:  # fatrop differentiates this NLP itself, through F's compiled derivatives
         problem_nlp, jac_g, hess_lag = nlp.fatrop_nlp(), None, None
@@ -491,7 +493,7 @@ class MultipleShooting:
 
     ``backend``: where the interval Functions run (compiled C, or the CasADi VM); ``opt``: the C
     optimisation level; ``cache_dir``: the build cache (default $VSCMG_CACHE_DIR or ~/.cache/vscmg);
-    ``threads``: threads evaluating the intervals; ``ipopt``: extra IPOPT options; ``notice``: called
+    ``threads``: threads evaluating the intervals (default :data:`THREADS_DEFAULT`, one); ``ipopt``: extra IPOPT options; ``notice``: called
     with a message before a compile starts.
 
     ``params``: how the spacecraft's numbers enter the NLP. ``ParamMode.BAKED`` (default): as constants
