@@ -50,6 +50,7 @@ from vscmg.model.layout import Layout
 from vscmg.model.params import ParamMode, n_params, pack
 
 from .attitude import EigenAxisPath, eigen_axis_path, long_way
+from .blas import single_threaded_blas
 from .guess import ArrayData, StartSpec, Trajectory, eigen_axis_guess, start_specs, steered_guess
 from .interval import (IntervalFunctions, NodeFunctions, carried_states, embed, interval_functions, interval_names,
                        is_shared, node_functions, recovery_function)
@@ -534,6 +535,7 @@ class MultipleShooting:
         self._transcriptions: dict[tuple, Transcription] = {}
         self._models: dict = {}
         self.compiles = 0  # libraries compiled by this method's builds (cache hits not counted)
+        single_threaded_blas()  # IPOPT's numbers independent of the cores and the environment (ocp/blas.py)
 
     @property
     def shared(self) -> bool:
