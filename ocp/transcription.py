@@ -37,6 +37,7 @@ import dataclasses
 import functools
 import hashlib
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -212,10 +213,13 @@ class Transcription:
         """The free duration in the NLP variables ``w`` (None for a fixed one)."""
         return float(np.asarray(w, dtype=float).ravel()[-1]) if self.free else None
 
-    def solver(self, verbose: bool, warm: bool, ipopt: dict, slot: int = 0) -> tuple[cs.Function, IterationCallback]:
+    def solver(self, verbose: bool, warm: bool, ipopt: dict, slot: int = 0,
+               progress: bool = True) -> tuple[cs.Function, IterationCallback | None]:
         """An IPOPT instance on this NLP (cached per set of options and ``slot``, one slot per thread of
-        a multi-start: creating one builds nothing, the NLP's Functions are shared)."""
-        key = (verbose, warm, tuple(sorted(ipopt.items())), slot)
+        a multi-start: creating one builds nothing, the NLP's Functions are shared). ``progress``:
+        with the iteration callback that feeds the progress line (without it when no line is shown:
+        IPOPT then calls no Python after each iteration)."""
+        key = (verbose, warm, tuple(sorted(ipopt.items())), slot, progress)
         if key not in self._solvers and self.solver_name == "fatrop":
             opts = {**FATROP_DEFAULTS, **ipopt, "print_level": 10 if verbose else 0}
             s = cs.nlpsol("slew", "fatrop", self.nlp, {
@@ -223,15 +227,15 @@ class Transcription:
                 "print_time": verbose, "fatrop": opts, "error_on_fail": False})
             self._solvers[key] = (s, None)
         if key not in self._solvers:
-            cb = IterationCallback(f"progress_{len(self._solvers)}", self.nw, self.ng, 2)
+            cb = IterationCallback(f"progress_{len(self._solvers)}", self.nw, self.ng, 2) if progress else None
             opts = {**IPOPT_DEFAULTS, **(WARM_START if warm else {}), **ipopt,
                     "print_level": 5 if verbose else 0}
             if not verbose:
                 opts["sb"] = "yes"
             s = cs.nlpsol("slew", "ipopt", self.nlp, {
                 "ipopt": opts, "print_time": verbose, "jac_g": self.jac_g, "hess_lag": self.hess_lag,
-                "calc_lam_p": False, "no_nlp_grad": True, "iteration_callback": cb,
-                "error_on_fail": False})
+                "calc_lam_p": False, "no_nlp_grad": True, "error_on_fail": False,
+                **({"iteration_callback": cb} if cb is not None else {})})
             self._solvers[key] = (s, cb)
         return self._solvers[key]
 
@@ -714,9 +718,10 @@ class MultipleShooting:
         args = {**args, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": tr.parameters(problem)}
         if guess is not None:
             args["x0"] = np.clip(tr.pack(guess, problem.duration), lbx, ubx)
-        solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot)
+        shown = False if verbose else (sys.stderr.isatty() if progress is None else bool(progress))
+        solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot, shown)
         construction_s = time.perf_counter() - t0
-        line = ProgressLine(False if verbose or cb is None else progress)
+        line = ProgressLine(shown and cb is not None)
         if cb is not None:
             cb.lbg, cb.ubg, cb.iterations = lbg, ubg, 0
             cb.report = line

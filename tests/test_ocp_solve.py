@@ -153,3 +153,15 @@ def test_replay_gains_are_settable(problem, solution):
     explicit = replay(problem, solution, ServoGains(k_gammaDot=5.0, k_gamma=30.0, k_Omega=1.0))
     assert explicit.gains["k_gamma"] == [30.0] * 4
     assert explicit.final_attitude_error() < 1e-4
+
+
+def test_the_progress_line_gets_every_iteration_and_no_line_costs_no_callback(method, problem, solution, capsys):
+    """With the progress line on, IPOPT's iteration callback sees iterations 0..n; with it off the
+    solver has no Python callback at all (the solve is the same)."""
+    shown = method.solve(problem, progress=True)
+    tr, _ = method.transcribe(problem)
+    cbs = {key[-1]: cb for key, (_, cb) in tr._solvers.items() if not key[0] and not key[1]}
+    assert cbs[True] is not None and cbs[True].iterations == shown.iterations + 1
+    assert cbs[False] is None  # the fixture's solution: progress=False
+    assert shown.objective == solution.objective and shown.iterations == solution.iterations
+    assert "IPOPT: iteration" in capsys.readouterr().err
