@@ -226,9 +226,9 @@ def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
 def _balanced_device(pv: ParamView, i: int, s: State, u: cs.SX, a: dict, n: int):
     """Seed eqs. 15-17 of one balanced (or simple-jitter) device, in the seed's own explicit form.
 
-    Returns (hdot, gimbal row, wheel row): hdot is the rate of the gimbal-and-wheel angular momentum
-    about their common centre (at G) without its gyroscopic part [w~] [I_V] w, which the rotational row
-    adds for the whole spacecraft at once:
+    Returns (hdot, ([I_V]'s part fixed in B, the rest of [I_V] w), gimbal row, wheel row): hdot is the
+    rate of the gimbal-and-wheel angular momentum about their common centre (at G) without its
+    gyroscopic part [w~] [I_V] w, which the rotational row adds for the whole spacecraft at once:
       hdot = [I_V] omegaDot + I_Vg gg gammaDDot + I_Ws gs OmegaDot
              + w_t gammaDot (I_Vs - I_Vt + I_Vg) gs
              + (w_s gammaDot (I_Vs - I_Vt - I_Vg) + I_Ws Omega (gammaDot + w_g)) gt - w_t I_Ws Omega gg
@@ -247,10 +247,13 @@ def _balanced_device(pv: ParamView, i: int, s: State, u: cs.SX, a: dict, n: int)
     IV_wd = IVt * wd + (IVg - IVt) * cs.dot(gg, wd) * gg + (IVs - IVt) * cs.dot(gs, wd) * gs
     hdot = IV_wd + IVg * gdd * gg + IWs * Odd * gs + (wt_ * gd * (IVs - IVt + IVg)) * gs \
         + (ws * gd * (IVs - IVt - IVg) + IWs * Om * (gd + wg)) * gt - (wt_ * IWs * Om) * gg
-    IV_w = IVt * w + (IVg - IVt) * wg * gg + (IVs - IVt) * ws * gs
+    # [I_V] w = IVt w + (IVg - IVt) (gg.w) gg + (IVs - IVt) (gs.w) gs: the first two terms are fixed in
+    # B (gg is), the caller sums them with the hub's and the point masses' as one matrix
+    IV_rigid = IVt * cs.SX.eye(3) + (IVg - IVt) * (gg @ gg.T)
+    IV_turning = (IVs - IVt) * ws * gs
     gim = IVg * (cs.dot(gg, wd) + gdd) - u[i] - (IVs - IVt) * ws * wt_ - IWs * Om * wt_
     whl = IWs * (cs.dot(gs, wd) + Odd) + IWs * wt_ * gd - u[n + i]
-    return hdot, IV_w, gim, whl
+    return hdot, (IV_rigid, IV_turning), gim, whl
 
 
 @dataclass(frozen=True)
@@ -379,9 +382,11 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: Bodies,
     The point-mass parts of the hub and the balanced devices are summed once, as the seed does with
     m_sc, c and [I_sc,B]:
       translation (eq. 25): f_r = F - w x (w x S) - sum (fully coupled device forces)
-      rotation (eq. 27):    f_w = L - w x (I_par(w) + sum I w_b) - sum (hdot without gyro)
+      rotation (eq. 27):    f_w = L - w x (I_par w + sum I w_b) - sum (hdot without gyro)
                                   - sum (fully coupled device moments about B)
-    with S = sum m r, I_par(v) = sum m r x (v x r) over those point masses. Balanced and simple-jitter
+    with S = sum m r, I_par = sum m (|r|^2 1 - r r^T) over those point masses (I_par v = sum m r x (v x r)).
+    What of I_par + sum I is fixed in B (the hub's inertia, each balanced device's IVt 1 + (IVg - IVt)
+    gg gg^T) is summed as one matrix and applied to w once. Balanced and simple-jitter
     devices use the seed's explicit eqs. 15-17 (:func:`_balanced_device`), fully coupled devices the
     terms of eqs. 25, 27, 29 and 37 in their gimbal frame (:func:`coupled_device_bias`).
     """
@@ -393,7 +398,8 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: Bodies,
     w = s.omega_BN_B
     hub = bl.hub
     pts = [(hub.mass, hub.r_cB_B)]  # point masses fixed in B; a balanced device's gimbal and wheel lump at G
-    gyro_h = hub.inertia_times(w)  # sum of I w_b, for w x (...)
+    rigid = hub.J_E  # the inertia fixed in B (the hub's, E = 1), then each balanced device's fixed part
+    turning = cs.SX.zeros(3)  # the rest of sum I w_b: the balanced devices' parts that turn with gamma
     rot = ext.L_B
     trans = ext.F_B
     gim, whl = [], []
@@ -405,16 +411,19 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: Bodies,
             rot -= moment
         else:
             pts.append((bg.mass + bw.mass, pv.dev(i, "rGB_B")))
-            hdot, IV_w, g_row, w_row = _balanced_device(pv, i, s, u, a0, n)
+            hdot, (IV_rigid, IV_turning), g_row, w_row = _balanced_device(pv, i, s, u, a0, n)
             rot -= hdot
-            gyro_h += IV_w
+            rigid = rigid + IV_rigid
+            turning += IV_turning
             g_row, w_row = -g_row, -w_row
         gim.append(g_row)
         whl.append(w_row)
     S = sum(mm * r for mm, r in pts)
     trans -= cs.cross(w, cs.cross(w, S))
-    I_par_w = sum(mm * (cs.dot(r, r) * w - cs.dot(r, w) * r) for mm, r in pts)
-    rot -= cs.cross(w, I_par_w + gyro_h)
+    # I_par = sum m (|r|^2 1 - r r^T) over the point masses: fixed in B too, so the rigid inertia is one
+    # matrix (constants, in a baked build) applied to w once
+    rigid = rigid + sum(mm * (cs.dot(r, r) * cs.SX.eye(3) - r @ r.T) for mm, r in pts)
+    rot -= cs.cross(w, rigid @ w + turning)
     return cs.vertcat(trans, rot, *gim, *whl)
 
 
