@@ -97,7 +97,7 @@ def test_vector_build_documents_the_parameter_vector(tmp_path):
 
 def test_accel_uses_a_sparse_factorisation(tmp_path):
     """The generated accel (model: a block LDL^T, each device eliminated before the hub) costs far fewer
-    operations than a generic dense solve of the same M a = f (casadi's symbolic QR): 2567 against 5570
+    operations than a generic dense solve of the same M a = f (casadi's symbolic QR): 2558 against 5570
     here, of which building M and f takes about 2000 either way."""
     model = build_model(load_scenario(scenario_path("jitter_fully_coupled_gravity")).spacecraft)
     x, u = model["accel"].sx_in()
@@ -110,8 +110,8 @@ def test_accel_uses_a_sparse_factorisation(tmp_path):
 
 def test_large_rk4_increment_calls_xdot_small_one_is_inline(balanced_out, tmp_path):
     """Above INLINE_STEP_MAX SX instructions the increment calls <name>_xdot four times (one copy of its
-    code: the step of the seed's fully coupled gravity scenario, 10563 instructions); below, it is
-    inline (balanced_wheels, 3185)."""
+    code: the step of the seed's fully coupled gravity scenario, 10530 instructions); below, it is
+    inline (balanced_wheels, 2878)."""
     _, bw = balanced_out
     fcg = generate(build_model(load_scenario(scenario_path("jitter_fully_coupled_gravity")).spacecraft), tmp_path,
                    "fcg", jacobians=False)
