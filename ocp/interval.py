@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import casadi as cs
 
-from vscmg.model.build import Model
+from vscmg.model.build import Model, rk4_sum
 from vscmg.model.params import ParamMode
 
 
@@ -109,7 +109,7 @@ def embed(xr, states: tuple[int, ...], nx: int):
     return cs.vertcat(*[xr[pos[i]] if i in pos else 0 for i in range(nx)])
 
 
-def _xdot(model: Model, name: str, free_time: bool, states: tuple[int, ...] | None):
+def _xdot(model: Model, free_time: bool, states: tuple[int, ...] | None):
     """(xa, u, pin, pname, e): the SX ODE of the carried states (and the duration when free)."""
     lay = model.layout
     states = tuple(range(lay.nx)) if states is None else tuple(states)
@@ -143,7 +143,7 @@ def ode_functions(model: Model, name: str, free_time: bool = False,
     ``states``: the model states x holds (:func:`carried_states`; None: all of them); xdot is then the
     model's xdot restricted to those rates, the others' states set to 0.
     """
-    x, u, pin, pname, e = _xdot(model, name, free_time, states)
+    x, u, pin, pname, e = _xdot(model, free_time, states)
     mu = cs.SX.sym("mu", x.numel())
     z = cs.vertcat(x, u)
     opts = {"cse": True}
@@ -155,16 +155,13 @@ def ode_functions(model: Model, name: str, free_time: bool = False,
     return ode, jac, hess
 
 
-def _rk4(ode, X, U, h, steps: int):
-    """``steps`` classical RK4 steps of ``ode(x, u)`` over h with u held."""
+def _rk4(ode, X, U, h, steps: int, pin: list = ()):
+    """``steps`` classical RK4 steps of ``ode(x, u [, p])`` over h with u held: the model's RK4 sum
+    (:func:`vscmg.model.build.rk4_sum`) added ``steps`` times."""
     dt = h / steps
     y = X
     for _ in range(steps):
-        k1 = ode(y, U)
-        k2 = ode(y + dt / 2 * k1, U)
-        k3 = ode(y + dt / 2 * k2, U)
-        k4 = ode(y + dt * k3, U)
-        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        y = y + rk4_sum(ode, y, U, dt, list(pin))
     return y
 
 
@@ -177,16 +174,14 @@ def recovery_function(model: Model, steps: int, states: tuple[int, ...], interva
     the others: the same discretisation, not an interpolation."""
     lay = model.layout
     drop = [i for i in range(lay.nx) if i not in states]
-    x, u, pin, pname, e = _xdot(model, "full", False, None)
-    ode_full = cs.Function("recover_ode", [x, u, *pin], [e])
     xd = cs.MX.sym("xd", len(drop))
     xr = cs.MX.sym("xr", len(states))
     U = cs.MX.sym("u", lay.nu)
     h = cs.MX.sym("h")
-    P = [cs.MX.sym("p", pin[0].numel())] if pin else []
+    P = [cs.MX.sym("p", model["xdot"].size1_in(2))] if is_shared(model) else []
     pos_d, pos_r = {i: j for j, i in enumerate(drop)}, {i: j for j, i in enumerate(states)}
     X = cs.vertcat(*[xd[pos_d[i]] if i in pos_d else xr[pos_r[i]] for i in range(lay.nx)])
-    y = _rk4(lambda a, v: ode_full(a, v, *P), X, U, h, steps)
+    y = _rk4(model["xdot"], X, U, h, steps, P)
     one = cs.Function("recover_interval", [xd, xr, U, h, *P], [y[drop]])
     return one.mapaccum("recover", intervals)
 
