@@ -198,9 +198,10 @@ class Simulator:
         ok = np.isfinite(Xn).all(axis=1)
         good = n if ok.all() else int(np.argmin(ok))
         X[:good] = Xn[:good]
-        if good and E is not None:
-            E[:good] = self.energy(Xn[:good])
-            x[:] = Xn[good - 1]
+        if good:
+            x[:] = Xn[good - 1]  # the next block (or the search below) starts from the last good sample
+            if E is not None:
+                E[:good] = self.energy(Xn[:good])
         if good == n:
             return n * every
         # the first sample that is not finite: find its step one step at a time
