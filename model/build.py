@@ -26,6 +26,7 @@ rk4_step           x, u, dt [, p]         x_next (u conditioned once, held; MRP 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from dataclasses import dataclass, field
 from typing import Callable
@@ -92,9 +93,11 @@ class Model:
         out = self.functions[name](*args, *self.extra_args())
         return out
 
-    @property
+    @functools.cached_property
     def hash(self) -> str:
-        """Digest of the model: its shape, build mode, numbers (baked) and every Function's text."""
+        """Digest of the model: its shape, build mode, numbers (baked) and every Function's text.
+        Serialising every Function takes ~80 ms on the fully coupled gravity model, so it is computed
+        once per Model (``dataclasses.replace`` makes a new Model, which digests its own Functions)."""
         h = hashlib.sha256()
         h.update(self.shape.key.encode())
         h.update(self.param_mode.value.encode())
