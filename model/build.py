@@ -26,24 +26,31 @@ rk4_step           x, u, dt [, p]         x_next (u conditioned once, held; MRP 
 
 from __future__ import annotations
 
+import enum
 import functools
 import hashlib
 from dataclasses import dataclass, field
-from typing import Callable
 
 import casadi as cs
 import numpy as np
 
-from . import eom
+from . import backsub, eom, per_body
 from .conditioning import condition
 from .energy import ENERGY_NAMES, energy_momentum
-from .eom import ModelForm
+from .faults import Mutate, hook
 from .layout import Layout
 from .params import ParamMode, Shape, Spacecraft, n_params, pack
 from .pview import ParamView
 
 FUNCTION_NAMES = ("mass_properties", "mass_matrix", "rhs", "accel", "accel_backsub", "backsub_matrices", "xdot",
                   "energy", "condition", "rk4_step")
+
+
+class ModelForm(enum.Enum):
+    """Which of the two forms of the same equations a build writes (both: the seed's eqs. 25-37)."""
+
+    SEED = "seed"  # production (model/eom.py): M entry by entry, f in the seed's lumped form
+    PER_BODY = "per_body"  # the per-body Newton-Euler residual (model/per_body.py), every term named
 
 
 @dataclass(frozen=True)
@@ -57,10 +64,9 @@ class ModelOptions:
     """Which form of the equations is built: the seed's (production) or the per-body Newton-Euler form,
     whose every term is named for ``mutate`` (verification; the same equations to round-off,
     tests/test_model_forms.py)."""
-    mutate: Callable[[str, cs.SX], cs.SX] | None = None
-    """Test-only hook: a callable (name, expr) -> expr applied to the named terms of the form built
-    ("M", "f", those of ``eom.external`` and ``eom.back_substitution_system``, and in the per-body form
-    those of ``eom.residual`` and ``eom._body_terms``); it must return unknown names' terms unchanged.
+    mutate: Mutate | None = None
+    """Test-only fault hook: a callable (name, expr) -> expr applied to the named terms (the names and
+    where they are reached: :mod:`vscmg.model.faults`); it must return unknown names' terms unchanged.
     It only changes terms, never the form: None in every real build."""
 
 
@@ -117,11 +123,13 @@ def symbolic_expressions(shape: Shape, x: cs.SX, u: cs.SX, p: cs.SX,
     s = eom.unpack(lay, x)
     bl = eom.bodies(pv, shape, s)
     mp = eom.mass_properties(bl)
-    M, f = eom.mass_matrix_and_rhs(pv, shape, s, u, form=options.form,
-                                   gimbal_gravity_of_wheel=options.gimbal_gravity_of_wheel, mutate=options.mutate)
-    M, f = eom.hook(options.mutate, "M", M), eom.hook(options.mutate, "f", f)
+    if options.form is ModelForm.SEED:
+        M, f = eom.mass_matrix_and_rhs(pv, shape, s, u, options.gimbal_gravity_of_wheel)
+    else:
+        M, f = per_body.mass_matrix_and_rhs(pv, shape, s, u, options.gimbal_gravity_of_wheel, options.mutate)
+    M, f = hook(options.mutate, "M", M), hook(options.mutate, "f", f)
     a = eom.solve_accelerations(M, f, lay)
-    a_bs, bs = eom.back_substitution_system(M, f, lay, options.mutate)
+    a_bs, bs = backsub.back_substitution_system(M, f, lay, options.mutate)
 
     def xdot_of(acc):
         return eom.kinematics(lay, s, **eom.accelerations(lay, acc))

@@ -1,4 +1,4 @@
-"""Equations of motion in the seed's form: mass matrix, right-hand side and back-substitution.
+"""Equations of motion in the seed's form: mass matrix, right-hand side, the linear solve, kinematics.
 
 The generalised accelerations are a = [rDDot_BN_B, omegaDot_BN_B, gammaDDot_i, OmegaDot_i]. The four
 groups of equations are those of the seed, each the balance of one subsystem written with the
@@ -13,26 +13,19 @@ seed's terms (all vectors in B components):
 * each gimbal, moments of gimbal and wheel about G along ggHat (seed eq. 29; eq. 16),
 * each wheel, moments of the wheel about its spin axis along gsHat (seed eq. 37; eq. 17).
 
-Two forms of the same equations:
+This module is the production form (``ModelForm.SEED``) and the linear solve:
 
-* the production build (:func:`mass_matrix_and_rhs`, ``ModelForm.SEED``): M written out entry by entry
-  (:func:`mass_matrix_seed_form`: hub block from m_sc, c and [I_sc,B], each device's columns from its
-  partial velocities) and f at zero accelerations (:func:`rhs_seed_form`): the hub and the balanced
-  devices lumped as the seed does (eqs. 14-17), each fully coupled device worked in its gimbal frame's
-  components (:class:`CoupledDevice`, :func:`coupled_device_mass`, :func:`coupled_device_bias`);
-* the per-body Newton-Euler form (:func:`residual`, ``ModelForm.PER_BODY``), whose terms the
-  verification hooks reach one by one;
-  tests/test_model_forms.py shows the two agree to round-off.
+* :func:`mass_matrix_and_rhs`: M written out entry by entry (:func:`mass_matrix_seed_form`: hub block
+  from m_sc, c and [I_sc,B], each device's columns from its partial velocities) and f at zero
+  accelerations (:func:`rhs_seed_form`): the hub and the balanced devices lumped as the seed does
+  (eqs. 14-17), each fully coupled device worked in its gimbal frame's components
+  (:class:`CoupledDevice`, :func:`coupled_device_mass`, :func:`coupled_device_bias`);
+* :func:`solve_accelerations`: a = M^-1 f by block elimination of the arrowhead M;
+* :func:`kinematics`: xdot from the accelerations.
 
-In the per-body form each body's contribution is written once (:func:`_body_terms`) from its
-centre-of-mass acceleration
-  rDDot_c = rDDot + omegaDot x r + w x (w x r) + 2 w x r' + dr/dgamma gammaDDot + dr/dtheta OmegaDot
-            + r''_vel
-and its angular-momentum rate
-  dh/dt = I' w_b + I (omegaDot + w_rel') + [w~] I w_b,   w_b = w + w_rel,
-which expands to the seed's u_r, v_r, k_r, u_w, v_w, k_w, the P and Q terms of eq. 29 and the terms
-of eq. 37. The coefficients of the accelerations are read off these linear expressions exactly
-(CasADi ``jacobian`` of an expression linear in a), the right-hand side is the rest.
+The same equations written per body (Newton-Euler, every term named for the verification's fault
+hooks) are :mod:`vscmg.model.per_body`; the seed's back-substitution (eqs. 39-62) is
+:mod:`vscmg.model.backsub`. tests/test_model_forms.py shows the forms agree to round-off.
 
 Rows are scaled so that M is symmetric: the translational row is the force balance (not divided by
 m_sc as in seed eq. 19), so M = [[m I, -m c~, U_r, V_r], [m c~, I_sc, U_w, V_w], ...].
@@ -40,7 +33,6 @@ m_sc as in seed eq. 19), so M = [[m I, -m c~, U_r, V_r], [m c~, I_sc, U_w, V_w],
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, replace
 
 import casadi as cs
@@ -50,11 +42,6 @@ from .layout import Layout
 from .linalg import dcm_BN, mrp_B, reciprocal, symmetric, tilde
 from .params import Mode, Shape
 from .pview import ParamView
-
-
-def hook(mutate, name: str, expr):
-    """Test-only hook (ModelOptions.mutate): the named term, or what ``mutate(name, term)`` makes of it."""
-    return expr if mutate is None else mutate(name, expr)
 
 
 @dataclass(frozen=True)
@@ -84,13 +71,6 @@ def bodies(pv: ParamView, shape: Shape, s: State) -> Bodies:
     """The hub and each device's (gimbal, wheel) at the state."""
     return Bodies(hub_body(pv), tuple(device_bodies(pv, i, mode, s.gamma[i], s.gammaDot[i], s.Omega[i], s.theta[i])
                                       for i, mode in enumerate(shape.modes)))
-
-
-class ModelForm(enum.Enum):
-    """Which of the two forms of the same equations a build writes (both: the seed's eqs. 25-37)."""
-
-    SEED = "seed"  # production: M entry by entry, f in the seed's lumped form
-    PER_BODY = "per_body"  # the per-body Newton-Euler residual, every term named (verification reaches them)
 
 
 @dataclass(frozen=True)
@@ -126,8 +106,18 @@ def composite_inertia(bl: Bodies | list[Body]) -> cs.SX:
     return I + symmetric(par)
 
 
-def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX], mutate=None) -> External:
-    """Gravity at C (docs/scenarios.md, [gravity]) and the simple-jitter force and torque."""
+def jitter_force_torque(pv: ParamView, i: int, s: State) -> tuple[cs.SX, cs.SX]:
+    """Device i's simple-jitter force U_s Omega^2 w2Hat (at G) and torque U_d Omega^2 w2Hat, in B."""
+    f = device_frame(pv, i, s.gamma[i], s.theta[i])
+    W2 = s.Omega[i] ** 2 * f.w2Hat
+    return pv.dev(i, "U_s") * W2, pv.dev(i, "U_d") * W2
+
+
+def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX], jitter=None) -> External:
+    """Gravity at C (docs/scenarios.md, [gravity]) and the simple-jitter force and torque.
+
+    ``jitter(i, force, moment, torque) -> (force, moment, torque)``: what the verification's per-body
+    form (:mod:`vscmg.model.per_body`) makes of device i's jitter terms; None: as they are."""
     dcm = dcm_BN(s.sigma_BN)
     c = mp["c_B"]
     F = cs.SX.zeros(3)
@@ -141,86 +131,12 @@ def external(pv: ParamView, shape: Shape, s: State, mp: dict[str, cs.SX], mutate
         L += mp["m_sc"] * cs.cross(c, g_B)
     for i, mode in enumerate(shape.modes):
         if mode is Mode.JITTER_SIMPLE:
-            f = device_frame(pv, i, s.gamma[i], s.theta[i])
-            W2 = s.Omega[i] ** 2 * f.w2Hat
-            Fj = hook(mutate, f"jitter.force[{i}]", pv.dev(i, "U_s") * W2)
+            Fj, Tj = jitter_force_torque(pv, i, s)
+            terms = (Fj, cs.cross(pv.dev(i, "rGB_B"), Fj), Tj)
+            Fj, Mj, Tj = terms if jitter is None else jitter(i, *terms)
             F += Fj
-            L += hook(mutate, f"jitter.moment[{i}]", cs.cross(pv.dev(i, "rGB_B"), Fj)) \
-                + hook(mutate, f"jitter.torque[{i}]", pv.dev(i, "U_d") * W2)
+            L += Mj + Tj
     return External(F, L, g_B)
-
-
-def _body_terms(b: Body, w: cs.SX, a: dict[str, cs.SX], mutate=None):
-    """Centre-of-mass acceleration and angular-momentum rate of body b, linear in the accelerations.
-
-    ``mutate`` (test-only) sees each term as "<term>:<body>", term one of acc.euler, acc.centripetal,
-    acc.coriolis, acc.vel, acc.gdd, acc.odd, hdot.Iprime, hdot.inertia, hdot.gyro.
-    """
-    H = lambda t, e: hook(mutate, f"{t}:{b.name}", e)  # noqa: E731
-    wt = tilde(w)
-    r = b.r_cB_B
-    acc = a["rDDot"] + H("acc.euler", cs.cross(a["omegaDot"], r)) + H("acc.centripetal", wt @ (wt @ r)) \
-        + H("acc.coriolis", 2 * wt @ b.rPrime) + H("acc.vel", b.rPPrime_vel)
-    if b.device is not None:
-        acc += H("acc.gdd", b.dr_dgamma * a["gammaDDot"][b.device]) \
-            + H("acc.odd", b.dr_dtheta * a["OmegaDot"][b.device])
-    wb = w + b.omega_rel
-    wrel_prime = b.omegaPrime_vel
-    if b.device is not None:
-        wrel_prime = wrel_prime + b.omegaPrime_gdd * a["gammaDDot"][b.device] \
-            + b.omegaPrime_odd * a["OmegaDot"][b.device]
-    # [I]' w_b = w_E x (I w_b) - I (w_E x w_b), with I applied in its own frame (J constant there)
-    Iwb = b.inertia_times(wb)
-    Iprime_wb = cs.cross(b.frame_rate, Iwb) - b.inertia_times(cs.cross(b.frame_rate, wb))
-    hdot = H("hdot.Iprime", Iprime_wb) + H("hdot.inertia", b.inertia_times(a["omegaDot"] + wrel_prime)) \
-        + H("hdot.gyro", cs.cross(w, Iwb))
-    return acc, hdot
-
-
-def residual(pv: ParamView, shape: Shape, s: State, u: cs.SX, a_vec: cs.SX,
-             gimbal_gravity_of_wheel: bool = False, mutate=None) -> cs.SX:
-    """R(q, v, u, a) = M a - f: seed eqs. 25, 27, 29, 37 (14-17) as residuals, rows in a's order.
-
-    ``mutate`` (test-only, ModelOptions.mutate) also sees the rows "trans", "rot", "gim[i]", "whl[i]"
-    and the gravity torques "gravity.gimbal[i]", "gravity.wheel[i]" (see also :func:`_body_terms`).
-    """
-    n = shape.n
-    a = accelerations(Layout(shape), a_vec)
-    bl = bodies(pv, shape, s)
-    mp = mass_properties(bl)
-    ext = external(pv, shape, s, mp, mutate)
-    w = s.omega_BN_B
-    terms = {b.name: _body_terms(b, w, a, mutate) for b in bl}
-    # translation (eq. 25): sum m rDDot_c = F
-    trans = sum(b.mass * terms[b.name][0] for b in bl) - ext.F_B
-    # rotation about B (eq. 27): sum [h_dot + m r x rDDot_c] = L_B
-    rot = sum(terms[b.name][1] + b.mass * cs.cross(b.r_cB_B, terms[b.name][0]) for b in bl) - ext.L_B
-    gim, whl = [], []
-    for i, (mode, (bg, bw)) in enumerate(zip(shape.modes, bl.devices)):
-        (ag, hg), (aw, hw) = terms[bg.name], terms[bw.name]
-        f = device_frame(pv, i, s.gamma[i], s.theta[i])
-        rGB = pv.dev(i, "rGB_B")
-        rGcG = bg.r_cB_B - rGB
-        rWcG = bw.r_cB_B - rGB
-        # gimbal (eq. 29): ggHat . [moments of gimbal and wheel about G] = u_g + gravity
-        mom = hg + bg.mass * cs.cross(rGcG, ag) + hw + bw.mass * cs.cross(rWcG, aw)
-        tq = u[i]
-        if mode is Mode.JITTER_FULLY_COUPLED and shape.gravity:
-            tq += hook(mutate, f"gravity.gimbal[{i}]", cs.dot(f.ggHat, bg.mass * cs.cross(rGcG, ext.g_B)))
-            if gimbal_gravity_of_wheel:
-                tq += cs.dot(f.ggHat, bw.mass * cs.cross(rWcG, ext.g_B))
-        gim.append(hook(mutate, f"gim[{i}]", cs.dot(f.ggHat, mom) - tq))
-        # wheel (eq. 37): gsHat . [moments of the wheel about its spin axis] = u_s + gravity
-        # wheel centre from its spin axis: d w2Hat (fully coupled), zero otherwise
-        rWcAxis = cs.SX.zeros(3)
-        if mode is Mode.JITTER_FULLY_COUPLED:
-            rWcAxis = pv.dev(i, "U_s") / bw.mass * f.w2Hat
-        momw = hw + bw.mass * cs.cross(rWcAxis, aw)
-        tqw = u[n + i]
-        if mode is Mode.JITTER_FULLY_COUPLED and shape.gravity:
-            tqw += hook(mutate, f"gravity.wheel[{i}]", cs.dot(f.gsHat, bw.mass * cs.cross(rWcAxis, ext.g_B)))
-        whl.append(hook(mutate, f"whl[{i}]", cs.dot(f.gsHat, momw) - tqw))
-    return cs.vertcat(hook(mutate, "trans", trans), hook(mutate, "rot", rot), *gim, *whl)
 
 
 def _balanced_device(pv: ParamView, i: int, s: State, u: cs.SX, a: dict, n: int):
@@ -375,9 +291,9 @@ def coupled_device_bias(c: CoupledDevice, i: int, s: State, u: cs.SX, g_B: cs.SX
 
 def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: Bodies,
                   coupled: dict[int, CoupledDevice], mass_moments: tuple,
-                  gimbal_gravity_of_wheel: bool = False, mutate=None) -> cs.SX:
+                  gimbal_gravity_of_wheel: bool = False) -> cs.SX:
     """f of M a = f in the seed's lumped form (the production build; the same equations as
-    :func:`residual`, whose value at a = 0 is -f).
+    :func:`vscmg.model.per_body.residual`, whose value at a = 0 is -f).
 
     The point-mass parts of the hub and the balanced devices are summed once, as the seed does with
     m_sc, c and [I_sc,B]:
@@ -394,7 +310,7 @@ def rhs_seed_form(pv: ParamView, shape: Shape, s: State, u: cs.SX, bl: Bodies,
     lay = Layout(shape)
     a0 = accelerations(lay, cs.SX.zeros(lay.nq))
     m_sc, S_sc, _ = mass_moments
-    ext = external(pv, shape, s, {"m_sc": m_sc, "c_B": S_sc / m_sc}, mutate)
+    ext = external(pv, shape, s, {"m_sc": m_sc, "c_B": S_sc / m_sc})
     w = s.omega_BN_B
     hub = bl.hub
     pts = [(hub.mass, hub.r_cB_B)]  # point masses fixed in B; a balanced device's gimbal and wheel lump at G
@@ -502,27 +418,16 @@ def mass_matrix_seed_form(shape: Shape, bl: Bodies, coupled: dict[int, CoupledDe
     return M
 
 
-def mass_matrix_and_rhs(pv: ParamView, shape: Shape, s: State, u: cs.SX, *, form: ModelForm = ModelForm.SEED,
-                        gimbal_gravity_of_wheel: bool = False, mutate=None):
-    """M (symmetric) and f with M a = f, in the seed's form (production) or the per-body form.
-
-    ``mutate`` (test-only, ModelOptions.mutate) sees the named terms of the form built: in both the
-    jitter terms of :func:`external`; in the per-body form also those of :func:`residual` and
-    :func:`_body_terms`. It changes terms only, never which form is built.
-    """
-    if form is ModelForm.SEED:
-        # M written out, f the seed form's residual at a = 0
-        bl = bodies(pv, shape, s)
-        coupled = {i: coupled_device(pv, i, s) for i, mode in enumerate(shape.modes)
-                   if mode is Mode.JITTER_FULLY_COUPLED}
-        mm = mass_moments_seed_form(shape, bl)
-        return (mass_matrix_seed_form(shape, bl, coupled, mm),
-                rhs_seed_form(pv, shape, s, u, bl, coupled, mm, gimbal_gravity_of_wheel, mutate))
-    a = cs.SX.sym("a", Layout(shape).nq)
-    R = residual(pv, shape, s, u, a, gimbal_gravity_of_wheel, mutate)
-    M = cs.jacobian(R, a)  # R is linear in a: its coefficients, exactly
-    f = -cs.substitute(R, a, cs.SX.zeros(a.shape))
-    return M, f
+def mass_matrix_and_rhs(pv: ParamView, shape: Shape, s: State, u: cs.SX,
+                        gimbal_gravity_of_wheel: bool = False):
+    """M (symmetric) and f with M a = f in the seed's form: M written out, f the seed form's residual
+    at a = 0."""
+    bl = bodies(pv, shape, s)
+    coupled = {i: coupled_device(pv, i, s) for i, mode in enumerate(shape.modes)
+               if mode is Mode.JITTER_FULLY_COUPLED}
+    mm = mass_moments_seed_form(shape, bl)
+    return (mass_matrix_seed_form(shape, bl, coupled, mm),
+            rhs_seed_form(pv, shape, s, u, bl, coupled, mm, gimbal_gravity_of_wheel))
 
 
 def accelerations(layout: Layout, a: cs.SX) -> dict[str, cs.SX]:
@@ -618,57 +523,3 @@ def kinematics(layout: Layout, s: State, rDDot: cs.SX, omegaDot: cs.SX, gammaDDo
     thetaDot = [s.Omega[i] for i in layout.shape.jitter_indices]
     return cs.vertcat(s.v_BN_N, dcm.T @ rDDot, sigmaDot, omegaDot, s.gammaDot, gammaDDot,
                       OmegaDot, *thetaDot)
-
-
-def back_substitution(M: cs.SX, f: cs.SX, layout: Layout) -> cs.SX:
-    """Accelerations by the seed's back-substitution (see :func:`back_substitution_system`)."""
-    return back_substitution_system(M, f, layout)[0]
-
-
-def back_substitution_system(M: cs.SX, f: cs.SX, layout: Layout, mutate=None) -> tuple[cs.SX, dict[str, cs.SX]]:
-    """Accelerations by the seed's back-substitution (eqs. 1-13, 19-24, 39-62).
-
-    Per device the gimbal and wheel rows give
-      gammaDDot = a_g.rDDot + b_g.omegaDot + c_g OmegaDot + d_g,
-      OmegaDot  = a_O.rDDot + b_O.omegaDot + c_O gammaDDot + d_O,
-    hence OmegaDot = p.rDDot + q.omegaDot + s with
-      p = (a_O + c_O a_g) / (1 - c_O c_g), q = (b_O + c_O b_g) / (1 - c_O c_g),
-      s = (c_O d_g + d_O) / (1 - c_O c_g).
-    Substituted into the hub rows: [A B; C D] [rDDot; omegaDot] = [v_trans; v_rot] (a 6x6 solve).
-    """
-    r, w = layout.rDDot, layout.omegaDot
-    A, B = M[r, r], M[r, w]
-    C, D = M[w, r], M[w, w]
-    vt, vr = f[r], f[w]
-    coeffs = []
-    for i in range(layout.n):
-        ig, iw = layout.gimbal_row(i), layout.wheel_row(i)
-        mg, mw = M[ig, ig], M[iw, iw]
-        a_g, b_g = -M[ig, r].T / mg, -M[ig, w].T / mg
-        c_g, d_g = -M[ig, iw] / mg, f[ig] / mg
-        a_O, b_O = -M[iw, r].T / mw, -M[iw, w].T / mw
-        c_O, d_O = -M[iw, ig] / mw, f[iw] / mw
-        d_g, d_O = hook(mutate, f"bs.d_g[{i}]", d_g), hook(mutate, f"bs.d_O[{i}]", d_O)
-        den = hook(mutate, f"bs.den[{i}]", 1 - c_O * c_g)
-        p, q, s = (a_O + c_O * a_g) / den, (b_O + c_O * b_g) / den, (c_O * d_g + d_O) / den
-        u_r, v_r = M[r, ig], M[r, iw]
-        u_w, v_w = M[w, ig], M[w, iw]
-        # A_contr, B_contr, C_contr, D_contr, v_trans,contr, v_rot,contr (seed eqs. 39-62)
-        A += u_r @ a_g.T + (v_r + u_r * c_g) @ p.T
-        B += u_r @ b_g.T + (v_r + u_r * c_g) @ q.T
-        C += u_w @ a_g.T + (v_w + u_w * c_g) @ p.T
-        D += u_w @ b_g.T + (v_w + u_w * c_g) @ q.T
-        vt -= u_r * d_g + (v_r + u_r * c_g) * s
-        vr -= u_w * d_g + (v_w + u_w * c_g) * s
-        coeffs.append((a_g, b_g, c_g, d_g, p, q, s))
-    # the seed eliminates rDDot first: omegaDot = [D - C A^-1 B]^-1 (v_rot - C A^-1 v_trans)
-    Ainv = cs.inv(A)
-    omegaDot = cs.solve(D - C @ Ainv @ B, vr - C @ Ainv @ vt)
-    rDDot = Ainv @ (vt - B @ omegaDot)
-    gdd, odd = [], []
-    for (a_g, b_g, c_g, d_g, p, q, s) in coeffs:
-        Od = cs.dot(p, rDDot) + cs.dot(q, omegaDot) + s
-        gdd.append(cs.dot(a_g, rDDot) + cs.dot(b_g, omegaDot) + c_g * Od + d_g)
-        odd.append(Od)
-    mats = {"A": A, "B": B, "C": C, "D": D, "v_trans": vt, "v_rot": vr}
-    return cs.vertcat(rDDot, omegaDot, *gdd, *odd), mats

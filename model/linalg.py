@@ -20,10 +20,6 @@ def symmetric(upper: dict) -> cs.SX:
     return cs.vertcat(*[cs.horzcat(*[upper[min(r, c), max(r, c)] for c in range(n)]) for r in range(n)])
 
 
-def cross(a, b):
-    return cs.cross(a, b)
-
-
 def reciprocal(y):
     """1 / y as a value to multiply by (one division, then products instead of divisions).
 
@@ -43,10 +39,3 @@ def mrp_B(sigma):
     """[B(sigma)] with sigma_dot = 1/4 [B(sigma)] omega."""
     s2 = cs.dot(sigma, sigma)
     return (1 - s2) * cs.SX.eye(3) + 2 * tilde(sigma) + 2 * sigma @ sigma.T
-
-
-def axis_rotation(a, b, angle):
-    """(cos, sin) rotation of the pair (a, b) about a x b: returns (a', b')."""
-    c, s = cs.cos(angle), cs.sin(angle)
-    return c * a + s * b, -s * a + c * b
-

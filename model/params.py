@@ -8,7 +8,7 @@ numbers, either baked in as constants or packed into a parameter vector (:func:`
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -245,7 +245,3 @@ def n_params(shape: Shape) -> int:
 def initial_command(sc: Spacecraft) -> np.ndarray:
     """Constant commanded torques of the scenario, u = [u_g (N), u_s (N)]."""
     return np.array([v.u_g for v in sc.vscmgs] + [v.u_s for v in sc.vscmgs], dtype=float)
-
-
-def device_field_names() -> tuple[str, ...]:
-    return tuple(f.name for f in fields(Vscmg))

@@ -142,7 +142,6 @@ class _CLoop:
         fn.restype = ctypes.c_long
         self._fn, self._lib = fn, lib
         self._vector = vector
-        self._energy = model["energy"]
 
     @staticmethod
     def _ptr(a: np.ndarray | None):

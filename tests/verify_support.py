@@ -13,7 +13,7 @@ def hooked(mutate) -> ModelOptions:
 
 
 def flip(name: str) -> ModelOptions:
-    """A model with the sign of the named term flipped (names: model/eom.py's test-only hook)."""
+    """A model with the sign of the named term flipped (names: vscmg.model.faults)."""
     return hooked(lambda n, e: -e if n == name else e)
 
 
