@@ -15,13 +15,14 @@ import os
 import signal
 import sys
 
-# the modules that each add one sub-command (``register(subparsers)``), in the order of --help
-SUBCOMMAND_MODULES = (
-    "vscmg.cli.simulate",
-    "vscmg.codegen.cli",
-    "vscmg.ocp.cli",
-    "vscmg.verify.cli",
-    "vscmg.sweep.cli",
+# the sub-commands, in the order of --help: name, the module that adds it (``register(subparsers)``),
+# and its one-line summary (shown by ``vscmg --help``, which imports none of the modules)
+SUBCOMMANDS = (
+    ("simulate", "vscmg.cli.simulate", "integrate a scenario file with fixed-step RK4"),
+    ("codegen", "vscmg.codegen.cli", "write embeddable C of a scenario's spacecraft"),
+    ("slew", "vscmg.ocp.cli", "solve a minimum-torque slew (multiple shooting, IPOPT) and replay it"),
+    ("verify", "vscmg.verify.cli", "prove the balanced-limit reductions and cross-check the equations of motion"),
+    ("sweep", "vscmg.sweep.cli", "run a sweep or Monte Carlo of scenarios or slews on dask.distributed"),
 )
 
 
@@ -40,24 +41,35 @@ def _terminate(signum, frame):
     raise Terminated()
 
 
-def parser() -> argparse.ArgumentParser:
+def parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The command line's parser. Only the sub-command that ``argv`` names is imported (its module
+    registers its options); without one (``vscmg --help``, a typo) every sub-command is listed by its
+    summary and none is imported, so the listing takes no time."""
     from vscmg import __version__
 
-    ap = OneLineParser(prog="vscmg", description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="vscmg", description=__doc__.splitlines()[0].replace("``", ""))
     ap.add_argument("--version", action="version", version=f"vscmg {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in SUBCOMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    args = sys.argv[1:] if argv is None else argv
+    chosen = next((a for a in args if not a.startswith("-")), None)
+    for name, module, summary in SUBCOMMANDS:
+        if name == chosen:
+            importlib.import_module(module).register(sub)
+        else:
+            sub.add_parser(name, help=summary, add_help=False)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     try:
+        import vscmg.model  # noqa: F401  (cheap; says so when a folder named vscmg shadows the package)
+
+        ap = parser(argv)
+        args = ap.parse_args(argv)  # (--help and --version exit here, having imported no model)
         from vscmg.model.scenario import InputError
     except ImportError as exc:  # e.g. a clone folder named vscmg shadowing the package
         print(f"vscmg: error: {exc}", file=sys.stderr)
         return 2
-    args = parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate) if _main_thread() else None
     try:
         return int(args.func(args) or 0)

@@ -13,7 +13,7 @@ COMPILE_NOTICE_AFTER = 0.5  # [s] a cache hit loads in milliseconds: only a real
 
 
 def register(sub) -> None:
-    ap = sub.add_parser("simulate", help="integrate a scenario file with fixed-step RK4",
+    ap = sub.add_parser("simulate",
                         description="Integrate a scenario file (its keys: docs/scenarios.md) with fixed-step RK4.")
     ap.add_argument("scenario", help="scenario TOML file")
     ap.add_argument("--json", action="store_true", help="print the final state and energy/momentum as JSON")

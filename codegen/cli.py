@@ -24,7 +24,7 @@ SOURCE = "vscmg codegen"
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "codegen", help="write embeddable C of a scenario's spacecraft",
+        "codegen",
         description="Write <NAME>.c, <NAME>.h, <NAME>_manifest.json, the C API (vscmg_api.[ch]) and the "
                     "examples' header (vscmg_example_util.h) for the spacecraft of SCENARIO.toml. <NAME>.h "
                     "also holds the scenario's initial state, commands and step, for the example program "

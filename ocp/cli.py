@@ -31,7 +31,7 @@ FAILURE_HINTS = {
 
 
 def register(sub) -> None:
-    ap = sub.add_parser("slew", help="solve a minimum-torque slew (multiple shooting, IPOPT) and replay it",
+    ap = sub.add_parser("slew",
                         description="Solve the minimum-gimbal-torque rest-to-rest slew of a slew problem file "
                                     "(spacecraft tables plus [slew]) and fly it through the servo replay.")
     ap.add_argument("problem", help="slew problem TOML file (examples/problems/slew_pyramid.toml)")

@@ -10,7 +10,7 @@ DEFAULT_CONNECT_TIMEOUT = 5.0  # [s] a scheduler on a network answers in millise
 
 def register(sub) -> None:
     ap = sub.add_parser(
-        "sweep", help="run a sweep or Monte Carlo of scenarios or slews on dask.distributed",
+        "sweep",
         description="Run every case of a sweep file (docs/sweeps.md) as a task on dask.distributed: a "
                     "LocalCluster sized to this machine, or a running cluster (--scheduler). Rerunning "
                     "with the same --out resumes: cases already there are not run again.")

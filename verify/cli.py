@@ -17,7 +17,7 @@ MAX_DEVICES = 12
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "verify", help="prove the balanced-limit reductions and cross-check the equations of motion",
+        "verify",
         description="Check the symbolic model: balanced-limit reductions of the fully coupled equations, "
                     "back-substitution against the mass-matrix solve, M symmetric positive definite, power "
                     "and momentum balance, and an independent derivation by Kane's method. Runs on the "
