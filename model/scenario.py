@@ -7,6 +7,8 @@ the command line can print one line and exit with status 2.
 from __future__ import annotations
 
 import math
+import os
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -188,26 +190,99 @@ def parse_gravity(source: str, table: Any) -> float:
     return mu
 
 
+MAX_FILE_BYTES = 16 * 2**20
+"""The largest input file read (16 MB; a scenario is a few kB, a sweep's lists of values a few hundred):
+the size is checked before reading, and no more than this is read whatever the file claims."""
+MAX_DEPTH = 32
+"""The deepest nesting of arrays and tables in an input file (a matrix is 2 deep)."""
+
+
+def check_path(path, what: str = "path") -> str:
+    """``path`` as text: a str or os.PathLike naming a file (not a file descriptor, whose reading would
+    take over the caller's stdin or stdout). A TypeError names the argument otherwise."""
+    if isinstance(path, (str, os.PathLike)):
+        text = os.fspath(path)
+        if isinstance(text, str):
+            return text
+    raise TypeError(f"{what} must be a file name (str or os.PathLike), got {type(path).__name__} {path!r:.60}")
+
+
 def read_toml(path: str | Path) -> tuple[str, dict]:
-    source = str(path)
+    """The tables of the TOML file ``path``, read within the limits (a regular file of at most
+    :data:`MAX_FILE_BYTES`, nested at most :data:`MAX_DEPTH` deep): every problem an InputError."""
+    source = check_path(path)
     if not source.strip():
         raise InputError("''", "-", "no file name given")
     try:
-        with open(path, "rb") as fh:
-            return source, tomllib.load(fh)
+        fd = os.open(source, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise InputError(source, "-", "file not found") from None
     except IsADirectoryError:
         raise InputError(source, "-", "is a directory, not a file") from None
     except PermissionError:
         raise InputError(source, "-", "cannot be read (permission denied)") from None
+    except OSError as exc:
+        raise InputError(source, "-", f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise InputError(source, "-", "is a directory, not a file")
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(source, "-", f"is not a regular file ({_file_type(st.st_mode)}): give a TOML file")
+        if st.st_size > MAX_FILE_BYTES:
+            raise InputError(source, "-", f"is larger than {MAX_FILE_BYTES // 2**20} MB ({st.st_size / 2**20:.1f} MB):"
+                                          " not an input file")
+        with os.fdopen(fd, "rb", closefd=True) as fh:
+            fd = -1
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise InputError(source, "-", f"cannot be read ({exc.strerror or exc})") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    if len(raw) > MAX_FILE_BYTES:  # it grew while being read
+        raise InputError(source, "-", f"is larger than {MAX_FILE_BYTES // 2**20} MB: not an input file")
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise InputError(source, "-", f"not a text file in UTF-8 (byte {exc.object[exc.start:exc.start + 1]!r} "
                                       f"at offset {exc.start})") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(source, "-", f"not valid TOML ({exc})") from None
-    except OSError as exc:
-        raise InputError(source, "-", f"cannot be read ({exc.strerror or exc})") from None
+    except RecursionError:
+        raise InputError(source, "-", f"arrays or tables nested too deeply (at most {MAX_DEPTH} levels)") from None
+    except ValueError as exc:  # an integer of more digits than Python converts (4300)
+        if "digits" in str(exc):
+            raise InputError(source, "-", f"holds an integer with too many digits to read ({exc})") from None
+        raise InputError(source, "-", f"not valid TOML ({exc})") from None
+    check_depth(source, data)
+    return source, data
+
+
+def _file_type(mode: int) -> str:
+    for test, what in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return what
+    return "not a plain file"
+
+
+def check_depth(source: str, data: dict) -> None:
+    """Refuse arrays and tables nested more than :data:`MAX_DEPTH` deep (the document's own table not
+    counted), naming the key: walked without recursion, so that nothing later recurses that deep."""
+    todo: list[tuple[object, str, int]] = [(v, str(k), 1) for k, v in data.items()]
+    while todo:
+        value, key, depth = todo.pop()
+        if not isinstance(value, (dict, list)):
+            continue
+        if depth > MAX_DEPTH:
+            raise InputError(source, key, f"arrays or tables nested too deeply (at most {MAX_DEPTH} levels)")
+        if isinstance(value, dict):
+            todo.extend((v, f"{key}.{k}", depth + 1) for k, v in value.items())
+        else:
+            todo.extend((v, key, depth + 1) for v in value)
 
 
 FILE_KINDS = {
