@@ -30,7 +30,9 @@ class OneLineParser(argparse.ArgumentParser):
     """argparse with its errors on one line (``vscmg simulate: error: ...; see vscmg simulate --help``)."""
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        from vscmg.model.validate import one_line
+
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 class Terminated(BaseException):

@@ -55,6 +55,7 @@ def run(args) -> int:
     from vscmg.sim.budget import check_closed_loop, check_trajectory_file
     from vscmg.sim.conserved import not_conserved
     from vscmg.model.files import check_output_path
+    from vscmg.model.validate import one_line
     from vscmg.sim.plot import relative_drift
 
     scenario = load_scenario(args.scenario)
@@ -74,7 +75,7 @@ def run(args) -> int:
         res = simulate(scenario, backend, log_every=log_every, progress=False if args.no_progress else None,
                        model=model, out=args.out, keep=PLOT_POINTS if args.plot else 2)
     except NonFiniteState as exc:
-        print(f"vscmg simulate: error: {scenario.source}: {exc}; nothing written", file=sys.stderr)
+        print(f"vscmg simulate: error: {one_line(scenario.source)}: {one_line(exc)}; nothing written", file=sys.stderr)
         return 1
     changes = not_conserved(scenario.spacecraft, controlled=scenario.control is not None)
     if args.plot and scenario.control is not None:

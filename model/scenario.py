@@ -336,20 +336,35 @@ def parse_spacecraft(source: str, data: dict, allowed_tables: set[str], kind: st
 
 
 def _check_magnitudes(source: str, sc: Spacecraft) -> None:
-    """Refuse hub numbers so large that the energy or momentum of the start state overflows a double (a hub
-    of 1e300 kg): every figure the run reports would be inf or NaN. (A device's state that overflows, such
-    as Omega = 1e300, stops the run at its first step instead: exit status 1.)"""
+    """Refuse a start state whose energy or momentum overflows a double (a hub of 1e300 kg, a body rate of
+    1e160 rad/s): every figure the run reports would be inf or NaN. The key named is the factor that
+    makes the figure overflow: of the product's factors (a mass, an inertia, a rate, a velocity, a
+    distance), the one with the largest share of its magnitude (log |factor| times its power). (A
+    device's state that overflows, such as Omega = 1e300, stops the run at its first step instead: exit
+    status 1.)"""
     h = sc.hub
-    mass = h.mHub + sum(v.massW + v.massG for v in sc.vscmgs)
-    r, v, w = (math.sqrt(sum(c * c for c in h.r_CN_NInit)), math.sqrt(sum(c * c for c in h.v_CN_NInit)),
-               math.sqrt(sum(c * c for c in h.omega_BN_BInit)))
+
+    def norm(v) -> float:
+        return math.hypot(*v)
+
+    masses = [("hub.mHub", h.mHub)] + [(f"vscmg[{i}].{k}", getattr(v, k)) for i, v in enumerate(sc.vscmgs)
+                                        for k in ("massW", "massG")]
+    mass = math.fsum(m for _, m in masses)
+    mass_key = max(masses, key=lambda km: km[1])[0]
+    r, v, w = norm(h.r_CN_NInit), norm(h.v_CN_NInit), norm(h.omega_BN_BInit)
     inertia = max(abs(c) for row in h.IHubPntBc_B for c in row)
-    figures = [("hub.mHub", mass * v * v, "orbital energy"), ("hub.mHub", mass * r * v, "orbital angular momentum"),
-               ("hub.IHubPntBc_B", inertia * w * w, "rotational energy")]
+    figures = [  # (what, its value, its factors: (key, |factor|, power))
+        ("orbital energy", mass * v * v, [(mass_key, mass, 1), ("hub.v_CN_NInit", v, 2)]),
+        ("orbital angular momentum", mass * r * v,
+         [(mass_key, mass, 1), ("hub.r_CN_NInit", r, 1), ("hub.v_CN_NInit", v, 1)]),
+        ("rotational energy", inertia * w * w, [("hub.IHubPntBc_B", inertia, 1), ("hub.omega_BN_BInit", w, 2)]),
+    ]
     if sc.mu is not None and r > 0:
-        figures.append(("gravity.mu", sc.mu * mass / r, "gravitational potential energy"))
-    for key, value, what in figures:
+        figures.append(("gravitational potential energy", sc.mu * mass / r, [("gravity.mu", sc.mu, 1),
+                                                                            (mass_key, mass, 1)]))
+    for what, value, factors in figures:
         if not math.isfinite(value):
+            key = max(factors, key=lambda f: f[2] * math.log10(f[1]) if f[1] > 0 else -math.inf)[0]
             raise InputError(source, key, f"too large: the {what} of the start state overflows a double")
 
 

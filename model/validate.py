@@ -20,12 +20,28 @@ _REALS = (int, float, np.integer, np.floating)
 _BOOLS = (bool, np.bool_)
 
 
+def one_line(text) -> str:
+    """``text`` with its control and line-separating characters escaped (a newline as ``\\n``), so that
+    a file name or key holding one cannot break a one-line message."""
+    text = str(text)
+    if text.isprintable():
+        return text
+    out = []
+    for ch in text:
+        if ch.isprintable() or ch == " ":
+            out.append(ch)
+        else:
+            out.append(repr(ch)[1:-1] if ch not in "'\"" else ch)
+    return "".join(out)
+
+
 class InputError(ValueError):
-    """Bad input: ``file: key: problem``."""
+    """Bad input: ``file: key: problem`` (one line: control characters escaped in the message; the
+    attributes ``source``, ``key`` and ``problem`` keep the text as given)."""
 
     def __init__(self, source: str, key: str, problem: str):
         self.source, self.key, self.problem = source, key, problem
-        super().__init__(f"{source}: {key}: {problem}")
+        super().__init__(f"{one_line(source)}: {one_line(key)}: {one_line(problem)}")
 
 
 def show(value, limit: int = 60) -> str:

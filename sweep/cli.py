@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 MAX_WORKERS_PER_CORE = 8
 DEFAULT_CONNECT_TIMEOUT = 5.0  # [s] a scheduler on a network answers in milliseconds
@@ -43,6 +44,8 @@ def run(args) -> int:
 
     sweep = load_sweep(args.sweep)
     out = check_results_path(args.out)
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler, args.sweep)
     if args.workers is not None and args.workers < 1:
         raise InputError(args.sweep, "--workers", f"must be >= 1, got {args.workers}")
     if args.workers is not None and args.workers > MAX_WORKERS_PER_CORE * worker_count():
@@ -77,7 +80,7 @@ def run(args) -> int:
         for k, n in shapes.items():
             print(f"  model shape {k}: {n} runs")
         return 0
-    client = connect_scheduler(args.scheduler, args.connect_timeout, args.sweep) if args.scheduler else None
+    client = connect_scheduler(args.scheduler, args.connect_timeout, args.sweep) if args.scheduler is not None else None
     try:
         outcome = run_sweep(sweep, out, client=client, workers=args.workers, backend=args.backend,
                             progress=False if args.no_progress else None, retry_failed=args.retry_failed)
@@ -90,6 +93,23 @@ def run(args) -> int:
         plot_sweep(sweep, outcome.rows, plot)
         print(f"plot: {plot}")
     return 0
+
+
+PORT_RE = re.compile(r":(\d+)\Z")
+
+
+def check_scheduler_address(address: str, source: str) -> None:
+    """Refuse an empty address (it would mean a LocalCluster, silently) and a TCP port outside 1-65535
+    (no connection can be tried there: it is not "no answer"), before any work."""
+    from vscmg.model.scenario import InputError
+
+    if not address.strip():
+        raise InputError(source, "--scheduler", "is empty: give a running scheduler's address (e.g. "
+                                                "tcp://HOST:8786), or leave --scheduler out for a LocalCluster")
+    rest = address.split("://", 1)[-1]
+    m = PORT_RE.search(rest)
+    if m is not None and not 1 <= int(m.group(1)) <= 65535:
+        raise InputError(source, "--scheduler", f"{address}: port {int(m.group(1))} is out of range (1-65535)")
 
 
 def probe_scheduler(address: str, timeout: float) -> dict:
@@ -122,6 +142,7 @@ def connect_scheduler(address: str, timeout: float, source: str):
     def refuse(why: str) -> InputError:
         return InputError(source, "--scheduler", f"{address}: {why}")
 
+    check_scheduler_address(address, source)
     try:
         ident = probe_scheduler(address, timeout)
     except ValueError as exc:  # not an address at all
