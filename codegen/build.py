@@ -138,6 +138,35 @@ def accepts(cc: str, flag: str) -> bool:
         return res.returncode == 0
 
 
+SHARED_LIBRARY_MAGIC = (b"\x7fELF", b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe")
+"""The first bytes of a shared library (ELF; Mach-O 64 and 32 bit)."""
+ELF_SHARED = 3  # e_type of an ELF shared object (ET_DYN)
+
+
+def is_shared_library(path: Path) -> bool:
+    """Whether ``path`` is a shared library (not the text -E or -S write, not an object -c writes)."""
+    try:
+        head = Path(path).read_bytes()[:18]
+    except OSError:
+        return False
+    if head[:4] == b"\x7fELF":
+        return len(head) == 18 and int.from_bytes(head[16:18], "little" if head[5] == 1 else "big") == ELF_SHARED
+    return head[:4] in SHARED_LIBRARY_MAGIC
+
+
+@functools.lru_cache(maxsize=None)
+def makes_library(cc: str, opt: str) -> bool:
+    """Whether a library build with the optimisation flags ``opt`` gives a shared library: each flag can
+    be one the compiler takes and the build still make none (-E, -S, -fsyntax-only, -c)."""
+    with tempfile.TemporaryDirectory(prefix="vscmg-probe-") as tmp:
+        (Path(tmp) / "probe.c").write_text("int vscmg_probe;\n")
+        try:
+            run_compiler([cc, "-std=c99", *opt.split(), "-fPIC", "-shared", "-o", "libprobe.so", "probe.c"], Path(tmp))
+        except CompileError:
+            return False
+        return is_shared_library(Path(tmp) / "libprobe.so")
+
+
 def library_flags(opt: str = "-O2", native: bool = True, cc: str | None = None) -> list[str]:
     """Compiler flags of a library build. ``native``: tune for this CPU (-march=native) when possible.
 
@@ -242,6 +271,8 @@ def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: 
         objs = compile_objects(folder, name, flags, cc)
         lib = f"lib{name}.so"
         run_compiler([cc, "-shared", "-o", lib, *[o.name for o in objs], "-lm"], folder)
+        if not is_shared_library(folder / lib):
+            raise CompileError(f"{cc} with {' '.join(flags)} made no shared library")
         manifest["build"] = {"key": key, "cc": cc, "cc_version": compiler_version(cc), "flags": flags,
                              "library": lib}
         return {**manifest, "artefacts": [lib]}
@@ -331,6 +362,9 @@ def compile_functions(functions: Sequence[cs.Function] | Callable[[], Sequence[c
             given = list(functions())
         (tmp / f"{name}.c").write_text(src if depends_on is None else source_of(given, name))
         run_compiler([cc, *flags, "-shared", "-o", lib, f"{name}.c", "-lm"], tmp)
+        if not is_shared_library(tmp / lib):
+            raise CompileError(f"{cc} with {' '.join(flags)} made no shared library (a flag such as -E, -S or "
+                               "-fsyntax-only stops before linking)")
         return {**record, "artefacts": [lib]}
 
     def before(final: Path) -> None:

@@ -84,7 +84,7 @@ def parse_control(source: str, table: Any, n_devices: int, dt: float) -> Control
 
     Every problem is an ``InputError``: one ``file: control.key: what`` line.
     """
-    from .scenario import Reader  # the scenario loader calls this function (no import cycle at load)
+    from .scenario import MAX_STEPS, Reader  # the scenario loader calls this function (no cycle at load)
 
     r = Reader(source, "control", table)
     r.check_keys(dict.fromkeys(REQUIRED, ""), dict.fromkeys(OPTIONAL, ""))
@@ -120,6 +120,9 @@ def parse_control(source: str, table: Any, n_devices: int, dt: float) -> Control
     if vals.get("sampling") is Sampling.SYNCHRONOUS and vals.get("schedule") is Schedule.FSW_FIRST:
         raise r.err("sampling", "'synchronous' sampling has no fsw_first variant (leave schedule out)")
     ratio = vals["fsw_dt"] / dt
+    if not ratio <= MAX_STEPS:  # (also inf: 1e300 / 1e-9 overflows)
+        raise r.err("fsw_dt", f"{vals['fsw_dt']:g} s is {ratio:.3g} steps of integrator.dt = {dt:g} s: more "
+                              f"than the {MAX_STEPS:.0e} RK4 steps one run takes")
     m = round(ratio)
     if m < 1 or abs(ratio - m) > 1e-9 * max(1.0, ratio):
         raise r.err("fsw_dt", f"must be a whole multiple of integrator.dt = {dt} (got {ratio:.9g} steps)")

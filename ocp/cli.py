@@ -97,7 +97,7 @@ def _check_args(args) -> None:
 
 def _check_opt(args) -> None:
     """Every --opt flag must be one the C compiler takes (probed once each on an empty file)."""
-    from vscmg.codegen.build import accepts, find_compiler
+    from vscmg.codegen.build import accepts, find_compiler, makes_library
     from vscmg.model.scenario import InputError
 
     if args.backend == "casadi":
@@ -112,6 +112,10 @@ def _check_opt(args) -> None:
         if not flag.startswith("-") or not accepts(cc, flag):
             raise InputError(args.problem, "--opt", f"the C compiler ({cc}) does not take {flag!r} "
                                                     "(e.g. --opt=-O1, --opt=-O3)")
+    if not makes_library(cc, args.opt):
+        raise InputError(args.problem, "--opt", f"{args.opt!r} makes no shared library with {cc} (it stops "
+                                                "before linking, or links something else): give optimisation "
+                                                "flags, e.g. --opt=-O1, --opt=-O3")
 
 
 RK4_STABLE = 2.5  # |lambda| dt below RK4's stability limit (2.78 on the real axis, 2.83 on the imaginary)

@@ -244,6 +244,7 @@ def validate(p: SlewProblem) -> None:
                                         f"Omega_max = {p.Omega_max}")
     for key, top in (("intervals", MAX_INTERVALS), ("steps_per_interval", MAX_STEPS_PER_INTERVAL)):
         validate_.integer(p.source, f"slew.{key}", getattr(p, key), 1, top)
+    _check_enough_intervals(p)
     if p.starts is not None:
         validate_.integer(p.source, "slew.starts", p.starts, 1, MAX_STARTS)
     sc = p.spacecraft
@@ -270,6 +271,20 @@ def validate(p: SlewProblem) -> None:
         if not isinstance(c, NodeConstraint):
             raise _err(p, "constraints", f"expected NodeConstraint objects, got {type(c).__name__}")
         _check_constraint_at_start(p, c)
+
+
+def _check_enough_intervals(p: SlewProblem) -> None:
+    """Refuse a grid too coarse to meet the rest-to-rest end (sigma_BN, omega_BN_B and every gammaDot
+    fixed: 6 + n numbers) with its free torques (2 n an interval, plus the duration when it is free):
+    such an NLP has more equality constraints than unknowns and no solution."""
+    n = p.spacecraft.n
+    ends = 6 + n
+    free = 1 if p.free_duration and p.duration_min != p.duration_max else 0
+    need = -(-(ends - free) // (2 * n))
+    if p.intervals < need:
+        raise _err(p, "slew.intervals", f"{p.intervals} interval(s) of {2 * n} torques{' and a free duration' if free else ''} "
+                                        f"cannot meet the {ends} end conditions (sigma_BN, omega_BN_B, gammaDot of "
+                                        f"{n} device(s)): at least {need} needed")
 
 
 def _check_constraint_at_start(p: SlewProblem, c: NodeConstraint) -> None:

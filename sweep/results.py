@@ -128,22 +128,32 @@ def _parse_cell(col: str, s: str):
 
 
 def read_results(path: Path) -> list[dict]:
-    """Rows of a results file (Parquet or CSV); missing values are None."""
-    if path.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
-
-        rows = pq.read_table(path).to_pylist()
-    else:
-        with open(path, newline="") as fh:
-            rd = csv.reader(fh)
-            header = next(rd, None)
-            if header is None:
-                return []
-            rows = [{c: _parse_cell(c, s) for c, s in zip(header, line)} for line in rd]
+    """Rows of a results file (Parquet or CSV); missing values are None. A file that is not one (what a
+    resume would overwrite) is an :class:`InputError` naming it: nothing is run, nothing written."""
+    try:
+        rows = _read_rows(path)
+    except (OSError, ValueError, csv.Error) as exc:  # pyarrow's ArrowInvalid is a ValueError
+        what = "Parquet" if path.suffix.lower() == ".parquet" else "CSV"
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(str(path), "--out", f"exists but cannot be read as a {what} results table to resume "
+                                             f"({first}): move it away or choose another --out") from None
     out = []
     for r in rows:
         out.append({k: v for k, v in r.items() if v is not None})
     return out
+
+
+def _read_rows(path: Path) -> list[dict]:
+    if path.suffix.lower() == ".parquet":
+        import pyarrow.parquet as pq
+
+        return pq.read_table(path).to_pylist()
+    with open(path, newline="") as fh:
+        rd = csv.reader(fh)
+        header = next(rd, None)
+        if header is None:
+            return []
+        return [{c: _parse_cell(c, s) for c, s in zip(header, line)} for line in rd]
 
 
 def read_journal(path: Path) -> list[dict]:
