@@ -144,21 +144,34 @@ RESERVED_NAMES = {"main": "the example program's own file (main.c, main.o)",
                   "control_example": "the closed-loop example's own file",
                   "vscmg_example_util": "the examples' shared header (vscmg_example_util.h)"}
 """Names that collide with the example build's files."""
+STANDARD_HEADERS = frozenset((
+    "assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign stdarg "
+    "stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath threads time uchar wchar wctype "
+    "stdbit stdckdint").split())
+"""The standard headers of C99, C11 and C23 (without .h): the example builds put the output folder on
+the include path (-I), so a generated NAME.h of one of these names would replace the system's
+(``#include <math.h>`` would find the model's header). Compared without case (case-insensitive file
+systems)."""
 
 
 def check_name(name: str) -> None:
     """A generated name must be a C identifier (it prefixes every symbol and file) that CasADi takes as
     the prefix of its Functions' names (a letter first, no double underscore, no trailing underscore,
     not one of its reserved words such as ``jac``), not a C keyword, not in the API's own namespace
-    (``vscmg_api*``: its files and symbols) and not a file of the example build (``main``)."""
+    (``vscmg_api*``: its files and symbols), not a file of the example build (``main``) and not a C
+    standard header's name (``math``: its NAME.h would shadow <math.h>)."""
     if not C_NAME.match(name):
         raise ValueError(f"name {name!r} is not a C identifier of at most 40 characters")
     if name.lower().startswith("vscmg_api") or name.lower().startswith("vscmg_harness"):
         raise ValueError(f"name {name!r} is reserved for the C API (vscmg_api.[ch], vscmg_harness.c)")
+    if name.lower() in STANDARD_HEADERS:
+        raise ValueError(f"name {name!r} would write {name}.h, which shadows the C standard header "
+                         f"<{name.lower()}.h> on the example's include path")
     if name in C_KEYWORDS:
         raise ValueError(f"name {name!r} is a C keyword")
-    if name in RESERVED_NAMES:
-        raise ValueError(f"name {name!r} collides with {RESERVED_NAMES[name]}")
+    reserved = next((k for k in RESERVED_NAMES if k == name.lower()), None)
+    if reserved is not None:
+        raise ValueError(f"name {name!r} collides with {RESERVED_NAMES[reserved]}")
     for candidate in (name, f"{name}_{INCREMENT}"):
         if not cs.Function.check_name(candidate):
             raise ValueError(f"name {name!r} is not a valid CasADi Function name prefix ({candidate!r}: a letter "
