@@ -162,6 +162,7 @@ def rk4_increment(xdot: cs.Function, condition: cs.Function, lay: Layout, x, u, 
 def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
                 options: ModelOptions = ModelOptions()) -> Model:
     """The symbolic model of ``sc`` (numbers baked in, or a parameter vector for its shape)."""
+    sc, param_mode = _check_build_args(sc, param_mode, options)
     shape = sc.shape
     lay = Layout(shape)
     x = cs.SX.sym("x", lay.nx)
@@ -212,6 +213,23 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
                              [k for k, _ in outs], {"cse": True})
         functions[name] = fn
     return Model(shape, param_mode, functions, pval, options)
+
+
+def _check_build_args(sc, param_mode, options) -> tuple[Spacecraft, ParamMode]:
+    from .params import Scenario
+    from .validate import wrong_type
+
+    if not isinstance(sc, Spacecraft):
+        hint = "give its spacecraft: build_model(scenario.spacecraft)" if isinstance(sc, Scenario) else None
+        raise wrong_type("build_model", "sc", "a Spacecraft", sc, loader="load_scenario(path).spacecraft", hint=hint)
+    try:
+        mode = ParamMode(param_mode)
+    except ValueError:
+        raise ValueError(f"build_model: param_mode must be one of {', '.join(repr(m.value) for m in ParamMode)}, "
+                         f"got {param_mode!r}") from None
+    if not isinstance(options, ModelOptions):
+        raise wrong_type("build_model", "options", "a ModelOptions", options)
+    return sc, mode
 
 
 def model_initial_state(model: Model, sc: Spacecraft) -> np.ndarray:

@@ -370,11 +370,19 @@ def _check_magnitudes(source: str, sc: Spacecraft) -> None:
 
 def load_scenario(path: str | Path) -> Scenario:
     """Load and validate a scenario file (schema: docs/scenarios.md)."""
+    check_path(path, "load_scenario: path")
     source, data = read_toml(path)
     return scenario_from_dict(data, source)
 
 
 def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
+    """Validate the tables of a scenario (``data``: what ``tomllib`` reads from a scenario file), named
+    ``source`` in messages."""
+    if not isinstance(data, dict):
+        raise validate.wrong_type("scenario_from_dict", "data", "a dict of the scenario's tables", data,
+                                  hint="a file is read with load_scenario(path)" if isinstance(data, str) else None)
+    if not isinstance(source, str):
+        raise validate.wrong_type("scenario_from_dict", "source", "a str (the name used in messages)", source)
     sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "integrator", "control"})
     if "integrator" not in data:
         raise InputError(source, "integrator", "missing")

@@ -13,6 +13,7 @@ and the sweep file (:mod:`vscmg.sweep.spec`).
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -48,6 +49,19 @@ def show(value, limit: int = 60) -> str:
     """``value`` as TOML text (true, not True), shortened: for messages."""
     text = repr(value).replace("True", "true").replace("False", "false")
     return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def wrong_type(function: str, arg: str, what: str, value, loader: str | None = None,
+               hint: str | None = None) -> TypeError:
+    """The TypeError of a public function given the wrong kind of argument: ``function: arg must be
+    what, got ...``; a file name where a loaded object is expected adds "load it with ``loader``"."""
+    got = "None" if value is None else f"{type(value).__name__} {show(value)}"
+    msg = f"{function}: {arg} must be {what}, got {got}"
+    if loader is not None and isinstance(value, (str, os.PathLike)):
+        msg += f": that is a file name; load it with {loader}"
+    elif hint is not None:
+        msg += f": {hint}"
+    return TypeError(msg)
 
 
 def is_real(value) -> bool:

@@ -678,6 +678,10 @@ class MultipleShooting:
         own log on stdout instead. A solve that does not converge returns a solution with
         ``success`` False and IPOPT's status; it does not raise.
         """
+        if not isinstance(problem, SlewProblem):
+            from vscmg.model.validate import wrong_type
+
+            raise wrong_type("MultipleShooting.solve", "problem", "a SlewProblem", problem, loader="load_problem(path)")
         if starts is None:
             starts = 1 if guess is not None or warm_start is not None else (problem.starts or 1)
         if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:

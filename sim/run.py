@@ -38,6 +38,7 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     :class:`NonFiniteState` at a step whose state is not finite (``out`` is then not written). A scenario with a ``[control]`` table is flown
     closed loop (:mod:`vscmg.sim.closed_loop`; ``keep`` does not apply: it logs once per FSW period).
     """
+    backend = check_simulate_args(scenario, backend, log_every, model, out, keep)
     if scenario.control is not None:
         from .closed_loop import simulate_closed_loop
 
@@ -86,6 +87,34 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     res.meta["scenario"] = scenario.source
     res.meta["samples_logged"] = seen
     return res
+
+
+def check_simulate_args(scenario, backend, log_every, model, out, keep) -> Backend:
+    """simulate's arguments checked before any work: a TypeError naming a wrong kind, an InputError a
+    bad value. Returns the backend as a Backend."""
+    import os
+
+    from vscmg.model.validate import InputError, integer, wrong_type
+
+    from vscmg.model.params import Spacecraft
+
+    if not isinstance(scenario, Scenario):
+        hint = ("give the Scenario it belongs to (load_scenario(path))" if isinstance(scenario, Spacecraft)
+                else None)
+        raise wrong_type("simulate", "scenario", "a Scenario", scenario, loader="load_scenario(path)", hint=hint)
+    try:
+        backend = Backend(backend)
+    except ValueError:
+        raise InputError("simulate", "backend", f"must be one of {', '.join(repr(b.value) for b in Backend)}, "
+                                                f"got {backend!r}") from None
+    integer("simulate", "log_every", log_every, 1)
+    if keep is not None:
+        integer("simulate", "keep", keep, 1)
+    if model is not None and not isinstance(model, Model):
+        raise wrong_type("simulate", "model", "a Model (vscmg.model.build.build_model) or None", model)
+    if out is not None and not isinstance(out, (str, os.PathLike)):
+        raise wrong_type("simulate", "out", "a file name (str or os.PathLike) or None", out)
+    return backend
 
 
 def _pick(blk: Block, which) -> Block:
