@@ -134,8 +134,11 @@ def accepts(cc: str, flag: str) -> bool:
     with tempfile.TemporaryDirectory(prefix="vscmg-probe-") as tmp:
         src = Path(tmp) / "probe.c"
         src.write_text("int vscmg_probe;\n")
-        res = subprocess.run([cc, flag, "-c", str(src), "-o", str(Path(tmp) / "probe.o")], capture_output=True)
-        return res.returncode == 0
+        try:
+            run_compiler([cc, flag, "-c", str(src), "-o", str(Path(tmp) / "probe.o")], Path(tmp))
+        except CompileError:
+            return False
+        return True
 
 
 def library_flags(opt: str = "-O2", native: bool = True, cc: str | None = None) -> list[str]:
@@ -194,28 +197,74 @@ def run_compiler(cmd: list[str], cwd: Path) -> str:
     """Run ``cmd`` (a compiler, or a program it built) in its own process group, which dies with this
     process (see :data:`_WATCH`); on any exception here (KeyboardInterrupt, SystemExit from a signal
     handler) the group is killed before the exception goes on. Returns its output (stdout and stderr);
-    :class:`CompileError` with the end of it when it fails. Every compile of vscmg goes through here."""
+    :class:`CompileError` with the end of it when it fails. Every compile of vscmg goes through here.
+
+    The command's $TMPDIR is a fresh folder of its own, removed when it ends however it ends: a killed
+    gcc cannot remove the assembly and object files it keeps there (``ccXXXXXX.s``), so they go with
+    the folder, after the whole process group is gone."""
     sh = shutil.which("sh")
     argv = [sh, "-c", _WATCH, "sh", *cmd] if sh else cmd
-    proc = subprocess.Popen(argv, cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, process_group=0)
+    scratch = tempfile.mkdtemp(prefix="vscmg-cc-")
     try:
-        out = proc.stdout.read()
-        proc.wait()
-    except BaseException:
+        proc = subprocess.Popen(argv, cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, process_group=0,
+                                env={**os.environ, "TMPDIR": scratch, "TMP": scratch, "TEMP": scratch})
         try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
-        raise
+            out = proc.stdout.read()
+            proc.wait()
+        except BaseException:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+            _wait_group_gone(proc.pid)
+            raise
+        finally:
+            proc.stdout.close()
+            proc.stdin.close()
     finally:
-        proc.stdout.close()
-        proc.stdin.close()
+        shutil.rmtree(scratch, ignore_errors=True)
     if proc.returncode != 0:
         tail = "\n".join(out.splitlines()[-30:])
         raise CompileError(f"{' '.join(cmd)} failed (exit {proc.returncode}):\n{tail}")
     return out
+
+
+GROUP_GONE_WAIT = 1.0
+"""[s] longest wait for a killed compiler's processes to be gone (they die in milliseconds of SIGKILL)."""
+
+
+def _wait_group_gone(pgid: int, timeout: float = GROUP_GONE_WAIT) -> None:
+    """Wait until no live process of group ``pgid`` remains (zombies do not count: they write nothing),
+    so that no compiler writes a file after its folders are removed."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not _group_alive(pgid):
+            return
+        time.sleep(0.005)
+
+
+def _group_alive(pgid: int) -> bool:
+    proc = Path("/proc")
+    if not proc.is_dir():  # not Linux: ask the kernel whether the group has any process at all
+        try:
+            os.killpg(pgid, 0)
+        except (ProcessLookupError, PermissionError):
+            return False
+        return True
+    for entry in proc.iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if len(fields) > 2 and int(fields[2]) == pgid and fields[0] not in ("Z", "X"):
+            return True
+    return False
 
 
 def compile_objects(src_dir: Path, name: str, flags: list[str], cc: str, extra: tuple[str, ...] = ()) -> list[Path]:
