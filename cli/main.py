@@ -2,7 +2,7 @@
 
 Each sub-command lives beside what it drives and registers itself here through a
 ``register(subparsers)`` function that adds its parser and sets ``func(args) -> int``.
-Bad input (:class:`vscmg.model.scenario.InputError`, or a bad option) becomes one line on stderr and exit
+Bad input (:class:`vscmg.model.validate.InputError`, or a bad option) becomes one line on stderr and exit
 status 2. SIGTERM stops a run as SIGINT does (temporary files are removed); a closed stdout (``| head``)
 ends it quietly.
 """
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
 
         ap = parser(argv)
         args = ap.parse_args(argv)  # (--help and --version exit here, having imported no model)
-        from vscmg.model.scenario import InputError
+        from vscmg.model.validate import InputError
     except ImportError as exc:  # e.g. a clone folder named vscmg shadowing the package
         print(f"vscmg: error: {exc}", file=sys.stderr)
         return 2

@@ -16,8 +16,8 @@ from .backend import Backend, resolve_backend
 from .build import (Build, CompileError, CompilerNotFound, Library, build_library, compile_functions, compile_model,
                     compiler_available, load_library, measure)
 from .cache import CacheError, cache_root
-from .functions import JACOBIAN, generated_functions, xdot_jacobian
-from .generate import C_DIR, generate
+from .functions import C_DIR, JACOBIAN, generated_functions, xdot_jacobian
+from .generate import generate
 
 __all__ = ["Backend", "Build", "C_DIR", "CacheError", "CompileError", "CompilerNotFound", "JACOBIAN", "Library",
            "build_library", "cache_root", "compile_functions", "compile_model", "compiler_available", "generate",

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from vscmg.model.build import build_model
 from vscmg.model.params import ParamMode
-from vscmg.model.scenario import InputError, load_scenario
+from vscmg.model.scenario import load_scenario
+from vscmg.model.validate import InputError
 
 from .functions import check_name, state_groups
 from .target import TARGETS, TargetUnavailable

@@ -26,7 +26,7 @@ from vscmg.control import LOG_NAMES, chain_numbers, fsw_chain, period_function
 from vscmg.model.build import Model, model_initial_state
 from vscmg.model.params import ParamMode, Scenario
 
-from .functions import Argument, Generated
+from .functions import C_DIR, Argument, Generated
 
 CONTROL_API_FILES = ("vscmg_api_control.h", "vscmg_api_control.c")
 CHAIN_OUTPUTS = ("z_next", "sigma_BR", "torqueRequestBody", "u", "gimbalRates", "wheelAccels", "delta", "W_s")
@@ -163,8 +163,6 @@ def add_control_files(files: dict, model: Model, scenario: Scenario, opts, work:
                       c_number) -> None:
     """The control's header section (before the header's closing #endif), the hand-written
     vscmg_api_control.[ch] and the manifest's ``control`` entry, added to ``files`` and ``manifest``."""
-    from .generate import C_DIR
-
     h = files[f"{opts.name}.h"]
     end = h.rstrip().rfind("\n#endif")
     files[f"{opts.name}.h"] = h[:end] + "\n" + control_constants(model, scenario, opts.name, work, c_number) + h[end:]

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as cs
 
@@ -30,6 +31,10 @@ JACOBIAN = "xdot_jac"
 """Quantity name of the generated Jacobians of xdot (outputs ``dxdot_dx``, ``dxdot_du``)."""
 INCREMENT = "rk4_increment"
 """Quantity name of the generated RK4 increment dx = x_next - x (what the C API integrates)."""
+
+C_DIR = Path(__file__).resolve().parent / "c"
+"""The hand-written C beside the generated: the API (``vscmg_api*.[ch]``), the example (``example/``),
+the measuring harness."""
 
 C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,39}\Z")
 

@@ -36,11 +36,9 @@ from vscmg.model.build import Model
 from vscmg.model.layout import STATE_UNITS
 from vscmg.model.params import ParamMode, Scenario, initial_command
 
-from .functions import (INCREMENT, JACOBIAN, STATE_MEANING, Argument, Generated, generated_functions, param_table,
-                        state_groups)
+from .functions import (C_DIR, INCREMENT, JACOBIAN, STATE_MEANING, Argument, Generated, generated_functions,
+                        param_table, state_groups)
 
-C_DIR = Path(__file__).resolve().parent / "c"
-"""The hand-written C: the API (``vscmg_api.[ch]``) and the example (``example/``)."""
 API_FILES = ("vscmg_api.h", "vscmg_api.c")
 EXAMPLE_FILES = ("vscmg_example_util.h",)
 """Hand-written C written beside the API for the programs built on an output (examples, harness, bench)."""

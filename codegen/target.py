@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .build import find_compiler, run_compiler, text_size
-from .generate import C_DIR
+from .functions import C_DIR
 
 HARNESS = "vscmg_harness.c"
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off")

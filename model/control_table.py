@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from . import validate
+from .validate import MAX_STEPS, InputError, Reader
 
 Vec3 = tuple[float, float, float]
 
@@ -84,7 +85,6 @@ def parse_control(source: str, table: Any, n_devices: int, dt: float) -> Control
 
     Every problem is an ``InputError``: one ``file: control.key: what`` line.
     """
-    from .scenario import MAX_STEPS, Reader  # the scenario loader calls this function (no cycle at load)
 
     r = Reader(source, "control", table)
     r.check_keys(dict.fromkeys(REQUIRED, ""), dict.fromkeys(OPTIONAL, ""))
@@ -157,7 +157,6 @@ def nominal_momentum(sc, ctrl: ControlConfig) -> float:
 
 def check_nominal_momentum(source: str, sc, ctrl: ControlConfig) -> None:
     """A zero signed mean of the initial wheel momenta leaves the steering's delta undefined."""
-    from .scenario import InputError
 
     h = nominal_momentum(sc, ctrl)
     if not abs(h) > 0:

@@ -2,7 +2,7 @@
 
 Every command that writes (trajectories, slews, sweep results, plots) refuses an output location that
 cannot be written before it starts (:func:`check_output_path`, :func:`check_writable`: one
-:class:`~vscmg.model.scenario.InputError` naming the path and the option), and never leaves a
+:class:`~vscmg.model.validate.InputError` naming the path and the option), and never leaves a
 half-written file (:func:`atomic_write`). JSON is strict: :func:`finite` turns NaN and infinities into null.
 """
 
@@ -14,7 +14,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from .scenario import InputError
+from .validate import InputError
 
 FORMATS = (".csv", ".npz")
 """The trajectory formats (``--out``)."""

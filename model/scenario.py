@@ -17,10 +17,9 @@ import numpy as np
 
 from . import validate
 from .params import Hub, Integrator, Mode, Scenario, Spacecraft, Vscmg
-from .validate import InputError
+from .validate import MAX_STEPS, InputError, Reader
 
 ORTHONORMAL_TOL = 1e-6  # gimbal frames are given to ~1e-16; 1e-6 catches real mistakes only
-MAX_STEPS = 10**10  # RK4 steps of one run: hours of computing at a few microseconds a step
 
 
 HUB_KEYS = {
@@ -43,48 +42,6 @@ VSCMG_OPTIONAL = {
 }
 INTEGRATOR_KEYS = {"method": "str", "dt": "scalar", "duration": "scalar"}
 NONNEGATIVE = ("IW1", "IW2", "IW3", "IG1", "IG2", "IG3", "l", "L", "U_s", "U_d")
-
-
-class Reader:
-    """Typed access to one TOML table with file/key context for errors."""
-
-    def __init__(self, source: str, prefix: str, table: Any):
-        self.source, self.prefix = source, prefix
-        if not isinstance(table, dict):
-            raise InputError(source, prefix, "must be a table")
-        self.table = table
-
-    def err(self, key: str, problem: str) -> InputError:
-        return InputError(self.source, self.full_key(key), problem)
-
-    def check_keys(self, required: dict[str, str], optional: dict[str, str]) -> None:
-        for k in self.table:
-            if k not in required and k not in optional:
-                raise self.err(k, "unknown key")
-        for k in required:
-            if k not in self.table:
-                raise self.err(k, "missing")
-
-    def get(self, key: str, kind: str):
-        value = self.table[key]
-        if kind == "str":
-            if not isinstance(value, str):
-                raise self.err(key, f"expected a string, got {value!r}")
-            return value
-        if kind == "scalar":
-            return self._number(key, value)
-        shape = (3,) if kind == "vec3" else (3, 3)
-        arr = self._array(key, value, shape)
-        return tuple(arr.tolist()) if kind == "vec3" else tuple(tuple(r) for r in arr.tolist())
-
-    def _number(self, key: str, value) -> float:
-        return validate.number(self.source, self.full_key(key), value)
-
-    def _array(self, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
-        return validate.vector(self.source, self.full_key(key), value, shape)
-
-    def full_key(self, key: str) -> str:
-        return f"{self.prefix}.{key}" if key else self.prefix
 
 
 def _check_spd(r: Reader, key: str, m: np.ndarray) -> None:

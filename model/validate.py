@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any
 
 import numpy as np
 
 _REALS = (int, float, np.integer, np.floating)
 _BOOLS = (bool, np.bool_)
+MAX_STEPS = 10**10  # RK4 steps of one run: hours of computing at a few microseconds a step
 
 
 def one_line(text) -> str:
@@ -132,3 +134,45 @@ def vector(source: str, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InputError(source, key, f"expected {what} of finite numbers, got {show(value)}")
     return arr
+
+
+class Reader:
+    """Typed access to one TOML table with file/key context for errors."""
+
+    def __init__(self, source: str, prefix: str, table: Any):
+        self.source, self.prefix = source, prefix
+        if not isinstance(table, dict):
+            raise InputError(source, prefix, "must be a table")
+        self.table = table
+
+    def err(self, key: str, problem: str) -> InputError:
+        return InputError(self.source, self.full_key(key), problem)
+
+    def check_keys(self, required: dict[str, str], optional: dict[str, str]) -> None:
+        for k in self.table:
+            if k not in required and k not in optional:
+                raise self.err(k, "unknown key")
+        for k in required:
+            if k not in self.table:
+                raise self.err(k, "missing")
+
+    def get(self, key: str, kind: str):
+        value = self.table[key]
+        if kind == "str":
+            if not isinstance(value, str):
+                raise self.err(key, f"expected a string, got {value!r}")
+            return value
+        if kind == "scalar":
+            return self._number(key, value)
+        shape = (3,) if kind == "vec3" else (3, 3)
+        arr = self._array(key, value, shape)
+        return tuple(arr.tolist()) if kind == "vec3" else tuple(tuple(r) for r in arr.tolist())
+
+    def _number(self, key: str, value) -> float:
+        return number(self.source, self.full_key(key), value)
+
+    def _array(self, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
+        return vector(self.source, self.full_key(key), value, shape)
+
+    def full_key(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if key else self.prefix

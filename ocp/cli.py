@@ -70,7 +70,7 @@ def register(sub) -> None:
 
 
 def _check_args(args) -> None:
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
     from vscmg.model.files import check_output_path
 
     if args.out:
@@ -98,7 +98,7 @@ def _check_args(args) -> None:
 def _check_opt(args) -> None:
     """Every --opt flag must be one the C compiler takes (probed once each on an empty file)."""
     from vscmg.codegen.build import accepts, find_compiler, makes_library
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
 
     if args.backend == "casadi":
         return
@@ -124,7 +124,7 @@ RK4_STABLE = 2.5  # |lambda| dt below RK4's stability limit (2.78 on the real ax
 def _check_servo_step(args, problem) -> None:
     """The servo's fastest pole on the replay's step must lie inside RK4's stability region: a bandwidth
     of 1e300 rad/s would fly the slew to NaN. (The fully coupled replay's step is only shorter.)"""
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
 
     shortest = problem.duration_min if problem.free_duration and problem.duration_min else problem.duration
     dt = shortest / problem.intervals / args.substeps

@@ -47,7 +47,8 @@ from vscmg.model.layout import Layout
 from vscmg.model.params import CONDITIONING_FIELDS, Mode, Spacecraft, pack
 from vscmg.model.pview import ParamView
 from vscmg.model import validate as validate_
-from vscmg.model.scenario import InputError, Reader, parse_spacecraft, read_toml
+from vscmg.model.scenario import parse_spacecraft, read_toml
+from vscmg.model.validate import InputError, Reader
 
 Vec3 = tuple[float, float, float]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 
 from vscmg.model.params import Shape
-from vscmg.model.scenario import MAX_STEPS, InputError
+from vscmg.model.validate import MAX_STEPS, InputError
 
 ENERGY_COMPONENTS = 8  # totOrbEnergy, totRotEnergy, two 3-vector momenta
 MEMORY_SHARE = 0.5  # of the memory available now

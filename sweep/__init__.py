@@ -15,7 +15,7 @@ Modules: ``spec`` (the sweep file, cases, hashes), ``cases`` (one case, per-proc
 """
 
 _EXPORTS = {"load_sweep": "spec", "Sweep": "spec", "Case": "spec", "run_sweep": "engine",
-            "SweepOutcome": "engine", "local_cluster": "engine", "run_alone": "cases", "summary_text": "summary",
+            "SweepOutcome": "engine", "local_cluster": "engine", "run_alone": "engine", "summary_text": "summary",
             "plot_sweep": "summary"}
 
 __all__ = sorted(_EXPORTS)

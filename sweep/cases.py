@@ -17,10 +17,11 @@ import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from vscmg.codegen import Backend, resolve_backend
+from vscmg.codegen import Backend
 from vscmg.model.build import Model, model_initial_state
 from vscmg.model.params import Scenario, Shape, initial_command, pack
-from vscmg.model.scenario import InputError, scenario_from_dict
+from vscmg.model.scenario import scenario_from_dict
+from vscmg.model.validate import InputError
 from vscmg.sim.budget import check_logged
 from vscmg.sim.simulator import SimResult, Simulator
 
@@ -168,15 +169,3 @@ def run_task(task: Task, store: ModelStore | None = None) -> dict:
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
 
-
-def run_alone(sweep, case, backend: Backend | str = Backend.AUTO, store: ModelStore | None = None) -> dict:
-    """Run one case of ``sweep`` in this process, without Dask (what a sweep's row must equal)."""
-    from .engine import make_task, prepare_models
-
-    if store is None:
-        store = ModelStore()
-        specs, st = prepare_models(sweep, [case], backend)
-        store.add_specs(specs)
-        backend = st["backend"]
-    task = make_task(sweep, case, resolve_backend(backend, who=None))
-    return run_task(task, store)

@@ -34,7 +34,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
     from vscmg.model.files import check_output_path
 
     from .engine import run_sweep, worker_count
@@ -101,7 +101,7 @@ PORT_RE = re.compile(r":(\d+)\Z")
 def check_scheduler_address(address: str, source: str) -> None:
     """Refuse an empty address (it would mean a LocalCluster, silently) and a TCP port outside 1-65535
     (no connection can be tried there: it is not "no answer"), before any work."""
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
 
     if not address.strip():
         raise InputError(source, "--scheduler", "is empty: give a running scheduler's address (e.g. "
@@ -137,7 +137,7 @@ def connect_scheduler(address: str, timeout: float, source: str):
     """A Client of the scheduler at ``address``, or an :class:`InputError` saying in one line why not."""
     from distributed import Client
 
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
 
     def refuse(why: str) -> InputError:
         return InputError(source, "--scheduler", f"{address}: {why}")

@@ -27,10 +27,11 @@ from typing import Callable
 
 from vscmg.codegen import Backend, resolve_backend
 from vscmg.codegen.cache import install
-from vscmg.model.scenario import InputError, scenario_from_dict
+from vscmg.model.scenario import scenario_from_dict
+from vscmg.model.validate import InputError
 
 from . import modelcache
-from .cases import META_COLUMNS, Task, process_store, run_task
+from .cases import META_COLUMNS, ModelStore, Task, process_store, run_task
 from .results import Journal, check_results_path, journal_path, read_journal, read_results, write_results
 from .spec import Case, Sweep, shape_of
 
@@ -46,6 +47,17 @@ def make_task(sweep: Sweep, case: Case, backend: Backend | str = Backend.AUTO) -
     return Task(index=case.index, case_hash=case.hash, draw=case.draw, values=dict(case.values), kind=sweep.kind,
                 data=data, reference=ref, collect=sweep.collect_spec(), source=f"{sweep.source} case {case.index}",
                 backend=resolve_backend(backend, who=None))
+
+
+def run_alone(sweep, case, backend: Backend | str = Backend.AUTO, store: ModelStore | None = None) -> dict:
+    """Run one case of ``sweep`` in this process, without Dask (what a sweep's row must equal)."""
+    if store is None:
+        store = ModelStore()
+        specs, st = prepare_models(sweep, [case], backend)
+        store.add_specs(specs)
+        backend = st["backend"]
+    task = make_task(sweep, case, resolve_backend(backend, who=None))
+    return run_task(task, store)
 
 
 def _representatives(sweep: Sweep, cases: list[Case]) -> dict[str, object]:

@@ -13,7 +13,7 @@ import json
 import os
 from pathlib import Path
 
-from vscmg.model.scenario import InputError
+from vscmg.model.validate import InputError
 from vscmg.model.files import atomic_write, check_writable
 
 FORMATS = (".parquet", ".csv")

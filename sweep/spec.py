@@ -51,8 +51,9 @@ import numpy as np
 from vscmg.model import validate
 from vscmg.model.library import pyramid_geometry
 from vscmg.model.params import Mode, Shape
-from vscmg.model.scenario import (HUB_KEYS, INTEGRATOR_KEYS, VSCMG_OPTIONAL, VSCMG_REQUIRED, InputError,
-                                  read_toml, scenario_from_dict, wrong_kind)
+from vscmg.model.scenario import (HUB_KEYS, INTEGRATOR_KEYS, VSCMG_OPTIONAL, VSCMG_REQUIRED, read_toml,
+                                  scenario_from_dict, wrong_kind)
+from vscmg.model.validate import InputError
 
 SCENARIO_FIGURES = ("final_state", "drift", "jitter")
 SLEW_FIGURES = ("slew",)

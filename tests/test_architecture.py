@@ -8,6 +8,9 @@ on some paths) is read with ``ast``; nothing is imported. A module's layer is it
 the sub-commands (``<package>/cli.py``), which live beside what they drive and are registered by
 ``vscmg.cli.main``: they are the command line's, and nothing but the command line may import them.
 The packages are those pyproject.toml installs, so a new package without a layer fails here.
+Inside a package the modules import each other without a cycle (a lazy import inside a function
+that closes a loop counts too: it hides the cycle rather than breaking it); a package's own
+``__init__`` is its front door and is left out of the graph.
 """
 
 from __future__ import annotations
@@ -109,6 +112,73 @@ def violations(pkgs: dict[str, Path]) -> list[str]:
     return bad
 
 
+def _module_names(package: str, folder: Path) -> dict[str, Path]:
+    out = {}
+    for path in sorted(folder.rglob("*.py")):
+        rel = [p for p in path.relative_to(folder).with_suffix("").parts if p != "__init__"]
+        out[".".join(["vscmg", package, *rel])] = path
+    return out
+
+
+def module_graph(package: str, folder: Path) -> dict[str, set[str]]:
+    """Module -> the modules of the same package it imports (anywhere in its text), ``__init__`` left out."""
+    names = _module_names(package, folder)
+    graph = {}
+    for name, path in names.items():
+        if path.name == "__init__.py":
+            continue
+        base = name.split(".")[:-1]
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom):
+                parts = base[: len(base) - node.level + 1] if node.level else []
+                target = ".".join(parts + ([node.module] if node.module else []))
+                for alias in node.names:
+                    deps.add(f"{target}.{alias.name}" if f"{target}.{alias.name}" in names else target)
+            elif isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names)
+        graph[name] = {d for d in deps if d in names and d != name and names[d].name != "__init__.py"}
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan's algorithm, iterative)."""
+    index, low, on_stack, stack, found = {}, {}, set(), [], []
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph[child]))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.append(member)
+                    if member == node:
+                        break
+                if len(component) > 1:
+                    found.append(sorted(component))
+    return found
+
+
 def test_every_package_has_a_layer():
     missing = sorted(set(packages()) - set(LAYERS) - {ORACLE})
     assert not missing, f"packages without a layer in docs/architecture.md and {Path(__file__).name}: {missing}"
@@ -137,3 +207,22 @@ def test_the_check_finds_a_wrong_import(tmp_path, package, source, expected):
     pkgs[package] = folder
     found = [v for v in violations(pkgs) if "wrong.py" in v]
     assert len(found) == 1 and expected in found[0], found
+
+
+def test_no_import_cycle_inside_a_package():
+    found = {package: cycles(module_graph(package, folder)) for package, folder in packages().items()
+             if package != "vscmg"}
+    bad = [f"{package}: {' <-> '.join(c)}" for package, cs in found.items() for c in cs]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_check_finds_a_lazy_import_cycle(tmp_path):
+    """Three modules in a ring, the last edge a lazy import inside a function: one cycle of three."""
+    folder = tmp_path / "sim"
+    folder.mkdir()
+    (folder / "__init__.py").write_text("from .a import f\n")
+    (folder / "a.py").write_text("from . import b\n")
+    (folder / "b.py").write_text("from vscmg.sim.c import g\n")
+    (folder / "c.py").write_text("def g():\n    from .a import f\n")
+    (folder / "d.py").write_text("from . import a\n")  # on the way in, not on the ring
+    assert cycles(module_graph("sim", folder)) == [["vscmg.sim.a", "vscmg.sim.b", "vscmg.sim.c"]]

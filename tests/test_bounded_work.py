@@ -40,7 +40,8 @@ def test_a_trajectory_file_larger_than_the_disk_is_refused_before_the_run(tmp_pa
 
 
 def test_the_file_estimate_follows_the_disk(monkeypatch, tmp_path):
-    from vscmg.model.scenario import InputError, load_scenario
+    from vscmg.model.scenario import load_scenario
+    from vscmg.model.validate import InputError
 
     f = tmp_path / "mid.toml"
     f.write_text(edit(SCENARIO.read_text(), "integrator", "duration", "10.0"))  # 1e4 steps
@@ -119,7 +120,7 @@ def test_a_sweep_whose_base_run_cannot_be_held_is_refused(tmp_path):
 
 
 def test_a_sweep_case_that_cannot_be_held_fails_alone_before_running(tmp_path):
-    from vscmg.sweep.cases import run_alone
+    from vscmg.sweep.engine import run_alone
     from vscmg.sweep.spec import load_sweep
 
     sw = tmp_path / "s.toml"

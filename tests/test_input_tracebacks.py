@@ -14,7 +14,7 @@ from sweep_common import jitter_sweep
 from toml_edit import edit
 
 from vscmg.codegen import compiler_available
-from vscmg.model.scenario import InputError
+from vscmg.model.validate import InputError
 
 
 @pytest.mark.parametrize("value", ["1e300", "1e12"])

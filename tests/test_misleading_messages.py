@@ -63,7 +63,7 @@ def test_an_option_value_with_a_newline_stays_on_one_line():
 
 
 def test_the_input_error_text_is_escaped_but_its_fields_are_not():
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
 
     e = InputError("a\nb", "k\tx", "bad\nvalue")
     assert str(e) == "a\\nb: k\\tx: bad\\nvalue"

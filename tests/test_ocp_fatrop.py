@@ -72,7 +72,7 @@ def test_fatrop_and_ipopt_reach_the_same_optimum_from_the_documented_guess(probl
 
 
 def test_fatrop_refuses_what_it_does_not_support(problem):
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
 
     with pytest.raises(InputError, match="slew.solver"):
         problem.with_constraint(manipulability_bound(0.1)).replace(solver="fatrop")

@@ -231,7 +231,7 @@ def test_a_sweep_case_equals_the_scenario_run_alone(tmp_path):
     """One case of a sweep (through the sweep's own case runner, as a Dask worker runs it) ends where
     ``simulate`` of the same scenario does, bit for bit on the same backend."""
     from vscmg.sweep import load_sweep
-    from vscmg.sweep.cases import run_alone
+    from vscmg.sweep.engine import run_alone
 
     spec = tmp_path / "one.toml"
     spec.write_text(f"""

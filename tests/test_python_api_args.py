@@ -16,7 +16,8 @@ from ocp_common import PROBLEM
 
 from vscmg.model.build import build_model
 from vscmg.model.params import ParamMode
-from vscmg.model.scenario import InputError, load_scenario, scenario_from_dict
+from vscmg.model.scenario import load_scenario, scenario_from_dict
+from vscmg.model.validate import InputError
 from vscmg.sim import simulate
 
 SCENARIO = scenario_path("balanced_wheels")

@@ -13,7 +13,8 @@ from cli_support import assert_refused, run_main
 from conftest import scenario_path
 from sweep_common import jitter_sweep
 
-from vscmg.model.scenario import MAX_DEPTH, MAX_FILE_BYTES, InputError, load_scenario
+from vscmg.model.scenario import MAX_DEPTH, MAX_FILE_BYTES, load_scenario
+from vscmg.model.validate import InputError
 
 SCENARIO = scenario_path("balanced_wheels").read_text()
 SWEEP = jitter_sweep("seed = 1\nN = 1", '"vscmg[0].Omega" = { uniform = [150.0, 400.0] }')

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from vscmg.model.library import pyramid
-from vscmg.model.scenario import InputError, scenario_from_dict
+from vscmg.model.scenario import scenario_from_dict
+from vscmg.model.validate import InputError
 from vscmg.sweep.spec import load_sweep
 
 from conftest import ROOT, scenario_path
@@ -123,7 +124,7 @@ def test_shipped_examples_parse():
 
 
 def test_an_optional_slew_key_not_in_the_base_is_still_refused_when_unknown(tmp_path):
-    from vscmg.model.scenario import InputError
+    from vscmg.model.validate import InputError
 
     with pytest.raises(InputError, match="has no key 'startz'"):
         load_sweep(write(tmp_path, f'problem = "{PROBLEM.as_posix()}"\n[sweep.grid]\n"slew.startz" = [4]\n'))
