@@ -18,7 +18,8 @@ distributed = pytest.importorskip("distributed", reason="sweeps need dask[distri
 
 from vscmg.model.scenario import scenario_from_dict  # noqa: E402
 from vscmg.sim import Backend, simulate  # noqa: E402
-from vscmg.sweep.cases import META_COLUMNS, ModelStore, run_alone  # noqa: E402
+from vscmg.sweep.cases import META_COLUMNS, ModelStore  # noqa: E402
+from vscmg.sweep.engine import run_alone  # noqa: E402
 from vscmg.sweep.engine import local_cluster, prepare_models, run_sweep  # noqa: E402
 from vscmg.sweep.results import journal_path, read_results  # noqa: E402
 from vscmg.sweep.spec import load_sweep  # noqa: E402
