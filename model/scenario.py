@@ -41,7 +41,8 @@ VSCMG_OPTIONAL = {
     "gammaDot_max": "scalar",
 }
 INTEGRATOR_KEYS = {"method": "str", "dt": "scalar", "duration": "scalar"}
-NONNEGATIVE = ("IW1", "IW2", "IW3", "IG1", "IG2", "IG3", "l", "L", "U_s", "U_d")
+POSITIVE = ("massW", "massG", "IW1", "IW2", "IW3", "IG1", "IG2", "IG3")  # [[vscmg]] keys that must be > 0
+NONNEGATIVE = ("l", "L", "U_s", "U_d")  # [[vscmg]] keys that must be >= 0
 
 
 def _check_spd(r: Reader, key: str, m: np.ndarray) -> None:
@@ -57,9 +58,7 @@ def _check_spd(r: Reader, key: str, m: np.ndarray) -> None:
 def parse_hub(source: str, table: Any) -> Hub:
     r = Reader(source, "hub", table)
     r.check_keys(HUB_KEYS, {})
-    vals = {k: r.get(k, kind) for k, kind in HUB_KEYS.items()}
-    if vals["mHub"] <= 0:
-        raise r.err("mHub", f"mass must be positive, got {vals['mHub']}")
+    vals = {k: r.get(k, kind, positive=k == "mHub") for k, kind in HUB_KEYS.items()}
     _check_spd(r, "IHubPntBc_B", np.array(vals["IHubPntBc_B"]))
     return Hub(**vals)
 
@@ -67,22 +66,14 @@ def parse_hub(source: str, table: Any) -> Hub:
 def parse_vscmg(source: str, index: int, table: Any) -> Vscmg:
     r = Reader(source, f"vscmg[{index}]", table)
     r.check_keys(VSCMG_REQUIRED, VSCMG_OPTIONAL)
-    vals = {k: r.get(k, kind) for k, kind in {**VSCMG_REQUIRED, **VSCMG_OPTIONAL}.items() if k in table}
+    vals = {k: r.get(k, kind, positive=k in POSITIVE, nonnegative=k in NONNEGATIVE)
+            for k, kind in {**VSCMG_REQUIRED, **VSCMG_OPTIONAL}.items() if k in table}
     name = vals.pop("model")
     try:
         mode = Mode(name)
     except ValueError:
         known = ", ".join(m.value for m in Mode)
         raise r.err("model", f"unknown model {name!r} (expected one of {known})") from None
-    for k in ("massW", "massG"):
-        if vals[k] <= 0:
-            raise r.err(k, f"mass must be positive, got {vals[k]}")
-    for k in NONNEGATIVE:
-        if vals[k] < 0:
-            raise r.err(k, f"must not be negative, got {vals[k]}")
-    for k in ("IW1", "IW2", "IW3", "IG1", "IG2", "IG3"):
-        if vals[k] <= 0:
-            raise r.err(k, f"inertia must be positive, got {vals[k]}")
     _check_frame(r, vals)
     _check_device_inertias(r, mode, vals)
     for ratio, rate_max in (("wheelLinearFrictionRatio", "Omega_max"), ("gimbalLinearFrictionRatio", "gammaDot_max")):
@@ -124,11 +115,7 @@ def parse_integrator(source: str, table: Any) -> Integrator:
     method = r.get("method", "str")
     if method != "rk4":
         raise r.err("method", f"unknown method {method!r} (expected 'rk4')")
-    dt, duration = r.get("dt", "scalar"), r.get("duration", "scalar")
-    if dt <= 0:
-        raise r.err("dt", f"must be positive, got {dt}")
-    if duration < 0:
-        raise r.err("duration", f"must not be negative, got {duration}")
+    dt, duration = r.get("dt", "scalar", positive=True), r.get("duration", "scalar", nonnegative=True)
     steps = duration / dt
     if steps > MAX_STEPS:
         raise r.err("dt", f"{duration:g} s in steps of {dt:g} s is {steps:.3g} RK4 steps, more than the "
@@ -141,10 +128,7 @@ def parse_integrator(source: str, table: Any) -> Integrator:
 def parse_gravity(source: str, table: Any) -> float:
     r = Reader(source, "gravity", table)
     r.check_keys({"mu": "scalar"}, {})
-    mu = r.get("mu", "scalar")
-    if mu <= 0:
-        raise r.err("mu", f"must be positive, got {mu}")
-    return mu
+    return r.get("mu", "scalar", positive=True)
 
 
 MAX_FILE_BYTES = 16 * 2**20
@@ -191,7 +175,11 @@ def read_toml(path: str | Path) -> tuple[str, dict]:
                                           " not an input file")
         with os.fdopen(fd, "rb", closefd=True) as fh:
             fd = -1
-            raw = fh.read(MAX_FILE_BYTES + 1)
+            # the size it has (a buffer of the limit would be 16 MB for every small file), then the
+            # rest up to the limit if it grew meanwhile
+            raw = fh.read(st.st_size + 1)
+            if len(raw) > st.st_size:
+                raw += fh.read(MAX_FILE_BYTES + 1 - len(raw))
     except OSError as exc:
         raise InputError(source, "-", f"cannot be read ({exc.strerror or exc})") from None
     finally:
