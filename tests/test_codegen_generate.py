@@ -7,6 +7,7 @@ import json
 import re
 import shutil
 import subprocess
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import casadi as cs
@@ -217,7 +218,16 @@ BUILDS = {
 ALLOCATION = {"malloc", "calloc", "realloc", "free", "aligned_alloc", "posix_memalign", "alloca"}
 
 
-COMPILERS = {"cc": find_compiler, "clang": lambda: shutil.which("clang")}  # the issue: gcc, and clang where installed
+def _clang() -> list[str] | None:
+    """clang: the installed one, else the clang inside ziglang (the embedded extra, which CI installs)."""
+    if shutil.which("clang"):
+        return [shutil.which("clang")]
+    import importlib.util
+
+    return [sys.executable, "-m", "ziglang", "cc"] if importlib.util.find_spec("ziglang") else None
+
+
+COMPILERS = {"cc": lambda: [find_compiler()], "clang": _clang}  # the issue: gcc and clang
 
 
 @pytest.fixture(scope="module", params=list(COMPILERS))
@@ -226,16 +236,15 @@ def strict_objects(request, tmp_path_factory):
     default compiler (gcc here) and by clang: name -> (generated .o, API .o). Compilation errors (any
     warning) fail here."""
     cc = COMPILERS[request.param]()
-    if cc is None:
-        pytest.skip(f"{request.param} is not installed")
+    assert cc is not None, f"{request.param} is not installed (pip install -e '.[embedded]' brings clang)"
     jobs = {}
     for name, (mode, float_, extra) in BUILDS.items():
         out = tmp_path_factory.mktemp(name)
         generate(build_model(mixed_spacecraft(), mode), out, name, float_)
         real = "float" if float_ else "double"
         jobs[name] = (
-            [cc, *STRICT_GENERATED, *extra, "-O1", "-c", f"{name}.c", "-o", f"{name}.o"],
-            [cc, *STRICT, "-Wconversion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes", *extra,
+            [*cc, *STRICT_GENERATED, *extra, "-O1", "-c", f"{name}.c", "-o", f"{name}.o"],
+            [*cc, *STRICT, "-Wconversion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes", *extra,
              f"-DVSCMG_API_REAL={real}", "-O1", "-c", "vscmg_api.c", "-o", "vscmg_api.o"],
             out)
     with ThreadPoolExecutor(max_workers=2) as pool:
