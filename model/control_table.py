@@ -75,6 +75,11 @@ class ControlConfig:
     def integral_on(self) -> bool:
         return self.Ki > 0
 
+    @property
+    def fsw_period(self) -> float:
+        """fsw_dt on Basilisk's clock, which counts whole nanoseconds: the dt mrpFeedback sees."""
+        return round(self.fsw_dt * 1e9) * 1e-9
+
 
 REQUIRED = ("sigma_RN", "K", "P", "Ki", "mu", "W0_s", "W_g", "K_gammaDot", "fsw_dt")
 OPTIONAL = ("integralLimit", "controlLawType", "schedule", "sampling", "h_bar")
@@ -91,24 +96,15 @@ def parse_control(source: str, table: Any, n_devices: int, dt: float) -> Control
     t = r.table
     vals: dict[str, Any] = {"sigma_RN": r.get("sigma_RN", "vec3")}
     for k in ("K", "P", "K_gammaDot", "fsw_dt"):
-        vals[k] = r.get(k, "scalar")
-        if vals[k] <= 0:
-            raise r.err(k, f"must be positive, got {vals[k]}")
+        vals[k] = r.get(k, "scalar", positive=True)
     vals["Ki"] = r.get("Ki", "scalar")
-    vals["mu"] = r.get("mu", "scalar")
-    if vals["mu"] < 0:
-        raise r.err("mu", f"must not be negative, got {vals['mu']}")
+    vals["mu"] = r.get("mu", "scalar", nonnegative=True)
     for k in ("W0_s", "W_g"):
         vals[k] = _weights(r, k, t[k], n_devices)
     if "integralLimit" in t:
-        vals["integralLimit"] = r.get("integralLimit", "scalar")
-        if vals["integralLimit"] < 0:
-            raise r.err("integralLimit", f"must not be negative, got {vals['integralLimit']}")
+        vals["integralLimit"] = r.get("integralLimit", "scalar", nonnegative=True)
     if "controlLawType" in t:
-        v = t["controlLawType"]
-        if isinstance(v, bool) or not isinstance(v, int) or v not in (0, 1):
-            raise r.err("controlLawType", f"must be 0 or 1, got {v!r}")
-        vals["controlLawType"] = v
+        vals["controlLawType"] = validate.integer(r.source, r.full_key("controlLawType"), t["controlLawType"], 0, 1)
     for key, enum_cls in (("schedule", Schedule), ("sampling", Sampling), ("h_bar", NominalMomentum)):
         if key in t:
             v = r.get(key, "str")
@@ -134,15 +130,9 @@ def _weights(r, key: str, value, n: int) -> tuple[float, ...]:
     if isinstance(value, list):
         if len(value) != n:
             raise r.err(key, f"expected {n} weights (one per [[vscmg]]) or one number, got {len(value)}")
-        out = []
-        for j, v in enumerate(value):
-            out.append(validate.number(r.source, r.full_key(f"{key}[{j}]"), v))
-    else:
-        out = [r.get(key, "scalar")] * n
-    for j, v in enumerate(out):
-        if v <= 0:
-            raise r.err(key if not isinstance(value, list) else f"{key}[{j}]", f"must be positive, got {v}")
-    return tuple(out)
+        return tuple(validate.number(r.source, r.full_key(f"{key}[{j}]"), v, positive=True)
+                     for j, v in enumerate(value))
+    return (r.get(key, "scalar", positive=True),) * n
 
 
 def nominal_momentum(sc, ctrl: ControlConfig) -> float:

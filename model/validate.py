@@ -84,7 +84,7 @@ def number(source: str, key: str, value, positive: bool = False, nonnegative: bo
     if positive and not x > 0:
         raise InputError(source, key, f"must be positive, got {x:g}")
     if nonnegative and x < 0:
-        raise InputError(source, key, f"must be >= 0, got {x:g}")
+        raise InputError(source, key, f"must not be negative, got {x:g}")
     return x
 
 
@@ -95,6 +95,8 @@ def integer(source: str, key: str, value, minimum: int | None = None, maximum: i
         what = "a positive integer"
     elif minimum == 0 and maximum is None:
         what = "a non-negative integer"
+    elif minimum is not None and maximum is not None and maximum == minimum + 1:
+        what = f"{minimum} or {maximum}"
     elif minimum is not None and maximum is not None:
         what = f"a whole number between {minimum} and {maximum}"
     elif minimum is not None:
@@ -156,20 +158,19 @@ class Reader:
             if k not in self.table:
                 raise self.err(k, "missing")
 
-    def get(self, key: str, kind: str):
+    def get(self, key: str, kind: str, positive: bool = False, nonnegative: bool = False):
+        """``key`` as ``kind`` ("str", "scalar", "vec3", "mat3"); a scalar can be required
+        ``positive`` (> 0) or ``nonnegative`` (>= 0), as in :func:`number`."""
         value = self.table[key]
         if kind == "str":
             if not isinstance(value, str):
                 raise self.err(key, f"expected a string, got {value!r}")
             return value
         if kind == "scalar":
-            return self._number(key, value)
+            return number(self.source, self.full_key(key), value, positive=positive, nonnegative=nonnegative)
         shape = (3,) if kind == "vec3" else (3, 3)
         arr = self._array(key, value, shape)
         return tuple(arr.tolist()) if kind == "vec3" else tuple(tuple(r) for r in arr.tolist())
-
-    def _number(self, key: str, value) -> float:
-        return number(self.source, self.full_key(key), value)
 
     def _array(self, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
         return vector(self.source, self.full_key(key), value, shape)
