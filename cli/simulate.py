@@ -3,13 +3,8 @@
 from __future__ import annotations
 
 import sys
-import threading
-from contextlib import contextmanager
 
 from vscmg.cli.args import print_json, whole_number
-
-BACKEND_NAMES = {"compiled": "compiled C", "casadi": "the CasADi VM"}
-COMPILE_NOTICE_AFTER = 0.5  # [s] a cache hit loads in milliseconds: only a real compile lasts this long
 
 
 def register(sub) -> None:
@@ -32,26 +27,10 @@ PLOT_POINTS = 20000
 """Samples kept for --plot (evenly spaced over the run, the first and last always): memory stays bounded."""
 
 
-@contextmanager
-def compile_notice(enabled: bool):
-    """Say so on stderr when preparing the model takes longer than a cache hit does (a cold compile)."""
-    if not enabled:
-        yield
-        return
-    timer = threading.Timer(COMPILE_NOTICE_AFTER, lambda: print(
-        "vscmg simulate: compiling the model to C (a few seconds, once: later runs load it from the cache)",
-        file=sys.stderr, flush=True))
-    timer.daemon = True
-    timer.start()
-    try:
-        yield
-    finally:
-        timer.cancel()
-
-
 def run(args) -> int:
+    from vscmg.model.layout import DEVICE_GROUPS, HUB_GROUPS
     from vscmg.model.scenario import load_scenario
-    from vscmg.sim import Backend, NonFiniteState, prepare_model, simulate
+    from vscmg.sim import NonFiniteState, simulate
     from vscmg.sim.budget import check_closed_loop, check_trajectory_file
     from vscmg.sim.conserved import not_conserved
     from vscmg.model.files import check_output_path
@@ -67,13 +46,9 @@ def run(args) -> int:
         check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
     if scenario.control is not None:
         check_closed_loop(scenario)
-    model, backend = None, Backend(args.backend)
-    if scenario.control is None:  # (a closed loop compiles its own library, with the FSW laws)
-        with compile_notice(sys.stderr.isatty() and not args.no_progress and args.backend != "casadi"):
-            model, backend = prepare_model(scenario, backend)
     try:
-        res = simulate(scenario, backend, log_every=log_every, progress=False if args.no_progress else None,
-                       model=model, out=args.out, keep=PLOT_POINTS if args.plot else 2)
+        res = simulate(scenario, args.backend, log_every=log_every, progress=False if args.no_progress else None,
+                       out=args.out, keep=PLOT_POINTS if args.plot else 2, notice=_notice(args))
     except NonFiniteState as exc:
         print(f"vscmg simulate: error: {one_line(scenario.source)}: {one_line(exc)}; nothing written", file=sys.stderr)
         return 1
@@ -93,10 +68,9 @@ def run(args) -> int:
         summary["conserved"] = {k: why is None for k, why in changes.items()}
         print_json(summary)
         return 0
-    where = BACKEND_NAMES.get(res.backend, res.backend)
-    print(f"{scenario.source}: {res.steps} steps of {res.dt:g} s on {where} in {res.wall_s:.3f} s "
+    print(f"{scenario.source}: {res.steps} steps of {res.dt:g} s on {res.backend.label} in {res.wall_s:.3f} s "
           f"({1e6 * res.wall_s / max(res.steps, 1):.2f} us/step)")
-    for k in ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega"):
+    for k in HUB_GROUPS + DEVICE_GROUPS:
         print(f"  {k:<11} = " + ", ".join(f"{v:.15g}" for v in summary[k]))
     for k, e in res.energy.items():
         why = changes.get(k)
@@ -117,3 +91,10 @@ def run(args) -> int:
     if args.plot:
         print(f"  plot: {args.plot}")
     return 0
+
+
+def _notice(args):
+    """Where a cold compile is announced: stderr, when a person watches it (the progress bar's rule)."""
+    if args.no_progress or not sys.stderr.isatty():
+        return None
+    return lambda message: print(f"vscmg simulate: {message}", file=sys.stderr, flush=True)

@@ -19,6 +19,11 @@ class Backend(enum.StrEnum):
     COMPILED = "compiled"  # generated C, compiled and loaded with casadi.external
     CASADI = "casadi"  # the CasADi virtual machine on the symbolic Functions
 
+    @property
+    def label(self) -> str:
+        """How messages name it ("compiled C", "the CasADi VM")."""
+        return {"auto": "compiled C or the CasADi VM", "compiled": "compiled C", "casadi": "the CasADi VM"}[self.value]
+
 
 def resolve_backend(backend: Backend | str = Backend.AUTO, who: str | None = "vscmg") -> Backend:
     """``backend`` as a Backend, ``AUTO`` made concrete: compiled C when a compiler is found, else the

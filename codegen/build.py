@@ -38,13 +38,11 @@ import casadi as cs
 import vscmg
 from vscmg.model.build import Model
 
-from .cache import Entry, cache_root, cached, key_of
+from .cache import Entry, cache_root, cached, key_of, sources_digest
 from .generate import FORMAT_VERSION, Options, generate
 
 WARNINGS = ("-Wall", "-Wextra", "-Wno-unused-parameter")
 """Warnings of a library build (no -Werror there: a user's compiler may warn more; tests add it)."""
-STRICT = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror")
-"""The flags the generated code and the API are tested with (generated code: -Wno-unused-parameter)."""
 FUNCTIONS_FORMAT = 1
 """Version of the layout of a :func:`compile_functions` entry (part of its key)."""
 
@@ -202,12 +200,8 @@ def _library_name(model: Model) -> str:
 def generator_digest() -> str:
     """Digest of the code generator's own sources (this package's .py files and the C API), so that a
     changed generator never reuses a library built by an earlier one under the same version number."""
-    h = hashlib.sha256()
     here = Path(__file__).resolve().parent
-    for f in sorted([*here.glob("*.py"), *(here / "c").glob("*.[ch]")]):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    return sources_digest([*here.glob("*.py"), *(here / "c").glob("*.[ch]")])
 
 
 def build_key(model: Model, flags: list[str], cc: str, opts: Options) -> str:
@@ -307,8 +301,10 @@ def compile_objects(src_dir: Path, name: str, flags: list[str], cc: str, extra: 
 
 
 def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: bool = True,
-                  native: bool = True, avoid_stack: bool = False) -> Build:
-    """The compiled library of ``model``: from the cache when its key is there, else built now."""
+                  native: bool = True, avoid_stack: bool = False,
+                  notice: Callable[[str], None] | None = None) -> Build:
+    """The compiled library of ``model``: from the cache when its key is there, else built now
+    (``notice(message)`` is called first, never on a cache hit)."""
     cc = require_compiler()
     flags = library_flags(opt, native, cc)
     name = _library_name(model)
@@ -326,7 +322,11 @@ def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: 
                              "library": lib}
         return {**manifest, "artefacts": [lib]}
 
-    return Build.of(cached(cache_root(cache_dir), model.hash, key, make))
+    def before(final: Path) -> None:
+        if notice is not None:
+            notice(f"compiling the model to C at {opt} (a few seconds, once: cached in {final})")
+
+    return Build.of(cached(cache_root(cache_dir), model.hash, key, make, before))
 
 
 def load_external(library: Path, symbolic: dict[str, cs.Function | None]) -> dict[str, cs.Function]:
@@ -355,14 +355,17 @@ def load_library(model: Model, build: Build) -> Model:
     missing = set(model.functions) - set(functions)
     if missing:
         raise CompileError(f"{build.library} lacks {sorted(missing)}")
-    return dataclasses.replace(model, functions=functions, library=str(build.library))
+    return dataclasses.replace(model, functions=functions, library=str(build.library),
+                               runner=build.manifest["runner"])
 
 
 def compile_model(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: bool = True,
-                  native: bool = True, avoid_stack: bool = False) -> Model:
-    """``model`` running on compiled C: generated, compiled (or found in the cache) and loaded."""
+                  native: bool = True, avoid_stack: bool = False,
+                  notice: Callable[[str], None] | None = None) -> Model:
+    """``model`` running on compiled C: generated, compiled (or found in the cache) and loaded
+    (``notice``: see :func:`build_library`)."""
     return load_library(model, build_library(model, cache_dir, opt, jacobians=jacobians, native=native,
-                                             avoid_stack=avoid_stack))
+                                             avoid_stack=avoid_stack, notice=notice))
 
 
 def source_of(functions: Sequence[cs.Function], name: str) -> str:

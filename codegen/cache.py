@@ -63,6 +63,16 @@ def key_of(record: dict) -> str:
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def sources_digest(files) -> str:
+    """16 hex digits of the SHA-256 of source files (each one's name and bytes, in sorted order): a build
+    key's part that changes when the code that writes the build changes, not only its version number."""
+    h = hashlib.sha256()
+    for f in sorted(Path(f) for f in files):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def sha256_of(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:

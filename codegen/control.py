@@ -67,7 +67,7 @@ def _arguments(fn: cs.Function, outputs: bool) -> tuple[Argument, ...]:
     return tuple(out)
 
 
-def check_controllable(model: Model, scenario: Scenario) -> None:
+def check_controllable(model: Model) -> None:
     if model.param_mode is not ParamMode.BAKED:
         raise ValueError("closed-loop code (a [control] table) is generated for baked builds only")
 
@@ -86,7 +86,7 @@ def chain_for_c(model: Model, scenario: Scenario, name: str) -> tuple[cs.Functio
 
 def control_generated(model: Model, scenario: Scenario, name: str, gen: list[Generated]) -> list[Generated]:
     """The closed-loop functions to add to ``gen`` (the model's generated functions)."""
-    check_controllable(model, scenario)
+    check_controllable(model)
     ctrl, dt = scenario.control, scenario.integrator.dt
     chain_c, chain = chain_for_c(model, scenario, name)
     steps = [g.function for g in gen if g.quantity == "rk4_step"]
@@ -137,7 +137,7 @@ def control_constants(model: Model, scenario: Scenario, name: str, work: dict, c
     w = work[f"{name}_fsw_chain"]
     from vscmg.model.control_table import Sampling, Schedule
 
-    clock = round(ctrl.fsw_dt * 1e9) * 1e-9
+    clock = ctrl.fsw_period
     mem = 3 * n + 3 + 3 + 3 + 3 + 2 * n + n + n + 1 + n
     L = ["", f"/* ---- {name}: the closed loop of {scenario.source} (vscmg_api_control.h) ---- */",
          f"#define {NAME}_CONTROL_STEPS_PER_FSW {ctrl.steps_per_fsw}",

@@ -24,7 +24,7 @@ from pathlib import Path
 import casadi as cs
 
 from vscmg.model.build import Model, rk4_increment
-from vscmg.model.layout import Layout
+from vscmg.model.layout import STATE_GROUPS, Layout
 from vscmg.model.params import PARAM_UNITS, ParamMode, param_names
 
 JACOBIAN = "xdot_jac"
@@ -193,8 +193,7 @@ def param_unit(entry: str) -> str:
 
 def state_groups(lay: Layout) -> list[tuple[str, slice]]:
     """(name, slice of x) for each named group of the state, in order; empty groups left out."""
-    groups = [(k, getattr(lay, k)) for k in ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma",
-                                            "gammaDot", "Omega", "theta")]
+    groups = [(k, getattr(lay, k)) for k in STATE_GROUPS]
     return [(k, s) for k, s in groups if s.stop > s.start]
 
 
@@ -243,9 +242,10 @@ def _increment_calling(model: Model, c_name: str, xdot: cs.Function, condition: 
     4-device fully coupled step 135 KB of machine code, more than the instruction caches hold, against
     one 36 KB copy that stays hot: called, the step takes 2.2 us instead of 3.1 (gcc 12 -O2
     -march=native, here). For small models the copies fit and inline is about 10% faster (0.74 against
-    0.81 us for jitter_simple's 3579 instructions); the crossover lies between the 2-device fully coupled
-    scenario (7019 instructions, inline faster) and its gravity variant (10422, calling faster by a
-    third): :data:`INLINE_STEP_MAX`."""
+    0.81 us for jitter_simple, whose increment is 3295 SX instructions); the crossover lies between the
+    2-device fully coupled scenario (7078 instructions, inline faster) and the 3-device fully coupled
+    gravity scenario (10506, calling faster by a third): :data:`INLINE_STEP_MAX`. (Instruction counts
+    are ``n_instructions()`` of the increment with CasADi 3.8; the times were measured once, here.)"""
     step = model["rk4_step"]
     ins = [cs.MX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(step.n_in())]
     dx = rk4_increment(xdot, condition, model.layout, ins[0], ins[1], ins[2], ins[3:])

@@ -33,7 +33,8 @@ import numpy as np
 
 import vscmg
 from vscmg.model.build import Model
-from vscmg.model.layout import STATE_UNITS
+from vscmg.model.energy import ENERGY_COLUMNS, ENERGY_NAMES, N_ENERGY
+from vscmg.model.layout import HUB_GROUPS, STATE_GROUPS, STATE_UNITS
 from vscmg.model.params import ParamMode, Scenario, initial_command
 
 from .functions import (C_DIR, INCREMENT, JACOBIAN, STATE_MEANING, Argument, Generated, generated_functions,
@@ -60,8 +61,6 @@ _CONDITION = re.compile(r"\(" + _OPERAND + r"\?")
 _NOT = re.compile(r"\(!\s*" + _OPERAND + r"\s*\)")
 _LOGICAL = re.compile(r"\(" + _OPERAND + r"(&&|\|\|)" + _OPERAND + r"\)")
 _LITERAL = re.compile(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][-+]?\d+)?|\d+[eE][-+]?\d+)(?![\w.])")
-LAYOUT_FIELDS = ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega", "theta")
-"""State groups, in order; ``<NAME>_X_<group>`` is each one's offset in x (theta's is nx when absent)."""
 _SZ = re.compile(r"#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)")
 
 
@@ -167,9 +166,6 @@ def to_single_precision(c_text: str) -> str:
 
 RUNNER = "rk4_run"
 """The generated loop ``<name>_rk4_run``: blocks of RK4 steps with the state (and energy) logged."""
-ENERGY_FIGURES = 8
-"""Reals per logged sample of ``<name>_rk4_run``'s energy output: totOrbEnergy, totRotEnergy,
-totOrbAngMomPntN_N [3], totRotAngMomPntC_N [3]."""
 
 
 def _runner_signature(model: Model, opts: Options) -> str:
@@ -182,7 +178,7 @@ def _runner_h(model: Model, opts: Options) -> str:
     return f"""
 /* {opts.name}_{RUNNER}: n_samples blocks of log_every RK4 steps of dt seconds from x (updated in
  * place), commands u held; after each block the state is copied to X + k*NX and, when E is not NULL,
- * its energy figures to E + k*{ENERGY_FIGURES} (totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N[3],
+ * its energy figures to E + k*{N_ENERGY} (totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N[3],
  * totRotAngMomPntC_N[3]). Each step adds {opts.name}_{INCREMENT} to x by plain addition, so the
  * states are those of {opts.name}_rk4_step. Returns the number of steps taken: n_samples*log_every, or
  * fewer when a step would make the state non-finite (NaN or inf; x is then the state before that
@@ -206,6 +202,7 @@ def _runner_c(model: Model, opts: Options, work: dict) -> str:
     vector = model.param_mode is ParamMode.VECTOR
     p_arg = "  arg[3] = p;\n" if vector else ""
     pe_arg = "  arg[1] = p;\n" if vector else ""
+    energy_res = " ".join(f"res[{i}] = e + {ENERGY_COLUMNS[k].start};" for i, k in enumerate(ENERGY_NAMES))
     return f"""
 /* ---- {name}_{RUNNER}: written by vscmg (see {name}.h) ---- */
 CASADI_SYMBOL_EXPORT {_runner_signature(model, opts)} {{
@@ -230,9 +227,9 @@ CASADI_SYMBOL_EXPORT {_runner_signature(model, opts)} {{
     }}
     for (i = 0; i < {nx}; ++i) X[k * {nx} + i] = x[i];
     if (E != 0) {{
-      casadi_real *e = E + k * {ENERGY_FIGURES};
+      casadi_real *e = E + k * {N_ENERGY};
       arg[0] = x;
-{pe_arg}      res[0] = e; res[1] = e + 1; res[2] = e + 2; res[3] = e + 5;
+{pe_arg}      {energy_res}
       if ({name}_energy(arg, res, iw, w, 0) != 0) return -1;
     }}
   }}
@@ -274,6 +271,7 @@ def _manifest(model: Model, opts: Options, gen: list[Generated], work: dict, sce
     lay = model.layout
     m = {
         "name": opts.name,
+        "runner": f"{opts.name}_{RUNNER}",
         "model_hash": model.hash,
         "vscmg_version": vscmg.__version__,
         "casadi_version": cs.__version__,
@@ -403,7 +401,7 @@ def _constants(model: Model, opts: Options, work: dict, scen: dict | None) -> st
     name, NAME = opts.name, opts.name.upper()
     npar = len(param_table(model))
     aw = _api_work(opts, work)
-    offsets = {k: getattr(lay, k).start for k in LAYOUT_FIELDS}
+    offsets = {k: getattr(lay, k).start for k in STATE_GROUPS}  # <NAME>_X_<group>: offset in x (theta's is nx when absent)
     L = ["", f"/* ---- {name}: sizes, state layout and the binding of the C API (vscmg_api.h) ---- */",
          f"#define {NAME}_NX {lay.nx}", f"#define {NAME}_NU {lay.nu}", f"#define {NAME}_NQ {lay.nq}",
          f"#define {NAME}_NP {npar}  /* 0: parameters baked in */",
@@ -418,8 +416,8 @@ def _constants(model: Model, opts: Options, work: dict, scen: dict | None) -> st
           f"#define {NAME}_MODEL {{ \\",
           f"    .name = \"{name}\", .nx = {NAME}_NX, .nu = {NAME}_NU, .np = {NAME}_NP, \\",
           f"    .n_devices = {NAME}_N_DEVICES, .n_theta = {NAME}_N_THETA, .is_float = {NAME}_FLOAT, \\",
-          "    .x = { " + ", ".join(f".{k} = {NAME}_X_{k}" for k in LAYOUT_FIELDS[:4]) + ", \\",
-          "           " + ", ".join(f".{k} = {NAME}_X_{k}" for k in LAYOUT_FIELDS[4:]) + " }, \\",
+          "    .x = { " + ", ".join(f".{k} = {NAME}_X_{k}" for k in HUB_GROUPS) + ", \\",
+          "           " + ", ".join(f".{k} = {NAME}_X_{k}" for k in STATE_GROUPS[len(HUB_GROUPS):]) + " }, \\",
           f"    .sz_arg = {NAME}_WORK_ARG, .sz_res = {NAME}_WORK_RES, .sz_iw = {NAME}_WORK_IW, \\",
           f"    .sz_w = {NAME}_WORK_W, .rk4_increment = {name}_rk4_increment, .energy = {name}_energy }}"]
     if scen is not None:

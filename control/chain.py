@@ -21,7 +21,6 @@ import numpy as np
 
 from vscmg.model.build import Model
 from vscmg.model.control_table import ControlConfig, Sampling, nominal_momentum
-from vscmg.model.layout import Layout
 from vscmg.model.params import Spacecraft
 
 from .laws import baked_view, gimbal_rate_servo, guidance, mrp_feedback, velocity_steering
@@ -73,11 +72,6 @@ def fsw_chain(sc: Spacecraft, ctrl: ControlConfig, numbers: ChainNumbers) -> cs.
                        ["z_next", *LOG_NAMES], {"cse": True})
 
 
-def device_slice(lay: Layout) -> slice:
-    """gamma, gammaDot, Omega: contiguous in x (docs/notation.md)."""
-    return slice(lay.gamma.start, lay.Omega.stop)
-
-
 def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: float, n_steps: int,
                     name: str = "control_period", with_energy: bool = False) -> cs.Function:
     """One FSW period: (x, x_dev, z, dt_fb) -> (x_next, x_dev_next, z_next, log...).
@@ -92,7 +86,7 @@ def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: f
     """
     lay = model.layout
     n = lay.n
-    dsl = device_slice(lay)
+    dsl = lay.devices
     x = cs.MX.sym("x", lay.nx)
     x_dev = cs.MX.sym("x_dev", 3 * n)
     z = cs.MX.sym("z", 3)

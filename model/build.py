@@ -80,8 +80,10 @@ class Model:
     p: np.ndarray  # the spacecraft's parameter vector (also kept for the baked build)
     options: ModelOptions = field(default_factory=ModelOptions)
     library: str | None = None
-    """The shared library the Functions run from (``vscmg.codegen.load_library``); None: symbolic.
-    The simulator calls its generated loop ``<name>_rk4_run`` directly."""
+    """The shared library the Functions run from (``vscmg.codegen.load_library``); None: symbolic."""
+    runner: str | None = None
+    """The C symbol of the library's generated loop of RK4 steps (``<name>_rk4_run``, named by codegen;
+    called through :class:`vscmg.codegen.runner.Runner`); None: symbolic."""
 
     @property
     def layout(self) -> Layout:

@@ -18,6 +18,23 @@ from .linalg import dcm_BN
 ENERGY_NAMES = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
 """The energy and momentum figures, in Basilisk's names and order (the outputs of the model's
 ``energy`` Function, the simulator's log, the oracle's records)."""
+ENERGY_SIZES = {"totOrbEnergy": 1, "totRotEnergy": 1, "totOrbAngMomPntN_N": 3, "totRotAngMomPntC_N": 3}
+"""The size of each figure (scalars, then the two momentum vectors in frame N)."""
+
+
+def _columns() -> dict[str, slice]:
+    out, start = {}, 0
+    for k in ENERGY_NAMES:
+        out[k] = slice(start, start + ENERGY_SIZES[k])
+        start += ENERGY_SIZES[k]
+    return out
+
+
+ENERGY_COLUMNS = _columns()
+"""The energy layout: each figure's columns in one row of figures (the simulator's energy array, the
+generated loop's ``E``), in :data:`ENERGY_NAMES` order."""
+N_ENERGY = sum(ENERGY_SIZES.values())
+"""Numbers in one row of figures (8)."""
 
 
 def centre_of_mass_state(r_BN_N, v_BN_N, sigma_BN, omega_BN_B, mp):

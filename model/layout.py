@@ -6,6 +6,13 @@ from dataclasses import dataclass
 
 from .params import Shape
 
+HUB_GROUPS = ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B")
+"""The hub's groups of the state x, 3 entries each, in order."""
+DEVICE_GROUPS = ("gamma", "gammaDot", "Omega")
+"""The groups of one entry per device, in order, after the hub's."""
+STATE_GROUPS = HUB_GROUPS + DEVICE_GROUPS + ("theta",)
+"""Every group of x in order (theta: one entry per jitter device; empty when there is none)."""
+
 STATE_UNITS = {"r_BN_N": "m", "v_BN_N": "m/s", "sigma_BN": "-", "omega_BN_B": "rad/s", "gamma": "rad",
                "gammaDot": "rad/s", "Omega": "rad/s", "theta": "rad"}
 """Units of each group of the state x."""
@@ -36,7 +43,7 @@ class Layout:
 
     @property
     def nx(self) -> int:
-        return 12 + 3 * self.n + self.n_theta
+        return self.HUB_STATES + 3 * self.n + self.n_theta
 
     @property
     def nu(self) -> int:
@@ -48,12 +55,26 @@ class Layout:
         return self.OmegaDot.stop
 
     # the state x
+    HUB_STATES = 12
+    """r_BN_N, v_BN_N, sigma_BN, omega_BN_B: the hub's entries, before the devices'."""
     r_BN_N, v_BN_N, sigma_BN, omega_BN_B = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
-    gamma, gammaDot, Omega = _per_device(12, 0), _per_device(12, 1), _per_device(12, 2)
+    hub = slice(0, HUB_STATES)
+    """The hub's entries of x (translation, then rotation)."""
+    translation = slice(0, 6)
+    """r_BN_N and v_BN_N."""
+    rotation = slice(6, HUB_STATES)
+    """sigma_BN and omega_BN_B."""
+    gamma, gammaDot, Omega = (_per_device(HUB_STATES, 0), _per_device(HUB_STATES, 1),
+                              _per_device(HUB_STATES, 2))
+
+    @property
+    def devices(self) -> slice:
+        """gamma, gammaDot, Omega of every device: contiguous in x."""
+        return slice(self.gamma.start, self.Omega.stop)
 
     @property
     def theta(self) -> slice:
-        return slice(12 + 3 * self.n, self.nx)
+        return slice(self.HUB_STATES + 3 * self.n, self.nx)
 
     # the controls u
     u_g, u_s = _per_device(0, 0), _per_device(0, 1)
@@ -72,11 +93,11 @@ class Layout:
     def theta_index(self, device: int) -> int | None:
         """Index into x of device's theta, or None for a balanced device."""
         jit = self.shape.jitter_indices
-        return 12 + 3 * self.n + jit.index(device) if device in jit else None
+        return self.theta.start + jit.index(device) if device in jit else None
 
     def state_names(self) -> list[str]:
-        names = [f"{k}[{j}]" for k in ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B") for j in range(3)]
-        for k in ("gamma", "gammaDot", "Omega"):
+        names = [f"{k}[{j}]" for k in HUB_GROUPS for j in range(3)]
+        for k in DEVICE_GROUPS:
             names += [f"{k}[{i}]" for i in range(self.n)]
         names += [f"theta[{i}]" for i in self.shape.jitter_indices]
         return names

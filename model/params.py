@@ -205,22 +205,23 @@ PARAM_UNITS = {
 read it)."""
 
 
-def _size(value) -> int:
-    return int(np.asarray(value, dtype=float).size)
+def field_size(name: str) -> int:
+    """Entries of field ``name`` in the parameter vector: 9 for the hub inertia (row-major), 3 for a
+    vector (``r_BcB_B`` and every ``*_B`` / ``*_G`` device field), else 1."""
+    return {"mHub": 1, "r_BcB_B": 3, "IHubPntBc_B": 9}.get(name, 3 if name.endswith(("_B", "_G")) else 1)
 
 
 def param_names(shape: Shape) -> list[str]:
     """Names of the entries of the parameter vector, e.g. ``vscmg[0].rGB_B[1]``."""
     names: list[str] = []
-    ref_vec = {"r_BcB_B": 3, "IHubPntBc_B": 9, "mHub": 1}
     for f in HUB_FIELDS:
-        k = ref_vec[f]
+        k = field_size(f)
         names += [f"hub.{f}"] if k == 1 else [f"hub.{f}[{j}]" for j in range(k)]
     if shape.gravity:
         names.append("mu")
     for i in range(shape.n):
         for f in DEVICE_FIELDS + CONDITIONING_FIELDS:
-            k = 3 if f.endswith(("_B", "_G")) else 1
+            k = field_size(f)
             names += [f"vscmg[{i}].{f}"] if k == 1 else [f"vscmg[{i}].{f}[{j}]" for j in range(k)]
     return names
 

@@ -10,13 +10,7 @@ from __future__ import annotations
 
 import casadi as cs
 
-from .params import CONDITIONING_FIELDS, DEVICE_FIELDS, HUB_FIELDS, Shape, n_params
-
-_SIZES = {"mHub": 1, "r_BcB_B": 3, "IHubPntBc_B": 9}
-
-
-def _field_size(name: str) -> int:
-    return _SIZES.get(name, 3 if name.endswith(("_B", "_G")) else 1)
+from .params import CONDITIONING_FIELDS, DEVICE_FIELDS, HUB_FIELDS, Shape, field_size, n_params
 
 
 class ParamView:
@@ -29,7 +23,7 @@ class ParamView:
         self._hub: dict[str, cs.SX] = {}
         k = 0
         for f in HUB_FIELDS:
-            s = _field_size(f)
+            s = field_size(f)
             self._hub[f] = p[k:k + s]
             k += s
         self.mu = None
@@ -40,7 +34,7 @@ class ParamView:
         for _ in range(shape.n):
             d: dict[str, cs.SX] = {}
             for f in DEVICE_FIELDS + CONDITIONING_FIELDS:
-                s = _field_size(f)
+                s = field_size(f)
                 d[f] = p[k:k + s]
                 k += s
             self._dev.append(d)

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import os
 
+from vscmg.model.energy import N_ENERGY
+from vscmg.model.layout import Layout
 from vscmg.model.params import Shape
 from vscmg.model.validate import MAX_STEPS, InputError
 
-ENERGY_COMPONENTS = 8  # totOrbEnergy, totRotEnergy, two 3-vector momenta
 MEMORY_SHARE = 0.5  # of the memory available now
 
 
@@ -30,10 +31,6 @@ def available_memory() -> int | None:
         return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (OSError, ValueError, AttributeError):
         return None
-
-
-def nx_of(shape: Shape) -> int:
-    return 12 + 3 * shape.n + len(shape.jitter_indices)
 
 
 def human_bytes(n: float) -> str:
@@ -65,7 +62,7 @@ def logged_bytes(scenario, log_every: int) -> float:
     """Bytes a run holds when it keeps every logged sample in memory (a sweep case: its figures use the
     whole logged trajectory): the samples, their stacked copy and the energy figures."""
     samples = scenario.integrator.steps // max(log_every, 1) + 2
-    return 3.0 * samples * 8 * (1 + nx_of(scenario.spacecraft.shape) + ENERGY_COMPONENTS)
+    return 3.0 * samples * 8 * (1 + Layout(scenario.spacecraft.shape).nx + N_ENERGY)
 
 
 def check_logged(scenario, log_every: int, key: str = "sweep.log_every", copies: int = 1) -> None:
@@ -82,7 +79,7 @@ def check_closed_loop(scenario) -> None:
     devices: 1e9 calls is terabytes)."""
     calls = scenario.integrator.duration / scenario.control.fsw_dt + 1
     shape = scenario.spacecraft.shape
-    per_call = 3 * 8 * (2 * nx_of(shape) + ENERGY_COMPONENTS + 6 * 2 * shape.n + 3)
+    per_call = 3 * 8 * (2 * Layout(shape).nx + N_ENERGY + 6 * 2 * shape.n + 3)
     check_memory(scenario.source, "control.fsw_dt", calls * per_call,
                  f"{scenario.integrator.duration:g} s of FSW calls every {scenario.control.fsw_dt:g} s "
                  f"({calls:.3g} calls)", ": a shorter integrator.duration or a longer control.fsw_dt")
@@ -96,7 +93,7 @@ def trajectory_bytes(scenario, log_every: int, suffix: str) -> float:
     """Bytes of a ``--out`` trajectory (.csv or .npz) of ``scenario`` logged every ``log_every`` steps."""
     steps = scenario.integrator.steps
     samples = steps // max(log_every, 1) + 2
-    values = 1 + nx_of(scenario.spacecraft.shape) + ENERGY_COMPONENTS
+    values = 1 + Layout(scenario.spacecraft.shape).nx + N_ENERGY
     if suffix.lower() == ".csv":
         return float(samples) * values * CSV_BYTES_PER_VALUE
     return float(samples) * values * 8 * NPZ_COPIES
@@ -131,7 +128,7 @@ def check_replay(source: str, shape: Shape, intervals: int, substeps: int, repla
     """Refuse a slew replay of ``intervals * substeps`` fine steps that cannot finish or fit."""
     steps = intervals * substeps
     check_steps(source, "--substeps", float(steps), f"{intervals} intervals x {substeps} substeps")
-    nx, nu = nx_of(shape), 2 * shape.n
+    nx, nu = Layout(shape).nx, 2 * shape.n
     per_step = 8 * (3 * nx + 3 * nu)  # the reference, the flown states, the feedforward and feedback torques
     check_memory(source, "--substeps", 2 * replays * per_step * steps,
                  f"a replay of {intervals} intervals x {substeps} substeps", ": use fewer --substeps")

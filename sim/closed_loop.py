@@ -19,7 +19,7 @@ import casadi as cs
 import numpy as np
 
 from vscmg.control import LOG_NAMES, chain_numbers, fsw_chain, period_function
-from vscmg.control.chain import device_slice, log_sizes
+from vscmg.control.chain import log_sizes
 from vscmg.control.laws import guidance
 from vscmg.control.schedule import runs, ticks
 from vscmg.model.build import Model, model_initial_state
@@ -192,14 +192,13 @@ class ClosedLoop:
     def feedback_dt(self, k: np.ndarray) -> np.ndarray:
         """mrpFeedback's dt at call k: 0 at k = 0 and k = 1 (its priorTime == 0 test), then the period
         on Basilisk's nanosecond clock."""
-        period = round(self.ctrl.fsw_dt * 1e9) * 1e-9
-        return np.where(k >= 2, period, 0.0)
+        return np.where(k >= 2, self.ctrl.fsw_period, 0.0)
 
     def run(self, log_every: int = 1, progress=None) -> ClosedLoopResult:
         model, lay = self.model, self.model.layout
         n_steps = self.scenario.integrator.steps
         tk, calls = self.plan(n_steps)
-        dsl = device_slice(lay)
+        dsl = lay.devices
         x = cs.DM(self.x0)
         x_dev = cs.DM(self.x0[dsl])
         z = cs.DM.zeros(3)
@@ -265,16 +264,12 @@ class ClosedLoop:
 
 def _sources_digest() -> str:
     """Digest of the sources that write the closed loop's Functions: vscmg.control's and this module's."""
-    import hashlib
     from pathlib import Path
 
     import vscmg.control
+    from vscmg.codegen.cache import sources_digest
 
-    h = hashlib.sha256()
-    for f in sorted(Path(vscmg.control.__file__).resolve().parent.glob("*.py")) + [Path(__file__).resolve()]:
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    return sources_digest([*Path(vscmg.control.__file__).resolve().parent.glob("*.py"), Path(__file__).resolve()])
 
 
 def _subsample(rows: int, every: int) -> np.ndarray:
@@ -300,9 +295,12 @@ def write_closed_loop(res: ClosedLoopResult, path: str) -> None:
 
 
 def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, progress: bool | None = None,
-                         model: Model | None = None, out: str | None = None) -> ClosedLoopResult:
+                         model: Model | None = None, out: str | None = None,
+                         notice=None) -> ClosedLoopResult:
     """Fly ``scenario``'s [control] chain (see :func:`vscmg.sim.simulate` for the arguments); ``out``
-    is written once the run is complete (never on a non-finite state)."""
+    is written once the run is complete (never on a non-finite state). ``model`` None and the compiled
+    backend: the chain's periods are generated and compiled with the model inside (``notice`` is called
+    before that compile); a model given runs through the CasADi VM on its Functions."""
     from vscmg.codegen import Backend
 
     from vscmg.codegen import resolve_backend
@@ -310,22 +308,20 @@ def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, p
 
     backend = resolve_backend(backend or Backend.AUTO)
     compiled = model is None and backend is Backend.COMPILED
+    if model is not None:
+        backend = Backend.COMPILED if model.runner is not None else Backend.CASADI
     if model is None:
         model = build_model(scenario.spacecraft)  # symbolic: the closed-loop C is generated from it
     steps = scenario.integrator.steps
     loop = ClosedLoop(model, scenario, compiled=compiled)
     if compiled:
-        loop.compile(steps)
+        loop.compile(steps, notice=notice)
     with progress_bar(steps, progress) as bar:
         res = loop.run(log_every, progress=bar.update)
-    res.backend = Backend(backend).value
+    res.backend = backend
     if out is not None:
         write_closed_loop(res, out)
     return res
 
 
-def is_closed_loop(scenario: Scenario) -> bool:
-    return scenario.control is not None
-
-
-__all__ = ["ClosedLoop", "ClosedLoopResult", "attitude_error_deg", "is_closed_loop", "simulate_closed_loop"]
+__all__ = ["ClosedLoop", "ClosedLoopResult", "attitude_error_deg", "simulate_closed_loop"]

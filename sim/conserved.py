@@ -13,9 +13,8 @@ work or applies an external load, and their change is physics, not error:
 
 from __future__ import annotations
 
+from vscmg.model.energy import ENERGY_NAMES as FIGURES
 from vscmg.model.params import Mode, Spacecraft
-
-FIGURES = ("totOrbEnergy", "totRotEnergy", "totOrbAngMomPntN_N", "totRotAngMomPntC_N")
 
 
 def not_conserved(sc: Spacecraft, controlled: bool = False) -> dict[str, str | None]:

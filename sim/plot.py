@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .simulator import ENERGY_NAMES, SimResult
+from vscmg.model.energy import ENERGY_NAMES
+
+from .simulator import SimResult
 
 
 def relative_drift(e: np.ndarray) -> np.ndarray:

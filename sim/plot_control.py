@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from vscmg.model.energy import ENERGY_NAMES
+
 from .closed_loop import ClosedLoopResult, attitude_error_deg
-from .plot import relative_drift
-from .plot import STATE_PANELS
-from .simulator import ENERGY_NAMES
+from .plot import STATE_PANELS, relative_drift
 
 FLOOR = 1e-17  # below double round-off: keeps log axes finite where a quantity is exact
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -16,18 +17,20 @@ from .stream import TrajectoryFile
 
 
 def prepare_model(scenario: Scenario, backend: Backend = Backend.AUTO,
-                  param_mode: ParamMode = ParamMode.BAKED) -> tuple[Model, Backend]:
-    """The scenario's model on the chosen backend (compiled builds are cached)."""
+                  param_mode: ParamMode = ParamMode.BAKED,
+                  notice: Callable[[str], None] | None = None) -> tuple[Model, Backend]:
+    """The scenario's model on the chosen backend (compiled builds are cached; ``notice(message)`` is
+    called before a compile, never on a cache hit)."""
     model = build_model(scenario.spacecraft, param_mode)
     backend = resolve_backend(backend)
     if backend is Backend.COMPILED:
-        model = compile_model(model, jacobians=False)  # the simulator never calls the Jacobians
+        model = compile_model(model, jacobians=False, notice=notice)  # the simulator never calls the Jacobians
     return model, backend
 
 
 def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int = 1,
              progress: bool | None = None, model: Model | None = None, out: str | None = None,
-             keep: int | None = None) -> SimResult:
+             keep: int | None = None, notice: Callable[[str], None] | None = None) -> SimResult:
     """Run ``scenario`` with its integrator settings and constant commands.
 
     ``out``: stream the logged trajectory to this .csv or .npz file block by block (moved into place
@@ -37,14 +40,19 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     samples only, after the run (inside ``wall_s``), unless ``out`` needs them at every sample. Raises
     :class:`NonFiniteState` at a step whose state is not finite (``out`` is then not written). A scenario with a ``[control]`` table is flown
     closed loop (:mod:`vscmg.sim.closed_loop`; ``keep`` does not apply: it logs once per FSW period).
+    ``notice(message)`` is called before C is compiled (never when the cache has it). ``model`` given:
+    it is used as it is (its backend is the one it runs on); else the one decision of the backend is
+    made here (:func:`prepare_model`).
     """
     backend = check_simulate_args(scenario, backend, log_every, model, out, keep)
     if scenario.control is not None:
         from .closed_loop import simulate_closed_loop
 
-        return simulate_closed_loop(scenario, backend, log_every, progress, model, out=out)
+        return simulate_closed_loop(scenario, backend, log_every, progress, model, out=out, notice=notice)
     if model is None:
-        model, backend = prepare_model(scenario, backend)
+        model, backend = prepare_model(scenario, backend, notice=notice)
+    else:
+        backend = Backend.COMPILED if model.runner is not None else Backend.CASADI
     sc = scenario.spacecraft
     x0 = model_initial_state(model, sc)
     u = initial_command(sc)
@@ -83,7 +91,7 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
         E = sim.energy(X)
         wall_s += time.perf_counter() - t0
     res = SimResult(model.layout, np.concatenate([b.t for b in kept]), X, energy_dict(E), steps, dt, wall_s)
-    res.backend = Backend(backend).value
+    res.backend = backend
     res.meta["scenario"] = scenario.source
     res.meta["samples_logged"] = seen
     return res

@@ -4,7 +4,7 @@ The simulator never builds physics: it asks the model for ``rk4_step`` (commands
 per step from the state at its start and held, MRP shadow switch after the step) and ``energy``, and
 integrates blocks of steps per call, so Python runs once per block, not once per step:
 
-* compiled model (``Model.library`` set): the generated loop ``<name>_rk4_run`` (ctypes), which
+* compiled model (``Model.runner`` set): the generated loop (:class:`vscmg.codegen.runner.Runner`), which
   steps, logs the state every ``log_every`` steps and evaluates the energy figures at the logged
   samples only, writing straight into the block's arrays;
 * symbolic model: CasADi's ``fold`` for the steps between two logged samples and ``mapaccum`` over
@@ -19,7 +19,6 @@ collects the blocks into a :class:`SimResult`. A step whose result is not finite
 
 from __future__ import annotations
 
-import ctypes
 import functools
 import math
 import sys
@@ -30,15 +29,12 @@ from typing import Callable, Iterator
 import casadi as cs
 import numpy as np
 
+from vscmg.codegen.backend import Backend
+from vscmg.codegen.runner import Runner
 from vscmg.model.build import Model
-from vscmg.model.energy import ENERGY_NAMES
-from vscmg.model.layout import Layout
-from vscmg.model.params import ParamMode
+from vscmg.model.energy import ENERGY_COLUMNS, ENERGY_NAMES, N_ENERGY
+from vscmg.model.layout import DEVICE_GROUPS, HUB_GROUPS, Layout
 
-ENERGY_COLUMNS = {"totOrbEnergy": slice(0, 1), "totRotEnergy": slice(1, 2), "totOrbAngMomPntN_N": slice(2, 5),
-                  "totRotAngMomPntC_N": slice(5, 8)}
-"""Columns of the figures in a block's energy array E (K, 8), as the generated loop writes them."""
-N_FIGURES = 8
 BLOCK_STEPS = 2000
 """Steps per block (about): Python runs once per block."""
 
@@ -70,7 +66,7 @@ class SimResult:
     steps: int
     dt: float
     wall_s: float  # seconds spent integrating and logging (not building, compiling or writing files)
-    backend: str = "casadi"
+    backend: Backend = Backend.CASADI
     meta: dict = field(default_factory=dict)
 
     def state(self, name: str, k: int = -1) -> np.ndarray:
@@ -82,8 +78,7 @@ class SimResult:
 
     def summary(self) -> dict:
         """The JSON contract of the command line (``vscmg simulate --json``)."""
-        out = {k: self.state(k).tolist() for k in ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B",
-                                                   "gamma", "gammaDot", "Omega")}
+        out = {k: self.state(k).tolist() for k in HUB_GROUPS + DEVICE_GROUPS}
         for k in ENERGY_NAMES:
             e = self.energy[k]
             first, last = e[0], e[-1]
@@ -128,39 +123,6 @@ class Block:
         return energy_dict(self.E)
 
 
-class _CLoop:
-    """The generated ``<name>_rk4_run`` of a compiled model's library, called with ctypes."""
-
-    def __init__(self, model: Model):
-        lib = ctypes.CDLL(model.library)
-        step_name = model["rk4_step"].name()  # <name>_rk4_step
-        fn = getattr(lib, step_name[: -len("rk4_step")] + "rk4_run")
-        dbl = ctypes.POINTER(ctypes.c_double)
-        vector = model.param_mode is ParamMode.VECTOR
-        fn.argtypes = [dbl, dbl] + ([dbl] if vector else []) + [ctypes.c_double, ctypes.c_long, ctypes.c_long,
-                                                                 dbl, dbl]
-        fn.restype = ctypes.c_long
-        self._fn, self._lib = fn, lib
-        self._vector = vector
-
-    @staticmethod
-    def _ptr(a: np.ndarray | None):
-        return None if a is None else a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-
-    def run(self, model: Model, x: np.ndarray, u: np.ndarray, dt: float, n_samples: int, log_every: int,
-            X: np.ndarray, E: np.ndarray | None) -> int:
-        """Steps taken (n_samples * log_every unless a step was not finite); x updated in place. The
-        parameter vector is ``model``'s at this call (a sweep sets each case's on the same simulator).
-        ``E`` None: no energy figures (the generated loop skips them)."""
-        p_vec = np.ascontiguousarray(model.p, dtype=float) if self._vector else None
-        p = [self._ptr(p_vec)] if p_vec is not None else []
-        done = self._fn(self._ptr(x), self._ptr(u), *p, float(dt), n_samples, log_every, self._ptr(X),
-                        self._ptr(E))
-        if done < 0:
-            raise RuntimeError("a generated function failed in rk4_run")
-        return int(done)
-
-
 class Simulator:
     """Integrates a model's ``rk4_step`` with constant commands, logging every ``log_every`` steps."""
 
@@ -171,7 +133,7 @@ class Simulator:
         self.log_every = log_every
         # samples per block: about BLOCK_STEPS steps per call keeps the call overhead negligible
         self.samples_per_call = samples_per_call or max(1, BLOCK_STEPS // log_every)
-        self._loop = _CLoop(model) if model.library is not None else None
+        self._loop = Runner(model) if model.runner is not None else None
         self._blocks: dict[tuple[int, int], cs.Function] = {}
         self._energy_maps: dict[int, cs.Function] = {}
 
@@ -249,7 +211,7 @@ class Simulator:
         done = 0
         for n, every in plan:
             X = np.empty((n, lay.nx))
-            E = np.empty((n, N_FIGURES)) if energy else None
+            E = np.empty((n, N_ENERGY)) if energy else None
             t0 = time.perf_counter()
             taken = run(x, u, dt, n, every, X, E)
             self.wall_s += time.perf_counter() - t0

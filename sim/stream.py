@@ -23,15 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
+from vscmg.model.energy import ENERGY_COLUMNS, ENERGY_NAMES
+from vscmg.model.files import new_file_mode
 from vscmg.model.layout import Layout
 
-from .simulator import ENERGY_COLUMNS, ENERGY_NAMES, Block, column_names, table
-
-
-def _mode_of_new_file() -> int:
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
+from .simulator import Block, column_names, table
 
 
 class TrajectoryFile:
@@ -114,5 +110,5 @@ class TrajectoryFile:
                         else:
                             with open(self._tmp_dir / f"{k}.npy", "rb") as src:
                                 shutil.copyfileobj(src, dst, 1 << 20)
-        os.chmod(out, _mode_of_new_file())
+        os.chmod(out, new_file_mode())
         os.replace(out, self.path)

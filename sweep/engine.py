@@ -145,9 +145,6 @@ class SweepModels(_WorkerPlugin):
                 install(spec.files, cache)
         process_store().add_specs(self.specs, cache)
 
-    def teardown(self, worker):
-        pass
-
 
 def worker_count() -> int:
     try:

@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from vscmg.model.validate import InputError
-from vscmg.model.files import atomic_write, check_writable
+from vscmg.model.files import atomic_write, check_writable, new_file_mode
 
 FORMATS = (".parquet", ".csv")
 BASE_COLUMNS = ("case", "case_hash", "draw", "status", "error")
@@ -81,15 +81,9 @@ def _csv_cell(v) -> str:
     return str(v)
 
 
-def _umask_mode() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
 def write_results(rows: list[dict], path: Path, key_columns: list[str], meta: tuple[str, ...]) -> None:
     cols = columns_of(rows, key_columns, meta)
-    mode = _umask_mode()  # the temporary file is 0600: give the result a plain file's mode
+    mode = new_file_mode()  # the temporary file is 0600: give the result a plain file's mode
     if path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
