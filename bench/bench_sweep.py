@@ -26,9 +26,9 @@ MC = ROOT / "examples" / "sweeps" / "jitter_monte_carlo.toml"
 
 
 def worker_loads(client) -> dict:
-    from vscmg.sweep.cases import process_store
+    from vscmg.sweep.engine import PLUGIN_NAME
 
-    return client.run(lambda: process_store().loads)
+    return client.run(lambda dask_worker: dask_worker.plugins[PLUGIN_NAME].store.loads)
 
 
 def main() -> None:
@@ -40,8 +40,8 @@ def main() -> None:
 
     from distributed import Client
 
-    from vscmg.sweep.cases import ModelStore, run_alone
-    from vscmg.sweep.engine import local_cluster, prepare_models, run_sweep
+    from vscmg.sweep.cases import ModelStore
+    from vscmg.sweep.engine import local_cluster, prepare_models, run_alone, run_sweep
     from vscmg.sweep.spec import load_sweep
 
     sweep = load_sweep(MC)

@@ -123,6 +123,21 @@ def check(folder: Path, key: str) -> tuple[dict | None, str | None]:
     return record, None
 
 
+def entry_folder(root: Path, stem: str, key: str) -> Path:
+    """Where the entry of ``stem`` and ``key`` lives under ``root`` (the one naming rule)."""
+    return Path(root) / f"{stem}-{key}"
+
+
+def lookup(root: Path, stem: str, key: str) -> Entry:
+    """The verified entry of ``stem`` and ``key`` under ``root`` (e.g. one shipped there by
+    :func:`install`); raises :class:`CacheError` saying what is wrong when it is missing or unusable."""
+    folder = entry_folder(root, stem, key)
+    record, problem = check(folder, key)
+    if record is None:
+        raise CacheError(f"cache entry {folder} is unusable ({problem or 'not there'})")
+    return Entry(folder, record, True, 0.0)
+
+
 def cached(root: Path, stem: str, key: str, make: Callable[[Path], dict],
            before: Callable[[Path], None] | None = None) -> Entry:
     """The entry ``<root>/<stem>-<key>``: found and verified, else built now by ``make(folder)``.
@@ -131,7 +146,7 @@ def cached(root: Path, stem: str, key: str, make: Callable[[Path], dict],
     ``"artefacts"``: the names of the files that will be loaded (verified on every later use).
     ``before(final_folder)`` is called when a build is about to start (not when the cache has it).
     """
-    final = root / f"{stem}-{key}"
+    final = entry_folder(root, stem, key)
     record, problem = check(final, key)
     if record is not None:
         return Entry(final, record, True, 0.0)

@@ -57,8 +57,10 @@ class ModelStore:
         self.specs: dict[str, modelcache.ModelSpec] = {}  # shape key -> what the client built
         self._models: dict[tuple[str, str], Model] = {}  # (shape key, backend) -> model
         self._sims: dict[tuple[str, str, int], tuple[Simulator, threading.Lock]] = {}
-        self._ocp: dict = {}
+        self._slew_methods: dict = {}  # backend -> the process's vscmg.ocp.MultipleShooting
         self._lock = threading.Lock()
+        self.solve_lock = threading.Lock()
+        """One slew solve at a time per store (IPOPT instances are shared per NLP)."""
         self.loads = 0  # models built or loaded in this process (for the benchmark's count)
 
     def add_specs(self, specs: dict[str, "modelcache.ModelSpec"], cache_dir=None) -> None:
@@ -109,12 +111,12 @@ class ModelStore:
             return sim.run(x0, u, scenario.integrator.dt, scenario.integrator.steps)
 
 
-_STORE = ModelStore()
-
-
-def process_store() -> ModelStore:
-    """This process's store (a Dask worker's, or the caller's when cases run alone)."""
-    return _STORE
+    def slew_method(self, backend: Backend, make):
+        """The store's slew method for ``backend``, made by ``make(backend, cache_dir)`` on first use."""
+        with self._lock:
+            if backend not in self._slew_methods:
+                self._slew_methods[backend] = make(backend, self.cache_dir)
+            return self._slew_methods[backend]
 
 
 def _scenario(data: dict, source: str) -> Scenario:
@@ -146,9 +148,9 @@ def slew_figures(task: Task, store: ModelStore) -> dict:
     return slew.slew_figures(task, store)
 
 
-def run_task(task: Task, store: ModelStore | None = None) -> dict:
-    """One case's row. Never raises: a failing case comes back with ``status = "error"`` and its error."""
-    store = store or process_store()
+def run_task(task: Task, store: ModelStore) -> dict:
+    """One case's row, its models from ``store``. Never raises: a failing case comes back with
+    ``status = "error"`` and its error."""
     t0, c0 = time.perf_counter(), time.process_time()
     row = {"case": task.index, "case_hash": task.case_hash, "draw": task.draw, "status": "ok", "error": ""}
     row.update(task.values)

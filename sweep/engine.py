@@ -31,7 +31,7 @@ from vscmg.model.scenario import scenario_from_dict
 from vscmg.model.validate import InputError
 
 from . import modelcache
-from .cases import META_COLUMNS, ModelStore, Task, process_store, run_task
+from .cases import META_COLUMNS, ModelStore, Task, run_task
 from .results import Journal, check_results_path, journal_path, read_journal, read_results, write_results
 from .spec import Case, Sweep, shape_of
 
@@ -108,18 +108,15 @@ def prepare_models(sweep: Sweep, cases: list[Case], backend: Backend | str = Bac
                    cache_dir=None) -> tuple[dict[str, modelcache.ModelSpec], dict]:
     """Build (and compile) one model per shape that ``cases`` need. Returns the specs and counts."""
     backend = resolve_backend(backend, who=None)
-    calls0, compiles0 = modelcache.COUNTER.calls, modelcache.COUNTER.compiles
     t0 = time.perf_counter()
     specs = {}
     if sweep.kind == "slew":  # one shared NLP (and library) per problem shape: see .slew
         specs, st = _prepare_slews(sweep, cases, backend, cache_dir)
         return specs, {"backend": backend, **st, "prepare_s": time.perf_counter() - t0}
-    reps = _representatives(sweep, cases)
-    for key, sc in reps.items():
-        spec, _ = modelcache.prepare(sc, backend, cache_dir)
-        specs[key] = spec
-    stats = {"backend": backend, "shapes": len(specs), "compile_calls": modelcache.COUNTER.calls - calls0,
-             "compiles": modelcache.COUNTER.compiles - compiles0, "prepare_s": time.perf_counter() - t0}
+    made = {key: modelcache.prepare(sc, backend, cache_dir) for key, sc in _representatives(sweep, cases).items()}
+    specs = {key: m.spec for key, m in made.items()}
+    stats = {"backend": backend, "shapes": len(specs), "compile_calls": sum(m.compile_call for m in made.values()),
+             "compiles": sum(m.compiled for m in made.values()), "prepare_s": time.perf_counter() - t0}
     return specs, stats
 
 
@@ -136,6 +133,7 @@ class SweepModels(_WorkerPlugin):
 
     def __init__(self, specs: dict):
         self.specs = specs
+        self.store: ModelStore | None = None  # the worker's, made in setup
 
     def setup(self, worker):
         cache = Path(worker.local_directory) / "vscmg-models"
@@ -143,7 +141,20 @@ class SweepModels(_WorkerPlugin):
         for spec in self.specs.values():
             if spec.files:
                 install(spec.files, cache)
-        process_store().add_specs(self.specs, cache)
+        self.store = ModelStore(cache)
+        self.store.add_specs(self.specs)
+
+
+def worker_store() -> ModelStore:
+    """The store of the Dask worker this runs on: its :class:`SweepModels` plugin's."""
+    from distributed import get_worker
+
+    return get_worker().plugins[PLUGIN_NAME].store
+
+
+def run_on_worker(task: Task) -> dict:
+    """:func:`run_task` on a Dask worker, with the worker's store."""
+    return run_task(task, worker_store())
 
 
 def worker_count() -> int:
@@ -303,7 +314,7 @@ def _run_on(client, sweep: Sweep, todo: list[Case], by_hash: dict, results: dict
         if c is None:
             return False
         task = make_task(sweep, c, backend)
-        fut = client.submit(run_task, task, key=f"vscmg-case-{c.hash}", pure=False, retries=0)
+        fut = client.submit(run_on_worker, task, key=f"vscmg-case-{c.hash}", pure=False, retries=0)
         pending[fut] = task
         ac.add(fut)
         return True

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vscmg.codegen import Backend, Build, build_library, load_library
-from vscmg.codegen.cache import CacheError, check, entry_files, install
+from vscmg.codegen.cache import entry_files, install, lookup
 from vscmg.model.build import Model, build_model
 from vscmg.model.params import ParamMode, Spacecraft
 
@@ -32,30 +32,29 @@ class ModelSpec:
     backend: Backend  # COMPILED | CASADI
     hash: str  # the symbolic parameter-vector model's hash
     files: dict = field(default_factory=dict, repr=False)  # compiled library: path in the cache -> bytes
+    key: str = ""  # compiled: the library's cache key (its entry is <hash>-<key>)
 
 
-class CompileCounter:
-    """Counts the client's compile calls and real compilations (not cache hits) made through this module."""
+@dataclass(frozen=True)
+class Prepared:
+    """What :func:`prepare` made for one shape: what to ship, the client's model, and whether a library
+    was asked for (``compile_call``) and really compiled (``compiled``, False on a cache hit)."""
 
-    def __init__(self):
-        self.calls = 0
-        self.compiles = 0
+    spec: ModelSpec
+    model: Model
+    compile_call: bool
+    compiled: bool
 
 
-COUNTER = CompileCounter()
-
-
-def prepare(sc: Spacecraft, backend: Backend, cache_dir=None) -> tuple[ModelSpec, Model]:
-    """The client's one build (and compile) for ``sc``'s shape: (what to ship, the model)."""
+def prepare(sc: Spacecraft, backend: Backend, cache_dir=None) -> Prepared:
+    """The client's one build (and compile) for ``sc``'s shape."""
     symbolic = build_model(sc, ParamMode.VECTOR)
     if backend is not Backend.COMPILED:
-        return ModelSpec(sc.shape.key, Backend.CASADI, symbolic.hash), symbolic
-    COUNTER.calls += 1
+        return Prepared(ModelSpec(sc.shape.key, Backend.CASADI, symbolic.hash), symbolic, False, False)
     build = build_library(symbolic, cache_dir, BUILD_OPTIONS["opt"], jacobians=BUILD_OPTIONS["jacobians"],
                           native=BUILD_OPTIONS["native"])
-    COUNTER.compiles += int(not build.reused)
-    files = entry_files(build.directory)
-    return ModelSpec(sc.shape.key, Backend.COMPILED, symbolic.hash, files), load_library(symbolic, build)
+    spec = ModelSpec(sc.shape.key, Backend.COMPILED, symbolic.hash, entry_files(build.directory), build.key)
+    return Prepared(spec, load_library(symbolic, build), True, not build.reused)
 
 
 def load_model(sc: Spacecraft, spec: ModelSpec | None, cache_dir=None) -> Model:
@@ -66,18 +65,12 @@ def load_model(sc: Spacecraft, spec: ModelSpec | None, cache_dir=None) -> Model:
                            f"{spec.hash} (different vscmg versions?)")
     if spec is None or spec.backend is not Backend.COMPILED:
         return symbolic
-    return load_shipped(symbolic, spec.files, cache_dir)
+    return load_shipped(symbolic, spec, cache_dir)
 
 
-def load_shipped(symbolic: Model, files: dict, cache_dir) -> Model:
-    """The compiled model from shipped entry files (put into ``cache_dir`` if they are not there yet)."""
+def load_shipped(symbolic: Model, spec: ModelSpec, cache_dir) -> Model:
+    """The compiled model from a spec's shipped entry files (put into ``cache_dir`` if they are not
+    there yet), found by the cache's own lookup of the model's hash and the library's key."""
     root = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir()) / "vscmg-sweep-models"
-    install(files, root)
-    folder = root / Path(next(k for k in files if k.endswith("/build.json"))).parent
-    if not folder.name.startswith(symbolic.hash):
-        raise RuntimeError(f"shipped library {folder.name} is not of model {symbolic.hash}")
-    key = folder.name[len(symbolic.hash) + 1:]
-    record, problem = check(folder, key)
-    if record is None:
-        raise CacheError(f"shipped library {folder} is unusable ({problem})")
-    return load_library(symbolic, Build(folder, folder / record["build"]["library"], record, key, True))
+    install(spec.files, root)
+    return load_library(symbolic, Build.of(lookup(root, symbolic.hash, spec.key)))

@@ -24,13 +24,9 @@ kept.
 
 from __future__ import annotations
 
-import threading
-
 from vscmg.codegen import Backend
 
 TIMING = ("slew.solve_s", "slew.construction_s", "slew.compile_s")
-
-_lock = threading.Lock()
 
 
 def spacecraft_of(tables: dict, source: str):
@@ -61,11 +57,7 @@ def new_method(backend: Backend, cache_dir=None):
 
 
 def _method(store, backend: Backend):
-    with _lock:
-        key = ("slew", backend)
-        if key not in store._ocp:
-            store._ocp[key] = new_method(backend, store.cache_dir)
-        return store._ocp[key]
+    return store.slew_method(backend, new_method)
 
 
 def prepare(problems, backend: Backend, cache_dir=None) -> tuple[dict, dict]:
@@ -106,7 +98,7 @@ def slew_figures(task, store) -> dict:
 
     problem = problem_from_dict(task.data, task.source)
     method = _method(store, task.backend)
-    with _lock:  # one solve at a time per process (IPOPT instances are shared per NLP)
+    with store.solve_lock:  # one solve at a time per store (IPOPT instances are shared per NLP)
         sol = method.solve(problem, progress=False, workers=1)  # a multi-start runs its starts in turn: the workers are the parallelism
     s = sol.summary()
     out = {
