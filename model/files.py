@@ -13,8 +13,14 @@ import numbers
 import os
 import tempfile
 from pathlib import Path
+from typing import Callable
+
+import numpy as np
 
 from .validate import InputError
+
+CSV_FORMAT = "%.17g"
+"""Every number written to a CSV file: 17 significant digits (a double reads back bit for bit)."""
 
 FORMATS = (".csv", ".npz")
 """The trajectory formats (``--out``)."""
@@ -70,6 +76,26 @@ def atomic_write(path: Path, write) -> None:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def write_results(path: Path, table: Callable[[], tuple[list[str], np.ndarray]],
+                  arrays: Callable[[], dict[str, np.ndarray]]) -> None:
+    """Results held in memory, written whole or not at all (:func:`atomic_write`): ``.csv`` is the
+    header and rows ``table()`` returns; ``.npz`` holds ``arrays()`` (``np.savez``); only the one the
+    suffix asks for is computed. (A run's trajectory, too long to hold, is streamed instead:
+    :class:`vscmg.sim.stream.TrajectoryFile`.)"""
+    if path.suffix.lower() == ".csv":
+        names, rows = table()
+        atomic_write(path, lambda tmp: np.savetxt(tmp, rows, delimiter=",", header=",".join(names), comments="",
+                                                  fmt=CSV_FORMAT))
+        return
+    data = arrays()
+
+    def w(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **data)
+
+    atomic_write(path, w)
 
 
 def finite(obj):

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from vscmg.model.files import atomic_write, check_output_path
+from vscmg.model.files import check_output_path, write_results
 
 from .replay import ReplayResult
 from .solution import SlewSolution
@@ -23,22 +23,16 @@ def node_table(sol: SlewSolution) -> tuple[list[str], np.ndarray]:
 
 def write_solution(sol: SlewSolution, path: str, replayed: ReplayResult | None = None) -> None:
     p = check_output_path(path)
-    names, table = node_table(sol)
-    if p.suffix.lower() == ".csv":
-        atomic_write(p, lambda tmp: np.savetxt(tmp, table, delimiter=",", header=",".join(names), comments="",
-                                               fmt="%.17g"))
-        return
-    arrays = {"t": sol.t, "x": sol.x, "u": sol.u, "state_names": np.array(sol.layout.state_names()),
-              "control_names": np.array(sol.layout.control_names()), "manipulability": sol.manipulability(),
-              "summary": np.array(json.dumps(sol.summary()))}
-    if replayed is not None:
-        arrays.update(replay_t=replayed.t, replay_x=replayed.x, replay_x_ref=replayed.x_ref,
-                      replay_u_ff=replayed.u_ff, replay_u_fb=replayed.u_fb,
-                      replay_state_names=np.array(replayed.layout.state_names()),
-                      replay_summary=np.array(json.dumps(replayed.summary())))
 
-    def w(tmp):
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
+    def arrays() -> dict:
+        out = {"t": sol.t, "x": sol.x, "u": sol.u, "state_names": np.array(sol.layout.state_names()),
+               "control_names": np.array(sol.layout.control_names()), "manipulability": sol.manipulability(),
+               "summary": np.array(json.dumps(sol.summary()))}
+        if replayed is not None:
+            out.update(replay_t=replayed.t, replay_x=replayed.x, replay_x_ref=replayed.x_ref,
+                       replay_u_ff=replayed.u_ff, replay_u_fb=replayed.u_fb,
+                       replay_state_names=np.array(replayed.layout.state_names()),
+                       replay_summary=np.array(json.dumps(replayed.summary())))
+        return out
 
-    atomic_write(p, w)
+    write_results(p, lambda: node_table(sol), arrays)

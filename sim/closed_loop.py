@@ -25,7 +25,7 @@ from vscmg.control.schedule import runs, ticks
 from vscmg.model.build import Model, model_initial_state
 from vscmg.model.params import Scenario
 
-from vscmg.model.files import atomic_write, check_output_path
+from vscmg.model.files import check_output_path, write_results
 from .simulator import NonFiniteState, SimResult, energy_dict, progress_bar
 
 STEPS_PER_CALL = 4000
@@ -280,18 +280,9 @@ def _subsample(rows: int, every: int) -> np.ndarray:
 def write_closed_loop(res: ClosedLoopResult, path: str) -> None:
     """The logged rows with the commands held from each (.csv), or those and every FSW call's outputs
     (.npz), written to a temporary file and moved into place."""
-    p = check_output_path(path)
-    names, tab = res.columns()
-    if p.suffix.lower() == ".csv":
-        atomic_write(p, lambda tmp: np.savetxt(tmp, tab, delimiter=",", header=",".join(names), comments="",
-                                               fmt="%.17g"))
-        return
-
-    def w(tmp):
-        with open(tmp, "wb") as fh:
-            np.savez(fh, t=res.t, x=res.x, state_names=np.array(res.layout.state_names()), **res.energy,
-                     **res.extra_arrays())
-    atomic_write(p, w)
+    write_results(check_output_path(path), res.columns,
+                  lambda: {"t": res.t, "x": res.x, "state_names": np.array(res.layout.state_names()), **res.energy,
+                           **res.extra_arrays()})
 
 
 def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, progress: bool | None = None,

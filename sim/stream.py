@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from vscmg.model.energy import ENERGY_COLUMNS, ENERGY_NAMES
-from vscmg.model.files import new_file_mode
+from vscmg.model.files import CSV_FORMAT, new_file_mode
 from vscmg.model.layout import Layout
 
 from .simulator import Block, column_names, table
@@ -83,7 +83,7 @@ class TrajectoryFile:
         if self.written + n > self.n_samples:
             raise ValueError(f"{self.path}: more than the {self.n_samples} samples announced")
         if self.kind == ".csv":
-            np.savetxt(self._files["csv"], table(blk.t, blk.x, blk.energy), delimiter=",", fmt="%.17g")
+            np.savetxt(self._files["csv"], table(blk.t, blk.x, blk.energy), delimiter=",", fmt=CSV_FORMAT)
         else:
             self._files["t"].write(np.ascontiguousarray(blk.t, dtype=float).tobytes())
             self._files["x"].write(np.ascontiguousarray(blk.x, dtype=float).tobytes())

@@ -52,7 +52,7 @@ BAD = {
     "time_weight_fixed_duration": bad(BASE, "slew.time_weight", "1.0", "only with"),
     "negative_time_weight": (edit(edit(edit(edit(BASE, "slew", "duration", '"free"'), "slew", "duration_min", "10.0"),
                                        "slew", "duration_max", "30.0"), "slew", "time_weight", "-1.0"),
-                             "slew.time_weight", ">= 0"),
+                             "slew.time_weight", "must not be negative"),
 }
 
 
