@@ -195,32 +195,30 @@ class ClosedLoop:
         return np.where(k >= 2, self.ctrl.fsw_period, 0.0)
 
     def run(self, log_every: int = 1, progress=None) -> ClosedLoopResult:
-        model, lay = self.model, self.model.layout
+        """Fly the whole scenario; log every ``log_every``-th hold interval's start (and the end)."""
         n_steps = self.scenario.integrator.steps
         tk, calls = self.plan(n_steps)
-        dsl = lay.devices
-        x = cs.DM(self.x0)
-        x_dev = cs.DM(self.x0[dsl])
-        z = cs.DM.zeros(3)
+        flown = self._fly(tk, calls, progress)
+        return self._result(tk, flown, n_steps, log_every)
+
+    def _fly(self, tk, calls, progress) -> "_Flown":
+        """Every block of FSW periods called in turn; stops at the first non-finite state."""
+        lay = self.model.layout
+        x, x_dev, z = cs.DM(self.x0), cs.DM(self.x0[lay.devices]), cs.DM.zeros(3)
         sizes = log_sizes(lay.n)
-        logs: dict[str, list[np.ndarray]] = {k: [] for k in LOG_NAMES}
-        states: list[np.ndarray] = []  # the state at the start of each tick
-        zs: list[np.ndarray] = []  # mrpFeedback's integral after each call
-        energies: list[np.ndarray] = []  # the energy figures (8) at the end of each call's hold
-        wall = cpu = 0.0
+        fl = _Flown(logs={k: [] for k in LOG_NAMES})
         for first, c, steps in calls:
             k = np.arange(first, first + c)
-            blk = self.block(steps, c)
             t0, c0 = time.perf_counter(), time.process_time()
-            out = blk(x, x_dev, z, cs.DM(self.feedback_dt(k)).T)
-            wall += time.perf_counter() - t0
-            cpu += time.process_time() - c0
+            out = self.block(steps, c)(x, x_dev, z, cs.DM(self.feedback_dt(k)).T)
+            fl.wall += time.perf_counter() - t0
+            fl.cpu += time.process_time() - c0
             X = np.array(out[0], dtype=float)
-            zs.append(np.array(out[2], dtype=float))
-            states.append(np.hstack([np.array(x, dtype=float), X[:, :-1]]))
+            fl.zs.append(np.array(out[2], dtype=float))
+            fl.states.append(np.hstack([np.array(x, dtype=float), X[:, :-1]]))
             for name, v in zip(LOG_NAMES, out[3:]):
-                logs[name].append(np.array(v, dtype=float).reshape(sizes[name], c))
-            energies.append(np.array(out[-1], dtype=float))
+                fl.logs[name].append(np.array(v, dtype=float).reshape(sizes[name], c))
+            fl.energies.append(np.array(out[-1], dtype=float))
             x, x_dev, z = out[0][:, -1], out[1][:, -1], out[2][:, -1]
             bad = ~np.all(np.isfinite(X), axis=0)
             if bad.any():
@@ -229,37 +227,49 @@ class ClosedLoop:
                 raise NonFiniteState(end, end * self.dt, X[:, j], lay.state_names())
             if progress is not None:
                 progress(c * steps)
-        start_states = np.hstack(states)  # (nx, F)
-        x_final = np.array(x, dtype=float).ravel()
-        fsw = {k: np.hstack(v).T for k, v in logs.items()}
-        fsw["z"] = np.hstack(zs).T
-        # logged rows: the start of every hold interval that integrates something, then the end
+        fl.x_final = np.array(x, dtype=float).ravel()
+        return fl
+
+    def _result(self, tk, fl: "_Flown", n_steps: int, log_every: int) -> ClosedLoopResult:
+        """The logged rows: the start of every hold interval that integrates something, then the end,
+        every ``log_every``-th kept; the energy figures of x0, then at the end of each call's hold."""
+        model, lay = self.model, self.model.layout
+        start_states = np.hstack(fl.states)  # (nx, F)
+        fsw = {k: np.hstack(v).T for k, v in fl.logs.items()}
+        fsw["z"] = np.hstack(fl.zs).T
         keep = [j for j, t in enumerate(tk) if t.steps > 0]
-        rows_t = [tk[j].start for j in keep]
-        row_tick = list(keep)
-        rows_x = [start_states[:, j] for j in keep]
-        rows_t.append(n_steps)
-        rows_x.append(x_final)
+        rows_t = [tk[j].start for j in keep] + [n_steps]
+        rows_x = [start_states[:, j] for j in keep] + [fl.x_final]
         final_tick = [j for j, t in enumerate(tk) if t.steps == 0 and t.start == n_steps]
-        row_tick.append(final_tick[0] if final_tick else -1)
+        row_tick = keep + [final_tick[0] if final_tick else -1]
         sel = _subsample(len(rows_t), log_every)
-        Xall = np.array(rows_x)[sel]
-        t = np.array(rows_t, dtype=float)[sel] * self.dt
-        # energy figures: of x0, then at the end of each call's hold (computed in the period Function)
-        E_end = np.hstack(energies)  # (8, F)
+        E_end = np.hstack(fl.energies)  # (8, F)
         E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in model["energy"](self.x0, *model.extra_args())])
         E_start = np.hstack([E0[:, None], E_end[:, :-1]])
         energy = energy_dict(np.hstack([E_start[:, keep], E_end[:, -1:]]).T[sel])
-        sig = cs.DM(self.ctrl.sigma_RN)
-        s_BR = np.array(guidance()(x_final[lay.sigma_BN], x_final[lay.omega_BN_B], sig, cs.DM.zeros(3),
-                                   cs.DM.zeros(3))[0], dtype=float).ravel()
-        res = ClosedLoopResult(lay, t, Xall, energy, n_steps, self.dt, wall,
+        s_BR = np.array(guidance()(fl.x_final[lay.sigma_BN], fl.x_final[lay.omega_BN_B], cs.DM(self.ctrl.sigma_RN),
+                                   cs.DM.zeros(3), cs.DM.zeros(3))[0], dtype=float).ravel()
+        res = ClosedLoopResult(lay, np.array(rows_t, dtype=float)[sel] * self.dt, np.array(rows_x)[sel], energy,
+                               n_steps, self.dt, fl.wall,
                                fsw_t=np.array([tt.k for tt in tk], dtype=float) * self.ctrl.fsw_dt,
                                fsw=fsw, row_tick=np.array(row_tick)[sel], sigma_BR_final=s_BR,
                                peak_gammaDot=float(np.abs(np.array(rows_x)[:, lay.gammaDot]).max()))
         res.meta["scenario"] = self.scenario.source
-        res.meta["cpu_s"] = cpu  # processor time of the same work as wall_s (a shared machine inflates wall_s)
+        res.meta["cpu_s"] = fl.cpu  # processor time of the same work as wall_s (a shared machine inflates wall_s)
         return res
+
+
+@dataclass
+class _Flown:
+    """What :meth:`ClosedLoop._fly` collects, per block of FSW calls."""
+
+    logs: dict[str, list[np.ndarray]]  # the FSW outputs of each call
+    states: list[np.ndarray] = field(default_factory=list)  # the state at the start of each tick
+    zs: list[np.ndarray] = field(default_factory=list)  # mrpFeedback's integral after each call
+    energies: list[np.ndarray] = field(default_factory=list)  # the energy figures (8) at the end of each call's hold
+    x_final: np.ndarray | None = None
+    wall: float = 0.0
+    cpu: float = 0.0
 
 
 def _sources_digest() -> str:
