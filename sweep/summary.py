@@ -6,6 +6,7 @@ import itertools
 import math
 import re
 from collections import Counter
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -87,8 +88,8 @@ def figure_table(sweep: Sweep, rows: list[dict]) -> list[str]:
         return []
     lines = []
     width = max(len(f) for f in figs) + 2
-    for label, sel in _groups(sweep, ok):
-        lines.append(f"{label} ({len(sel)} ok):")
+    for group, sel in _groups(sweep, ok):
+        lines.append(f"{group} ({len(sel)} ok):")
         lines.append(f"  {'figure':<{width}}{'min':>12}{'median':>12}{'mean':>12}{'max':>12}")
         for f in figs:
             vals = np.array([_num(r.get(f)) for r in sel if _num(r.get(f)) is not None], dtype=float)
@@ -229,39 +230,72 @@ def _first_random_key(sweep: Sweep, prefer: str) -> str | None:
 
 
 def _plot_jitter(plt, sweep: Sweep, ok: list[dict]):
-    x_key = sweep.summary.get("x") or _first_random_key(sweep, "Omega")
-    c_key = sweep.summary.get("color") or _first_random_key(sweep, "U_s")
-    cmp_key = sweep.summary.get("compare")
+    """Four panels: the jitter spectrum by case, the jitter at the spin frequency against speed and
+    imbalance, and (with a ``compare`` key) the two models against each other draw by draw."""
+    keys = _JitterKeys(sweep.summary.get("x") or _first_random_key(sweep, "Omega"),
+                       sweep.summary.get("color") or _first_random_key(sweep, "U_s"),
+                       sweep.summary.get("compare"))
     fig, axs = plt.subplots(2, 2, figsize=(12, 9))
-    # (a) spectrum of body-rate jitter, one row per case sorted by the x key (last grid value's cases)
-    ax = axs[0, 0]
-    sel = ok
+    _jitter_spectrum(fig, axs[0, 0], sweep, ok, keys)
+    _jitter_line(fig, axs[0, 1], sweep, ok, keys)
+    pairs = [(f, paired(sweep, ok, f)) for f in ("jitter.pointing_peak_rad", "jitter.wheel_line_max")] \
+        if keys.compare else []
+    pairs = [(f, p) for f, p in pairs if p is not None]
+    if pairs:
+        _models_compared(axs[1, 0], axs[1, 1], pairs)
+    else:
+        ax = axs[1, 0]
+        c_key = keys.color
+        ax.scatter(_values(ok, c_key) if c_key else [], _values(ok, "jitter.pointing_peak_rad") if c_key else [], s=8)
+        ax.set_xlabel(label(c_key))
+        ax.set_ylabel(label("jitter.pointing_peak_rad"))
+        axs[1, 1].axis("off")
+    fig.suptitle(f"{sweep.name}: {len(ok)} cases", fontsize=12)
+    fig.tight_layout()
+    return fig
+
+
+@dataclass(frozen=True)
+class _JitterKeys:
+    x: str | None  # the cases' abscissa (a wheel speed by default)
+    color: str | None  # the colour scale (an imbalance by default)
+    compare: str | None  # the grid key whose values are the models compared
+
+
+def _jitter_spectrum(fig, ax, sweep: Sweep, ok: list[dict], keys: _JitterKeys) -> None:
+    """(a) spectrum of body-rate jitter, one row per case sorted by the x key (last grid value's cases)."""
+    x_key, cmp_key = keys.x, keys.compare
+    sel, last = ok, None
     if cmp_key:
         last = next(v for k, v in sweep.grid.items() if k.text == cmp_key)[-1]
         sel = [r for r in ok if r.get(cmp_key) == last]
     sel = [r for r in sel if isinstance(r.get("jitter.rate_spectrum"), list)]
-    if sel and x_key:
-        sel.sort(key=lambda r: _num(r.get(x_key)) or 0.0)
-        S = np.array([r["jitter.rate_spectrum"] for r in sel], dtype=float)
-        df = float(sel[0]["jitter.spectrum_df_hz"])
-        xv = _values(sel, x_key)
-        fmax = df * S.shape[1]
-        im = ax.imshow(np.log10(np.maximum(S, 1e-14)), aspect="auto", origin="lower",
-                       extent=(0, fmax, 0, len(sel)), cmap="viridis", interpolation="nearest")
-        ticks = np.linspace(0, len(sel) - 1, 6).astype(int)
-        ax.set_yticks(ticks + 0.5)
-        ax.set_yticklabels([f"{xv[t]:.0f}" for t in ticks])
-        if "Omega" in x_key:  # the wheel's spin frequency, Omega / 2 pi, as a guide
-            ax.plot(np.abs(xv) / (2 * np.pi), np.arange(len(sel)) + 0.5, "w--", lw=0.8, alpha=0.7,
-                    label="|Omega| / 2 pi")
-            ax.legend(fontsize=7, loc="lower right")
-        ax.set_xlim(0, fmax)
-        fig.colorbar(im, ax=ax, label="log10 amplitude [rad/s]")
-        ax.set_xlabel("frequency [Hz]")
-        ax.set_ylabel(f"cases sorted by {label(x_key)}")
-        ax.set_title("body-rate jitter spectrum" + (f" ({cmp_key} = {last})" if cmp_key else ""), fontsize=10)
-    # (b) the jitter at a wheel's spin frequency against its speed, coloured by its imbalance
-    ax = axs[0, 1]
+    if not (sel and x_key):
+        return
+    sel.sort(key=lambda r: _num(r.get(x_key)) or 0.0)
+    S = np.array([r["jitter.rate_spectrum"] for r in sel], dtype=float)
+    df = float(sel[0]["jitter.spectrum_df_hz"])
+    xv = _values(sel, x_key)
+    fmax = df * S.shape[1]
+    im = ax.imshow(np.log10(np.maximum(S, 1e-14)), aspect="auto", origin="lower",
+                   extent=(0, fmax, 0, len(sel)), cmap="viridis", interpolation="nearest")
+    ticks = np.linspace(0, len(sel) - 1, 6).astype(int)
+    ax.set_yticks(ticks + 0.5)
+    ax.set_yticklabels([f"{xv[t]:.0f}" for t in ticks])
+    if "Omega" in x_key:  # the wheel's spin frequency, Omega / 2 pi, as a guide
+        ax.plot(np.abs(xv) / (2 * np.pi), np.arange(len(sel)) + 0.5, "w--", lw=0.8, alpha=0.7,
+                label="|Omega| / 2 pi")
+        ax.legend(fontsize=7, loc="lower right")
+    ax.set_xlim(0, fmax)
+    fig.colorbar(im, ax=ax, label="log10 amplitude [rad/s]")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel(f"cases sorted by {label(x_key)}")
+    ax.set_title("body-rate jitter spectrum" + (f" ({cmp_key} = {last})" if cmp_key else ""), fontsize=10)
+
+
+def _jitter_line(fig, ax, sweep: Sweep, ok: list[dict], keys: _JitterKeys) -> None:
+    """(b) the jitter at a wheel's spin frequency against its speed, coloured by its imbalance."""
+    x_key, c_key, cmp_key = keys.x, keys.color, keys.compare
     m = re.match(r"vscmg\[(\d+)\]\.Omega$", x_key or "")
     y_key = f"jitter.wheel_line[{m.group(1)}]" if m and any(f"jitter.wheel_line[{m.group(1)}]" in r for r in ok) \
         else "jitter.rate_peak"
@@ -293,42 +327,31 @@ def _plot_jitter(plt, sweep: Sweep, ok: list[dict]):
     if cmp_key:
         ax.legend(fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
-    # (c), (d): the two models against each other, draw by draw
-    pairs = [(f, paired(sweep, ok, f)) for f in ("jitter.pointing_peak_rad", "jitter.wheel_line_max")] if cmp_key else []
-    pairs = [(f, p) for f, p in pairs if p is not None]
-    ax = axs[1, 0]
-    if pairs:
-        lo, hi = np.inf, -np.inf
-        for (f, p), mk in zip(pairs, "o^"):
-            ax.loglog(p["y"], p["x"], mk, ms=3, alpha=0.7, label=label(f))
-            lo, hi = min(lo, p["x"].min(), p["y"].min()), max(hi, p["x"].max(), p["y"].max())
-        ax.loglog([lo, hi], [lo, hi], "k--", lw=0.8, label="equal")
-        a, b = pairs[0][1]["values"]
-        ax.set_xlabel(f"{b}: the figure [rad or rad/s]")
-        ax.set_ylabel(f"{a}: the figure [rad or rad/s]")
-        ax.legend(fontsize=7)
-        ax.set_title("the two models, draw by draw: pointing jitter [rad], wheel line [rad/s]", fontsize=9)
-        ax.grid(True, which="both", alpha=0.3)
-        ax = axs[1, 1]
-        for f, p in pairs:
-            ratio = p["x"] / p["y"]
-            ratio = ratio[np.isfinite(ratio) & (ratio > 0)]
-            ax.hist(np.log10(ratio), bins=50, alpha=0.6,
-                    label=f"{label(f)}: median ratio {np.median(ratio):.3g}")
-        ax.axvline(0.0, color="k", lw=0.8)
-        ax.set_xlabel(f"log10 ({a} / {b})")
-        ax.set_ylabel("draws")
-        ax.legend(fontsize=7)
-        ax.set_title("how far apart the two models are (0: equal)", fontsize=10)
-        ax.grid(True, alpha=0.3)
-    else:
-        ax.scatter(_values(ok, c_key) if c_key else [], _values(ok, "jitter.pointing_peak_rad") if c_key else [], s=8)
-        ax.set_xlabel(label(c_key))
-        ax.set_ylabel(label("jitter.pointing_peak_rad"))
-        axs[1, 1].axis("off")
-    fig.suptitle(f"{sweep.name}: {len(ok)} cases", fontsize=12)
-    fig.tight_layout()
-    return fig
+
+
+def _models_compared(ax, ax_ratio, pairs) -> None:
+    """(c) the two models' figures against each other, draw by draw; (d) the histogram of their ratio."""
+    lo, hi = np.inf, -np.inf
+    for (f, p), mk in zip(pairs, "o^"):
+        ax.loglog(p["y"], p["x"], mk, ms=3, alpha=0.7, label=label(f))
+        lo, hi = min(lo, p["x"].min(), p["y"].min()), max(hi, p["x"].max(), p["y"].max())
+    ax.loglog([lo, hi], [lo, hi], "k--", lw=0.8, label="equal")
+    a, b = pairs[0][1]["values"]
+    ax.set_xlabel(f"{b}: the figure [rad or rad/s]")
+    ax.set_ylabel(f"{a}: the figure [rad or rad/s]")
+    ax.legend(fontsize=7)
+    ax.set_title("the two models, draw by draw: pointing jitter [rad], wheel line [rad/s]", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    for f, p in pairs:
+        ratio = p["x"] / p["y"]
+        ratio = ratio[np.isfinite(ratio) & (ratio > 0)]
+        ax_ratio.hist(np.log10(ratio), bins=50, alpha=0.6, label=f"{label(f)}: median ratio {np.median(ratio):.3g}")
+    ax_ratio.axvline(0.0, color="k", lw=0.8)
+    ax_ratio.set_xlabel(f"log10 ({a} / {b})")
+    ax_ratio.set_ylabel("draws")
+    ax_ratio.legend(fontsize=7)
+    ax_ratio.set_title("how far apart the two models are (0: equal)", fontsize=10)
+    ax_ratio.grid(True, alpha=0.3)
 
 
 def _plot_trade(plt, sweep: Sweep, rows: list[dict]):
