@@ -219,16 +219,12 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
 
 def _check_build_args(sc, param_mode, options) -> tuple[Spacecraft, ParamMode]:
     from .params import Scenario
-    from .validate import wrong_type
+    from .validate import member, wrong_type
 
     if not isinstance(sc, Spacecraft):
         hint = "give its spacecraft: build_model(scenario.spacecraft)" if isinstance(sc, Scenario) else None
         raise wrong_type("build_model", "sc", "a Spacecraft", sc, loader="load_scenario(path).spacecraft", hint=hint)
-    try:
-        mode = ParamMode(param_mode)
-    except ValueError:
-        raise ValueError(f"build_model: param_mode must be one of {', '.join(repr(m.value) for m in ParamMode)}, "
-                         f"got {param_mode!r}") from None
+    mode = member("build_model", "param_mode", ParamMode, param_mode, "param_mode")
     if not isinstance(options, ModelOptions):
         raise wrong_type("build_model", "options", "a ModelOptions", options)
     return sc, mode

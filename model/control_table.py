@@ -107,12 +107,7 @@ def parse_control(source: str, table: Any, n_devices: int, dt: float) -> Control
         vals["controlLawType"] = validate.integer(r.source, r.full_key("controlLawType"), t["controlLawType"], 0, 1)
     for key, enum_cls in (("schedule", Schedule), ("sampling", Sampling), ("h_bar", NominalMomentum)):
         if key in t:
-            v = r.get(key, "str")
-            try:
-                vals[key] = enum_cls(v)
-            except ValueError:
-                known = ", ".join(repr(m.value) for m in enum_cls)
-                raise r.err(key, f"unknown {key} {v!r} (expected one of {known})") from None
+            vals[key] = validate.member(r.source, r.full_key(key), enum_cls, r.get(key, "str"))
     if vals.get("sampling") is Sampling.SYNCHRONOUS and vals.get("schedule") is Schedule.FSW_FIRST:
         raise r.err("sampling", "'synchronous' sampling has no fsw_first variant (leave schedule out)")
     ratio = vals["fsw_dt"] / dt

@@ -69,11 +69,7 @@ def parse_vscmg(source: str, index: int, table: Any) -> Vscmg:
     vals = {k: r.get(k, kind, positive=k in POSITIVE, nonnegative=k in NONNEGATIVE)
             for k, kind in {**VSCMG_REQUIRED, **VSCMG_OPTIONAL}.items() if k in table}
     name = vals.pop("model")
-    try:
-        mode = Mode(name)
-    except ValueError:
-        known = ", ".join(m.value for m in Mode)
-        raise r.err("model", f"unknown model {name!r} (expected one of {known})") from None
+    mode = validate.member(source, r.full_key("model"), Mode, name)
     _check_frame(r, vals)
     _check_device_inertias(r, mode, vals)
     for ratio, rate_max in (("wheelLinearFrictionRatio", "Omega_max"), ("gimbalLinearFrictionRatio", "gammaDot_max")):

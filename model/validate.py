@@ -111,6 +111,17 @@ def integer(source: str, key: str, value, minimum: int | None = None, maximum: i
     return v
 
 
+def member(source: str, key: str, enum_cls, value, what: str | None = None):
+    """``value`` as a member of ``enum_cls`` (given as the member or its value), else an InputError:
+    ``unknown <what> 'x' (expected one of 'a', 'b')`` (``what`` defaults to the key's last part)."""
+    try:
+        return enum_cls(value)
+    except ValueError:
+        known = ", ".join(repr(m.value) for m in enum_cls)
+        what = what or key.rsplit(".", 1)[-1]
+        raise InputError(source, key, f"unknown {what} {show(value)} (expected one of {known})") from None
+
+
 def _leaves(value):
     """The scalars of a (nested) array; a non-array is its own leaf."""
     if isinstance(value, (list, tuple)):

@@ -102,7 +102,7 @@ def check_simulate_args(scenario, backend, log_every, model, out, keep) -> Backe
     bad value. Returns the backend as a Backend."""
     import os
 
-    from vscmg.model.validate import InputError, integer, wrong_type
+    from vscmg.model.validate import integer, member, wrong_type
 
     from vscmg.model.params import Spacecraft
 
@@ -110,11 +110,7 @@ def check_simulate_args(scenario, backend, log_every, model, out, keep) -> Backe
         hint = ("give the Scenario it belongs to (load_scenario(path))" if isinstance(scenario, Spacecraft)
                 else None)
         raise wrong_type("simulate", "scenario", "a Scenario", scenario, loader="load_scenario(path)", hint=hint)
-    try:
-        backend = Backend(backend)
-    except ValueError:
-        raise InputError("simulate", "backend", f"must be one of {', '.join(repr(b.value) for b in Backend)}, "
-                                                f"got {backend!r}") from None
+    backend = member("simulate", "backend", Backend, backend)
     integer("simulate", "log_every", log_every, 1)
     if keep is not None:
         integer("simulate", "keep", keep, 1)
