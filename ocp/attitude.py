@@ -100,6 +100,25 @@ def attitude_error(sigma_a, sigma_b) -> float:
     return principal_rotation(dcm_from_mrp(sigma_a) @ dcm_from_mrp(sigma_b).T)[1]
 
 
+def attitude_errors(sigmas, sigma_target) -> np.ndarray:
+    """[rad] principal angle between each row of ``sigmas`` and ``sigma_target``, numerically: one
+    CasADi Function of the model's dcm_BN mapped over the samples (atan2 of the relative DCM's sine
+    and cosine parts: accurate near 0 and near 180 deg)."""
+    import casadi as cs
+
+    from vscmg.model.linalg import dcm_BN
+
+    S = np.atleast_2d(np.asarray(sigmas, dtype=float))
+    if S.shape[0] == 0:
+        return np.zeros(0)
+    s = cs.SX.sym("sigma", 3)
+    C = cs.mtimes(dcm_BN(s), cs.DM(dcm_from_mrp(sigma_target)).T)
+    sin = cs.norm_2(cs.vertcat(C[1, 2] - C[2, 1], C[2, 0] - C[0, 2], C[0, 1] - C[1, 0])) / 2
+    cos = (C[0, 0] + C[1, 1] + C[2, 2] - 1) / 2
+    f = cs.Function("attitude_error", [s], [cs.atan2(sin, cos)])
+    return np.array(f.map(S.shape[0])(S.T), dtype=float).ravel()
+
+
 def smooth_profile(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quintic rest-to-rest profile s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its two derivatives.
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import math
 import sys
+import time
 
 import numpy as np
 
@@ -153,11 +154,12 @@ def run(args) -> int:
     from vscmg.codegen import Backend
 
     from .problem import load_problem
-    from .replay import ServoGains, replay
+    from .replay import ServoGains, fine_plan, replay
     from .transcription import MultipleShooting
 
     from vscmg.sim.budget import check_replay
 
+    t_start = time.perf_counter()
     problem = load_problem(args.problem)
     _check_args(args)
     if args.solver is not None:
@@ -183,11 +185,9 @@ def run(args) -> int:
             sol = method.solve(problem, progress=progress, verbose=True, starts=1)
     else:
         sol = method.solve(problem, progress=progress, verbose=args.verbose, starts=starts, workers=args.workers)
-    summary = {"problem": problem.source, **sol.summary(args.singular_threshold)}
-    warning = sol.singularity_warning(args.singular_threshold) if sol.success else None
-    if warning:
-        print(f"vscmg slew: warning: {warning}", file=sys.stderr)
+    parts = {"solve": time.perf_counter() - t_start}
     if not sol.success:
+        summary = {"problem": problem.source, **sol.summary(args.singular_threshold)}
         kind, worst = sol.max_violation()
         hint = FAILURE_HINTS.get(sol.status, "IPOPT stopped without a solution")
         print(f"vscmg slew: {problem.source}: no solution: {hint} (IPOPT status {sol.status} after "
@@ -196,6 +196,7 @@ def run(args) -> int:
             print_json(summary)
         return 1
     flown = []
+    t0 = time.perf_counter()
     if not args.no_replay:
         gains = ServoGains(args.gimbal_bandwidth, args.gimbal_damping, args.wheel_bandwidth)
         flown.append(replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop))
@@ -205,25 +206,40 @@ def run(args) -> int:
         if why is not None:
             print(f"vscmg slew: error: {problem.source}: {why}; nothing written", file=sys.stderr)
             return 1
+        fine = flown[0]
+    else:
+        fine = fine_plan(sol.problem, sol, args.substeps)  # the reports still see between the nodes
+    summary = {"problem": problem.source, **sol.summary(args.singular_threshold, fine)}
+    if flown:
         summary["replay"] = flown[0].summary()
         if args.coupled:
             summary["replay_coupled"] = flown[1].summary()
+    parts["replay"] = time.perf_counter() - t0
+    warning = sol.singularity_warning(args.singular_threshold, fine)
+    if warning:
+        print(f"vscmg slew: warning: {warning}", file=sys.stderr)
     if args.out:
         from .output import write_solution
 
+        t0 = time.perf_counter()
         write_solution(sol, args.out, flown[0] if flown else None)
+        parts["output"] = time.perf_counter() - t0
     if args.plot:
         from .plot import plot_slew
 
-        plot_slew(sol, args.plot, flown[0] if flown else None, threshold=args.singular_threshold)
+        t0 = time.perf_counter()
+        plot_slew(sol, args.plot, flown[0] if flown else None, threshold=args.singular_threshold, fine=fine)
+        parts["plot"] = time.perf_counter() - t0
+    parts["total"] = time.perf_counter() - t_start
+    summary["time_parts"] = parts
     if args.json:
         print_json(summary)
         return 0
-    _print_summary(problem, sol, flown, args)
+    _print_summary(problem, sol, flown, args, fine, parts)
     return 0
 
 
-def _print_summary(problem, sol, flown, args) -> None:
+def _print_summary(problem, sol, flown, args, fine, parts) -> None:
     from .attitude import attitude_error
 
     angle = math.degrees(attitude_error(problem.spacecraft.hub.sigma_BNInit, problem.sigma_BN_final))
@@ -243,14 +259,21 @@ def _print_summary(problem, sol, flown, args) -> None:
             print(f"   {mark} {r.name:<50} {r.status:<30} {r.objective:>16.10g} {r.iterations:>5d} it  "
                   f"{r.solve_s:7.2f} s")
     build = max(sol.construction_s - sol.compile_s, 0.0)
-    print(f"  time                          {sol.construction_s + sol.solve_s:.3f} s in all: building the NLP and solver "
-          f"{build:.3f} s, compiling {sol.compile_s:.3f} s, solving {sol.solve_s:.3f} s")
+    rest = ", ".join(f"{name} {parts[key]:.3f} s" for key, name in (("replay", "flying and checking"),
+                                                                     ("output", "writing"), ("plot", "plotting"))
+                     if key in parts)
+    other = parts["total"] - sol.construction_s - sol.solve_s - sum(parts.get(k, 0.0) for k in ("replay", "output", "plot"))
+    print(f"  time                          {parts['total']:.3f} s in all: building the NLP and solver "
+          f"{build:.3f} s, compiling {sol.compile_s:.3f} s, solving {sol.solve_s:.3f} s, {rest}, "
+          f"loading and the rest {max(other, 0.0):.3f} s")
     print(f"  final attitude error          {sol.final_attitude_error():.3e} rad")
     print(f"  largest constraint violation  {worst:.3e} ({kind})")
-    sing = sol.singularity(args.singular_threshold)
-    print(f"  smallest manipulability       {sing['manipulability_min']:.3e} det(A A^T) at t = {sing['t_min']:.3g} s")
+    sing = sol.singularity(args.singular_threshold, fine)
+    where = "flown" if flown else "fine-step plan"
+    print(f"  smallest manipulability       {sing['manipulability_min']:.3e} det(A A^T) at t = {sing['t_min']:.3g} s "
+          f"({where}, every {sol.problem.interval / args.substeps:g} s)")
     label = f"time below {sing['threshold']:g}"
-    print(f"  {label:<30}{sing['time_below']:.3g} s of {sol.t[-1]:g} s")
+    print(f"  {label:<30}{sing['time_below']:.3g} s of {sol.t[-1]:g} s in {sing['dips']} dips")
     for r in flown:
         model = "fully coupled" if r.coupled else "balanced"
         loop = "servo" if r.servo else "open loop"

@@ -45,14 +45,22 @@ class IntervalFunctions:
     """The interval map and its derivatives (symbolic, or compiled with the same names and IO)."""
 
     F: cs.Function  # (x, u, h [, p]) -> x_next
-    JF: cs.Function  # (x, u, h [, p]) -> x_next, jac (nx x (nx + nu))
-    HF: cs.Function  # (x, u, h, lam [, p]) -> hess (upper triangle, (nx + nu)^2) of lam' x_next
+    JF: cs.Function  # (x, u, h [, p]) -> x_next, jac (nx x (nx + nu)) [, y_sub, jac_sub]
+    HF: cs.Function  # (x, u, h, lam [, lam_sub] [, p]) -> hess (upper triangle, (nx + nu)^2) of lam' x_next
+    #                  (+ the sum of lam_sub_j' y_j over the sub-steps)
     ode: cs.Function | None  # (x, u [, p]) -> xdot, the SX Function the others call (None when loaded compiled)
     shared: bool = False  # True: every Function takes the parameter vector p last (ParamMode.VECTOR)
     external: tuple = ()  # jac_F, adj1_F, jac_adj1_F: F's derivatives under casadi.external's names
+    SF: cs.Function | None = None  # (x, u, h [, p]) -> y_sub (nx x (steps - 1)): the states after each RK4
+    #                                step inside the interval (None with one step per interval)
 
     def all(self) -> list[cs.Function]:
-        return [self.F, self.JF, self.HF, *self.external]
+        return [self.F, self.JF, self.HF, *self.external, *([self.SF] if self.SF is not None else [])]
+
+    @property
+    def substeps(self) -> int:
+        """The RK4 step ends strictly inside the interval (steps - 1): where path bounds are held too."""
+        return 0 if self.SF is None else int(self.SF.size2_out(0))
 
 
 def is_shared(model: Model) -> bool:
@@ -65,11 +73,12 @@ TRANSLATION = tuple(range(6))
 the other states' xdot depends on it (:func:`carried_states`)."""
 
 
-def interval_names(name: str, external: bool = False) -> list[str]:
-    """The names of :func:`interval_functions`' Functions (F, JF, HF, then F's external derivatives),
-    known before any is built."""
+def interval_names(name: str, external: bool = False, steps: int = 1) -> list[str]:
+    """The names of :func:`interval_functions`' Functions (F, JF, HF, then F's external derivatives,
+    then SF when an interval has more than one RK4 step), known before any is built."""
     F = f"{name}_F"
-    return [F, f"{name}_JF", f"{name}_HF"] + ([f"jac_{F}", f"adj1_{F}", f"jac_adj1_{F}"] if external else [])
+    return ([F, f"{name}_JF", f"{name}_HF"] + ([f"jac_{F}", f"adj1_{F}", f"jac_adj1_{F}"] if external else [])
+            + ([f"{name}_SF"] if steps > 1 else []))
 
 
 def carried_states(model: Model, node_exprs: tuple = (), x: cs.SX | None = None) -> tuple[int, ...]:
@@ -230,9 +239,16 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
     coef = (0, dt / 2, dt / 2, dt)  # stage input a_i = y + coef_i k_{i-1}
     weights = (dt / 6, dt / 3, dt / 3, dt / 6)
 
-    # F alone: the plain RK4 steps
-    y = _rk4(ode, X, U, h, steps)
+    # F alone: the plain RK4 steps (and SF: the states after each step inside the interval)
+    y = X
+    y_sub = []
+    for j in range(steps):
+        y = y + rk4_sum(ode, y, U, dt, [])
+        if j < steps - 1:
+            y_sub.append(y)
     F = cs.Function(f"{name}_F", [X, U, h, *pin], [y], ["x", "u", "h", *pname], ["x_next"])
+    SF = (cs.Function(f"{name}_SF", [X, U, h, *pin], [cs.horzcat(*y_sub)], ["x", "u", "h", *pname], ["y_sub"])
+          if steps > 1 else None)
 
     # forward sensitivities, keeping every stage's input, its sensitivity and the stage Jacobian
     Eu = cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu))  # d u / d z
@@ -240,7 +256,8 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
     Y = cs.horzcat(cs.MX.eye(nx), cs.MX(nx, nu))  # d y / d z
     yh = cs.MX(nx, 1)  # d y / d h
     stages = []
-    for _ in range(steps):
+    sub, sub_jac = [], []  # the states after each step inside the interval and their sensitivities
+    for j in range(steps):
         ks, Ks, khs, step = [], [], [], []
         for i in range(4):
             if i == 0:
@@ -258,23 +275,42 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
         y = y + sum(w * k for w, k in zip(weights, ks))
         Y = Y + sum(w * K for w, K in zip(weights, Ks))
         stages.append(step)
-    JF = cs.Function(f"{name}_JF", [X, U, h, *pin], [y, Y], ["x", "u", "h", *pname], ["x_next", "jac"])
+        if j < steps - 1:
+            sub.append(y)
+            sub_jac.append(Y)
+    extra_out = [cs.horzcat(*sub), cs.horzcat(*sub_jac)] if steps > 1 else []
+    JF = cs.Function(f"{name}_JF", [X, U, h, *pin], [y, Y, *extra_out], ["x", "u", "h", *pname],
+                     ["x_next", "jac"] + (["y_sub", "jac_sub"] if steps > 1 else []))
 
-    # reverse sweep: the adjoint of each stage's output, and the Hessian of lam' F
-    ybar = lam
-    H = cs.MX(nx + nu, nx + nu)
-    for step in reversed(stages):
-        kbar = [w * ybar for w in weights]
-        y_adj = ybar
-        for i in (3, 2, 1, 0):
-            a, W, J = step[i]
-            abar = cs.mtimes(J[:, :nx].T, kbar[i])
-            y_adj = y_adj + abar
-            if i > 0:
-                kbar[i - 1] = kbar[i - 1] + coef[i] * abar
-            H = H + cs.mtimes([W.T, ode_hess(a, U, kbar[i]), W])
-        ybar = y_adj
-    HF = cs.Function(f"{name}_HF", [X, U, h, lam, *pin], [cs.triu(H)], ["x", "u", "h", "lam", *pname], ["hess"])
+    # reverse sweep: the adjoint of each stage's output, and the Hessian of lam' F (+ sum_j lam_sub_j' y_j:
+    # a seed on the state after step j joins the adjoint there)
+    lam_sub = cs.MX.sym("lam_sub", nx, steps - 1) if steps > 1 else None
+
+    def reverse(seeds_sub) -> cs.MX:
+        ybar = lam
+        H = cs.MX(nx + nu, nx + nu)
+        for s in range(steps - 1, -1, -1):
+            step = stages[s]
+            kbar = [w * ybar for w in weights]
+            y_adj = ybar
+            for i in (3, 2, 1, 0):
+                a, W, J = step[i]
+                abar = cs.mtimes(J[:, :nx].T, kbar[i])
+                y_adj = y_adj + abar
+                if i > 0:
+                    kbar[i - 1] = kbar[i - 1] + coef[i] * abar
+                H = H + cs.mtimes([W.T, ode_hess(a, U, kbar[i]), W])
+            if seeds_sub is not None and s > 0:
+                y_adj = y_adj + seeds_sub[:, s - 1]
+            ybar = y_adj
+        return H
+
+    H = reverse(None)  # what F's external derivatives use: lam' x_next alone
+    if steps > 1:
+        HF = cs.Function(f"{name}_HF", [X, U, h, lam, lam_sub, *pin], [cs.triu(reverse(lam_sub))],
+                         ["x", "u", "h", "lam", "lam_sub", *pname], ["hess"])
+    else:
+        HF = cs.Function(f"{name}_HF", [X, U, h, lam, *pin], [cs.triu(H)], ["x", "u", "h", "lam", *pname], ["hess"])
     ext = ()
     if external:
         if shared:
@@ -297,7 +333,7 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
                            ["x", "u", "h", "out_x_next", "adj_x_next", "out_adj_x", "out_adj_u", "out_adj_h"],
                            [f"jac_{o}_{i}" for o in blocks for i in wrt])
         ext = (jac, adj, jadj)
-    return IntervalFunctions(F, JF, HF, ode0, shared, ext)
+    return IntervalFunctions(F, JF, HF, ode0, shared, ext, SF)
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,7 @@ def _view(ax, values, bounds, unit: str) -> None:
 
 
 def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None, title: str = "",
-              threshold: float = SINGULAR_THRESHOLD) -> None:
+              threshold: float = SINGULAR_THRESHOLD, fine=None) -> None:
     """Attitude error, body rates, gimbal angles and rates, wheel speeds, gimbal and wheel torques with
     their bounds, and the manipulability det(A A^T) along the slew (log scale, the time below
     ``threshold`` shaded)."""
@@ -114,14 +114,17 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
 
     ax = axs[3, 1]
     m = sol.manipulability()
-    if replayed is not None:
-        ax.semilogy(replayed.t, np.maximum(replayed.manipulability(), 1e-12), lw=1.0, label="replay")
+    fine = replayed if fine is None else fine
+    mf = fine.manipulability() if fine is not None else m
+    tf = fine.t if fine is not None else t
+    if fine is not None:
+        ax.semilogy(tf, np.maximum(mf, 1e-12), lw=1.0, label="replay" if fine is replayed else "fine-step plan")
     ax.semilogy(t, np.maximum(m, 1e-12), "o", ms=2.5, label="optimum (nodes)")
-    sing = sol.singularity(threshold)
+    sing = sol.singularity(threshold, fine)
     ax.axhline(threshold, color="C3", ls=":", lw=1.0,
                label=f"threshold {threshold:g}: {sing['time_below']:.3g} s below")
-    low = max(1e-12, min(float(m.min()), threshold) / 3)
-    ax.fill_between(t, low, threshold, where=m < threshold, color="C3", alpha=0.12)
+    low = max(1e-12, min(float(mf.min()), float(m.min()), threshold) / 3)  # the limits from the flown data
+    ax.fill_between(tf, low, threshold, where=mf < threshold, color="C3", alpha=0.12)
     ax.set_ylim(bottom=low)
     for c in p.constraints:
         if c.name == "manipulability":

@@ -118,6 +118,23 @@ def manipulability(x, sc: Spacecraft):
     return cs.det(A @ A.T)
 
 
+def manipulability_function(sc: Spacecraft) -> cs.Function:
+    """det(A A^T) as one SX Function of the state x (built once; map it over samples:
+    :func:`manipulability_along`)."""
+    xs = cs.SX.sym("x", Layout(sc.shape).nx)
+    return cs.Function("manipulability", [xs], [manipulability(xs, sc)])
+
+
+def manipulability_along(X: np.ndarray, sc: Spacecraft) -> np.ndarray:
+    """det(A A^T) at every row of ``X`` (samples x at least the balanced layout's nx), numerically: one
+    Function mapped over the samples, not one symbolic build per sample."""
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    nx = Layout(sc.shape).nx
+    if X.shape[0] == 0:
+        return np.zeros(0)
+    return np.array(manipulability_function(sc).map(X.shape[0])(X[:, :nx].T), dtype=float).ravel()
+
+
 def manipulability_bound(minimum: float) -> NodeConstraint:
     """The singularity-avoidance constraint det(A A^T) >= minimum at every node (default: not used)."""
     return NodeConstraint("manipulability", manipulability, lower=float(minimum), upper=math.inf,

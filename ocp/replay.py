@@ -33,8 +33,8 @@ from vscmg.model.build import Model, build_model, model_initial_state
 from vscmg.model.layout import Layout
 from vscmg.model.params import Mode, Spacecraft
 
-from .attitude import attitude_error
-from .problem import SlewProblem, manipulability
+from .attitude import attitude_error, attitude_errors
+from .problem import SlewProblem, manipulability_along
 from .solution import SlewSolution
 
 BLOCK_STEPS = 2000  # steps per call (as the simulator): keeps the per-call overhead negligible
@@ -99,8 +99,7 @@ class ReplayResult:
 
     def attitude_errors(self) -> np.ndarray:
         """[rad] principal angle to the target at every sample."""
-        s = self.series("sigma_BN")
-        return np.array([attitude_error(v, self.problem.sigma_BN_final) for v in s])
+        return attitude_errors(self.series("sigma_BN"), self.problem.sigma_BN_final)
 
     def final_attitude_error(self) -> float:
         return attitude_error(self.x[-1, self.layout.sigma_BN], self.problem.sigma_BN_final)
@@ -135,11 +134,14 @@ class ReplayResult:
             return float(max(excess, 0.0) / scale)
 
         band = p.Omega_max - p.Omega_min
-        return {"u_g_max": rel(np.max(np.abs(u[:, :n])) - p.u_g_max, p.u_g_max),
-                "u_s_max": rel(np.max(np.abs(u[:, n:])) - p.u_s_max, p.u_s_max),
-                "gammaDot_max": rel(np.max(np.abs(self.series("gammaDot"))) - p.gammaDot_max, p.gammaDot_max),
-                "Omega_min": rel(p.Omega_min - Om.min(), abs(p.Omega_min) or band),
-                "Omega_max": rel(Om.max() - p.Omega_max, abs(p.Omega_max) or band)}
+        out = {"u_g_max": rel(np.max(np.abs(u[:, :n])) - p.u_g_max, p.u_g_max),
+               "u_s_max": rel(np.max(np.abs(u[:, n:])) - p.u_s_max, p.u_s_max),
+               "gammaDot_max": rel(np.max(np.abs(self.series("gammaDot"))) - p.gammaDot_max, p.gammaDot_max),
+               "Omega_min": rel(p.Omega_min - Om.min(), abs(p.Omega_min) or band),
+               "Omega_max": rel(Om.max() - p.Omega_max, abs(p.Omega_max) or band)}
+        if any(c.name == "manipulability" for c in p.constraints):
+            out["manipulability_min"] = self.manipulability_excess()
+        return out
 
     def largest_bound_excess(self) -> tuple[str, float]:
         b = self.bound_excess()
@@ -147,9 +149,18 @@ class ReplayResult:
         return k, b[k]
 
     def manipulability(self) -> np.ndarray:
-        sc = self.problem.spacecraft
-        lay = Layout(sc.shape)
-        return np.array([manipulability(x[: lay.nx], sc) for x in self.x])
+        """det(A A^T) at every fine step (computed once, numerically)."""
+        if "manipulability" not in self.meta:
+            self.meta["manipulability"] = manipulability_along(self.x, self.problem.spacecraft)
+        return self.meta["manipulability"]
+
+    def manipulability_excess(self) -> float:
+        """How far the flown array goes below the problem's manipulability floor, relative to the
+        floor (0.01 = 1 % below; 0 when it holds or there is no floor)."""
+        floors = [float(np.min(c.lower)) for c in self.problem.constraints if c.name == "manipulability"]
+        if not floors or floors[0] <= 0:
+            return 0.0
+        return float(max(floors[0] - self.manipulability().min(), 0.0) / floors[0])
 
     def summary(self) -> dict:
         k, v = self.largest_bound_excess()
@@ -159,6 +170,28 @@ class ReplayResult:
                 "final_gimbal_rate_error": self.final_gimbal_rate_error(), "torques": self.torque_stats(),
                 "bound_excess": self.bound_excess(), "largest_bound_excess": v, "largest_bound_excess_kind": k,
                 "gains": self.gains, "wall_s": self.wall_s}
+
+
+@dataclass
+class FinePlan:
+    """The optimum on the fine step without flying it (each interval integrated from its node with its
+    torque, :func:`reference`): what the reports use when there is no replay."""
+
+    problem: SlewProblem
+    t: np.ndarray
+    x: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def manipulability(self) -> np.ndarray:
+        if "manipulability" not in self.meta:
+            self.meta["manipulability"] = manipulability_along(self.x, self.problem.spacecraft)
+        return self.meta["manipulability"]
+
+
+def fine_plan(problem: SlewProblem, solution: SlewSolution, substeps: int = 20) -> FinePlan:
+    """The optimum sampled on ``substeps`` fine steps per interval (:class:`FinePlan`)."""
+    x = reference(problem, solution, substeps, build_model(problem.spacecraft))
+    return FinePlan(problem, np.linspace(0.0, problem.duration, x.shape[0]), x)
 
 
 def _rms(a: np.ndarray) -> float:

@@ -11,7 +11,7 @@ from vscmg.model.layout import Layout
 
 from .attitude import attitude_error
 from .guess import Trajectory
-from .problem import SlewProblem, manipulability
+from .problem import SlewProblem, manipulability_along
 
 
 SINGULAR_THRESHOLD = 1e-3
@@ -51,6 +51,15 @@ def time_below(t: np.ndarray, values: np.ndarray, threshold: float) -> float:
     return float(total)
 
 
+def singularity_report(t: np.ndarray, m: np.ndarray, threshold: float, samples: str) -> dict:
+    """The singularity figures of det(A A^T) ``m`` sampled at ``t`` (``samples``: "flown" or "nodes")."""
+    k = int(np.argmin(m))
+    return {"threshold": float(threshold), "manipulability_min": float(m[k]), "t_min": float(t[k]),
+            "time_below": time_below(t, m, threshold), "singular": bool(m[k] < threshold),
+            "dips": int(np.count_nonzero(np.diff((m < threshold).astype(int)) == 1) + int(m[0] < threshold)),
+            "samples": samples}
+
+
 @dataclass
 class SlewSolution:
     """The optimum found (or IPOPT's last iterate when ``success`` is False)."""
@@ -76,6 +85,7 @@ class SlewSolution:
     gap: float  # largest shooting gap |F(x_k, u_k) - x_{k+1}|
     node_constraint_excess: float  # largest excess of a node constraint over its bounds
     sigma_bound: float
+    substep_excess: float = 0.0  # largest excess of a bound held at the RK4 step ends inside the intervals
     starts: tuple[StartReport, ...] = ()  # every start of a multi-start (empty for a single start)
     requested: SlewProblem | None = None  # the problem as asked (free duration); ``problem`` is as flown
 
@@ -102,22 +112,23 @@ class SlewSolution:
             return int(self.success)
         return sum(s.reached_best for s in self.starts)
 
-    def singularity(self, threshold: float = SINGULAR_THRESHOLD) -> dict:
-        """The gimbal array's nearness to singular along the optimum (at the nodes, linear between):
-        the smallest det(A A^T), when it is reached, and the time spent below ``threshold``."""
-        m = self.manipulability()
-        k = int(np.argmin(m))
-        below = time_below(self.t, m, threshold)
-        return {"threshold": float(threshold), "manipulability_min": float(m[k]), "t_min": float(self.t[k]),
-                "time_below": below, "singular": bool(m[k] < threshold)}
+    def singularity(self, threshold: float = SINGULAR_THRESHOLD, flown=None) -> dict:
+        """The gimbal array's nearness to singular along the slew: the smallest det(A A^T), when it is
+        reached, and the time spent below ``threshold`` (linear between samples). ``flown``: a
+        :class:`~vscmg.ocp.replay.ReplayResult` (or any object with ``t`` and ``manipulability()``)
+        whose fine-step samples are used: the nodes alone miss what happens between them (a gimbal
+        path can graze a singular array between two nodes). Without it, the nodes."""
+        t, m = (flown.t, flown.manipulability()) if flown is not None else (self.t, self.manipulability())
+        return singularity_report(t, m, threshold, "flown" if flown is not None else "nodes")
 
-    def singularity_warning(self, threshold: float = SINGULAR_THRESHOLD) -> str | None:
-        """One line when the optimum passes through a (nearly) singular array, else None (and None for
+    def singularity_warning(self, threshold: float = SINGULAR_THRESHOLD, flown=None) -> str | None:
+        """One line when the slew passes through a (nearly) singular array, else None (and None for
         fewer than three devices, whose array never spans three axes)."""
-        s = self.singularity(threshold)
+        s = self.singularity(threshold, flown)
         if not s["singular"] or self.layout.n < 3:
             return None
-        return (f"the optimum passes through a singular gimbal array: det(A A^T) is below {threshold:g} for "
+        where = "in flight" if flown is not None else "at the nodes"
+        return (f"the slew passes through a singular gimbal array {where}: det(A A^T) is below {threshold:g} for "
                 f"{s['time_below']:.3g} s of {self.t[-1]:g} s (smallest {s['manipulability_min']:.2e} at "
                 f"t = {s['t_min']:.3g} s); slew.manipulability_min keeps it away, at a cost (docs/slew.md)")
 
@@ -166,6 +177,7 @@ class SlewSolution:
         out.update({f"end {k}": v for k, v in self.end_condition_errors().items()})
         if self.problem.constraints:
             out["node constraints"] = self.node_constraint_excess
+        out["sub-step bounds"] = self.substep_excess
         return out
 
     def max_violation(self) -> tuple[str, float]:
@@ -176,7 +188,7 @@ class SlewSolution:
 
     def manipulability(self) -> np.ndarray:
         """det(A A^T) of the gimbal array at the nodes."""
-        return np.array([manipulability(x, self.problem.spacecraft) for x in self.x])
+        return manipulability_along(self.x, self.problem.spacecraft)
 
     def functions(self) -> dict[str, cs.Function]:
         """The solution as plain CasADi Functions of time t [s]:
@@ -198,10 +210,11 @@ class SlewSolution:
         states = cs.Function("slew_states", [t], [interp(t)], ["t"], ["x"])
         return {"controls": controls, "states": states}
 
-    def summary(self, threshold: float = SINGULAR_THRESHOLD) -> dict:
-        """The solve's figures as one JSON-ready object."""
+    def summary(self, threshold: float = SINGULAR_THRESHOLD, flown=None) -> dict:
+        """The solve's figures as one JSON-ready object (the singularity figures from ``flown``'s
+        fine-step samples when given, :meth:`singularity`)."""
         kind, worst = self.max_violation()
-        sing = self.singularity(threshold)
+        sing = self.singularity(threshold, flown)
         return {
             "status": self.status, "success": self.success, "objective": self.objective,
             "iterations": self.iterations, "solve_s": self.solve_s, "construction_s": self.construction_s,

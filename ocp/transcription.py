@@ -53,6 +53,7 @@ from vscmg.model.params import ParamMode, n_params, pack
 from .attitude import EigenAxisPath, eigen_axis_path, long_way
 from .blas import single_threaded_blas
 from .guess import ArrayData, StartSpec, Trajectory, eigen_axis_guess, start_specs, steered_guess
+from .path import SubstepBounds
 from .interval import (IntervalFunctions, NodeFunctions, carried_states, embed, interval_functions, interval_names,
                        is_shared, node_functions, recovery_function)
 from .problem import SlewProblem, gimbal_torque_axes
@@ -112,6 +113,7 @@ class Transcription:
     free: bool = False  # free final time: the duration is a last state of every node (time normalised)
     solver_name: str = "ipopt"  # "ipopt" (our derivatives handed over) or "fatrop" (it differentiates F)
     states: tuple = ()  # the model states carried at every node (interval.carried_states); () all of them
+    path: SubstepBounds | None = None  # the bounds held at the RK4 step ends inside each interval (ocp/path.py)
     _solvers: dict = field(default_factory=dict)
     _recover: list = field(default_factory=list)
 
@@ -172,8 +174,18 @@ class Transcription:
         return self.nxa * self.intervals
 
     @property
+    def n_node(self) -> int:
+        """Node constraints (x_1 .. x_N); they follow the gaps in g."""
+        return self.nodes.size * self.intervals if self.nodes else 0
+
+    @property
+    def n_path(self) -> int:
+        """Sub-step bounds (:mod:`vscmg.ocp.path`); they follow the node constraints in g."""
+        return self.path.size * self.intervals if self.path else 0
+
+    @property
     def ng(self) -> int:
-        return self.n_gaps + (self.nodes.size * self.intervals if self.nodes else 0)
+        return self.n_gaps + self.n_node + self.n_path
 
     def pack(self, traj: Trajectory, duration: float | None = None) -> np.ndarray:
         x = traj.x[:, list(self.carried)]
@@ -249,7 +261,8 @@ parallel threads instead (docs/slew.md). ``threads=k`` still maps the intervals 
 
 def build_transcription(model: Model, problem: SlewProblem, backend: Backend, opt: str = "-O2",
                         cache_dir=None, threads: int | None = None, notice=None,
-                        native: bool = True, solver: str = "ipopt", reduce: bool = True) -> Transcription:
+                        native: bool = True, solver: str = "ipopt", reduce: bool = True,
+                        substep_bounds: bool = True) -> Transcription:
     """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs).
 
     ``solver = "fatrop"``: the gaps are written x_{k+1} - F(x_k, u_k) (fatrop's structure detection
@@ -257,7 +270,11 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     differentiates the NLP itself); no node constraints, fixed duration, baked model.
 
     ``reduce``: leave out of the NLP the model states nothing else depends on (the translation
-    without gravity, :func:`vscmg.ocp.interval.carried_states`); False carries every state."""
+    without gravity, :func:`vscmg.ocp.interval.carried_states`); False carries every state.
+
+    ``substep_bounds``: hold the gimbal-rate bound, the wheel-speed band and the node constraints at
+    the RK4 step ends inside each interval too (:mod:`vscmg.ocp.path`; IPOPT only: fatrop gets the
+    bounds at the nodes)."""
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
     fat = solver == "fatrop"
@@ -289,8 +306,8 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
         fns = symbolic()
         t_build = time.perf_counter() - t0
     t1 = time.perf_counter()
-    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or THREADS_DEFAULT,
-               len(states))
+    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or THREADS_DEFAULT, states,
+               substep_bounds and not fat, _gimbal_angles_only(model, problem))
     if fat:  # fatrop differentiates this NLP itself, through F's compiled derivatives
         problem_nlp, jac_g, hess_lag = nlp.fatrop_nlp(), None, None
     else:
@@ -298,7 +315,7 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     t2 = time.perf_counter()
     return Transcription(model, problem.intervals, M, backend, fns, nodes, problem_nlp, jac_g, hess_lag,
                          t_build + (t2 - t1), compiled.seconds, compiled.compiles, tuple(compiled.libraries), free,
-                         solver, states if reduced else ())
+                         solver, states if reduced else (), nlp.path)
 
 
 def _carried(model: Model, problem: SlewProblem) -> tuple[int, ...]:
@@ -307,6 +324,17 @@ def _carried(model: Model, problem: SlewProblem) -> tuple[int, ...]:
     xs = cs.SX.sym("x", model.layout.nx)
     exprs = tuple(c.expression(xs, problem.spacecraft) for c in problem.constraints)
     return carried_states(model, exprs, xs)
+
+
+def _gimbal_angles_only(model: Model, problem: SlewProblem) -> bool:
+    """Whether every node constraint depends on the gimbal angles alone (then it is also held at
+    Hermite samples inside each RK4 step, :mod:`vscmg.ocp.path`)."""
+    if not problem.constraints:
+        return False
+    lay = model.layout
+    xs = cs.SX.sym("x", lay.nx)
+    others = cs.vertcat(*[xs[i] for i in range(lay.nx) if i not in range(lay.nx)[lay.gamma]])
+    return not any(cs.depends_on(c.expression(xs, problem.spacecraft), others) for c in problem.constraints)
 
 
 @functools.lru_cache(maxsize=None)
@@ -353,14 +381,16 @@ class _Compiled:
              native, notice):
         """The interval Functions ``symbolic()`` would build, compiled (built and compiled only when the
         cache lacks the library keyed on ``record``), and the node constraints'."""
-        names = interval_names(name, record["external"])
+        names = interval_names(name, record["external"], record["steps"])
         lib = compile_functions(lambda: symbolic().all(), name, cache_dir, opt, native, notice=notice,
                                 depends_on=record, names=names)
         self.seconds += lib.seconds
         self.compiles += int(not lib.reused)
         self.libraries.append(lib.directory)
         f = lib.functions
-        fns = IntervalFunctions(f[names[0]], f[names[1]], f[names[2]], None, shared, tuple(f[n] for n in names[3:]))
+        ext = tuple(f[n] for n in names[3:6]) if record["external"] else ()
+        sf = f[names[-1]] if record["steps"] > 1 else None
+        fns = IntervalFunctions(f[names[0]], f[names[1]], f[names[2]], None, shared, ext, sf)
         if nodes is not None:
             f = self._compile(nodes.all(), nodes.C.name(), cache_dir, opt, native, notice)
             nodes = NodeFunctions(f[nodes.C.name()], f[nodes.JC.name()], f[nodes.HC.name()], nodes.size)
@@ -374,12 +404,18 @@ class _NLP:
     duration T after the model's states."""
 
     def __init__(self, model: Model, N: int, fns: IntervalFunctions, nodes: NodeFunctions | None, free: bool,
-                 threads: int, carried: int):
+                 threads: int, carried: tuple[int, ...], substep_bounds: bool = True, hermite: bool = False):
         lay = model.layout
         self.fns, self.nodes, self.free, self.threads, self.N, self.n = fns, nodes, free, threads, N, lay.n
-        self.nxl = carried  # the model states carried; nx: per node in the NLP (and the duration when free)
+        self.nxl = len(carried)  # the model states carried; nx: per node in the NLP (and the duration when free)
         self.nx, self.nu = self.nxl + int(free), lay.nu
         self.nz = nz = self.nx + self.nu
+        pos = {i: j for j, i in enumerate(carried)}
+        self.path = (SubstepBounds(fns, nodes, self.nx, self.nu, self.nxl,
+                                   [pos[i] for i in range(lay.nx)[lay.gammaDot]],
+                                   [pos[i] for i in range(lay.nx)[lay.Omega]],
+                                   [pos[i] for i in range(lay.nx)[lay.gamma]], hermite and not free)
+                     if substep_bounds and fns.substeps > 0 else None)
         self.w = w = cs.MX.sym("w", nz * N + self.nx)
         np_sc = n_params(model.shape) if fns.shared else 0
         # [h, wheel_torque_weight (, time_weight when free) (, the spacecraft's parameter vector)]; free: h = 1/N
@@ -390,7 +426,8 @@ class _NLP:
         self.Xk, self.Uk = self.Z[:self.nx, :], self.Z[self.nx:, :]
         self.XN = w[nz * N:]
         self.lam_f = cs.MX.sym("lam_f")
-        self.lam_g = cs.MX.sym("lam_g", self.nx * N + (nodes.size * N if nodes else 0))
+        self.n_node = nodes.size * N if nodes else 0
+        self.lam_g = cs.MX.sym("lam_g", self.nx * N + self.n_node + (self.path.size * N if self.path else 0))
 
     def mapped(self, fn: cs.Function, count: int) -> cs.Function:
         return fn.map(count, "thread", self.threads) if self.threads > 1 else fn.map(count)
@@ -412,18 +449,55 @@ class _NLP:
         """The shooting gaps F(x_k, u_k) - x_{k+1} and their Jacobian."""
         nx, nz, N, fns = self.nx, self.nz, self.N, self.fns
         Xnext = cs.horzcat(self.Xk[:, 1:], self.XN)
-        x_next, jac = self.mapped(fns.JF, N)(self.Xk, self.Uk, self.h, *self.psc)
+        jac = self.mapped(fns.JF, N)(self.Xk, self.Uk, self.h, *self.psc)[1]
         g = cs.vec(self.mapped(fns.F, N)(self.Xk, self.Uk, self.h, *self.psc) - Xnext)
         J = cs.horzcat(cs.diagcat(*cs.horzsplit(jac, nz)), cs.MX(nx * N, nx))
         rows = [k * nx + i for k in range(N) for i in range(nx)]
         cols = [(k + 1) * nz + i for k in range(N) for i in range(nx)]
         return g, J + cs.DM(cs.Sparsity.triplet(nx * N, nz * N + nx, rows, cols), -1.0)
 
+    def _sub(self, jac: bool) -> list:
+        """The step ends inside every interval and the interval's end (and their sensitivities):
+        [y_sub, x_next (, jac_sub, jac)] from SF and F, or from JF, mapped."""
+        if jac:
+            xn, J, ys, Ys = self.mapped(self.fns.JF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+            return [ys, xn, Ys, J]
+        ys = self.mapped(self.fns.SF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+        xn = self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+        return [ys, xn]
+
+    def path_parts(self, jac: bool = True) -> tuple[cs.MX, cs.MX | None]:
+        """The path bounds' values (and Jacobian rows) of every interval (:mod:`vscmg.ocp.path`)."""
+        pb, N, nz = self.path, self.N, self.nz
+        if not jac:
+            ys, xn = self._sub(False)
+            return cs.vec(pb.value_function().map(N)(self.Xk, ys, xn, self.h)), None
+        ys, xn, Ys, Yn = self._sub(True)
+        g, Jb = pb.jacobian_function().map(N)(self.Xk, ys, xn, Ys, Yn, self.h)
+        J = cs.horzcat(cs.diagcat(*cs.horzsplit(Jb, nz)), cs.MX(pb.size * N, self.nx))
+        return cs.vec(g), J
+
     def hessian_blocks(self) -> list[cs.MX]:
-        """Per interval, the Lagrangian's Hessian block of the gaps and the objective."""
+        """Per interval, the Lagrangian's Hessian block of the gaps, the sub-step bounds and the objective."""
         nx, nz, nxl, n, N = self.nx, self.nz, self.nxl, self.n, self.N
         L_gap = cs.reshape(self.lam_g[: nx * N], nx, N)
-        H_blocks = cs.horzsplit(self.mapped(self.fns.HF, N)(self.Xk, self.Uk, self.h, L_gap, *self.psc), nz)
+        extra, H_path = [], None
+        if self.path is not None:
+            mu = self.lam_g[nx * N + self.n_node:]
+            if self.nodes is None:
+                extra = [self.path.linear_seeds(mu, N)]
+            else:
+                ys, xn, Ys, Yn = self._sub(True)
+                s_end, seeds, H_path = self.path.seeds_function().map(N)(self.Xk, ys, xn, Ys, Yn, self.h,
+                                                                         cs.reshape(mu, self.path.size, N))
+                L_gap = L_gap + s_end
+                extra = [seeds]
+                H_path = cs.horzsplit(H_path, nz)
+        elif self.fns.substeps > 0:
+            extra = [cs.MX(nx, self.fns.substeps * N)]
+        H_blocks = cs.horzsplit(self.mapped(self.fns.HF, N)(self.Xk, self.Uk, self.h, L_gap, *extra, *self.psc), nz)
+        if H_path is not None:
+            H_blocks = [a + b for a, b in zip(H_blocks, H_path)]
         if self.free:  # d2/du2 = T h 2 D, d2/dT du = h 2 D u: one small SX Function, mapped
             zs, hs, ws, ls = cs.SX.sym("z", nz), cs.SX.sym("h"), cs.SX.sym("w"), cs.SX.sym("lam_f")
             qs = cs.sumsqr(zs[nx:nx + n]) + ws * cs.sumsqr(zs[nx + n:])
@@ -448,7 +522,7 @@ class _NLP:
         jb = cs.horzsplit(c_jac, nxl)
         J = cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nz - nxl)) for b in jb[:-1]],
                        cs.horzcat(jb[-1], cs.MX(nc, nx - nxl)))
-        L_c = cs.reshape(self.lam_g[nx * N:], nc, N)
+        L_c = cs.reshape(self.lam_g[nx * N:nx * N + self.n_node], nc, N)
         hb = cs.horzsplit(self.mapped(nodes.HC, N)(Xnodes, L_c), nxl)
         H_blocks = [H_blocks[0]] + [H_blocks[k] + cs.diagcat(hb[k - 1], cs.MX(nz - nxl, nz - nxl)) for k in range(1, N)]
         return g, J, H_blocks, cs.diagcat(hb[-1], cs.MX(nx - nxl, nx - nxl))
@@ -465,13 +539,19 @@ class _NLP:
             g_c, J_c, H_blocks, H_final = self.node_parts(H_blocks)
             g_parts.append(g_c)
             J_parts.append(J_c)
+        g_eval = list(g_parts)
+        if self.path is not None:
+            g_p, J_p = self.path_parts(True)
+            g_parts.append(g_p)
+            J_parts.append(J_p)
+            g_eval.append(self.path_parts(False)[0])
         g = cs.vertcat(*g_parts)
         J = cs.vertcat(*J_parts)
         H = cs.diagcat(*H_blocks, H_final)
         jac_g = cs.Function("jac_g", [w, p], [g, J], ["x", "p"], ["g", "jac_g_x"])
         hess_lag = cs.Function("hess_lag", [w, p, self.lam_f, self.lam_g], [H], ["x", "p", "lam_f", "lam_g"],
                                ["triu_hess_gamma_x_x"])
-        return {"x": w, "p": p, "f": f, "g": g}, jac_g, hess_lag
+        return {"x": w, "p": p, "f": f, "g": cs.vertcat(*g_eval)}, jac_g, hess_lag
 
 
 def _status(tr: Transcription, stats: dict) -> str:
@@ -482,7 +562,7 @@ def _status(tr: Transcription, stats: dict) -> str:
 
 
 def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED,
-               solver: str = "ipopt", reduce: bool = True) -> tuple:
+               solver: str = "ipopt", reduce: bool = True, substep_bounds: bool = True) -> tuple:
     """What the NLP depends on: the spacecraft itself (baked), or only its shape (shared), with the
     intervals, the RK4 steps, the node constraints' expressions and the backend."""
     xs = cs.SX.sym("x", problem.layout.nx)
@@ -490,7 +570,7 @@ def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = Param
                  for c in problem.constraints)
     sc = problem.spacecraft.shape if params is ParamMode.VECTOR else problem.spacecraft
     return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration, solver,
-            reduce)
+            reduce, substep_bounds)
 
 
 class MultipleShooting:
@@ -523,11 +603,12 @@ class MultipleShooting:
     def __init__(self, backend: Backend = Backend.AUTO, opt: str = "-O2", cache_dir=None,
                  threads: int | None = None, ipopt: dict | None = None, notice=None,
                  params: ParamMode | str = ParamMode.BAKED, native: bool = True, solver: str | None = None,
-                 reduce: bool = True):
+                 reduce: bool = True, substep_bounds: bool = True):
         if solver is not None and solver not in SOLVERS:
             raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
         self.solver = solver
         self.reduce = bool(reduce)
+        self.substep_bounds = bool(substep_bounds)
         self.params = ParamMode(params)
         self.native = native
         self.backend = resolve_backend(backend, who="vscmg slew")
@@ -557,11 +638,11 @@ class MultipleShooting:
     def transcribe(self, problem: SlewProblem) -> tuple[Transcription, bool]:
         """The problem's NLP and whether it was built now (False: reused)."""
         solver = self.solver_for(problem)
-        key = _shape_key(problem, self.backend, self.params, solver, self.reduce)
+        key = _shape_key(problem, self.backend, self.params, solver, self.reduce, self.substep_bounds)
         if key in self._transcriptions:
             return self._transcriptions[key], False
         tr = build_transcription(self.model_of(problem), problem, self.backend, self.opt, self.cache_dir,
-                                 self.threads, self.notice, self.native, solver, self.reduce)
+                                 self.threads, self.notice, self.native, solver, self.reduce, self.substep_bounds)
         self._transcriptions[key] = tr
         self.compiles += tr.compiles
         return tr, True
@@ -612,14 +693,18 @@ class MultipleShooting:
         lbx = np.concatenate([lb0[zi], np.tile(lbz[zi], N - 1), lbN[xi]])
         ubx = np.concatenate([ub0[zi], np.tile(ubz[zi], N - 1), ubN[xi]])
         lbg, ubg = np.zeros(tr.ng), np.zeros(tr.ng)
+        lo = hi = np.zeros(0)
         if tr.nodes is not None:
             xs = cs.SX.sym("x", lay.nx)
             lo = np.concatenate([c.bounds(int(c.expression(xs, problem.spacecraft).numel()))[0]
                                  for c in problem.constraints])
             hi = np.concatenate([c.bounds(int(c.expression(xs, problem.spacecraft).numel()))[1]
                                  for c in problem.constraints])
-            lbg[tr.n_gaps:] = np.tile(lo, N)
-            ubg[tr.n_gaps:] = np.tile(hi, N)
+            lbg[tr.n_gaps:tr.n_gaps + tr.n_node] = np.tile(lo, N)
+            ubg[tr.n_gaps:tr.n_gaps + tr.n_node] = np.tile(hi, N)
+        if tr.path is not None:
+            a, b = tr.path.bounds(problem.gammaDot_max, problem.Omega_min, problem.Omega_max, lo, hi, N)
+            lbg[tr.n_gaps + tr.n_node:], ubg[tr.n_gaps + tr.n_node:] = a, b
         return lbx, ubx, lbg, ubg
 
     def array_data(self, problem: SlewProblem) -> ArrayData:
@@ -752,7 +837,9 @@ class MultipleShooting:
             construction_s=construction_s, compile_s=tr.compile_s if built else 0.0, backend=tr.backend.value,
             guess=guess_kind, sigma_final=path.sigma_final, w=w, g=g, lam_x=np.array(res["lam_x"]).ravel(),
             lam_g=np.array(res["lam_g"]).ravel(), gap=float(np.max(np.abs(g[: tr.n_gaps]), initial=0.0)),
-            node_constraint_excess=float(np.max(np.maximum(lbg - g, g - ubg)[tr.n_gaps:], initial=0.0)),
+            node_constraint_excess=float(np.max(np.maximum(lbg - g, g - ubg)[tr.n_gaps:tr.n_gaps + tr.n_node],
+                                                initial=0.0)),
+            substep_excess=float(np.max(np.maximum(lbg - g, g - ubg)[tr.n_gaps + tr.n_node:], initial=0.0)),
             sigma_bound=sigma_bound)
 
     def _multi_start(self, problem: SlewProblem, count: int, workers: int | None, client,
@@ -819,7 +906,7 @@ class MultipleShooting:
         """What a worker needs to make the same method (for :func:`_remote_start`)."""
         return {"backend": self.backend.value, "opt": self.opt, "cache_dir": self.cache_dir, "threads": 1,
                 "ipopt": self.ipopt, "params": self.params.value, "native": self.native, "solver": self.solver,
-                "reduce": self.reduce}
+                "reduce": self.reduce, "substep_bounds": self.substep_bounds}
 
 
 def _remote_start(settings: dict, problem: SlewProblem, x0, path, bound, guess, name) -> SlewSolution:

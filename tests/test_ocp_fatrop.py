@@ -62,7 +62,9 @@ def test_external_derivatives_match_casadis_own(problem):
 
 @needs_cc
 def test_fatrop_and_ipopt_reach_the_same_optimum_from_the_documented_guess(problem):
-    ipopt = MultipleShooting(Backend.COMPILED, opt=TEST_OPT).solve(problem, progress=False)
+    """On the same NLP: fatrop holds the path bounds at the nodes only, so IPOPT is asked the same
+    (``substep_bounds=False``)."""
+    ipopt = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, substep_bounds=False).solve(problem, progress=False)
     fat = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, solver="fatrop").solve(problem, progress=False)
     assert ipopt.success and fat.success and fat.status == "fatrop SOLVER_RET_SUCCESS"
     assert abs(fat.objective - ipopt.objective) <= 1e-6 * ipopt.objective  # the same optimum: 7.5650918
@@ -84,9 +86,10 @@ def test_fatrop_refuses_what_it_does_not_support(problem):
 
 @needs_cc
 def test_from_the_steered_cubic_start_they_reach_different_optima_and_ipopt_is_lower(problem):
-    """The same steered start (docs/slew.md, multi-start): IPOPT reaches 7.03362, fatrop 7.04687, a
+    """The same steered start (docs/slew.md, multi-start), on the same NLP (the path bounds at the
+    nodes only): IPOPT reaches 7.03362, fatrop 7.04687, a
     different local optimum 0.19 % higher (measured here); both are solved, both feasible."""
-    ipopt_method = MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
+    ipopt_method = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, substep_bounds=False)  # fatrop's NLP
     spec, guess, _, _ = ipopt_method.start_guesses(problem, 2)[1]
     assert spec.name == "steered cubic"
     ipopt = ipopt_method.solve(problem, guess=guess, progress=False)
