@@ -415,7 +415,8 @@ class _NLP:
                                    [pos[i] for i in range(lay.nx)[lay.gammaDot]],
                                    [pos[i] for i in range(lay.nx)[lay.Omega]],
                                    [pos[i] for i in range(lay.nx)[lay.gamma]], hermite and not free)
-                     if substep_bounds and fns.substeps > 0 else None)
+                     if substep_bounds and (fns.substeps > 0 or (hermite and not free and nodes is not None))
+                     else None)
         self.w = w = cs.MX.sym("w", nz * N + self.nx)
         np_sc = n_params(model.shape) if fns.shared else 0
         # [h, wheel_torque_weight (, time_weight when free) (, the spacecraft's parameter vector)]; free: h = 1/N
@@ -449,18 +450,28 @@ class _NLP:
         """The shooting gaps F(x_k, u_k) - x_{k+1} and their Jacobian."""
         nx, nz, N, fns = self.nx, self.nz, self.N, self.fns
         Xnext = cs.horzcat(self.Xk[:, 1:], self.XN)
-        jac = self.mapped(fns.JF, N)(self.Xk, self.Uk, self.h, *self.psc)[1]
+        jac = self._jf()[1]
         g = cs.vec(self.mapped(fns.F, N)(self.Xk, self.Uk, self.h, *self.psc) - Xnext)
         J = cs.horzcat(cs.diagcat(*cs.horzsplit(jac, nz)), cs.MX(nx * N, nx))
         rows = [k * nx + i for k in range(N) for i in range(nx)]
         cols = [(k + 1) * nz + i for k in range(N) for i in range(nx)]
         return g, J + cs.DM(cs.Sparsity.triplet(nx * N, nz * N + nx, rows, cols), -1.0)
 
+    def _jf(self) -> list:
+        """The one mapped call of JF (its outputs shared by the gaps' and the path bounds' Jacobians)."""
+        if not hasattr(self, "_jf_out"):
+            self._jf_out = self.mapped(self.fns.JF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+        return self._jf_out
+
     def _sub(self, jac: bool) -> list:
         """The step ends inside every interval and the interval's end (and their sensitivities):
-        [y_sub, x_next (, jac_sub, jac)] from SF and F, or from JF, mapped."""
+        [y_sub, x_next (, jac_sub, jac)] from SF and F, or from JF, mapped (none inside with one step)."""
+        if self.fns.substeps == 0:
+            out = self._jf() if jac else [self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc)]
+            empty = cs.MX(self.nx, 0)
+            return [empty, out[0], empty, out[1]] if jac else [empty, out[0]]
         if jac:
-            xn, J, ys, Ys = self.mapped(self.fns.JF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+            xn, J, ys, Ys = self._jf()
             return [ys, xn, Ys, J]
         ys = self.mapped(self.fns.SF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
         xn = self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc)
@@ -491,7 +502,7 @@ class _NLP:
                 s_end, seeds, H_path = self.path.seeds_function().map(N)(self.Xk, ys, xn, Ys, Yn, self.h,
                                                                          cs.reshape(mu, self.path.size, N))
                 L_gap = L_gap + s_end
-                extra = [seeds]
+                extra = [seeds] if self.fns.substeps > 0 else []
                 H_path = cs.horzsplit(H_path, nz)
         elif self.fns.substeps > 0:
             extra = [cs.MX(nx, self.fns.substeps * N)]
