@@ -78,10 +78,14 @@ def _check_args(args) -> None:
         check_output_path(args.out)
     if args.plot:
         check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
-    for key in ("starts", "workers"):
-        v = getattr(args, key)
-        if v is not None and v < 1:
-            raise InputError(args.problem, f"--{key}", f"must be a whole number >= 1, got {v}")
+    from vscmg.model import validate
+
+    from .problem import MAX_STARTS
+
+    if args.starts is not None:  # the same cap as the file's slew.starts (one owner: problem.MAX_STARTS)
+        validate.integer(args.problem, "--starts", args.starts, 1, MAX_STARTS)
+    if args.workers is not None and args.workers < 1:
+        raise InputError(args.problem, "--workers", f"must be a whole number >= 1, got {args.workers}")
     if args.solver is not None and args.solver not in ("ipopt", "fatrop"):
         raise InputError(args.problem, "--solver", f"unknown solver {args.solver!r}: one of ipopt, fatrop")
     t = args.singular_threshold

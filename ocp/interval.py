@@ -45,14 +45,14 @@ class IntervalFunctions:
     """The interval map and its derivatives (symbolic, or compiled with the same names and IO)."""
 
     F: cs.Function  # (x, u, h [, p]) -> x_next
-    JF: cs.Function  # (x, u, h [, p]) -> x_next, jac (nx x (nx + nu)) [, y_sub, jac_sub]
-    HF: cs.Function  # (x, u, h, lam [, lam_sub] [, p]) -> hess (upper triangle, (nx + nu)^2) of lam' x_next
-    #                  (+ the sum of lam_sub_j' y_j over the sub-steps)
+    JF: cs.Function  # (x, u, h [, p]) -> x_next, jac (nx x (nx + nu)), y_sub, jac_sub, slopes, jac_slopes
+    HF: cs.Function  # (x, u, h, lam, lam_sub, lam_slope [, p]) -> hess (upper triangle, (nx + nu)^2) of
+    #                  lam' x_next + sum_j lam_sub_j' y_j + sum_j lam_slope_j' f_j
     ode: cs.Function | None  # (x, u [, p]) -> xdot, the SX Function the others call (None when loaded compiled)
     shared: bool = False  # True: every Function takes the parameter vector p last (ParamMode.VECTOR)
     external: tuple = ()  # jac_F, adj1_F, jac_adj1_F: F's derivatives under casadi.external's names
     SF: cs.Function | None = None  # (x, u, h [, p]) -> y_sub (nx x (steps - 1)): the states after each RK4
-    #                                step inside the interval (None with one step per interval)
+    #                                step inside the interval, slopes (nx x (steps + 1)): xdot at every step end
 
     def all(self) -> list[cs.Function]:
         return [self.F, self.JF, self.HF, *self.external, *([self.SF] if self.SF is not None else [])]
@@ -73,12 +73,12 @@ TRANSLATION = tuple(range(6))
 the other states' xdot depends on it (:func:`carried_states`)."""
 
 
-def interval_names(name: str, external: bool = False, steps: int = 1) -> list[str]:
+def interval_names(name: str, external: bool = False) -> list[str]:
     """The names of :func:`interval_functions`' Functions (F, JF, HF, then F's external derivatives,
-    then SF when an interval has more than one RK4 step), known before any is built."""
+    then SF), known before any is built."""
     F = f"{name}_F"
-    return ([F, f"{name}_JF", f"{name}_HF"] + ([f"jac_{F}", f"adj1_{F}", f"jac_adj1_{F}"] if external else [])
-            + ([f"{name}_SF"] if steps > 1 else []))
+    return [F, f"{name}_JF", f"{name}_HF"] + ([f"jac_{F}", f"adj1_{F}", f"jac_adj1_{F}"] if external else []) + [
+        f"{name}_SF"]
 
 
 def carried_states(model: Model, node_exprs: tuple = (), x: cs.SX | None = None) -> tuple[int, ...]:
@@ -239,16 +239,19 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
     coef = (0, dt / 2, dt / 2, dt)  # stage input a_i = y + coef_i k_{i-1}
     weights = (dt / 6, dt / 3, dt / 3, dt / 6)
 
-    # F alone: the plain RK4 steps (and SF: the states after each step inside the interval)
+    # F alone: the plain RK4 steps (and SF: the states after each step inside the interval, and xdot at
+    # every step end, the slopes of the path's Hermite interpolant, vscmg.ocp.path)
     y = X
-    y_sub = []
+    y_sub, slopes = [], []
     for j in range(steps):
+        slopes.append(ode(y, U))
         y = y + rk4_sum(ode, y, U, dt, [])
         if j < steps - 1:
             y_sub.append(y)
+    slopes.append(ode(y, U))
     F = cs.Function(f"{name}_F", [X, U, h, *pin], [y], ["x", "u", "h", *pname], ["x_next"])
-    SF = (cs.Function(f"{name}_SF", [X, U, h, *pin], [cs.horzcat(*y_sub)], ["x", "u", "h", *pname], ["y_sub"])
-          if steps > 1 else None)
+    SF = cs.Function(f"{name}_SF", [X, U, h, *pin], [cs.horzcat(cs.MX(nx, 0), *y_sub), cs.horzcat(*slopes)],
+                     ["x", "u", "h", *pname], ["y_sub", "slopes"])
 
     # forward sensitivities, keeping every stage's input, its sensitivity and the stage Jacobian
     Eu = cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu))  # d u / d z
@@ -257,6 +260,7 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
     yh = cs.MX(nx, 1)  # d y / d h
     stages = []
     sub, sub_jac = [], []  # the states after each step inside the interval and their sensitivities
+    slope, slope_jac = [], []  # xdot at every step end (k1 of each step, then one more at the end) and theirs
     for j in range(steps):
         ks, Ks, khs, step = [], [], [], []
         for i in range(4):
@@ -275,23 +279,37 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
         y = y + sum(w * k for w, k in zip(weights, ks))
         Y = Y + sum(w * K for w, K in zip(weights, Ks))
         stages.append(step)
+        slope.append(ks[0])
+        slope_jac.append(Ks[0])
         if j < steps - 1:
             sub.append(y)
             sub_jac.append(Y)
-    extra_out = [cs.horzcat(*sub), cs.horzcat(*sub_jac)] if steps > 1 else []
-    JF = cs.Function(f"{name}_JF", [X, U, h, *pin], [y, Y, *extra_out], ["x", "u", "h", *pname],
-                     ["x_next", "jac"] + (["y_sub", "jac_sub"] if steps > 1 else []))
+    k_end, J_end = ode_jac(y, U)
+    W_end = cs.vertcat(Y, Eu)
+    slope.append(k_end)
+    slope_jac.append(cs.mtimes(J_end, W_end))
+    JF = cs.Function(f"{name}_JF", [X, U, h, *pin],
+                     [y, Y, cs.horzcat(cs.MX(nx, 0), *sub), cs.horzcat(cs.MX(nx, 0), *sub_jac), cs.horzcat(*slope),
+                      cs.horzcat(*slope_jac)], ["x", "u", "h", *pname],
+                     ["x_next", "jac", "y_sub", "jac_sub", "slopes", "jac_slopes"])
 
-    # reverse sweep: the adjoint of each stage's output, and the Hessian of lam' F (+ sum_j lam_sub_j' y_j:
-    # a seed on the state after step j joins the adjoint there)
-    lam_sub = cs.MX.sym("lam_sub", nx, steps - 1) if steps > 1 else None
+    # reverse sweep: the adjoint of each stage's output, and the Hessian of lam' F (+ sum_j lam_sub_j' y_j
+    # + sum_j lam_slope_j' f_j: a seed on the state after step j joins the adjoint there, a seed on the
+    # slope at step j's start joins its first stage's, the one at the end is one more stage)
+    lam_sub = cs.MX.sym("lam_sub", nx, steps - 1)
+    lam_slope = cs.MX.sym("lam_slope", nx, steps + 1)
 
-    def reverse(seeds_sub) -> cs.MX:
+    def reverse(seeds_sub, seeds_slope) -> cs.MX:
         ybar = lam
         H = cs.MX(nx + nu, nx + nu)
+        if seeds_slope is not None:
+            ybar = ybar + cs.mtimes(J_end[:, :nx].T, seeds_slope[:, steps])
+            H = H + cs.mtimes([W_end.T, ode_hess(y, U, seeds_slope[:, steps]), W_end])
         for s in range(steps - 1, -1, -1):
             step = stages[s]
             kbar = [w * ybar for w in weights]
+            if seeds_slope is not None:
+                kbar[0] = kbar[0] + seeds_slope[:, s]
             y_adj = ybar
             for i in (3, 2, 1, 0):
                 a, W, J = step[i]
@@ -305,12 +323,9 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
             ybar = y_adj
         return H
 
-    H = reverse(None)  # what F's external derivatives use: lam' x_next alone
-    if steps > 1:
-        HF = cs.Function(f"{name}_HF", [X, U, h, lam, lam_sub, *pin], [cs.triu(reverse(lam_sub))],
-                         ["x", "u", "h", "lam", "lam_sub", *pname], ["hess"])
-    else:
-        HF = cs.Function(f"{name}_HF", [X, U, h, lam, *pin], [cs.triu(H)], ["x", "u", "h", "lam", *pname], ["hess"])
+    H = reverse(None, None)  # what F's external derivatives use: lam' x_next alone
+    HF = cs.Function(f"{name}_HF", [X, U, h, lam, lam_sub, lam_slope, *pin], [cs.triu(reverse(lam_sub, lam_slope))],
+                     ["x", "u", "h", "lam", "lam_sub", "lam_slope", *pname], ["hess"])
     ext = ()
     if external:
         if shared:

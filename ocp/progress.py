@@ -16,7 +16,9 @@ import numpy as np
 
 
 class IterationCallback(cs.Callback):
-    """Calls ``report(iteration, objective, max_violation)`` after every IPOPT iteration."""
+    """Calls ``report(iteration, objective, max_violation)`` after every IPOPT iteration, and asks IPOPT
+    to stop (status ``User_Requested_Stop``) once ``stop`` (a ``threading.Event``) is set: how a
+    multi-start's running starts end within an iteration of SIGINT or SIGTERM."""
 
     def __init__(self, name: str, nx: int, ng: int, np_: int):
         cs.Callback.__init__(self)
@@ -25,6 +27,7 @@ class IterationCallback(cs.Callback):
         self.lbg = np.zeros(ng)
         self.ubg = np.zeros(ng)
         self.iterations = 0
+        self.stop = None  # a threading.Event: set, the solve stops after the current iteration
         self.construct(name, {})
 
     def get_n_in(self):
@@ -52,7 +55,7 @@ class IterationCallback(cs.Callback):
             g = np.asarray(arg[2], dtype=float).ravel()
             viol = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
             self.report(self.iterations, f, viol)
-        return [0]
+        return [int(self.stop is not None and self.stop.is_set())]
 
 
 class ProgressLine:

@@ -56,7 +56,7 @@ from .guess import ArrayData, StartSpec, Trajectory, eigen_axis_guess, start_spe
 from .path import SubstepBounds
 from .interval import (IntervalFunctions, NodeFunctions, carried_states, embed, interval_functions, interval_names,
                        is_shared, node_functions, recovery_function)
-from .problem import SlewProblem, gimbal_torque_axes
+from .problem import MAX_STARTS, SlewProblem, gimbal_torque_axes
 from .progress import IterationCallback, ProgressLine, StartsLine
 from .solution import SlewSolution, StartReport
 
@@ -229,8 +229,8 @@ class Transcription:
                progress: bool = True) -> tuple[cs.Function, IterationCallback | None]:
         """An IPOPT instance on this NLP (cached per set of options and ``slot``, one slot per thread of
         a multi-start: creating one builds nothing, the NLP's Functions are shared). ``progress``:
-        with the iteration callback that feeds the progress line (without it when no line is shown:
-        IPOPT then calls no Python after each iteration)."""
+        with the iteration callback (it feeds the progress line, and stops a multi-start's starts);
+        without it IPOPT calls no Python after each iteration."""
         key = (verbose, warm, tuple(sorted(ipopt.items())), slot, progress)
         if key not in self._solvers and self.solver_name == "fatrop":
             opts = {**FATROP_DEFAULTS, **ipopt, "print_level": 10 if verbose else 0}
@@ -307,7 +307,7 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
         t_build = time.perf_counter() - t0
     t1 = time.perf_counter()
     nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or THREADS_DEFAULT, states,
-               substep_bounds and not fat, _gimbal_angles_only(model, problem))
+               substep_bounds and not fat)
     if fat:  # fatrop differentiates this NLP itself, through F's compiled derivatives
         problem_nlp, jac_g, hess_lag = nlp.fatrop_nlp(), None, None
     else:
@@ -324,17 +324,6 @@ def _carried(model: Model, problem: SlewProblem) -> tuple[int, ...]:
     xs = cs.SX.sym("x", model.layout.nx)
     exprs = tuple(c.expression(xs, problem.spacecraft) for c in problem.constraints)
     return carried_states(model, exprs, xs)
-
-
-def _gimbal_angles_only(model: Model, problem: SlewProblem) -> bool:
-    """Whether every node constraint depends on the gimbal angles alone (then it is also held at
-    Hermite samples inside each RK4 step, :mod:`vscmg.ocp.path`)."""
-    if not problem.constraints:
-        return False
-    lay = model.layout
-    xs = cs.SX.sym("x", lay.nx)
-    others = cs.vertcat(*[xs[i] for i in range(lay.nx) if i not in range(lay.nx)[lay.gamma]])
-    return not any(cs.depends_on(c.expression(xs, problem.spacecraft), others) for c in problem.constraints)
 
 
 @functools.lru_cache(maxsize=None)
@@ -381,7 +370,7 @@ class _Compiled:
              native, notice):
         """The interval Functions ``symbolic()`` would build, compiled (built and compiled only when the
         cache lacks the library keyed on ``record``), and the node constraints'."""
-        names = interval_names(name, record["external"], record["steps"])
+        names = interval_names(name, record["external"])
         lib = compile_functions(lambda: symbolic().all(), name, cache_dir, opt, native, notice=notice,
                                 depends_on=record, names=names)
         self.seconds += lib.seconds
@@ -389,8 +378,7 @@ class _Compiled:
         self.libraries.append(lib.directory)
         f = lib.functions
         ext = tuple(f[n] for n in names[3:6]) if record["external"] else ()
-        sf = f[names[-1]] if record["steps"] > 1 else None
-        fns = IntervalFunctions(f[names[0]], f[names[1]], f[names[2]], None, shared, ext, sf)
+        fns = IntervalFunctions(f[names[0]], f[names[1]], f[names[2]], None, shared, ext, f[names[-1]])
         if nodes is not None:
             f = self._compile(nodes.all(), nodes.C.name(), cache_dir, opt, native, notice)
             nodes = NodeFunctions(f[nodes.C.name()], f[nodes.JC.name()], f[nodes.HC.name()], nodes.size)
@@ -404,7 +392,7 @@ class _NLP:
     duration T after the model's states."""
 
     def __init__(self, model: Model, N: int, fns: IntervalFunctions, nodes: NodeFunctions | None, free: bool,
-                 threads: int, carried: tuple[int, ...], substep_bounds: bool = True, hermite: bool = False):
+                 threads: int, carried: tuple[int, ...], substep_bounds: bool = True):
         lay = model.layout
         self.fns, self.nodes, self.free, self.threads, self.N, self.n = fns, nodes, free, threads, N, lay.n
         self.nxl = len(carried)  # the model states carried; nx: per node in the NLP (and the duration when free)
@@ -413,10 +401,8 @@ class _NLP:
         pos = {i: j for j, i in enumerate(carried)}
         self.path = (SubstepBounds(fns, nodes, self.nx, self.nu, self.nxl,
                                    [pos[i] for i in range(lay.nx)[lay.gammaDot]],
-                                   [pos[i] for i in range(lay.nx)[lay.Omega]],
-                                   [pos[i] for i in range(lay.nx)[lay.gamma]], hermite and not free)
-                     if substep_bounds and (fns.substeps > 0 or (hermite and not free and nodes is not None))
-                     else None)
+                                   [pos[i] for i in range(lay.nx)[lay.Omega]])
+                     if substep_bounds else None)
         self.w = w = cs.MX.sym("w", nz * N + self.nx)
         np_sc = n_params(model.shape) if fns.shared else 0
         # [h, wheel_torque_weight (, time_weight when free) (, the spacecraft's parameter vector)]; free: h = 1/N
@@ -464,49 +450,41 @@ class _NLP:
         return self._jf_out
 
     def _sub(self, jac: bool) -> list:
-        """The step ends inside every interval and the interval's end (and their sensitivities):
-        [y_sub, x_next (, jac_sub, jac)] from SF and F, or from JF, mapped (none inside with one step)."""
-        if self.fns.substeps == 0:
-            out = self._jf() if jac else [self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc)]
-            empty = cs.MX(self.nx, 0)
-            return [empty, out[0], empty, out[1]] if jac else [empty, out[0]]
+        """The states and slopes along every interval: [x_next, y_sub, slopes (, jac, jac_sub,
+        jac_slopes)], from F and SF (values), or from JF (with their sensitivities), mapped."""
         if jac:
-            xn, J, ys, Ys = self._jf()
-            return [ys, xn, Ys, J]
-        ys = self.mapped(self.fns.SF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+            xn, J, ys, Ys, fs, Fs = self._jf()
+            return [xn, ys, fs, J, Ys, Fs]
+        ys, fs = self.mapped(self.fns.SF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
         xn = self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc)
-        return [ys, xn]
+        return [xn, ys, fs]
 
     def path_parts(self, jac: bool = True) -> tuple[cs.MX, cs.MX | None]:
         """The path bounds' values (and Jacobian rows) of every interval (:mod:`vscmg.ocp.path`)."""
         pb, N, nz = self.path, self.N, self.nz
         if not jac:
-            ys, xn = self._sub(False)
-            return cs.vec(pb.value_function().map(N)(self.Xk, ys, xn, self.h)), None
-        ys, xn, Ys, Yn = self._sub(True)
-        g, Jb = pb.jacobian_function().map(N)(self.Xk, ys, xn, Ys, Yn, self.h)
+            return cs.vec(pb.value_function().map(N)(self.Xk, *self._sub(False), self.h)), None
+        g, Jb = pb.jacobian_function().map(N)(self.Xk, *self._sub(True), self.h)
         J = cs.horzcat(cs.diagcat(*cs.horzsplit(Jb, nz)), cs.MX(pb.size * N, self.nx))
         return cs.vec(g), J
 
     def hessian_blocks(self) -> list[cs.MX]:
-        """Per interval, the Lagrangian's Hessian block of the gaps, the sub-step bounds and the objective."""
+        """Per interval, the Lagrangian's Hessian block of the gaps, the path bounds and the objective."""
         nx, nz, nxl, n, N = self.nx, self.nz, self.nxl, self.n, self.N
         L_gap = cs.reshape(self.lam_g[: nx * N], nx, N)
-        extra, H_path = [], None
+        S = self.fns.substeps
+        seeds_sub, seeds_slope, H_path = cs.MX(nx, S * N), cs.MX(nx, (S + 2) * N), None
         if self.path is not None:
-            mu = self.lam_g[nx * N + self.n_node:]
-            if self.nodes is None:
-                extra = [self.path.linear_seeds(mu, N)]
+            mu = cs.reshape(self.lam_g[nx * N + self.n_node:], self.path.size, N)
+            if self.nodes is None:  # linear in the states and slopes: seeds from mu and h alone
+                s_end, seeds_sub, seeds_slope = self.path.linear_seeds_function().map(N)(mu, self.h)
             else:
-                ys, xn, Ys, Yn = self._sub(True)
-                s_end, seeds, H_path = self.path.seeds_function().map(N)(self.Xk, ys, xn, Ys, Yn, self.h,
-                                                                         cs.reshape(mu, self.path.size, N))
-                L_gap = L_gap + s_end
-                extra = [seeds] if self.fns.substeps > 0 else []
+                s_end, seeds_sub, seeds_slope, H_path = self.path.seeds_function().map(N)(
+                    self.Xk, *self._sub(True), self.h, mu)
                 H_path = cs.horzsplit(H_path, nz)
-        elif self.fns.substeps > 0:
-            extra = [cs.MX(nx, self.fns.substeps * N)]
-        H_blocks = cs.horzsplit(self.mapped(self.fns.HF, N)(self.Xk, self.Uk, self.h, L_gap, *extra, *self.psc), nz)
+            L_gap = L_gap + s_end
+        H_blocks = cs.horzsplit(self.mapped(self.fns.HF, N)(self.Xk, self.Uk, self.h, L_gap, seeds_sub, seeds_slope,
+                                                            *self.psc), nz)
         if H_path is not None:
             H_blocks = [a + b for a, b in zip(H_blocks, H_path)]
         if self.free:  # d2/du2 = T h 2 D, d2/dT du = h 2 D u: one small SX Function, mapped
@@ -525,7 +503,7 @@ class _NLP:
     def node_parts(self, H_blocks: list) -> tuple[cs.MX, cs.MX, list, cs.MX]:
         """The node constraints at x_1..x_N: their values, Jacobian rows, the Hessian blocks with their
         share added, and the last node's block."""
-        nodes, nx, nxl, nz, nu, N = self.nodes, self.nx, self.nxl, self.nz, self.nu, self.N
+        nodes, nx, nxl, nz, N = self.nodes, self.nx, self.nxl, self.nz, self.N
         nc = nodes.size
         Xnodes = cs.horzcat(self.Xk[:, 1:], self.XN)[:nxl, :]  # x_1 .. x_N (the carried model states)
         c_val, c_jac = self.mapped(nodes.JC, N)(Xnodes)
@@ -780,8 +758,8 @@ class MultipleShooting:
             raise wrong_type("MultipleShooting.solve", "problem", "a SlewProblem", problem, loader="load_problem(path)")
         if starts is None:
             starts = 1 if guess is not None or warm_start is not None else (problem.starts or 1)
-        if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
-            raise ValueError(f"starts must be a whole number >= 1, got {starts!r}")
+        if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 1 <= starts <= MAX_STARTS:
+            raise ValueError(f"starts must be a whole number between 1 and {MAX_STARTS}, got {starts!r}")
         if starts > 1:
             if guess is not None or warm_start is not None:
                 raise ValueError("a multi-start makes its own guesses: give starts=1 with a guess or a warm start")
@@ -813,24 +791,27 @@ class MultipleShooting:
         return sol
 
     def _run(self, tr: Transcription, problem: SlewProblem, x0, path, sigma_bound, guess, args, guess_kind,
-             t0, built, warm, progress, verbose, slot: int = 0, ipopt: dict | None = None) -> SlewSolution:
+             t0, built, warm, progress, verbose, slot: int = 0, ipopt: dict | None = None,
+             stop=None) -> SlewSolution:
         lbx, ubx, lbg, ubg = self.bounds(tr, problem, x0, path, sigma_bound)
         args = {**args, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": tr.parameters(problem)}
         if guess is not None:
             args["x0"] = np.clip(tr.pack(guess, problem.duration), lbx, ubx)
         shown = False if verbose else (sys.stderr.isatty() if progress is None else bool(progress))
-        solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot, shown)
+        solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot,
+                               shown or stop is not None)
         construction_s = time.perf_counter() - t0
         line = ProgressLine(shown and cb is not None)
         if cb is not None:
             cb.lbg, cb.ubg, cb.iterations = lbg, ubg, 0
-            cb.report = line
+            cb.report = line if shown else None
+            cb.stop = stop
         t1 = time.perf_counter()
         try:
             res = solver(**args)
         finally:
             if cb is not None:
-                cb.report = None
+                cb.report = cb.stop = None
             line.close()
         solve_s = time.perf_counter() - t1
         stats = solver.stats()
@@ -864,20 +845,25 @@ class MultipleShooting:
         ipopt = {"max_iter": MULTI_START_MAX_ITER, **self.ipopt}
         line = StartsLine(count, progress)
         results: list[SlewSolution | None] = [None] * count
+        import threading
+
+        stop = threading.Event()  # set on any exception here (SIGINT, SIGTERM): the running starts stop
         try:
             if client is not None:
                 futures = [client.submit(_remote_start, self.settings(), problem, x0, path, bound, guess,
                                          spec.name, pure=False) for spec, guess, path, bound in plan]
-                for k, fut in enumerate(futures):
-                    results[k] = fut.result()
-                    line.done(results[k])
+                try:
+                    for k, fut in enumerate(futures):
+                        results[k] = fut.result()
+                        line.done(results[k])
+                except BaseException:
+                    client.cancel(futures)
+                    raise
             else:
                 from concurrent.futures import ThreadPoolExecutor, as_completed
 
                 n_workers = max(1, min(count, workers or (os.cpu_count() or 1)))
                 slots = list(range(n_workers))
-                import threading
-
                 lock = threading.Lock()
 
                 def one(k):
@@ -886,16 +872,23 @@ class MultipleShooting:
                     try:
                         spec, guess, path, bound = plan[k]
                         return k, self._run(tr, problem, x0, path, bound, guess, {}, spec.name,
-                                            time.perf_counter(), False, False, False, False, slot, ipopt)
+                                            time.perf_counter(), False, False, False, False, slot, ipopt,
+                                            stop)
                     finally:
                         with lock:
                             slots.append(slot)
 
-                with ThreadPoolExecutor(n_workers) as ex:
+                ex = ThreadPoolExecutor(n_workers)
+                try:
                     for fut in as_completed([ex.submit(one, k) for k in range(count)]):
                         k, sol = fut.result()
                         results[k] = sol
                         line.done(sol)
+                except BaseException:  # the queued starts are dropped, the running ones stop at their next iteration
+                    stop.set()
+                    ex.shutdown(wait=True, cancel_futures=True)
+                    raise
+                ex.shutdown(wait=True)
         finally:
             line.close()
         wall = time.perf_counter() - t_guess
