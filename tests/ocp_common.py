@@ -1,5 +1,10 @@
 """Shared set-up of the slew tests: the reference problem, one method (compiled at -O1), its solution.
 
+The method holds the bounds at the nodes only (``substep_bounds=False``, :data:`NODE_ONLY`): the NLP the
+peers write (rockit, a hand-written MX nlpsol; bench/bench_slew.py), so the reference values these
+tests assert (7.5650918688 from the documented guess) are the peers' too. The default NLP, which also
+holds them inside every interval, is tested against the physics, flown, in tests/test_ocp_path_bounds.py.
+
 The compiled interval library is cached like every build, in the session's cache (conftest.py): the
 first test compiles it once (-O1: speed is not what these tests measure).
 """
@@ -11,6 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "examples" / "problems" / "slew_pyramid.toml"
 TEST_OPT = "-O1"
+NODE_ONLY = {"substep_bounds": False}  # the path bounds at the nodes only: the peers' NLP (above)
 
 
 def slew_fixtures(path: Path = PROBLEM, solved: str = "solution", **solve):
@@ -29,7 +35,7 @@ def slew_fixtures(path: Path = PROBLEM, solved: str = "solution", **solve):
 
     @pytest.fixture(scope="module", name="method")
     def method():
-        return MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
+        return MultipleShooting(Backend.COMPILED, opt=TEST_OPT, **NODE_ONLY)
 
     @pytest.fixture(scope="module", name=solved)
     def solution(method, problem):

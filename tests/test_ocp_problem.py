@@ -169,7 +169,7 @@ def test_interval_jacobian_is_exact(one_step):
 
 def test_interval_hessian_is_exact(one_step):
     fns, _, ref_H, (x, u, h, lam) = one_step
-    H = np.array(fns.HF(x, u, h, lam))
+    H = np.array(fns.HF(x, u, h, lam, np.zeros((lam.size, 0)), np.zeros((lam.size, 2))))  # no path-bound seeds
     assert np.abs(H - np.array(ref_H(x, u, h, lam))).max() < 1e-12 * np.abs(H).max()
 
 

@@ -13,7 +13,7 @@ from vscmg.ocp import MultipleShooting, Trajectory, manipulability_bound, replay
 from vscmg.ocp.transcription import SIGMA_BOUND
 from vscmg.codegen import Backend
 
-from ocp_common import slew_fixtures
+from ocp_common import NODE_ONLY, slew_fixtures
 
 pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler: the compiled backend is tested")
 
@@ -93,7 +93,7 @@ def stretched(sol, problem, duration) -> Trajectory:
 
 
 def test_compiled_and_symbolic_backends_agree(problem, solution):
-    symbolic = MultipleShooting(Backend.CASADI).solve(problem, progress=False)
+    symbolic = MultipleShooting(Backend.CASADI, **NODE_ONLY).solve(problem, progress=False)
     assert symbolic.success and symbolic.backend == "casadi" and solution.backend == "compiled"
     assert abs(symbolic.objective - solution.objective) <= 1e-8 * abs(solution.objective)
     assert np.abs(symbolic.x - solution.x).max() < 1e-6
