@@ -3,8 +3,8 @@
 Every panel is scaled to its data; a bound is drawn as a dashed line (named in the legend) only when
 it lies near the data (within a quarter of the data's span), otherwise the panel's legend says where
 it is. A panel whose data do not vary is given a readable span (not one of 1e-13 around 0). Traces
-that coincide (devices whose series agree to 1e-9 of the panel's scale) are drawn once, dashed over,
-and the legend says so. Every axis carries its unit (angles in deg); legends sit beside the panels,
+that coincide (devices whose series agree to 0.2 % of the panel's span, a line's width) are drawn
+dashed over the first, with its colour, and the legend says which they coincide with. Every axis carries its unit (angles in deg); legends sit beside the panels,
 never over the data; the title (the problem's name, the angle, the duration and the objective with
 its unit) is laid out with the panels, so it is never clipped. The manipulability panel's limits come
 from the flown (fine-step) samples, which go lower than the nodes between them.
@@ -33,7 +33,7 @@ def problem_name(source: str) -> str:
     return Path(head).stem + rest
 
 
-COINCIDE = 1e-9  # two traces whose largest difference is below this fraction of the panel's scale coincide
+COINCIDE = 2e-3  # two traces closer than this fraction of the panel's span everywhere coincide (a line's width)
 
 
 def _span(lo: float, hi: float) -> float:
@@ -75,9 +75,9 @@ def _view(ax, values, bounds, unit: str) -> None:
 
 def coinciding(columns: np.ndarray) -> dict[int, int]:
     """{j: i}: column j of ``columns`` (samples x traces) coincides with the earlier column i (their
-    largest difference below COINCIDE times the largest magnitude of all of them)."""
+    largest difference below COINCIDE times the span of all of them: drawn over each other)."""
     cols = np.asarray(columns, dtype=float)
-    scale = float(np.max(np.abs(cols), initial=0.0)) or 1.0
+    scale = _span(float(np.min(cols, initial=0.0)), float(np.max(cols, initial=0.0)))
     same: dict[int, int] = {}
     for j in range(cols.shape[1]):
         for i in range(j):
@@ -91,8 +91,21 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
               threshold: float = SINGULAR_THRESHOLD, fine=None) -> None:
     """Attitude error, body rates, gimbal angles and rates, wheel speeds, gimbal and wheel torques with
     their bounds, and the manipulability det(A A^T) along the slew (log scale, the time below
-    ``threshold`` shaded). ``fine``: the fine-step samples the manipulability report comes from (the
-    replay when there is one; :func:`vscmg.ocp.replay.fine_plan` without)."""
+    ``threshold`` shaded), written to ``path``. ``fine``: the fine-step samples the manipulability
+    report comes from (the replay when there is one; :func:`vscmg.ocp.replay.fine_plan` without)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = slew_figure(sol, replayed, title, threshold, fine)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def slew_figure(sol: SlewSolution, replayed: ReplayResult | None = None, title: str = "",
+                threshold: float = SINGULAR_THRESHOLD, fine=None):
+    """The figure :func:`plot_slew` writes (a matplotlib Figure; the caller closes it)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -192,5 +205,4 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
     when = f"in {sol.duration:.4g} s" + (" (free)" if sol.free_duration else "")
     fig.suptitle(title or f"{problem_name(p.source)}: {angle:.1f} deg {when}, objective {sol.objective:.6g} "
                           f"N^2 m^2 s\n({sol.status}, {sol.iterations} iterations, {sol.guess} start)")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
