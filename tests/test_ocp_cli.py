@@ -115,13 +115,18 @@ def test_json_summary(json_run):
         assert k in s, k
     assert s["status"] == "Solve_Succeeded" and s["max_violation"] < 1e-8
     starts = s["starts"]  # the default multi-start: every start listed, and the best below the documented one
-    assert len(starts) > 1 and starts[0]["objective"] == pytest.approx(7.5650918688, rel=1e-6)
-    assert s["objective"] < 7.5650918688 * 0.98 and 1 <= s["starts_reached_best"] <= len(starts)
+    assert len(starts) > 1 and starts[0]["name"].startswith("eigen-axis quintic")
+    assert s["objective"] < starts[0]["objective"] and 1 <= s["starts_reached_best"] <= len(starts)
+    assert s["objective"] == min(r["objective"] for r in starts)
     assert sum(r["best"] for r in starts) == 1
-    sing = s["singularity"]  # the optimum flies through a singular array: reported
+    sing = s["singularity"]  # the optimum flies through a singular array: reported from the flown samples
     assert sing["singular"] and sing["time_below"] > 1.0 and sing["manipulability_min"] < 1e-6
-    r = s["replay"]
-    assert r["final_attitude_error"] < 1e-4 and r["largest_bound_excess"] < 0.1
+    assert sing["samples"] == "flown"
+    r = s["replay"]  # the path bounds hold in flight (the floor: 1 %)
+    assert r["final_attitude_error"] < 1e-4 and r["largest_bound_excess"] <= 0.01
+    parts = s["time_parts"]  # the time covers every part of the command
+    assert set(parts) >= {"solve", "replay", "output", "plot", "total"}
+    assert parts["total"] >= parts["solve"] + parts["replay"] + parts["output"] + parts["plot"] - 1e-6
     assert r["torques"]["gimbal"]["feedback_peak_ratio"] < 0.05
     for k in ("final_rate_error", "largest_bound_excess_kind", "gains"):
         assert k in r

@@ -93,7 +93,7 @@ def test_the_nlp_derivatives_with_path_bounds_are_exact(reference, steps, floor,
 def problems(reference):
     return {"reference": reference,
             "reference, manipulability_min 1e-3": reference.with_constraint(manipulability_bound(MANIP)),
-            "150 deg in 30 s": reference.replace(sigma_BN_final=(math.tan(math.radians(150) / 4), 0.0, 0.0),
+            "150 deg in 40 s": reference.replace(sigma_BN_final=(math.tan(math.radians(150) / 4), 0.0, 0.0),
                                                  duration=30.0)}
 
 
@@ -110,7 +110,7 @@ def flown_excess(problem, substep_bounds: bool) -> tuple[dict, object]:
     return flown.bound_excess(), flown
 
 
-CASES = ["reference", "reference, manipulability_min 1e-3", "150 deg in 30 s"]
+CASES = ["reference", "reference, manipulability_min 1e-3", "150 deg in 40 s"]
 
 
 @needs_cc

@@ -109,3 +109,21 @@ def test_angles_in_deg_the_attitude_error_linear_the_manipulability_limits_from_
     assert max(abs(v) for v in gamma.get_ylim()) >= top
     m = labels["manipulability det(A A^T) [-]"]
     assert m.get_ylim()[0] <= max(flown.manipulability().min(), 1e-12)
+
+
+def test_the_plot_evaluates_the_manipulability_numerically_not_one_symbolic_build_per_sample(figure, monkeypatch):
+    import vscmg.ocp.problem as problem_module
+
+    _, sol, flown = figure
+    builds = []
+    symbolic = problem_module.manipulability
+
+    def counted(x, sc):
+        builds.append(1)
+        return symbolic(x, sc)
+
+    monkeypatch.setattr(problem_module, "manipulability", counted)
+    flown.meta.pop("manipulability", None)
+    plt.close(slew_figure(sol, flown))
+    samples = sol.t.size + flown.t.size
+    assert samples > 200 and 1 <= len(builds) <= 4  # one Function per series, mapped over its samples
