@@ -76,9 +76,11 @@ def timed(fn):
     return r
 
 
-def ours(problem, opt: str, solver: str = "ipopt", starts: int = 1) -> dict:
+def ours(problem, opt: str, solver: str = "ipopt", starts: int = 1, substep_bounds: bool = False) -> dict:
+    """Our solve. The peers hold the path bounds at the nodes only, so by default ours does too
+    (``substep_bounds=False``: the same NLP, the same optimum); True is the command line's default NLP."""
     t0 = time.perf_counter()
-    method = MultipleShooting(Backend.COMPILED, opt=opt, solver=solver)
+    method = MultipleShooting(Backend.COMPILED, opt=opt, solver=solver, substep_bounds=substep_bounds)
     sol = method.solve(problem, progress=False, starts=starts)
     total = time.perf_counter() - t0
     return {"objective": sol.objective, "iterations": sol.iterations, "construction": total - sol.solve_s,
