@@ -15,7 +15,7 @@ is the workers.
 
 Figures (``slew``): ``slew.status`` (IPOPT's), ``slew.success`` (1 or 0), ``slew.objective``,
 ``slew.iterations``, ``slew.final_attitude_error`` [rad], ``slew.max_violation`` and its kind,
-``slew.manipulability_min``, ``slew.singular_time`` [s] (below det(A A^T) = 1e-3), ``slew.starts`` and
+``slew.manipulability_min``, ``slew.singular_time`` [s] (below det(A A^T) = 1e-3, on the fine step), ``slew.starts`` and
 ``slew.starts_reached_best`` (the problem's ``slew.starts`` multi-start; 1 start by default), and, as timing (not compared between runs), ``slew.solve_s``,
 ``slew.construction_s``, ``slew.compile_s``. A solve that does not converge is a failed case: its
 row has ``status = "error"``, the error names IPOPT's status, and the figures of the last iterate are
@@ -108,7 +108,10 @@ def slew_figures(task, store) -> dict:
     method = _method(store, task.backend)
     with _lock:  # one solve at a time per process (IPOPT instances are shared per NLP)
         sol = method.solve(problem, progress=False, workers=1)  # a multi-start runs its starts in turn: the workers are the parallelism
-    s = sol.summary()
+    from vscmg.ocp.replay import fine_plan
+
+    # the singularity figures from the optimum on the replay's fine step (the nodes miss the dips between them)
+    s = sol.summary(flown=fine_plan(sol.problem, sol) if sol.success else None)
     out = {
         "slew.status": s["status"], "slew.success": 1.0 if s["success"] else 0.0,
         "slew.objective": float(s["objective"]), "slew.iterations": float(s["iterations"]),
