@@ -113,7 +113,7 @@ class Transcription:
     free: bool = False  # free final time: the duration is a last state of every node (time normalised)
     solver_name: str = "ipopt"  # "ipopt" (our derivatives handed over) or "fatrop" (it differentiates F)
     states: tuple = ()  # the model states carried at every node (interval.carried_states); () all of them
-    path: SubstepBounds | None = None  # the bounds held at the RK4 step ends inside each interval (ocp/path.py)
+    path: SubstepBounds | None = None  # the bounds held inside each interval (ocp/path.py)
     _solvers: dict = field(default_factory=dict)
     _recover: list = field(default_factory=list)
 
@@ -272,9 +272,9 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     ``reduce``: leave out of the NLP the model states nothing else depends on (the translation
     without gravity, :func:`vscmg.ocp.interval.carried_states`); False carries every state.
 
-    ``substep_bounds``: hold the gimbal-rate bound, the wheel-speed band and the node constraints at
-    the RK4 step ends inside each interval too (:mod:`vscmg.ocp.path`; IPOPT only: fatrop gets the
-    bounds at the nodes)."""
+    ``substep_bounds``: hold the gimbal-rate bound, the wheel-speed band and the node constraints inside
+    each interval too, at the RK4 step ends and on each step's Hermite interpolant (:mod:`vscmg.ocp.path`;
+    IPOPT only: fatrop gets the bounds at the nodes)."""
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
     fat = solver == "fatrop"
@@ -587,6 +587,11 @@ class MultipleShooting:
     NLP's). Decided on the model's own xdot (``casadi.depends_on``): with gravity, or a node
     constraint on r or v, every state is carried. Trajectories in and out (guesses, solutions, warm
     starts' trajectories) are always in the model's full layout.
+
+    ``substep_bounds`` (default True): the gimbal-rate bound, the wheel-speed band and the node
+    constraints are held inside every interval too, at the RK4 step ends and on each step's Hermite
+    interpolant (:mod:`vscmg.ocp.path`), so that they hold in flight; False holds them at the nodes
+    only (the peers' formulation; flown, the reference optimum then passes its gimbal-rate bound by 4 %).
     """
 
     def __init__(self, backend: Backend = Backend.AUTO, opt: str = "-O2", cache_dir=None,
