@@ -53,9 +53,10 @@ from vscmg.model.params import ParamMode, n_params, pack
 from .attitude import EigenAxisPath, eigen_axis_path, long_way
 from .blas import single_threaded_blas
 from .guess import ArrayData, StartSpec, Trajectory, eigen_axis_guess, start_specs, steered_guess
+from .path import SubstepBounds
 from .interval import (IntervalFunctions, NodeFunctions, carried_states, embed, interval_functions, interval_names,
                        is_shared, node_functions, recovery_function)
-from .problem import SlewProblem, gimbal_torque_axes
+from .problem import MAX_STARTS, SlewProblem, gimbal_torque_axes
 from .progress import IterationCallback, ProgressLine, StartsLine
 from .solution import SlewSolution, StartReport
 
@@ -112,6 +113,7 @@ class Transcription:
     free: bool = False  # free final time: the duration is a last state of every node (time normalised)
     solver_name: str = "ipopt"  # "ipopt" (our derivatives handed over) or "fatrop" (it differentiates F)
     states: tuple = ()  # the model states carried at every node (interval.carried_states); () all of them
+    path: SubstepBounds | None = None  # the bounds held inside each interval (ocp/path.py)
     _solvers: dict = field(default_factory=dict)
     _recover: list = field(default_factory=list)
 
@@ -172,8 +174,18 @@ class Transcription:
         return self.nxa * self.intervals
 
     @property
+    def n_node(self) -> int:
+        """Node constraints (x_1 .. x_N); they follow the gaps in g."""
+        return self.nodes.size * self.intervals if self.nodes else 0
+
+    @property
+    def n_path(self) -> int:
+        """Sub-step bounds (:mod:`vscmg.ocp.path`); they follow the node constraints in g."""
+        return self.path.size * self.intervals if self.path else 0
+
+    @property
     def ng(self) -> int:
-        return self.n_gaps + (self.nodes.size * self.intervals if self.nodes else 0)
+        return self.n_gaps + self.n_node + self.n_path
 
     def pack(self, traj: Trajectory, duration: float | None = None) -> np.ndarray:
         x = traj.x[:, list(self.carried)]
@@ -217,8 +229,8 @@ class Transcription:
                progress: bool = True) -> tuple[cs.Function, IterationCallback | None]:
         """An IPOPT instance on this NLP (cached per set of options and ``slot``, one slot per thread of
         a multi-start: creating one builds nothing, the NLP's Functions are shared). ``progress``:
-        with the iteration callback that feeds the progress line (without it when no line is shown:
-        IPOPT then calls no Python after each iteration)."""
+        with the iteration callback (it feeds the progress line, and stops a multi-start's starts);
+        without it IPOPT calls no Python after each iteration."""
         key = (verbose, warm, tuple(sorted(ipopt.items())), slot, progress)
         if key not in self._solvers and self.solver_name == "fatrop":
             opts = {**FATROP_DEFAULTS, **ipopt, "print_level": 10 if verbose else 0}
@@ -249,7 +261,8 @@ parallel threads instead (docs/slew.md). ``threads=k`` still maps the intervals 
 
 def build_transcription(model: Model, problem: SlewProblem, backend: Backend, opt: str = "-O2",
                         cache_dir=None, threads: int | None = None, notice=None,
-                        native: bool = True, solver: str = "ipopt", reduce: bool = True) -> Transcription:
+                        native: bool = True, solver: str = "ipopt", reduce: bool = True,
+                        substep_bounds: bool = True) -> Transcription:
     """The NLP of ``problem``'s shape on ``model`` (compiling, or finding in the cache, what it runs).
 
     ``solver = "fatrop"``: the gaps are written x_{k+1} - F(x_k, u_k) (fatrop's structure detection
@@ -257,7 +270,11 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     differentiates the NLP itself); no node constraints, fixed duration, baked model.
 
     ``reduce``: leave out of the NLP the model states nothing else depends on (the translation
-    without gravity, :func:`vscmg.ocp.interval.carried_states`); False carries every state."""
+    without gravity, :func:`vscmg.ocp.interval.carried_states`); False carries every state.
+
+    ``substep_bounds``: hold the gimbal-rate bound, the wheel-speed band and the node constraints inside
+    each interval too, at the RK4 step ends and on each step's Hermite interpolant (:mod:`vscmg.ocp.path`;
+    IPOPT only: fatrop gets the bounds at the nodes)."""
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
     fat = solver == "fatrop"
@@ -289,8 +306,8 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
         fns = symbolic()
         t_build = time.perf_counter() - t0
     t1 = time.perf_counter()
-    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or THREADS_DEFAULT,
-               len(states))
+    nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or THREADS_DEFAULT, states,
+               substep_bounds and not fat)
     if fat:  # fatrop differentiates this NLP itself, through F's compiled derivatives
         problem_nlp, jac_g, hess_lag = nlp.fatrop_nlp(), None, None
     else:
@@ -298,7 +315,7 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     t2 = time.perf_counter()
     return Transcription(model, problem.intervals, M, backend, fns, nodes, problem_nlp, jac_g, hess_lag,
                          t_build + (t2 - t1), compiled.seconds, compiled.compiles, tuple(compiled.libraries), free,
-                         solver, states if reduced else ())
+                         solver, states if reduced else (), nlp.path)
 
 
 def _carried(model: Model, problem: SlewProblem) -> tuple[int, ...]:
@@ -360,7 +377,8 @@ class _Compiled:
         self.compiles += int(not lib.reused)
         self.libraries.append(lib.directory)
         f = lib.functions
-        fns = IntervalFunctions(f[names[0]], f[names[1]], f[names[2]], None, shared, tuple(f[n] for n in names[3:]))
+        ext = tuple(f[n] for n in names[3:6]) if record["external"] else ()
+        fns = IntervalFunctions(f[names[0]], f[names[1]], f[names[2]], None, shared, ext, f[names[-1]])
         if nodes is not None:
             f = self._compile(nodes.all(), nodes.C.name(), cache_dir, opt, native, notice)
             nodes = NodeFunctions(f[nodes.C.name()], f[nodes.JC.name()], f[nodes.HC.name()], nodes.size)
@@ -374,12 +392,17 @@ class _NLP:
     duration T after the model's states."""
 
     def __init__(self, model: Model, N: int, fns: IntervalFunctions, nodes: NodeFunctions | None, free: bool,
-                 threads: int, carried: int):
+                 threads: int, carried: tuple[int, ...], substep_bounds: bool = True):
         lay = model.layout
         self.fns, self.nodes, self.free, self.threads, self.N, self.n = fns, nodes, free, threads, N, lay.n
-        self.nxl = carried  # the model states carried; nx: per node in the NLP (and the duration when free)
+        self.nxl = len(carried)  # the model states carried; nx: per node in the NLP (and the duration when free)
         self.nx, self.nu = self.nxl + int(free), lay.nu
         self.nz = nz = self.nx + self.nu
+        pos = {i: j for j, i in enumerate(carried)}
+        self.path = (SubstepBounds(fns, nodes, self.nx, self.nu, self.nxl,
+                                   [pos[i] for i in range(lay.nx)[lay.gammaDot]],
+                                   [pos[i] for i in range(lay.nx)[lay.Omega]])
+                     if substep_bounds else None)
         self.w = w = cs.MX.sym("w", nz * N + self.nx)
         np_sc = n_params(model.shape) if fns.shared else 0
         # [h, wheel_torque_weight (, time_weight when free) (, the spacecraft's parameter vector)]; free: h = 1/N
@@ -390,7 +413,8 @@ class _NLP:
         self.Xk, self.Uk = self.Z[:self.nx, :], self.Z[self.nx:, :]
         self.XN = w[nz * N:]
         self.lam_f = cs.MX.sym("lam_f")
-        self.lam_g = cs.MX.sym("lam_g", self.nx * N + (nodes.size * N if nodes else 0))
+        self.n_node = nodes.size * N if nodes else 0
+        self.lam_g = cs.MX.sym("lam_g", self.nx * N + self.n_node + (self.path.size * N if self.path else 0))
 
     def mapped(self, fn: cs.Function, count: int) -> cs.Function:
         return fn.map(count, "thread", self.threads) if self.threads > 1 else fn.map(count)
@@ -412,18 +436,57 @@ class _NLP:
         """The shooting gaps F(x_k, u_k) - x_{k+1} and their Jacobian."""
         nx, nz, N, fns = self.nx, self.nz, self.N, self.fns
         Xnext = cs.horzcat(self.Xk[:, 1:], self.XN)
-        x_next, jac = self.mapped(fns.JF, N)(self.Xk, self.Uk, self.h, *self.psc)
+        jac = self._jf()[1]
         g = cs.vec(self.mapped(fns.F, N)(self.Xk, self.Uk, self.h, *self.psc) - Xnext)
         J = cs.horzcat(cs.diagcat(*cs.horzsplit(jac, nz)), cs.MX(nx * N, nx))
         rows = [k * nx + i for k in range(N) for i in range(nx)]
         cols = [(k + 1) * nz + i for k in range(N) for i in range(nx)]
         return g, J + cs.DM(cs.Sparsity.triplet(nx * N, nz * N + nx, rows, cols), -1.0)
 
+    def _jf(self) -> list:
+        """The one mapped call of JF (its outputs shared by the gaps' and the path bounds' Jacobians)."""
+        if not hasattr(self, "_jf_out"):
+            self._jf_out = self.mapped(self.fns.JF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+        return self._jf_out
+
+    def _sub(self, jac: bool) -> list:
+        """The states and slopes along every interval: [x_next, y_sub, slopes (, jac, jac_sub,
+        jac_slopes)], from F and SF (values), or from JF (with their sensitivities), mapped."""
+        if jac:
+            xn, J, ys, Ys, fs, Fs = self._jf()
+            return [xn, ys, fs, J, Ys, Fs]
+        ys, fs = self.mapped(self.fns.SF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+        xn = self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+        return [xn, ys, fs]
+
+    def path_parts(self, jac: bool = True) -> tuple[cs.MX, cs.MX | None]:
+        """The path bounds' values (and Jacobian rows) of every interval (:mod:`vscmg.ocp.path`)."""
+        pb, N, nz = self.path, self.N, self.nz
+        if not jac:
+            return cs.vec(pb.value_function().map(N)(self.Xk, *self._sub(False), self.h)), None
+        g, Jb = pb.jacobian_function().map(N)(self.Xk, *self._sub(True), self.h)
+        J = cs.horzcat(cs.diagcat(*cs.horzsplit(Jb, nz)), cs.MX(pb.size * N, self.nx))
+        return cs.vec(g), J
+
     def hessian_blocks(self) -> list[cs.MX]:
-        """Per interval, the Lagrangian's Hessian block of the gaps and the objective."""
+        """Per interval, the Lagrangian's Hessian block of the gaps, the path bounds and the objective."""
         nx, nz, nxl, n, N = self.nx, self.nz, self.nxl, self.n, self.N
         L_gap = cs.reshape(self.lam_g[: nx * N], nx, N)
-        H_blocks = cs.horzsplit(self.mapped(self.fns.HF, N)(self.Xk, self.Uk, self.h, L_gap, *self.psc), nz)
+        S = self.fns.substeps
+        seeds_sub, seeds_slope, H_path = cs.MX(nx, S * N), cs.MX(nx, (S + 2) * N), None
+        if self.path is not None:
+            mu = cs.reshape(self.lam_g[nx * N + self.n_node:], self.path.size, N)
+            if self.nodes is None:  # linear in the states and slopes: seeds from mu and h alone
+                s_end, seeds_sub, seeds_slope = self.path.linear_seeds_function().map(N)(mu, self.h)
+            else:
+                s_end, seeds_sub, seeds_slope, H_path = self.path.seeds_function().map(N)(
+                    self.Xk, *self._sub(True), self.h, mu)
+                H_path = cs.horzsplit(H_path, nz)
+            L_gap = L_gap + s_end
+        H_blocks = cs.horzsplit(self.mapped(self.fns.HF, N)(self.Xk, self.Uk, self.h, L_gap, seeds_sub, seeds_slope,
+                                                            *self.psc), nz)
+        if H_path is not None:
+            H_blocks = [a + b for a, b in zip(H_blocks, H_path)]
         if self.free:  # d2/du2 = T h 2 D, d2/dT du = h 2 D u: one small SX Function, mapped
             zs, hs, ws, ls = cs.SX.sym("z", nz), cs.SX.sym("h"), cs.SX.sym("w"), cs.SX.sym("lam_f")
             qs = cs.sumsqr(zs[nx:nx + n]) + ws * cs.sumsqr(zs[nx + n:])
@@ -440,7 +503,7 @@ class _NLP:
     def node_parts(self, H_blocks: list) -> tuple[cs.MX, cs.MX, list, cs.MX]:
         """The node constraints at x_1..x_N: their values, Jacobian rows, the Hessian blocks with their
         share added, and the last node's block."""
-        nodes, nx, nxl, nz, nu, N = self.nodes, self.nx, self.nxl, self.nz, self.nu, self.N
+        nodes, nx, nxl, nz, N = self.nodes, self.nx, self.nxl, self.nz, self.N
         nc = nodes.size
         Xnodes = cs.horzcat(self.Xk[:, 1:], self.XN)[:nxl, :]  # x_1 .. x_N (the carried model states)
         c_val, c_jac = self.mapped(nodes.JC, N)(Xnodes)
@@ -448,7 +511,7 @@ class _NLP:
         jb = cs.horzsplit(c_jac, nxl)
         J = cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nz - nxl)) for b in jb[:-1]],
                        cs.horzcat(jb[-1], cs.MX(nc, nx - nxl)))
-        L_c = cs.reshape(self.lam_g[nx * N:], nc, N)
+        L_c = cs.reshape(self.lam_g[nx * N:nx * N + self.n_node], nc, N)
         hb = cs.horzsplit(self.mapped(nodes.HC, N)(Xnodes, L_c), nxl)
         H_blocks = [H_blocks[0]] + [H_blocks[k] + cs.diagcat(hb[k - 1], cs.MX(nz - nxl, nz - nxl)) for k in range(1, N)]
         return g, J, H_blocks, cs.diagcat(hb[-1], cs.MX(nx - nxl, nx - nxl))
@@ -465,13 +528,19 @@ class _NLP:
             g_c, J_c, H_blocks, H_final = self.node_parts(H_blocks)
             g_parts.append(g_c)
             J_parts.append(J_c)
+        g_eval = list(g_parts)
+        if self.path is not None:
+            g_p, J_p = self.path_parts(True)
+            g_parts.append(g_p)
+            J_parts.append(J_p)
+            g_eval.append(self.path_parts(False)[0])
         g = cs.vertcat(*g_parts)
         J = cs.vertcat(*J_parts)
         H = cs.diagcat(*H_blocks, H_final)
         jac_g = cs.Function("jac_g", [w, p], [g, J], ["x", "p"], ["g", "jac_g_x"])
         hess_lag = cs.Function("hess_lag", [w, p, self.lam_f, self.lam_g], [H], ["x", "p", "lam_f", "lam_g"],
                                ["triu_hess_gamma_x_x"])
-        return {"x": w, "p": p, "f": f, "g": g}, jac_g, hess_lag
+        return {"x": w, "p": p, "f": f, "g": cs.vertcat(*g_eval)}, jac_g, hess_lag
 
 
 def _status(tr: Transcription, stats: dict) -> str:
@@ -482,7 +551,7 @@ def _status(tr: Transcription, stats: dict) -> str:
 
 
 def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED,
-               solver: str = "ipopt", reduce: bool = True) -> tuple:
+               solver: str = "ipopt", reduce: bool = True, substep_bounds: bool = True) -> tuple:
     """What the NLP depends on: the spacecraft itself (baked), or only its shape (shared), with the
     intervals, the RK4 steps, the node constraints' expressions and the backend."""
     xs = cs.SX.sym("x", problem.layout.nx)
@@ -490,7 +559,7 @@ def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = Param
                  for c in problem.constraints)
     sc = problem.spacecraft.shape if params is ParamMode.VECTOR else problem.spacecraft
     return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration, solver,
-            reduce)
+            reduce, substep_bounds)
 
 
 class MultipleShooting:
@@ -518,16 +587,22 @@ class MultipleShooting:
     NLP's). Decided on the model's own xdot (``casadi.depends_on``): with gravity, or a node
     constraint on r or v, every state is carried. Trajectories in and out (guesses, solutions, warm
     starts' trajectories) are always in the model's full layout.
+
+    ``substep_bounds`` (default True): the gimbal-rate bound, the wheel-speed band and the node
+    constraints are held inside every interval too, at the RK4 step ends and on each step's Hermite
+    interpolant (:mod:`vscmg.ocp.path`), so that they hold in flight; False holds them at the nodes
+    only (the peers' formulation; flown, the reference optimum then passes its gimbal-rate bound by 4 %).
     """
 
     def __init__(self, backend: Backend = Backend.AUTO, opt: str = "-O2", cache_dir=None,
                  threads: int | None = None, ipopt: dict | None = None, notice=None,
                  params: ParamMode | str = ParamMode.BAKED, native: bool = True, solver: str | None = None,
-                 reduce: bool = True):
+                 reduce: bool = True, substep_bounds: bool = True):
         if solver is not None and solver not in SOLVERS:
             raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
         self.solver = solver
         self.reduce = bool(reduce)
+        self.substep_bounds = bool(substep_bounds)
         self.params = ParamMode(params)
         self.native = native
         self.backend = resolve_backend(backend, who="vscmg slew")
@@ -557,11 +632,11 @@ class MultipleShooting:
     def transcribe(self, problem: SlewProblem) -> tuple[Transcription, bool]:
         """The problem's NLP and whether it was built now (False: reused)."""
         solver = self.solver_for(problem)
-        key = _shape_key(problem, self.backend, self.params, solver, self.reduce)
+        key = _shape_key(problem, self.backend, self.params, solver, self.reduce, self.substep_bounds)
         if key in self._transcriptions:
             return self._transcriptions[key], False
         tr = build_transcription(self.model_of(problem), problem, self.backend, self.opt, self.cache_dir,
-                                 self.threads, self.notice, self.native, solver, self.reduce)
+                                 self.threads, self.notice, self.native, solver, self.reduce, self.substep_bounds)
         self._transcriptions[key] = tr
         self.compiles += tr.compiles
         return tr, True
@@ -612,14 +687,18 @@ class MultipleShooting:
         lbx = np.concatenate([lb0[zi], np.tile(lbz[zi], N - 1), lbN[xi]])
         ubx = np.concatenate([ub0[zi], np.tile(ubz[zi], N - 1), ubN[xi]])
         lbg, ubg = np.zeros(tr.ng), np.zeros(tr.ng)
+        lo = hi = np.zeros(0)
         if tr.nodes is not None:
             xs = cs.SX.sym("x", lay.nx)
             lo = np.concatenate([c.bounds(int(c.expression(xs, problem.spacecraft).numel()))[0]
                                  for c in problem.constraints])
             hi = np.concatenate([c.bounds(int(c.expression(xs, problem.spacecraft).numel()))[1]
                                  for c in problem.constraints])
-            lbg[tr.n_gaps:] = np.tile(lo, N)
-            ubg[tr.n_gaps:] = np.tile(hi, N)
+            lbg[tr.n_gaps:tr.n_gaps + tr.n_node] = np.tile(lo, N)
+            ubg[tr.n_gaps:tr.n_gaps + tr.n_node] = np.tile(hi, N)
+        if tr.path is not None:
+            a, b = tr.path.bounds(problem.gammaDot_max, problem.Omega_min, problem.Omega_max, lo, hi, N)
+            lbg[tr.n_gaps + tr.n_node:], ubg[tr.n_gaps + tr.n_node:] = a, b
         return lbx, ubx, lbg, ubg
 
     def array_data(self, problem: SlewProblem) -> ArrayData:
@@ -684,8 +763,8 @@ class MultipleShooting:
             raise wrong_type("MultipleShooting.solve", "problem", "a SlewProblem", problem, loader="load_problem(path)")
         if starts is None:
             starts = 1 if guess is not None or warm_start is not None else (problem.starts or 1)
-        if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
-            raise ValueError(f"starts must be a whole number >= 1, got {starts!r}")
+        if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 1 <= starts <= MAX_STARTS:
+            raise ValueError(f"starts must be a whole number between 1 and {MAX_STARTS}, got {starts!r}")
         if starts > 1:
             if guess is not None or warm_start is not None:
                 raise ValueError("a multi-start makes its own guesses: give starts=1 with a guess or a warm start")
@@ -717,24 +796,27 @@ class MultipleShooting:
         return sol
 
     def _run(self, tr: Transcription, problem: SlewProblem, x0, path, sigma_bound, guess, args, guess_kind,
-             t0, built, warm, progress, verbose, slot: int = 0, ipopt: dict | None = None) -> SlewSolution:
+             t0, built, warm, progress, verbose, slot: int = 0, ipopt: dict | None = None,
+             stop=None) -> SlewSolution:
         lbx, ubx, lbg, ubg = self.bounds(tr, problem, x0, path, sigma_bound)
         args = {**args, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg, "p": tr.parameters(problem)}
         if guess is not None:
             args["x0"] = np.clip(tr.pack(guess, problem.duration), lbx, ubx)
         shown = False if verbose else (sys.stderr.isatty() if progress is None else bool(progress))
-        solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot, shown)
+        solver, cb = tr.solver(verbose, warm, self.ipopt if ipopt is None else ipopt, slot,
+                               shown or stop is not None)
         construction_s = time.perf_counter() - t0
         line = ProgressLine(shown and cb is not None)
         if cb is not None:
             cb.lbg, cb.ubg, cb.iterations = lbg, ubg, 0
-            cb.report = line
+            cb.report = line if shown else None
+            cb.stop = stop
         t1 = time.perf_counter()
         try:
             res = solver(**args)
         finally:
             if cb is not None:
-                cb.report = None
+                cb.report = cb.stop = None
             line.close()
         solve_s = time.perf_counter() - t1
         stats = solver.stats()
@@ -752,7 +834,9 @@ class MultipleShooting:
             construction_s=construction_s, compile_s=tr.compile_s if built else 0.0, backend=tr.backend.value,
             guess=guess_kind, sigma_final=path.sigma_final, w=w, g=g, lam_x=np.array(res["lam_x"]).ravel(),
             lam_g=np.array(res["lam_g"]).ravel(), gap=float(np.max(np.abs(g[: tr.n_gaps]), initial=0.0)),
-            node_constraint_excess=float(np.max(np.maximum(lbg - g, g - ubg)[tr.n_gaps:], initial=0.0)),
+            node_constraint_excess=float(np.max(np.maximum(lbg - g, g - ubg)[tr.n_gaps:tr.n_gaps + tr.n_node],
+                                                initial=0.0)),
+            substep_excess=float(np.max(np.maximum(lbg - g, g - ubg)[tr.n_gaps + tr.n_node:], initial=0.0)),
             sigma_bound=sigma_bound)
 
     def _multi_start(self, problem: SlewProblem, count: int, workers: int | None, client,
@@ -766,20 +850,25 @@ class MultipleShooting:
         ipopt = {"max_iter": MULTI_START_MAX_ITER, **self.ipopt}
         line = StartsLine(count, progress)
         results: list[SlewSolution | None] = [None] * count
+        import threading
+
+        stop = threading.Event()  # set on any exception here (SIGINT, SIGTERM): the running starts stop
         try:
             if client is not None:
                 futures = [client.submit(_remote_start, self.settings(), problem, x0, path, bound, guess,
                                          spec.name, pure=False) for spec, guess, path, bound in plan]
-                for k, fut in enumerate(futures):
-                    results[k] = fut.result()
-                    line.done(results[k])
+                try:
+                    for k, fut in enumerate(futures):
+                        results[k] = fut.result()
+                        line.done(results[k])
+                except BaseException:
+                    client.cancel(futures)
+                    raise
             else:
                 from concurrent.futures import ThreadPoolExecutor, as_completed
 
                 n_workers = max(1, min(count, workers or (os.cpu_count() or 1)))
                 slots = list(range(n_workers))
-                import threading
-
                 lock = threading.Lock()
 
                 def one(k):
@@ -788,16 +877,23 @@ class MultipleShooting:
                     try:
                         spec, guess, path, bound = plan[k]
                         return k, self._run(tr, problem, x0, path, bound, guess, {}, spec.name,
-                                            time.perf_counter(), False, False, False, False, slot, ipopt)
+                                            time.perf_counter(), False, False, False, False, slot, ipopt,
+                                            stop)
                     finally:
                         with lock:
                             slots.append(slot)
 
-                with ThreadPoolExecutor(n_workers) as ex:
+                ex = ThreadPoolExecutor(n_workers)
+                try:
                     for fut in as_completed([ex.submit(one, k) for k in range(count)]):
                         k, sol = fut.result()
                         results[k] = sol
                         line.done(sol)
+                except BaseException:  # the queued starts are dropped, the running ones stop at their next iteration
+                    stop.set()
+                    ex.shutdown(wait=True, cancel_futures=True)
+                    raise
+                ex.shutdown(wait=True)
         finally:
             line.close()
         wall = time.perf_counter() - t_guess
@@ -819,7 +915,7 @@ class MultipleShooting:
         """What a worker needs to make the same method (for :func:`_remote_start`)."""
         return {"backend": self.backend.value, "opt": self.opt, "cache_dir": self.cache_dir, "threads": 1,
                 "ipopt": self.ipopt, "params": self.params.value, "native": self.native, "solver": self.solver,
-                "reduce": self.reduce}
+                "reduce": self.reduce, "substep_bounds": self.substep_bounds}
 
 
 def _remote_start(settings: dict, problem: SlewProblem, x0, path, bound, guess, name) -> SlewSolution:
