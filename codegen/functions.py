@@ -107,6 +107,10 @@ ARGUMENT_DOCS = {
     "x_next": ("", "state after one RK4 step (layout: STATE; commands conditioned once at the start "
                "and held; MRP switched to its shadow set when |sigma| > 1 after the step)"),
     "dx": ("", "x_next - x of rk4_step (layout: STATE)"),
+    "gsHat_B": ("-", "spin axes of the devices at the state's gimbal angles, in B (column i: device i)"),
+    "gtHat_B": ("-", "transverse axes (the directions of the gimbal-rate torques), in B (column i: device i)"),
+    "ggHat_B": ("-", "gimbal axes, in B (column i: device i)"),
+    "manipulability": ("-", "gimbal-array manipulability det(A A^T), A = gtHat_B (0 at a singular array)"),
     "dxdot_dx": ("", "d xdot[i] / d x[j] at index i + nx*j"),
     "dxdot_du": ("", "d xdot[i] / d u[j] at index i + nx*j"),
 }
@@ -122,6 +126,7 @@ SUMMARIES = {
     "energy": "energy and angular momentum figures (Basilisk's names)",
     "condition": "Basilisk's actuator command conditioning",
     "rk4_step": "one classical RK4 step of dt seconds, commands held",
+    "gimbal_frame": "the gimbal frames of the devices and the array's manipulability",
     INCREMENT: "rk4_step(x, u, dt) - x, computed without cancellation (what vscmg_api_step adds to x)",
     JACOBIAN: "Jacobians of the state derivative with respect to state and controls",
 }

@@ -163,6 +163,16 @@ def device_frame(pv: ParamView, i: int, gamma: cs.SX, theta: cs.SX) -> DeviceFra
     return DeviceFrame(gs, gt, gg, w2, w3, cs.horzcat(gs, gt, gg), cs.horzcat(gs, w2, w3), ct, st)
 
 
+def gimbal_array(pv: ParamView, shape, gamma) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
+    """(gsHat_B, gtHat_B, ggHat_B, manipulability) of the gimbal array at gimbal angles ``gamma`` (N):
+    3 x N matrices whose column i is device i's axis in B, and det(A A^T) with A = gtHat_B, the
+    directions of the gimbal-rate torques (0 at a singular array; always 0 for fewer than 3 devices).
+    For the reference pyramid it is 1.185 at gamma = 0 and at most (N/3)^3."""
+    frames = [device_frame(pv, i, gamma[i], 0) for i in range(shape.n)]
+    gs, gt, gg = (cs.horzcat(*[getattr(f, k) for f in frames]) for k in ("gsHat", "gtHat", "ggHat"))
+    return gs, gt, gg, cs.det(gt @ gt.T)
+
+
 def hub_body(pv: ParamView) -> Body:
     z3 = cs.SX.zeros(3)
     return Body("hub", pv.mHub, pv.r_BcB_B, z3, z3, z3, z3, cs.SX.eye(3), pv.IHubPntBc_B, z3, z3, z3, z3, z3,

@@ -21,6 +21,8 @@ energy             x [, p]                totOrbEnergy, totRotEnergy, totOrbAngM
                                           totRotAngMomPntC_N
 condition          x, u [, p]             u_applied (Basilisk's command conditioning)
 rk4_step           x, u, dt [, p]         x_next (u conditioned once, held; MRP switch)
+gimbal_frame       x [, p]                gsHat_B, gtHat_B, ggHat_B (3 x N: column i is device
+                                          i's axis in B), manipulability det(A A^T), A = gtHat_B
 =================  =====================  ===============================================
 """
 
@@ -35,6 +37,7 @@ import casadi as cs
 import numpy as np
 
 from . import backsub, eom, per_body
+from .bodies import gimbal_array
 from .conditioning import condition
 from .energy import ENERGY_NAMES, energy_momentum
 from .faults import Mutate, hook
@@ -42,8 +45,10 @@ from .layout import Layout
 from .params import ParamMode, Shape, Spacecraft, n_params, pack
 from .pview import ParamView
 
+GIMBAL_NAMES = ("gsHat_B", "gtHat_B", "ggHat_B", "manipulability")
+"""The outputs of the model's ``gimbal_frame`` Function, in order."""
 FUNCTION_NAMES = ("mass_properties", "mass_matrix", "rhs", "accel", "accel_backsub", "backsub_matrices", "xdot",
-                  "energy", "condition", "rk4_step")
+                  "energy", "condition", "rk4_step", "gimbal_frame")
 
 
 class ModelForm(enum.Enum):
@@ -138,7 +143,7 @@ def symbolic_expressions(shape: Shape, x: cs.SX, u: cs.SX, p: cs.SX,
 
     em = energy_momentum(bl, s.r_BN_N, s.v_BN_N, s.sigma_BN, s.omega_BN_B, mp, pv.mu)
     return {"mp": mp, "M": M, "f": f, "a": a, "a_bs": a_bs, "backsub": bs, "xdot": xdot_of(a), "em": em,
-            "u_applied": condition(pv, shape, s, u)}
+            "u_applied": condition(pv, shape, s, u), "gimbal": gimbal_array(pv, shape, x[lay.gamma])}
 
 
 def rk4_sum(xdot: cs.Function, x, u_applied, dt, pin: list):
@@ -200,6 +205,7 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
         "energy": ([("x", x)], [(k, em[k]) for k in ENERGY_NAMES]),
         "condition": ([("x", x), ("u", u)], [("u_applied", ex["u_applied"])]),
         "rk4_step": ([("x", x), ("u", u), ("dt", dt)], [("x_next", xn)]),
+        "gimbal_frame": ([("x", x)], list(zip(GIMBAL_NAMES, ex["gimbal"]))),
     }
     functions = {}
     for name, (ins, outs) in specs.items():

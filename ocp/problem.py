@@ -42,7 +42,7 @@ from typing import Any, Callable
 import casadi as cs
 import numpy as np
 
-from vscmg.model.bodies import device_frame
+from vscmg.model.bodies import gimbal_array
 from vscmg.model.layout import Layout
 from vscmg.model.params import CONDITIONING_FIELDS, Mode, Spacecraft, pack
 from vscmg.model.pview import ParamView
@@ -94,28 +94,33 @@ class NodeConstraint:
         return lo, hi
 
 
-def gimbal_torque_axes(x, sc: Spacecraft):
-    """A = [gtHat_1 ... gtHat_N] (3 x N, B components): the directions of the gimbal-rate torques.
-
-    The frames are the model's (``vscmg.model.bodies.device_frame``); works on SX and on numbers.
-    """
+def _gimbal_array(x, sc: Spacecraft):
+    """The model's gimbal array (``vscmg.model.bodies.gimbal_array``) at state x, numbers baked; whether x
+    was numbers."""
     lay = Layout(sc.shape)
     num = not isinstance(x, (cs.SX, cs.MX))
     pv = ParamView(sc.shape, cs.SX(cs.DM(pack(sc))))
     xs = cs.SX(cs.DM(np.asarray(x, dtype=float))) if num else x
-    A = cs.horzcat(*[device_frame(pv, i, xs[lay.gamma][i], 0).gtHat for i in range(sc.n)])
+    return gimbal_array(pv, sc.shape, xs[lay.gamma]), num
+
+
+def gimbal_torque_axes(x, sc: Spacecraft):
+    """A = [gtHat_1 ... gtHat_N] (3 x N, B components): the directions of the gimbal-rate torques.
+
+    The frames are the model's (``vscmg.model.bodies.gimbal_array``); works on SX and on numbers.
+    """
+    (_, A, _, _), num = _gimbal_array(x, sc)
     return np.array(cs.evalf(A), dtype=float) if num else A
 
 
 def manipulability(x, sc: Spacecraft):
-    """Gimbal-array manipulability det(A A^T), A from :func:`gimbal_torque_axes` (0 at a singularity).
+    """Gimbal-array manipulability det(A A^T), A from :func:`gimbal_torque_axes` (0 at a singularity):
+    the model's (``vscmg.model.bodies.gimbal_array``, also its ``gimbal_frame`` Function).
 
     For the reference pyramid it is 1.185 at gamma = 0 and at most (N/3)^3.
     """
-    A = gimbal_torque_axes(x, sc)
-    if isinstance(A, np.ndarray):
-        return float(np.linalg.det(A @ A.T))
-    return cs.det(A @ A.T)
+    (_, _, _, m), num = _gimbal_array(x, sc)
+    return float(cs.evalf(m)) if num else m
 
 
 def manipulability_function(sc: Spacecraft) -> cs.Function:
