@@ -46,6 +46,7 @@ DOCS = {
     "x_next": ("", "state at the period's end"),
     "x_dev_next": ("", "device sample the next period sees (the state one step before the end)"),
     "z_next": ("N m s", "mrpFeedback's integral after the call"),
+    "sigma_RN": ("-", "target attitude: MRP of R relative to N (a fixed inertial target)"),
     "sigma_BR": ("-", "attitude error, MRP of B relative to R (|sigma_BR| <= 1)"),
     "torqueRequestBody": ("N m", "torque mrpFeedback asks for, on the body, in B"),
     "u": ("N m", "commanded torques [u_g, u_s] (the servo's; conditioned by the effector per step)"),
@@ -72,16 +73,31 @@ def check_controllable(model: Model) -> None:
         raise ValueError("closed-loop code (a [control] table) is generated for baked builds only")
 
 
-def chain_for_c(model: Model, scenario: Scenario, name: str) -> tuple[cs.Function, cs.Function]:
-    """(<name>_fsw_chain, the symbolic chain it must equal)."""
+def chain_for_c(model: Model, scenario: Scenario, name: str, target_input: bool = False,
+                suffix: str = "fsw_chain") -> tuple[cs.Function, cs.Function]:
+    """(<name>_<suffix>, the symbolic chain it must equal); ``target_input``: sigma_RN is its last input
+    (:func:`vscmg.control.fsw_chain`)."""
     sc, ctrl = scenario.spacecraft, scenario.control
     numbers = chain_numbers(model, sc, ctrl, model_initial_state(model, sc))
-    chain = fsw_chain(sc, ctrl, numbers)
+    chain = fsw_chain(sc, ctrl, numbers, target_input)
     ins = chain.sx_in()
     outs = dict(zip(chain.name_out(), chain.call(ins)))
-    c = cs.Function(f"{name}_fsw_chain", ins, [cs.densify(outs[k]) for k in CHAIN_OUTPUTS], chain.name_in(),
+    c = cs.Function(f"{name}_{suffix}", ins, [cs.densify(outs[k]) for k in CHAIN_OUTPUTS], chain.name_in(),
                     list(CHAIN_OUTPUTS))
     return c, chain
+
+
+TARGET_CHAIN = "fsw_chain_target"
+"""Quantity of the chain with the target attitude as an input (generated for the FMU only)."""
+
+
+def target_chain_generated(model: Model, scenario: Scenario, name: str) -> Generated:
+    """``<name>_fsw_chain_target``: the chain of :func:`chain_for_c` with sigma_RN its last input."""
+    check_controllable(model, scenario)
+    c, chain = chain_for_c(model, scenario, name, True, TARGET_CHAIN)
+    return Generated(TARGET_CHAIN, c, chain, _arguments(c, False), _arguments(c, True),
+                     "the FSW chain with the scenario's gains and the target attitude sigma_RN as an input",
+                     int(c.n_instructions()))
 
 
 def control_generated(model: Model, scenario: Scenario, name: str, gen: list[Generated]) -> list[Generated]:

@@ -98,16 +98,19 @@ def generate(model: Model, out_dir, name: str = "vscmg", float_: bool = False, *
     return json.loads(files[f"{name}_manifest.json"])
 
 
-def render(model: Model, opts: Options, scenario: Scenario | None = None) -> dict[str, str]:
-    """File name -> text of everything :func:`generate` writes."""
+def render(model: Model, opts: Options, scenario: Scenario | None = None,
+           extra: tuple[Generated, ...] = ()) -> dict[str, str]:
+    """File name -> text of everything :func:`generate` writes; ``extra``: more functions in the same
+    unit (the FMU's target-attitude chain, codegen/fmu.py)."""
     gen = generated_functions(model, opts.name, opts.jacobians, opts.functions)
     closed_loop = scenario is not None and scenario.control is not None
     if closed_loop:  # the scenario's FSW chain and one FSW period in the same unit (codegen/control.py)
         from .control import control_generated
 
         gen = gen + control_generated(model, scenario, opts.name, gen)
+    gen = gen + list(extra)
     c_text, h_text = _casadi_text(gen, opts)
-    work = _work_sizes(h_text)
+    work = work_sizes(h_text)
     c_text += _runner_c(model, opts, work)
     h_text = _before_extern_c_end(h_text, _runner_h(model, opts))
     scen = _scenario_constants(model, scenario) if scenario is not None else None
@@ -238,7 +241,7 @@ CASADI_SYMBOL_EXPORT {_runner_signature(model, opts)} {{
 """
 
 
-def _work_sizes(h_text: str) -> dict[str, dict[str, int]]:
+def work_sizes(h_text: str) -> dict[str, dict[str, int]]:
     """Work-array sizes of each generated function, as the generated code declares them."""
     sizes: dict[str, dict[str, int]] = {}
     for fn, kind, val in _SZ.findall(h_text):

@@ -49,17 +49,18 @@ def chain_numbers(model: Model, sc: Spacecraft, ctrl: ControlConfig, x0: np.ndar
     return ChainNumbers(I, nominal_momentum(sc, ctrl) ** 2)
 
 
-def fsw_chain(sc: Spacecraft, ctrl: ControlConfig, numbers: ChainNumbers) -> cs.Function:
+def fsw_chain(sc: Spacecraft, ctrl: ControlConfig, numbers: ChainNumbers, target_input: bool = False) -> cs.Function:
     """The FSW chain with ``ctrl``'s gains: nav and device samples, z, dt -> z_next and the log
-    (:data:`LOG_NAMES`, the commanded torques ``u`` among them)."""
+    (:data:`LOG_NAMES`, the commanded torques ``u`` among them). ``target_input``: the target attitude
+    sigma_RN is the chain's last input (the FMU's), instead of ``ctrl.sigma_RN`` baked in."""
     n = sc.n
     pv = baked_view(sc)
     sigma_BN, omega_BN_B = cs.SX.sym("sigma_BN", 3), cs.SX.sym("omega_BN_B", 3)
     gamma, gammaDot, Omega = cs.SX.sym("gamma", n), cs.SX.sym("gammaDot", n), cs.SX.sym("Omega", n)
     z, dt = cs.SX.sym("z", 3), cs.SX.sym("dt")
+    target = cs.SX.sym("sigma_RN", 3) if target_input else cs.DM(ctrl.sigma_RN)
     zero3 = cs.SX.zeros(3)
-    sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B = guidance()(sigma_BN, omega_BN_B, cs.DM(ctrl.sigma_RN), zero3,
-                                                                zero3)
+    sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B = guidance()(sigma_BN, omega_BN_B, target, zero3, zero3)
     L, z_next = mrp_feedback()(sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B, cs.DM(numbers.ISCPntB_B), z, dt,
                                ctrl.K, ctrl.P, ctrl.Ki, ctrl.integralLimit, ctrl.controlLawType)
     Od, gd, delta, W_s = velocity_steering(sc, pv)(omega_BN_B, omega_RN_B, L, gamma, Omega, numbers.h_bar2, ctrl.mu,
@@ -67,9 +68,11 @@ def fsw_chain(sc: Spacecraft, ctrl: ControlConfig, numbers: ChainNumbers) -> cs.
     u_g, u_s = gimbal_rate_servo(sc, pv)(gd, Od, omega_BN_B, gamma, gammaDot, Omega, ctrl.K_gammaDot)
     u = cs.vertcat(u_g, u_s)
     log = [sigma_BR, L, u, gd, Od, delta, W_s, gamma, gammaDot, Omega]
-    return cs.Function("fsw_chain", [sigma_BN, omega_BN_B, gamma, gammaDot, Omega, z, dt], [z_next, *log],
-                       ["sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega", "z", "dt"],
-                       ["z_next", *LOG_NAMES], {"cse": True})
+    ins, names = [sigma_BN, omega_BN_B, gamma, gammaDot, Omega, z, dt], ["sigma_BN", "omega_BN_B", "gamma", "gammaDot",
+                                                                          "Omega", "z", "dt"]
+    if target_input:
+        ins, names = ins + [target], names + ["sigma_RN"]
+    return cs.Function("fsw_chain", ins, [z_next, *log], names, ["z_next", *LOG_NAMES], {"cse": True})
 
 
 def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: float, n_steps: int,
