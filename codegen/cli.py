@@ -1,4 +1,5 @@
-"""``vscmg codegen SCENARIO.toml -o DIR [--name NAME] [--float] [--params baked|vector]``."""
+"""``vscmg codegen SCENARIO.toml -o DIR [--name NAME] [--float] [--params baked|vector]`` and
+``vscmg codegen SCENARIO.toml --fmu OUT.fmu [--name NAME] [--params baked|vector]``."""
 
 from __future__ import annotations
 
@@ -29,9 +30,17 @@ def register(subparsers) -> None:
         description="Write <NAME>.c, <NAME>.h, <NAME>_manifest.json, the C API (vscmg_api.[ch]) and the "
                     "examples' header (vscmg_example_util.h) for the spacecraft of SCENARIO.toml. <NAME>.h "
                     "also holds the scenario's initial state, commands and step, for the example program "
-                    "(docs/embedding.md).")
+                    "(docs/embedding.md). With --fmu, an FMI 2.0 FMU (Model Exchange and Co-Simulation; "
+                    "Co-Simulation with the FSW chain inside for a [control] scenario) of the same C "
+                    "(docs/fmu.md); -o and --fmu may be given together.")
     p.add_argument("scenario", metavar="SCENARIO.toml")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write (created if needed)")
+    p.add_argument("-o", "--output", metavar="DIR", help="folder to write (created if needed)")
+    p.add_argument("--fmu", metavar="OUT.fmu",
+                   help="write an FMI 2.0 FMU: states, derivatives, the commanded torques as inputs (the "
+                        "target attitude for a [control] scenario), energy, momentum, gimbal frame and "
+                        "manipulability as outputs; the binary for this host (linux64) and the sources. "
+                        "--params vector makes the spacecraft's parameters variables, settable before "
+                        "initialisation")
     p.add_argument("--force", action="store_true",
                    help="write into DIR even if it holds files that are not an earlier vscmg codegen output")
     p.add_argument("--name", default="vscmg", help="prefix of every C symbol and file (default: vscmg)")
@@ -63,6 +72,25 @@ def run(args: argparse.Namespace) -> int:
         check_name(args.name)
     except ValueError as exc:
         raise InputError(SOURCE, "--name", str(exc)) from None
+    if args.output is None and args.fmu is None:
+        raise InputError(SOURCE, "-o", "give -o DIR (the C sources), --fmu OUT.fmu, or both")
+    if args.fmu is not None:
+        from .fmu import check_fmu_path
+
+        if args.float_:
+            raise InputError(SOURCE, "--float", "an FMU is double precision (FMI 2.0's fmi2Real): leave out --float")
+        if args.output is None:
+            only_o = [k for k, v in (("--functions", args.functions), ("--measure", args.measure),
+                                     ("--target", args.target), ("--avoid-stack", args.avoid_stack),
+                                     ("--no-jacobians", not args.jacobians), ("--force", args.force)) if v]
+            if only_o:
+                raise InputError(SOURCE, only_o[0], "applies to the -o output only (give -o DIR too)")
+        try:
+            check_fmu_path(args.fmu)
+        except ValueError as exc:
+            raise InputError(SOURCE, "--fmu", str(exc)) from None
+    if args.output is None:
+        return _fmu_only(args)
     out = Path(args.output)
     check_output_folder(out, args.force)
     only = [q.strip() for q in args.functions.split(",") if q.strip()] if args.functions else None
@@ -96,7 +124,34 @@ def run(args: argparse.Namespace) -> int:
           f"{step['name']}: {step['instructions']} instructions)")
     if target is not None:
         print(target_summary(manifest["target"]))
+    if args.fmu is not None:
+        _write_fmu(args, scenario, model)
     return 0
+
+
+def _fmu_only(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    _check_fmu_params(args, scenario)
+    _write_fmu(args, scenario, build_model(scenario.spacecraft, ParamMode(args.params)))
+    return 0
+
+
+def _check_fmu_params(args, scenario) -> None:
+    if scenario.control is not None and ParamMode(args.params) is not ParamMode.BAKED:
+        raise InputError(args.scenario, "--params", "a closed-loop scenario ([control]) is generated with "
+                         "--params baked only (its laws' frames and gains are constants)")
+
+
+def _write_fmu(args, scenario, model) -> None:
+    from .fmu import build_fmu
+
+    fmu = build_fmu(scenario, args.fmu, args.name, args.params, model=model)
+    kinds = "Co-Simulation, the FSW chain inside" if fmu.closed_loop else "Model Exchange and Co-Simulation"
+    counts = {}
+    for v in fmu.variables:
+        counts[v.causality] = counts.get(v.causality, 0) + 1
+    print(f"{fmu.path}: FMI 2.0 FMU ({kinds}), model {fmu.name}, binaries/linux64/{fmu.name}.so and sources/; "
+          f"{len(fmu.variables)} variables ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))})")
 
 
 @contextlib.contextmanager

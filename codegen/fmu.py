@@ -173,7 +173,7 @@ def variable_layout(model: Model, scenario: Scenario) -> Layout:
         units, axis = ARGUMENT_DOCS[nm][0], GIMBAL_AXES[nm]
         for i in range(n):
             for j in range(3):
-                V.append(Variable(f"vscmg[{i + 1}].{nm}[{j + 1}]", g, "output", "continuous",
+                V.append(Variable(f"vscmg[{i + 1}].frame.{nm}[{j + 1}]", g, "output", "continuous",
                                   f"device {i + 1}: {axis}", units))
                 g += 1
     V.append(Variable("manipulability", g, "output", "continuous", ARGUMENT_DOCS["manipulability"][1]))
