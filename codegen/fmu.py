@@ -36,12 +36,12 @@ import vscmg
 from vscmg.model.build import GIMBAL_NAMES, Model, build_model, model_initial_state
 from vscmg.model.energy import ENERGY_NAMES
 from vscmg.model.layout import STATE_UNITS
-from vscmg.model.params import PARAM_UNITS, ParamMode, Scenario, initial_command, param_names
+from vscmg.model.params import ParamMode, Scenario, initial_command, param_names
 
 from .build import WARNINGS, accepts, compiler_version, require_compiler, run_compiler
 from .cache import cache_root, cached, key_of
-from .functions import ARGUMENT_DOCS, STATE_MEANING, check_name, param_unit, state_groups
-from .generate import C_DIR, Options, render, work_sizes
+from .functions import ARGUMENT_DOCS, C_DIR, STATE_MEANING, check_name, param_unit, state_groups
+from .generate import Options, render, work_sizes
 
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 """The Modelica Association's FMI 2.0 headers (2-clause BSD), shipped verbatim in c/fmi2/."""
