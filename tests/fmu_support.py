@@ -68,5 +68,5 @@ class Instance:
         return self.get(element_names(lay, group))
 
     def close(self) -> None:
-        self.fmu.freeInstance()
-        self.fmu.freeLibrary()
+        self.fmu.freeInstance()  # fmpy's freeInstance unloads the library too (once: a second dlclose of
+        # the same handle would unload it under another instance of the same FMU)
