@@ -16,7 +16,7 @@ from pathlib import Path
 from vscmg.model.build import build_model
 from vscmg.model.params import ParamMode
 from vscmg.model.scenario import load_scenario
-from vscmg.model.validate import InputError
+from vscmg.model.validate import InputError, one_line
 
 from .functions import check_name, state_groups
 from .target import TARGETS, TargetUnavailable
@@ -75,8 +75,12 @@ def run(args: argparse.Namespace) -> int:
     if args.output is None and args.fmu is None:
         raise InputError(SOURCE, "-o", "give -o DIR (the C sources), --fmu OUT.fmu, or both")
     if args.fmu is not None:
-        from .fmu import check_fmu_path
+        from .fmu import check_fmu_name, check_fmu_path
 
+        try:
+            check_fmu_name(args.name)
+        except ValueError as exc:
+            raise InputError(SOURCE, "--name", str(exc)) from None
         if args.float_:
             raise InputError(SOURCE, "--float", "an FMU is double precision (FMI 2.0's fmi2Real): leave out --float")
         if args.output is None:
@@ -85,10 +89,7 @@ def run(args: argparse.Namespace) -> int:
                                      ("--no-jacobians", not args.jacobians), ("--force", args.force)) if v]
             if only_o:
                 raise InputError(SOURCE, only_o[0], "applies to the -o output only (give -o DIR too)")
-        try:
-            check_fmu_path(args.fmu)
-        except ValueError as exc:
-            raise InputError(SOURCE, "--fmu", str(exc)) from None
+        check_fmu_path(args.fmu, "--fmu")
     if args.output is None:
         return _fmu_only(args)
     out = Path(args.output)
@@ -103,9 +104,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(SOURCE, "--target", "the ARM targets need ziglang and unicorn: "
                              "pip install 'vscmg[embedded]'")
     scenario = load_scenario(args.scenario)
-    if scenario.control is not None and ParamMode(args.params) is not ParamMode.BAKED:
-        raise InputError(args.scenario, "--params", "a closed-loop scenario ([control]) is generated with "
-                         "--params baked only (its laws' frames and gains are constants)")
+    _check_params(args, scenario)
     model = build_model(scenario.spacecraft, ParamMode(args.params))
     with staged_output(out) as stage:
         try:
@@ -125,33 +124,37 @@ def run(args: argparse.Namespace) -> int:
     if target is not None:
         print(target_summary(manifest["target"]))
     if args.fmu is not None:
-        _write_fmu(args, scenario, model)
+        return _write_fmu(args, scenario, model)
     return 0
 
 
 def _fmu_only(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
-    _check_fmu_params(args, scenario)
-    _write_fmu(args, scenario, build_model(scenario.spacecraft, ParamMode(args.params)))
-    return 0
+    _check_params(args, scenario)
+    return _write_fmu(args, scenario, build_model(scenario.spacecraft, ParamMode(args.params)))
 
 
-def _check_fmu_params(args, scenario) -> None:
+def _check_params(args, scenario) -> None:
     if scenario.control is not None and ParamMode(args.params) is not ParamMode.BAKED:
         raise InputError(args.scenario, "--params", "a closed-loop scenario ([control]) is generated with "
                          "--params baked only (its laws' frames and gains are constants)")
 
 
-def _write_fmu(args, scenario, model) -> None:
-    from .fmu import build_fmu
+def _write_fmu(args, scenario, model) -> int:
+    from .fmu import FmuWriteError, build_fmu
 
-    fmu = build_fmu(scenario, args.fmu, args.name, args.params, model=model)
+    try:
+        fmu = build_fmu(scenario, args.fmu, args.name, args.params, model=model)
+    except FmuWriteError as exc:
+        print(f"vscmg codegen: error: {one_line(exc.strerror)}", file=sys.stderr)
+        return 1
     kinds = "Co-Simulation, the FSW chain inside" if fmu.closed_loop else "Model Exchange and Co-Simulation"
     counts = {}
     for v in fmu.variables:
         counts[v.causality] = counts.get(v.causality, 0) + 1
     print(f"{fmu.path}: FMI 2.0 FMU ({kinds}), model {fmu.name}, binaries/linux64/{fmu.name}.so and sources/; "
           f"{len(fmu.variables)} variables ({', '.join(f'{n} {k}' for k, n in sorted(counts.items()))})")
+    return 0
 
 
 @contextlib.contextmanager

@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import os
 import re
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,8 +34,10 @@ import numpy as np
 import vscmg
 from vscmg.model.build import GIMBAL_NAMES, Model, build_model, model_initial_state
 from vscmg.model.energy import ENERGY_NAMES
+from vscmg.model.files import atomic_write, check_writable
 from vscmg.model.layout import STATE_UNITS
-from vscmg.model.params import ParamMode, Scenario, initial_command, param_names
+from vscmg.model.params import ParamMode, Scenario, initial_command, pack, param_names
+from vscmg.model.validate import InputError
 
 from .build import WARNINGS, accepts, compiler_version, require_compiler, run_compiler
 from .cache import cache_root, cached, key_of
@@ -367,30 +368,71 @@ def _sources(model: Model, scenario: Scenario, name: str) -> tuple[dict[str, str
     return src, layout, guid
 
 
-def check_fmu_path(path) -> Path:
-    """The output path of an FMU, refused before any work (ValueError, one line) when it cannot be used:
-    not ending in .fmu, a folder, inside a path that is not a folder, or in a folder that cannot be
-    written."""
+BINDING_PREFIX = "FMU"
+"""Prefix of the macros of vscmg_fmu_model.h (FMU_NX, FMU_VR_X...)."""
+FIXED_FILES = (WRAPPER, BINDING, *FMI2_HEADERS)
+"""The FMU's sources/ files that are the same for every model (beside the generated NAME.c, NAME.h)."""
+
+
+def check_fmu_name(name: str) -> None:
+    """The model identifier of an FMU (prefix of its C symbols, NAME.so, sources/NAME.[ch]): a name
+    :func:`vscmg.codegen.functions.check_name` takes, whose NAME.c or NAME.h is not one of the wrapper's
+    own files (compared without case: FMUs are unzipped on case-insensitive file systems too) and not
+    ``fmu`` (the generated header's NAME_NX... would be the binding's macros). Every other name's
+    symbols and macros differ from the wrapper's identifiers (tests/test_fmu_input.py). Raises
+    ValueError, one line."""
+    check_name(name)
+    if name.lower() == BINDING_PREFIX.lower():
+        raise ValueError(f"name {name!r} would make the model header's {name.upper()}_NX, {name.upper()}_NU... "
+                         f"macros the FMU's binding ({BINDING}: {BINDING_PREFIX}_NX...)")
+    for f in FIXED_FILES:
+        stem = f.rsplit(".", 1)[0]
+        if name.lower() == stem.lower():
+            raise ValueError(f"name {name!r} would write sources/{name}.c and .h beside the FMU's own {f}")
+
+
+def check_fmu_path(path, key: str = "out") -> Path:
+    """The output path of an FMU, refused before any work (:class:`InputError`, one line, naming ``key``)
+    when it cannot be used: not ending in .fmu, a folder, inside a path that is not a folder, in a
+    folder that does not exist or cannot be written (:func:`vscmg.model.files.check_writable`)."""
     p = Path(path)
-    if p.suffix.lower() != ".fmu":
-        raise ValueError(f"{p}: an FMU's file name ends in .fmu")
-    if p.is_dir():
-        raise ValueError(f"{p} is a folder")
-    parent = p.parent if str(p.parent) else Path(".")
-    for up in [parent, *parent.parents]:
-        if up.exists():
-            if not up.is_dir():
-                raise ValueError(f"{p}: {up} is a file, not a folder")
-            break
-    if not parent.is_dir():
-        raise ValueError(f"{p}: the folder {parent} does not exist")
-    try:
-        fd, probe = tempfile.mkstemp(dir=parent, prefix=".vscmg-probe-")
-    except OSError as exc:
-        raise ValueError(f"cannot write in {parent} ({exc.strerror or exc})") from None
-    os.close(fd)
-    os.unlink(probe)
+    if p.suffix.lower() != ".fmu" or p.name.lower() == ".fmu":
+        raise InputError(str(p), key, "an FMU's file name ends in .fmu")
+    check_writable(p, key)
     return p
+
+
+def check_fmu_args(scenario, out, name, param_mode, model) -> ParamMode:
+    """build_fmu's arguments checked before any work: a TypeError naming a wrong kind, a ValueError (one
+    line) a value that cannot be used. Returns the parameter mode as a ParamMode."""
+    from vscmg.model.validate import wrong_type
+
+    if not isinstance(scenario, Scenario):
+        raise wrong_type("build_fmu", "scenario", "a Scenario", scenario, loader="load_scenario(path)")
+    if not isinstance(out, (str, os.PathLike)):
+        raise wrong_type("build_fmu", "out", "a file name (str or os.PathLike)", out)
+    if not isinstance(name, str):
+        raise wrong_type("build_fmu", "name", "a str (a C identifier)", name)
+    check_fmu_name(name)
+    if not isinstance(param_mode, (str, ParamMode)) or param_mode not in {m.value for m in ParamMode} | set(ParamMode):
+        raise ValueError(f"build_fmu: param_mode must be one of {', '.join(repr(m.value) for m in ParamMode)}, "
+                         f"got {param_mode!r}")
+    mode = ParamMode(param_mode)
+    if scenario.control is not None and mode is not ParamMode.BAKED:
+        raise ValueError("a closed-loop scenario ([control]) is generated with --params baked only "
+                         "(its laws' frames and gains are constants)")
+    if model is not None:
+        if not isinstance(model, Model):
+            raise wrong_type("build_fmu", "model", "a Model (vscmg.model.build.build_model) or None", model)
+        if (model.shape != scenario.spacecraft.shape or model.param_mode is not mode
+                or not np.array_equal(model.p, pack(scenario.spacecraft))):
+            raise ValueError(f"build_fmu: model is not the {mode.value} model of the scenario's spacecraft "
+                             f"(build it with build_model(scenario.spacecraft, {mode.value!r}))")
+    return mode
+
+
+class FmuWriteError(OSError):
+    """The FMU could not be written (its message is one line naming the file); nothing was left."""
 
 
 @dataclass(frozen=True)
@@ -413,12 +455,8 @@ def build_fmu(scenario: Scenario, out, name: str = "vscmg", param_mode: ParamMod
     identifier, :func:`vscmg.codegen.functions.check_name`). ``param_mode``: ``vector`` exposes the
     spacecraft's parameters as variables settable before initialisation; ``baked`` (default) keeps them
     constants in the code. Raises ValueError for a name or path that cannot be used (before any work)."""
-    check_name(name)
+    mode = check_fmu_args(scenario, out, name, param_mode, model)
     path = check_fmu_path(out)
-    mode = ParamMode(param_mode)
-    if scenario.control is not None and mode is not ParamMode.BAKED:
-        raise ValueError("a closed-loop scenario ([control]) is generated with --params baked only "
-                         "(its laws' frames and gains are constants)")
     model = model if model is not None else build_model(scenario.spacecraft, mode)
     src, layout, guid = _sources(model, scenario, name)
     xml = model_description(model, scenario, name, guid, layout, sorted(f for f in src if f.endswith(".c")))
@@ -442,8 +480,7 @@ def build_fmu(scenario: Scenario, out, name: str = "vscmg", param_mode: ParamMod
 
     entry = cached(cache_root(cache_dir) / "fmu", name, key_of(record), make)
     binary = entry.path(lib).read_bytes()
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
-    try:
+    def write(tmp: str) -> None:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", xml)
             info = zipfile.ZipInfo(f"binaries/{PLATFORM}/{lib}", date_time=(2020, 1, 1, 0, 0, 0))
@@ -452,11 +489,12 @@ def build_fmu(scenario: Scenario, out, name: str = "vscmg", param_mode: ParamMod
             z.writestr(info, binary)
             for f in sorted(src):
                 z.writestr(f"sources/{f}", src[f])
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+
+    try:
+        atomic_write(path, write)
+    except OSError as exc:  # a full disk, a folder made read-only since the check: nothing is left
+        raise FmuWriteError(exc.errno, f"{path}: cannot be written ({exc.strerror or exc}); nothing written") from None
     return Fmu(path, name, guid, layout.variables, scenario.control is not None, entry.directory, entry.reused)
 
 
-__all__ = ["Fmu", "build_fmu", "check_fmu_path", "model_description", "variable_layout"]
+__all__ = ["Fmu", "FmuWriteError", "build_fmu", "check_fmu_name", "check_fmu_path", "model_description", "variable_layout"]

@@ -51,7 +51,7 @@ typedef struct {
     fmi2Type type;
     phase_t phase;
     int logging;
-    int stale_xdot, stale_out;  /* 1: the derivatives / outputs in r are not those of the current x */
+    int stale_derivatives, stale_out;  /* 1: the derivatives / outputs in r are not those of the current x */
     double time, last_good_time;
     long steps;                 /* Co-Simulation: RK4 steps taken since initialisation */
     double r[FMU_NR];
@@ -144,10 +144,10 @@ static const double *commands(const instance *c)
 
 /* xdot of the current state into r (the commands conditioned from it, as at the start of an RK4
  * step); 0, or -1 when the state or its derivative is not finite, -2 when a function fails. */
-static int update_xdot(instance *c)
+static int refresh_derivatives(instance *c)
 {
     const double *x = c->r + FMU_VR_X;
-    if (!c->stale_xdot) {
+    if (!c->stale_derivatives) {
         return 0;
     }
     if (!all_finite(x, FMU_NX)) {
@@ -168,12 +168,12 @@ static int update_xdot(instance *c)
     if (!all_finite(c->r + FMU_VR_XDOT, FMU_NX)) {
         return -1;
     }
-    c->stale_xdot = 0;
+    c->stale_derivatives = 0;
     return 0;
 }
 
 /* The energy and momentum figures and the gimbal array of the current state into r. */
-static int update_outputs(instance *c)
+static int refresh_outputs(instance *c)
 {
     const double *x = c->r + FMU_VR_X;
     double *e = c->r + FMU_VR_E, *g = c->r + FMU_VR_G;
@@ -208,7 +208,7 @@ static int update_outputs(instance *c)
 
 static void state_changed(instance *c)
 {
-    c->stale_xdot = 1;
+    c->stale_derivatives = 1;
     c->stale_out = 1;
 }
 
@@ -277,7 +277,7 @@ static int fsw_calls_due(instance *c)
             c->z[i] = c->z_next[i];
         }
         c->calls += 1;
-        c->stale_xdot = 1;
+        c->stale_derivatives = 1;
     }
     return 0;
 }
@@ -512,12 +512,12 @@ fmi2Status fmi2GetReal(fmi2Component cc, const fmi2ValueReference vr[], size_t n
             return fail(c, "fmi2GetReal", "unknown value reference");
         }
         if (v >= FMU_VR_XDOT && v < FMU_VR_XDOT + FMU_NX) {
-            rc = update_xdot(c);
+            rc = refresh_derivatives(c);
             if (rc != 0) {
                 return computed(c, "fmi2GetReal", rc);
             }
         } else if (v >= FMU_VR_E && v < FMU_VR_E + FMU_NR_OUT_E + FMU_NR_OUT_G) {
-            rc = update_outputs(c);
+            rc = refresh_outputs(c);
             if (rc != 0) {
                 return computed(c, "fmi2GetReal", rc);
             }
@@ -832,7 +832,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component cc, fmi2Real derivatives[], size_t n
     if (derivatives == NULL || nx != FMU_NX) {
         return fail(c, "fmi2GetDerivatives", "derivatives must hold the FMU's number of states");
     }
-    rc = update_xdot(c);
+    rc = refresh_derivatives(c);
     if (rc != 0) {
         return computed(c, "fmi2GetDerivatives", rc);
     }
