@@ -1,7 +1,8 @@
 """The FMI 2.0 FMU of `vscmg codegen --fmu`, driven by fmpy (the tool users run): its modelDescription.xml
 validates; Co-Simulation and Model Exchange of the seed's four scenarios give Basilisk's final states; a
 Co-Simulation step is the simulator's step bit for bit; fmi2Reset, two instances, a non-finite state, the
-parameter vector, the closed loop with its target attitude; no heap and no writable data in its code."""
+closed loop with its target attitude; no heap and no writable data in its code (the parameter vector:
+test_fmu_params.py; bad input: test_fmu_input.py)."""
 
 from __future__ import annotations
 
@@ -14,12 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vscmg.codegen import compile_model, compiler_available
+from vscmg.codegen import compiler_available
 from vscmg.codegen.build import find_compiler
 from vscmg.codegen.fmu import build_fmu
 from vscmg.model.build import build_model
 from vscmg.model.layout import STATE_UNITS, Layout
-from vscmg.model.params import ParamMode
 from vscmg.model.scenario import load_scenario
 from vscmg.sim import Backend, simulate
 
@@ -329,32 +329,6 @@ def test_misuse_is_refused(seed_fmus):
     with pytest.raises(Exception, match="instantiate"):
         wrong.instantiate()
     wrong.freeLibrary()
-
-
-# ---- parameters --------------------------------------------------------------------------------------
-
-def test_vector_parameters_are_tunable_before_initialisation(tmp_path):
-    """A --params vector FMU with the hub's inertia changed is the simulator of that spacecraft, bit for
-    bit; the parameters cannot change after initialisation."""
-    sc = load_scenario(scenario_path("jitter_simple"))
-    fmu = build_fmu(sc, tmp_path / "v.fmu", "vec", ParamMode.VECTOR)
-    unzipped = tmp_path / "v"
-    zipfile.ZipFile(fmu.path).extractall(unzipped)
-    I = np.array(sc.spacecraft.hub.IHubPntBc_B) + np.diag([40.0, -30.0, 25.0])
-    hub = dataclasses.replace(sc.spacecraft.hub, IHubPntBc_B=tuple(map(tuple, I)))
-    changed = dataclasses.replace(sc, spacecraft=dataclasses.replace(sc.spacecraft, hub=hub))
-    ref = simulate(changed, model=compile_model(build_model(changed.spacecraft, ParamMode.VECTOR)), progress=False)
-    base = simulate(sc, Backend.COMPILED, progress=False)
-    dt, steps = sc.integrator.dt, sc.integrator.steps
-    a = Instance(unzipped)
-    try:
-        a.start(values={f"hub.IHubPntBc_B[{k}]": I.ravel()[k - 1] for k in (1, 5, 9)})
-        a.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=steps * dt)
-        assert np.array_equal(a.x(), ref.x[-1]) and not np.array_equal(a.x(), base.x[-1])
-        with pytest.raises(FMICallException):
-            a.set({"hub.mHub": 700.0})
-    finally:
-        a.close()
 
 
 # ---- the closed loop ---------------------------------------------------------------------------------
