@@ -1,12 +1,11 @@
 """The FMI 2.0 FMU of `vscmg codegen --fmu`, driven by fmpy (the tool users run): its modelDescription.xml
 validates; Co-Simulation and Model Exchange of the seed's four scenarios give Basilisk's final states; a
-Co-Simulation step is the simulator's step bit for bit; fmi2Reset, two instances, a non-finite state, the
-closed loop with its target attitude; no heap and no writable data in its code (the parameter vector:
-test_fmu_params.py; bad input: test_fmu_input.py)."""
+Co-Simulation step is the simulator's step bit for bit; fmi2Reset, two instances, a non-finite state;
+no heap and no writable data in its code (the parameter vector: test_fmu_params.py; the closed loop:
+test_fmu_closed_loop.py; bad input: test_fmu_input.py)."""
 
 from __future__ import annotations
 
-import dataclasses
 import re
 import subprocess
 import zipfile
@@ -24,7 +23,7 @@ from vscmg.model.scenario import load_scenario
 from vscmg.sim import Backend, simulate
 
 from conftest import SEED_SCENARIOS, scenario_path
-from fmu_support import GROUPS, ROOT, Instance, basilisk_final, element_names, relative_errors
+from fmu_support import GROUPS, Instance, basilisk_final, element_names, relative_errors
 
 fmpy = pytest.importorskip("fmpy", reason="fmpy is in the test extra: pip install -e .[test]")
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -35,8 +34,6 @@ pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler"
 CS_TOL = 1e-9  # the project's tolerance against Basilisk (the same RK4 step: we agree to ~1e-15)
 ME_TOL = 1e-6  # CVode's solution of the ODE at rtol 1e-10 against Basilisk's RK4: the RK4 truncation error
 ME_RTOL = 1e-10
-CONTROL = ROOT / "examples" / "control"
-CLOSED_LOOP_TOL = 1e-9  # the FSW chain flown inside the FMU against Basilisk's (2.5e-12 and 6e-12 measured)
 
 
 @pytest.fixture(scope="module")
@@ -329,53 +326,6 @@ def test_misuse_is_refused(seed_fmus):
     with pytest.raises(Exception, match="instantiate"):
         wrong.instantiate()
     wrong.freeLibrary()
-
-
-# ---- the closed loop ---------------------------------------------------------------------------------
-
-@pytest.mark.parametrize("case", ["pyramid_slew60", "seed3_slew30"])
-def test_the_closed_loop_fmu_flies_basilisks_chain(tmp_path, case):
-    sc = load_scenario(CONTROL / f"{case}.toml")
-    fmu = build_fmu(sc, tmp_path / f"{case}.fmu", case)
-    assert validate_fmu(str(fmu.path)) == []
-    md = fmpy.read_model_description(str(fmu.path))
-    assert md.modelExchange is None and md.coSimulation is not None
-    lay = Layout(sc.spacecraft.shape)
-    dt, steps = sc.integrator.dt, sc.integrator.steps
-    outs = [k for g in GROUPS for k in element_names(lay, g)] + ["u_g[1]", "sigma_BR[1]", "delta"]
-    res = fmpy.simulate_fmu(str(fmu.path), stop_time=steps * dt, output_interval=sc.control.fsw_dt, output=outs)
-    errors = relative_errors(_final(res, lay), basilisk_final(CONTROL / f"{case}.bsk.json"))
-    assert max(errors.values()) < CLOSED_LOOP_TOL, errors
-    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
-    assert inputs == {"sigma_RN[1]", "sigma_RN[2]", "sigma_RN[3]"}
-
-
-def test_the_closed_loop_target_is_an_input(tmp_path):
-    """Setting sigma_RN on the FMU flies the scenario whose [control] table has that target (the Python
-    closed loop, itself held to Basilisk's), and refuses a step that is not a whole number of RK4 steps."""
-    from vscmg.sim.closed_loop import simulate_closed_loop
-
-    sc = load_scenario(CONTROL / "pyramid_slew60.toml")
-    target = (0.1, -0.05, 0.02)
-    short = dataclasses.replace(sc.integrator, duration=5.0)
-    sc = dataclasses.replace(sc, integrator=short)
-    retargeted = dataclasses.replace(sc, control=dataclasses.replace(sc.control, sigma_RN=target))
-    ref = simulate_closed_loop(retargeted, Backend.COMPILED, progress=False)
-    fmu = build_fmu(sc, tmp_path / "cl.fmu", "cl")
-    unzipped = tmp_path / "cl"
-    zipfile.ZipFile(fmu.path).extractall(unzipped)
-    lay = Layout(sc.spacecraft.shape)
-    a = Instance(unzipped)
-    try:
-        a.start(values={f"sigma_RN[{j + 1}]": target[j] for j in range(3)})
-        a.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=sc.integrator.steps * sc.integrator.dt)
-        got = {g: a.group(lay, g) for g in GROUPS}
-        with pytest.raises(FMICallException):
-            a.fmu.doStep(currentCommunicationPoint=5.0, communicationStepSize=0.5 * sc.integrator.dt)
-    finally:
-        a.close()
-    errors = relative_errors(got, {g: ref.state(g) for g in GROUPS})
-    assert max(errors.values()) < 1e-11, errors
 
 
 # ---- the C: heap, writable data, builds from its sources ----------------------------------------------
