@@ -23,7 +23,7 @@ from vscmg.model.scenario import load_scenario
 from vscmg.sim import Backend, simulate
 
 from conftest import SEED_SCENARIOS, scenario_path
-from fmu_support import GROUPS, Instance, basilisk_final, element_names, relative_errors
+from fmu_support import GROUPS, ROOT, Instance, basilisk_final, element_names, relative_errors
 
 fmpy = pytest.importorskip("fmpy", reason="fmpy is in the test extra: pip install -e .[test]")
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -334,10 +334,15 @@ ALLOCATION = {"malloc", "calloc", "realloc", "free", "aligned_alloc", "posix_mem
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC"]
 
 
-def test_the_sources_build_strictly_with_no_heap_and_no_writable_data(seed_fmus, tmp_path):
+@pytest.mark.parametrize("case", ["jitter_fully_coupled_gravity", "pyramid_slew60"])
+def test_the_sources_build_strictly_with_no_heap_and_no_writable_data(seed_fmus, tmp_path, case):
     """The FMU's sources/ alone build a working library (as another platform would); the wrapper and the
-    model allocate nothing and hold no writable data (instances are independent)."""
-    _, path, _ = seed_fmus["jitter_fully_coupled_gravity"]
+    model allocate nothing and hold no writable data (instances are independent); the closed loop's
+    wrapper (the FSW chain inside) too."""
+    if case in seed_fmus:
+        _, path, _ = seed_fmus[case]
+    else:
+        path = build_fmu(load_scenario(ROOT / "examples" / "control" / f"{case}.toml"), tmp_path / "cl.fmu", case).path
     src = tmp_path / "src"
     with zipfile.ZipFile(path) as z:
         for n in z.namelist():
@@ -345,7 +350,7 @@ def test_the_sources_build_strictly_with_no_heap_and_no_writable_data(seed_fmus,
                 (src / Path(n).name).parent.mkdir(parents=True, exist_ok=True)
                 (src / Path(n).name).write_bytes(z.read(n))
     cc = find_compiler()
-    name = "jitter_fully_coupled_gravity"
+    name = case
     subprocess.run([cc, *STRICT, "-Wno-unused-parameter", "-c", f"{name}.c", "-o", "model.o"], cwd=src, check=True)
     subprocess.run([cc, *STRICT, "-Wconversion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes", "-I.",
                     "-c", "vscmg_fmi2.c", "-o", "wrapper.o"], cwd=src, check=True)

@@ -139,3 +139,29 @@ def test_the_target_attitude_is_an_input(tmp_path):
     for g in GROUPS:  # the same generated chain: the target is an input here, a constant there
         assert np.array_equal(got[g], ref.state(g)), g
     assert max(relative_errors({g: base.state(g) for g in GROUPS}, {g: ref.state(g) for g in GROUPS}).values()) > 1e-3
+
+
+def test_the_commands_are_known_in_initialisation_mode(tmp_path):
+    """Between fmi2EnterInitializationMode and fmi2ExitInitializationMode the outputs are the chain's
+    first call on the state and target set so far (a master reads them before the first step): the
+    simulator's first call, for the scenario's target and for another one set in that mode."""
+    sc = _short(load_scenario(CONTROL / "seed3_slew30.toml"), 0.05)
+    target = (-0.2, 0.1, 0.3)
+    refs = [simulate(s, Backend.COMPILED, progress=False) for s in (sc, _short(sc, 0.05, sigma_RN=target))]
+    fmu = build_fmu(sc, tmp_path / "cl.fmu", "cl")
+    a = Instance(_extract(fmu, tmp_path / "cl"))
+    names = _command_names(sc.spacecraft.n) + ["delta", "sigma_BR[1]", "sigma_BR[2]", "sigma_BR[3]"]
+
+    def first(ref):
+        return np.concatenate([ref.fsw["u"][0], np.ravel(ref.fsw["delta"][0]), ref.fsw["sigma_BR"][0]])
+    try:
+        a.fmu.setupExperiment(startTime=0.0)
+        a.fmu.enterInitializationMode()
+        assert np.array_equal(a.get(names), first(refs[0]))
+        a.set({f"sigma_RN[{j + 1}]": target[j] for j in range(3)})
+        assert np.array_equal(a.get(names), first(refs[1]))
+        a.fmu.exitInitializationMode()
+        assert np.array_equal(a.get(names), first(refs[1]))
+    finally:
+        a.close()
+

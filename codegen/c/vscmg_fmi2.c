@@ -281,6 +281,21 @@ static int fsw_calls_due(instance *c)
     }
     return 0;
 }
+
+/* The FSW call at time 0 on the current (initial) state and target, from a zero integral: what
+ * fmi2ExitInitializationMode makes, and what fmi2GetReal reports of the commands in initialisation
+ * mode (made again at each such call: a state or target set meanwhile counts). */
+static int first_fsw_call(instance *c)
+{
+    if (!all_finite(c->r + FMU_VR_X, FMU_NX) || !all_finite(c->r + FMU_VR_TARGET, 3)) {
+        return -1;
+    }
+    memcpy(c->x_dev, c->r + FMU_VR_X + FMU_X_GAMMA, sizeof c->x_dev);
+    memset(c->z, 0, sizeof c->z);
+    c->calls = 0;
+    c->steps = 0;
+    return fsw_calls_due(c);
+}
 #endif
 
 /* n RK4 steps of dt with the model's own loop (the simulator's: commands conditioned once per step and
@@ -451,10 +466,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component cc)
     }
     c->steps = 0;
 #if FMU_CONTROL
-    memcpy(c->x_dev, c->r + FMU_VR_X + FMU_X_GAMMA, sizeof c->x_dev);
-    memset(c->z, 0, sizeof c->z);
-    c->calls = 0;
-    if (computed(c, "fmi2ExitInitializationMode", fsw_calls_due(c)) != fmi2OK) {
+    if (computed(c, "fmi2ExitInitializationMode", first_fsw_call(c)) != fmi2OK) {
         return fmi2Error;
     }
 #endif
@@ -494,11 +506,21 @@ static int is_output(fmi2ValueReference v)
         ;
 }
 
+#if FMU_CONTROL
+static int is_fsw_output(fmi2ValueReference v)
+{
+    return (v >= FMU_VR_U && v < FMU_VR_U + FMU_NU) || (v >= FMU_VR_FSW && v < FMU_VR_FSW + FMU_N_FSW);
+}
+#endif
+
 fmi2Status fmi2GetReal(fmi2Component cc, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
     instance *c = (instance *) cc;
     size_t i;
     int rc;
+#if FMU_CONTROL
+    int made = 0;
+#endif
     if (!allowed(c, "fmi2GetReal", ANY & ~IN(PH_INSTANTIATED))) {
         return fmi2Error;
     }
@@ -511,6 +533,15 @@ fmi2Status fmi2GetReal(fmi2Component cc, const fmi2ValueReference vr[], size_t n
             say(c, fmi2Error, "logStatusError", "fmi2GetReal: no variable has value reference %u", v);
             return fail(c, "fmi2GetReal", "unknown value reference");
         }
+#if FMU_CONTROL
+        if (c->phase == PH_INIT && !made && is_fsw_output(v)) {
+            rc = first_fsw_call(c);   /* the chain's outputs at time 0, once per call */
+            if (rc != 0) {
+                return computed(c, "fmi2GetReal", rc);
+            }
+            made = 1;
+        }
+#endif
         if (v >= FMU_VR_XDOT && v < FMU_VR_XDOT + FMU_NX) {
             rc = refresh_derivatives(c);
             if (rc != 0) {
