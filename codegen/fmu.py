@@ -208,8 +208,9 @@ def _element(meaning: str, group: str, name: str) -> str:
     idx = int(name[name.index("[") + 1:-1])
     if group in ("r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B"):
         return f"{meaning}, component {idx + 1}"
-    return meaning.replace("per device", f"device {idx + 1}").replace("per jitter-mode device (file order)",
-                                                                       f"device {idx + 1}")
+    if group == "theta":  # one per jitter-mode device, named by the device's index
+        return f"wheel angle, device {idx + 1} (a jitter-mode device)"
+    return meaning.replace("per device", f"device {idx + 1}")
 
 
 def _per_second(unit: str) -> str:

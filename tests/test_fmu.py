@@ -122,6 +122,24 @@ def test_variables_are_the_models_with_units_and_start_values(seed_fmus):
     assert by["dt"].causality == "parameter" and float(by["dt"].start) == sc.integrator.dt
 
 
+def test_a_mixed_spacecrafts_wheel_angles_name_their_devices():
+    """theta holds one entry per jitter-mode device, named by the device: on a spacecraft whose first
+    device is balanced there is no theta[1], and theta[2] is device 2's wheel angle."""
+    import dataclasses
+
+    from vscmg.codegen.fmu import variable_layout
+    from vscmg.model.library import seed_spacecraft
+    from vscmg.model.params import Mode
+
+    sc = load_scenario(scenario_path("jitter_simple"))
+    mixed = seed_spacecraft((Mode.BALANCED, Mode.JITTER_SIMPLE, Mode.JITTER_FULLY_COUPLED), gravity=False)
+    sc = dataclasses.replace(sc, spacecraft=mixed)
+    by = {v.name: v for v in variable_layout(build_model(mixed), sc).variables}
+    assert "theta[1]" not in by and "der(theta[1])" not in by
+    assert "device 2" in by["theta[2]"].description and "device 3" in by["theta[3]"].description
+    assert by["theta[2]"].unit == "rad" and "device 1" in by["gamma[1]"].description
+
+
 def lay_names(lay: Layout) -> list[str]:
     return [re.sub(r"\[(\d+)\]", lambda m: f"[{int(m.group(1)) + 1}]", n) for n in lay.state_names()]
 
