@@ -17,6 +17,7 @@ import pytest
 from vscmg.codegen import compiler_available
 from vscmg.codegen.build import find_compiler
 from vscmg.codegen.fmu import build_fmu
+from vscmg.codegen.functions import C_DIR
 from vscmg.model.build import build_model
 from vscmg.model.layout import STATE_UNITS, Layout
 from vscmg.model.scenario import load_scenario
@@ -87,7 +88,14 @@ def test_the_validation_fails_on_a_broken_model_description(seed_fmus, tmp_path)
 
 
 def test_the_fmu_holds_the_binary_and_the_sources(seed_fmus):
-    _, path, _ = seed_fmus["jitter_simple"]
+    """The binary exports the FMI 2.0 functions and nothing else (two FMUs of different models in one
+    process cannot take each other's symbols)."""
+    _, path, unzipped = seed_fmus["jitter_simple"]
+    exported = subprocess.run(["nm", "-D", "--defined-only", str(unzipped / "binaries" / "linux64" / "jitter_simple.so")],
+                              capture_output=True, text=True, check=True).stdout.split()[2::3]
+    header = (C_DIR / "fmi2" / "fmi2Functions.h").read_text()
+    standard = set(re.findall(r"#define (fmi2\w+) +fmi2FullName", header))
+    assert set(exported) == standard and len(standard) == 44
     names = set(zipfile.ZipFile(path).namelist())
     assert {"modelDescription.xml", "binaries/linux64/jitter_simple.so", "sources/jitter_simple.c",
             "sources/jitter_simple.h", "sources/vscmg_fmi2.c", "sources/vscmg_fmu_model.h",
