@@ -20,6 +20,7 @@ from vscmg.codegen.fmu import build_fmu
 from vscmg.codegen.functions import C_DIR
 from vscmg.model.build import build_model
 from vscmg.model.layout import STATE_UNITS, Layout
+from vscmg.model.params import initial_command
 from vscmg.model.scenario import load_scenario
 from vscmg.sim import Backend, simulate
 
@@ -105,7 +106,6 @@ def test_the_fmu_holds_the_binary_and_the_sources(seed_fmus):
 def test_variables_are_the_models_with_units_and_start_values(seed_fmus):
     from fmpy import read_model_description
     from vscmg.model.build import model_initial_state
-    from vscmg.model.params import initial_command
 
     sc, _, unzipped = seed_fmus["jitter_fully_coupled_gravity"]
     md = read_model_description(str(unzipped))
@@ -283,6 +283,35 @@ def test_two_instances_in_one_process_are_independent(seed_fmus):
         b.close()
     assert np.array_equal(xa, alone(0.02)) and np.array_equal(xb, alone(-0.03))
     assert not np.array_equal(xa, xb)
+
+
+def test_instances_of_two_models_and_both_interfaces_in_one_process_are_independent(seed_fmus):
+    """Another model's FMU and a Model Exchange instance interleaved with a Co-Simulation one: each gives
+    what it gives alone (the simulator's states; the model's xdot)."""
+    sc1, _, unz1 = seed_fmus["jitter_fully_coupled"]
+    sc2, _, unz2 = seed_fmus["balanced_wheels"]
+    ref1 = simulate(sc1, Backend.COMPILED, log_every=1, progress=False)
+    ref2 = simulate(sc2, Backend.COMPILED, log_every=1, progress=False)
+    m2 = build_model(sc2.spacecraft)
+    a, b, m = Instance(unz1, name="a"), Instance(unz2, name="b"), Instance(unz2, kind="me", name="m")
+    try:
+        for inst in (a, b, m):
+            inst.start()
+        m.fmu.enterContinuousTimeMode()
+        dx = (fmpy.fmi2.fmi2Real * len(m.states))()
+        for k in range(20):
+            a.fmu.doStep(currentCommunicationPoint=k * sc1.integrator.dt, communicationStepSize=sc1.integrator.dt)
+            x = ref2.x[k]
+            m.fmu.setContinuousStates((fmpy.fmi2.fmi2Real * len(x))(*x), len(x))
+            m.fmu.getDerivatives(dx, len(m.states))
+            u = initial_command(sc2.spacecraft)
+            want = np.array(m2.call("xdot", x, m2.call("condition", x, u)), float).ravel()
+            assert np.array(dx) == pytest.approx(want, rel=1e-13, abs=1e-300), k
+            b.fmu.doStep(currentCommunicationPoint=k * sc2.integrator.dt, communicationStepSize=sc2.integrator.dt)
+        assert np.array_equal(a.x(), ref1.x[20]) and np.array_equal(b.x(), ref2.x[20])
+    finally:
+        for inst in (a, b, m):
+            inst.close()
 
 
 def test_a_non_finite_state_is_an_error_never_nan(seed_fmus):

@@ -119,10 +119,11 @@ def test_every_fsw_period_is_the_simulators_with_its_commands(tmp_path, schedule
 
 def test_the_target_attitude_is_an_input(tmp_path):
     """Setting sigma_RN on the FMU flies the scenario whose [control] table has that target (`vscmg
-    simulate`, itself held to Basilisk's), bit for bit; the step must be a whole number of RK4 steps."""
-    sc = _short(load_scenario(CONTROL / "pyramid_slew60.toml"), 5.0)
+    simulate`, itself held to Basilisk's), bit for bit; the step must be a whole number of RK4 steps;
+    after fmi2Reset it flies the file's target again."""
+    sc = _short(load_scenario(CONTROL / "pyramid_slew60.toml"))  # (the FMU of the test above: built once)
     target = (0.1, -0.05, 0.02)
-    ref = simulate(_short(sc, 5.0, sigma_RN=target), Backend.COMPILED, progress=False)
+    ref = simulate(_short(sc, sigma_RN=target), Backend.COMPILED, progress=False)
     base = simulate(sc, Backend.COMPILED, progress=False)
     fmu = build_fmu(sc, tmp_path / "cl.fmu", "cl")
     unzipped = _extract(fmu, tmp_path / "cl")
@@ -133,9 +134,15 @@ def test_the_target_attitude_is_an_input(tmp_path):
         a.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=sc.integrator.steps * sc.integrator.dt)
         got = {g: a.group(lay, g) for g in GROUPS}
         with pytest.raises(FMICallException):
-            a.fmu.doStep(currentCommunicationPoint=5.0, communicationStepSize=0.5 * sc.integrator.dt)
+            a.fmu.doStep(currentCommunicationPoint=2.0, communicationStepSize=0.5 * sc.integrator.dt)
+        a.fmu.reset()  # back to the start values: the file's target, a zero integral, the first call again
+        a.start()
+        a.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=sc.integrator.steps * sc.integrator.dt)
+        again = {g: a.group(lay, g) for g in GROUPS}
     finally:
         a.close()
+    for g in GROUPS:
+        assert np.array_equal(again[g], base.state(g)), g
     for g in GROUPS:  # the same generated chain: the target is an input here, a constant there
         assert np.array_equal(got[g], ref.state(g)), g
     assert max(relative_errors({g: base.state(g) for g in GROUPS}, {g: ref.state(g) for g in GROUPS}).values()) > 1e-3
@@ -145,9 +152,9 @@ def test_the_commands_are_known_in_initialisation_mode(tmp_path):
     """Between fmi2EnterInitializationMode and fmi2ExitInitializationMode the outputs are the chain's
     first call on the state and target set so far (a master reads them before the first step): the
     simulator's first call, for the scenario's target and for another one set in that mode."""
-    sc = _short(load_scenario(CONTROL / "seed3_slew30.toml"), 0.05)
+    sc = _short(load_scenario(CONTROL / "pyramid_slew60.toml"))
     target = (-0.2, 0.1, 0.3)
-    refs = [simulate(s, Backend.COMPILED, progress=False) for s in (sc, _short(sc, 0.05, sigma_RN=target))]
+    refs = [simulate(s, Backend.COMPILED, progress=False) for s in (sc, _short(sc, sigma_RN=target))]
     fmu = build_fmu(sc, tmp_path / "cl.fmu", "cl")
     a = Instance(_extract(fmu, tmp_path / "cl"))
     names = _command_names(sc.spacecraft.n) + ["delta", "sigma_BR[1]", "sigma_BR[2]", "sigma_BR[3]"]
