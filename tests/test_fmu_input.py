@@ -2,14 +2,17 @@
 status 2, nothing written): an output that is not a writable .fmu file, a model identifier that would
 collide with the FMU's own files or macros, options that do not apply, a closed loop with a parameter
 vector, a wrong kind of argument in Python. A write that fails part way (a full disk) is one line, exit
-status 1, and leaves nothing. The wrapper's identifiers never collide with a generated model's."""
+status 1, and leaves nothing; so does a signal. The wrapper's identifiers never collide with a generated
+model's."""
 
 from __future__ import annotations
 
 import errno
 import os
 import re
+import signal
 import tempfile
+import time
 import zipfile
 from pathlib import Path
 
@@ -22,7 +25,7 @@ from vscmg.model.build import build_model
 from vscmg.model.params import ParamMode
 from vscmg.model.scenario import load_scenario
 
-from cli_support import ROOT, assert_refused, run_main, run_process
+from cli_support import ROOT, assert_refused, run_main, run_process, vscmg_process
 from conftest import scenario_path
 
 SCENARIO = scenario_path("balanced_wheels")
@@ -217,3 +220,37 @@ def test_no_model_name_collides_with_the_wrappers_identifiers(scenario):
     assert collisions(ids, src["vscmg.h"], "vscmg") == set()
     old = (C_DIR / WRAPPER).read_text().replace("refresh_derivatives", "update_xdot")
     assert ("update_xdot", "update") in collisions(_identifiers(old), src["vscmg.h"], "vscmg")
+
+
+# ---- signals -----------------------------------------------------------------------------------------
+
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+@pytest.mark.parametrize("sig,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_building_stops_it_and_leaves_nothing(tmp_path, sig, status):
+    """SIGINT or SIGTERM while the FMU's binary is compiled (a cold cache) ends the command within a
+    second, with its status and one line; no FMU, no temporary file, no staging folder in the cache."""
+    cache = tmp_path / "cache"
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    env = {**os.environ, "VSCMG_CACHE_DIR": str(cache)}
+    p = vscmg_process(["codegen", str(scenario_path("jitter_fully_coupled_gravity")), "--fmu",
+                       str(out_dir / "x.fmu")], env=env)
+    try:
+        deadline = time.monotonic() + 120
+        while not (cache / "fmu").is_dir() or not list((cache / "fmu").glob(".*")):  # compiling
+            assert p.poll() is None, p.communicate()
+            assert time.monotonic() < deadline, "the build never started"
+            time.sleep(0.02)
+        p.send_signal(sig)
+        t0 = time.monotonic()
+        _, err = p.communicate(timeout=30)
+        waited = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == status, err
+    assert waited < 1.5, waited
+    assert "Traceback" not in err and err.strip().splitlines()[-1].endswith(("interrupted", "terminated"))
+    assert list(out_dir.iterdir()) == []
+    staged = [q for q in cache.rglob(".*") if q.is_dir()] if cache.exists() else []  # (.NAME-XXXX)
+    assert staged == [], staged
