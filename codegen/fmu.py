@@ -37,7 +37,7 @@ from vscmg.model.energy import ENERGY_NAMES
 from vscmg.model.files import atomic_write, check_writable
 from vscmg.model.layout import STATE_UNITS
 from vscmg.model.params import ParamMode, Scenario, initial_command, pack, param_names
-from vscmg.model.validate import InputError
+from vscmg.model.validate import InputError, wrong_type
 
 from .build import WARNINGS, accepts, compiler_version, require_compiler, run_compiler
 from .cache import cache_root, cached, key_of
@@ -406,8 +406,6 @@ def check_fmu_path(path, key: str = "out") -> Path:
 def check_fmu_args(scenario, out, name, param_mode, model) -> ParamMode:
     """build_fmu's arguments checked before any work: a TypeError naming a wrong kind, a ValueError (one
     line) a value that cannot be used. Returns the parameter mode as a ParamMode."""
-    from vscmg.model.validate import wrong_type
-
     if not isinstance(scenario, Scenario):
         raise wrong_type("build_fmu", "scenario", "a Scenario", scenario, loader="load_scenario(path)")
     if not isinstance(out, (str, os.PathLike)):
@@ -452,10 +450,12 @@ class Fmu:
 def build_fmu(scenario: Scenario, out, name: str = "vscmg", param_mode: ParamMode | str = ParamMode.BAKED,
               cache_dir=None, model: Model | None = None) -> Fmu:
     """Write the FMU of ``scenario`` to ``out`` (``.fmu``; written to a temporary file and moved into
-    place: nothing half-written). ``name``: the model identifier, prefix of every C symbol (a C
-    identifier, :func:`vscmg.codegen.functions.check_name`). ``param_mode``: ``vector`` exposes the
-    spacecraft's parameters as variables settable before initialisation; ``baked`` (default) keeps them
-    constants in the code. Raises ValueError for a name or path that cannot be used (before any work)."""
+    place: nothing half-written). ``name``: the model identifier, prefix of every C symbol
+    (:func:`check_fmu_name`). ``param_mode``: ``vector`` exposes the spacecraft's parameters as
+    variables settable before initialisation; ``baked`` (default) keeps them constants in the code.
+    ``model``: the scenario's model when already built (else built here). Before any work, raises
+    TypeError for a wrong kind of argument and ValueError (:class:`InputError` for the path) for a
+    value that cannot be used; :class:`FmuWriteError` when the file cannot be written (a full disk)."""
     mode = check_fmu_args(scenario, out, name, param_mode, model)
     path = check_fmu_path(out)
     model = model if model is not None else build_model(scenario.spacecraft, mode)
