@@ -93,7 +93,7 @@ TARGET_CHAIN = "fsw_chain_target"
 
 def target_chain_generated(model: Model, scenario: Scenario, name: str) -> Generated:
     """``<name>_fsw_chain_target``: the chain of :func:`chain_for_c` with sigma_RN its last input."""
-    check_controllable(model, scenario)
+    check_controllable(model)
     c, chain = chain_for_c(model, scenario, name, True, TARGET_CHAIN)
     return Generated(TARGET_CHAIN, c, chain, _arguments(c, False), _arguments(c, True),
                      "the FSW chain with the scenario's gains and the target attitude sigma_RN as an input",

@@ -33,7 +33,7 @@ import numpy as np
 
 import vscmg
 from vscmg.model.build import GIMBAL_NAMES, Model, build_model, model_initial_state
-from vscmg.model.energy import ENERGY_NAMES
+from vscmg.model.energy import ENERGY_COLUMNS, ENERGY_NAMES, N_ENERGY
 from vscmg.model.files import atomic_write, check_writable
 from vscmg.model.layout import STATE_UNITS
 from vscmg.model.params import ParamMode, Scenario, initial_command, pack, param_names
@@ -42,7 +42,7 @@ from vscmg.model.validate import InputError, wrong_type
 from .build import WARNINGS, accepts, compiler_version, require_compiler, run_compiler
 from .cache import cache_root, cached, key_of
 from .functions import ARGUMENT_DOCS, C_DIR, STATE_MEANING, check_name, param_unit, state_groups
-from .generate import Options, render, work_sizes
+from .generate import RUNNER, Options, render, work_sizes
 
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 """The Modelica Association's FMI 2.0 headers (2-clause BSD), shipped verbatim in c/fmi2/."""
@@ -116,7 +116,7 @@ def variable_layout(model: Model, scenario: Scenario) -> Layout:
     vector = model.param_mode is ParamMode.VECTOR
     pnames = param_names(model.shape) if vector else []
     off = {"X": 0, "XDOT": nx, "U": 2 * nx, "E": 2 * nx + nu}
-    off["G"] = off["E"] + 8
+    off["G"] = off["E"] + N_ENERGY
     off["DT"] = off["G"] + 9 * n + 1
     off["P"] = off["DT"] + 1
     off["TARGET"] = off["P"] + len(pnames)
@@ -162,13 +162,10 @@ def variable_layout(model: Model, scenario: Scenario) -> Layout:
     e = off["E"]
     for nm in ENERGY_NAMES:
         units, meaning = ARGUMENT_DOCS[nm]
-        if nm.endswith("_N"):
-            for j in range(3):
-                V.append(Variable(f"{nm}[{j + 1}]", e, "output", "continuous", meaning, units))
-                e += 1
-        else:
-            V.append(Variable(nm, e, "output", "continuous", meaning, units))
-            e += 1
+        cols = ENERGY_COLUMNS[nm]
+        for j in range(cols.stop - cols.start):
+            V.append(Variable(f"{nm}[{j + 1}]" if cols.stop - cols.start > 1 else nm, e + cols.start + j, "output",
+                              "continuous", meaning, units))
     g = off["G"]
     for nm in GIMBAL_NAMES[:3]:
         units, axis = ARGUMENT_DOCS[nm][0], GIMBAL_AXES[nm]
@@ -314,6 +311,8 @@ def binding_header(model: Model, scenario: Scenario, name: str, guid: str, layou
          f"#define FMU_X_SIGMA_BN {lay.sigma_BN.start}", f"#define FMU_X_OMEGA_BN_B {lay.omega_BN_B.start}",
          f"#define FMU_X_GAMMA {lay.gamma.start}"]
     L += [f"#define FMU_VR_{k} {v}" for k, v in o.items()]
+    L += [f"#define FMU_N_ENERGY {N_ENERGY}", "/* each energy figure's offset from FMU_VR_E (the energy layout) */"]
+    L += [f"#define FMU_E_{k} {ENERGY_COLUMNS[k].start}" for k in ENERGY_NAMES]
     L += [f"#define FMU_N_FSW {layout.n_fsw}", f"#define FMU_NR {layout.size}",
           "/* r[] at instantiation: the scenario's initial state, commands, step (and parameters) */",
           "#define FMU_START { " + ", ".join(_c_real(v) for v in layout.start) + " }",
@@ -321,7 +320,7 @@ def binding_header(model: Model, scenario: Scenario, name: str, guid: str, layou
     L += [f"#define FMU_SZ_{k.upper()} {v}" for k, v in sz.items()]
     L += [f"#define FMU_XDOT {name}_xdot", f"#define FMU_CONDITION {name}_condition",
           f"#define FMU_ENERGY {name}_energy", f"#define FMU_GIMBAL {name}_gimbal_frame",
-          f"#define FMU_RK4_RUN {name}_rk4_run", f"#define FMU_CONTROL {1 if closed else 0}"]
+          f"#define FMU_RK4_RUN {name}_{RUNNER}", f"#define FMU_CONTROL {1 if closed else 0}"]
     if closed:
         from vscmg.model.control_table import Sampling, Schedule
 
@@ -330,7 +329,7 @@ def binding_header(model: Model, scenario: Scenario, name: str, guid: str, layou
               f"#define FMU_CONTROL_STEPS_PER_FSW {ctrl.steps_per_fsw}",
               f"#define FMU_CONTROL_FSW_FIRST {1 if ctrl.schedule is Schedule.FSW_FIRST else 0}",
               f"#define FMU_CONTROL_SYNCHRONOUS {1 if ctrl.sampling is Sampling.SYNCHRONOUS else 0}",
-              f"#define FMU_CONTROL_FSW_DT_CLOCK {_c_real(round(ctrl.fsw_dt * 1e9) * 1e-9)}"]
+              f"#define FMU_CONTROL_FSW_DT_CLOCK {_c_real(ctrl.fsw_period)}"]
     L += ["", "#endif", ""]
     return "\n".join(L)
 

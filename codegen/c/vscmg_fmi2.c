@@ -10,7 +10,8 @@
  *   [FMU_VR_XDOT, +NX)   their derivatives xdot = xdot(x, condition(x, u))
  *   [FMU_VR_U, +NU)      open loop: the commanded torques [u_g, u_s] (inputs);
  *                        closed loop: the FSW chain's commands (outputs)
- *   [FMU_VR_E, +8)       totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N[3], totRotAngMomPntC_N[3]
+ *   [FMU_VR_E, +N_ENERGY) totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N[3], totRotAngMomPntC_N[3] (at
+ *                        FMU_E_<figure>: the energy layout)
  *   [FMU_VR_G, +9N+1)    gsHat_B, gtHat_B, ggHat_B (3 x N, column-major), manipulability
  *   [FMU_VR_DT]          the RK4 step of a Co-Simulation step [s]
  *   [FMU_VR_P, +NP)      the parameter vector (a --params vector build; NP = 0 when baked)
@@ -32,7 +33,7 @@
 #include "vscmg_fmu_model.h"
 
 #define FMU_MAX(a, b) ((a) > (b) ? (a) : (b))
-#define FMU_NR_OUT_E 8
+#define FMU_NR_OUT_E FMU_N_ENERGY
 #define FMU_NR_OUT_G (9 * FMU_N_DEVICES + 1)
 
 typedef enum {
@@ -185,10 +186,10 @@ static int refresh_outputs(instance *c)
     }
     c->arg[0] = x;
     c->arg[1] = params(c);
-    c->res[0] = e;
-    c->res[1] = e + 1;
-    c->res[2] = e + 2;
-    c->res[3] = e + 5;
+    c->res[0] = e + FMU_E_totOrbEnergy;
+    c->res[1] = e + FMU_E_totRotEnergy;
+    c->res[2] = e + FMU_E_totOrbAngMomPntN_N;
+    c->res[3] = e + FMU_E_totRotAngMomPntC_N;
     if (FMU_ENERGY(c->arg, c->res, c->iw, c->w, 0) != 0) {
         return -2;
     }
