@@ -103,6 +103,17 @@ def test_the_fmu_holds_the_binary_and_the_sources(seed_fmus):
             "sources/fmi2Functions.h", "sources/fmi2FunctionTypes.h", "sources/fmi2TypesPlatform.h"} <= names
 
 
+def test_the_model_sources_are_vscmg_codegens(seed_fmus, tmp_path):
+    """sources/NAME.c and NAME.h are, byte for byte, what `vscmg codegen -o DIR --no-jacobians` writes."""
+    from vscmg.codegen.generate import generate
+
+    sc, path, _ = seed_fmus["jitter_simple"]
+    generate(build_model(sc.spacecraft), tmp_path / "o", "jitter_simple", jacobians=False, scenario=sc)
+    with zipfile.ZipFile(path) as z:
+        for f in ("jitter_simple.c", "jitter_simple.h"):
+            assert z.read(f"sources/{f}") == (tmp_path / "o" / f).read_bytes(), f
+
+
 def test_variables_are_the_models_with_units_and_start_values(seed_fmus):
     from fmpy import read_model_description
     from vscmg.model.build import model_initial_state
