@@ -3,7 +3,7 @@ status 2, nothing written): an output that is not a writable .fmu file, a model 
 collide with the FMU's own files or macros, options that do not apply, a closed loop with a parameter
 vector, a wrong kind of argument in Python. A write that fails part way (a full disk) is one line, exit
 status 1, and leaves nothing; so does a signal. The wrapper's identifiers never collide with a generated
-model's."""
+model's. -o and --fmu together write both."""
 
 from __future__ import annotations
 
@@ -254,3 +254,19 @@ def test_a_signal_while_building_stops_it_and_leaves_nothing(tmp_path, sig, stat
     assert list(out_dir.iterdir()) == []
     staged = [q for q in cache.rglob(".*") if q.is_dir()] if cache.exists() else []  # (.NAME-XXXX)
     assert staged == [], staged
+
+
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+def test_o_and_fmu_together_write_both_from_one_model(tmp_path):
+    """`-o DIR --fmu OUT.fmu`: the C sources and the FMU, whose model sources are the folder's (with
+    --no-jacobians), and a line for each on stdout."""
+    status, out, err = _codegen(tmp_path, "-o", str(tmp_path / "c"), "--no-jacobians", "--fmu",
+                                str(tmp_path / "bw.fmu"), "--name", "bw")
+    assert status == 0, err
+    lines = out.strip().splitlines()
+    assert len(lines) == 2 and lines[0].startswith(str(tmp_path / "c")) and lines[1].startswith(str(tmp_path / "bw.fmu"))
+    assert "Model Exchange and Co-Simulation" in lines[1]
+    with zipfile.ZipFile(tmp_path / "bw.fmu") as z:
+        assert z.read("sources/bw.c") == (tmp_path / "c" / "bw.c").read_bytes()
+        assert "binaries/linux64/bw.so" in z.namelist()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bw.fmu", "c"]
