@@ -429,3 +429,28 @@ def test_the_sources_build_strictly_with_no_heap_and_no_writable_data(seed_fmus,
     exported = subprocess.run(["nm", "-D", "--defined-only", str(src / f"{name}.so")], capture_output=True,
                               text=True, check=True).stdout
     assert "fmi2DoStep" in exported and "fmi2GetDerivatives" in exported
+
+
+def test_a_long_communication_step_runs_in_chunks_as_one(seed_fmus, tmp_path):
+    """The wrapper runs the model's loop in chunks of at most FMU_RUN_CHUNK steps (its counter is a
+    long, 32 bits on some platforms). Built from its sources with chunks of 7, one communication step of
+    1000 RK4 steps is still the simulator's bit for bit."""
+    import shutil
+
+    sc, _, unzipped = seed_fmus["balanced_wheels"]
+    folder = tmp_path / "chunked"
+    shutil.copytree(unzipped, folder)
+    src, lib = folder / "sources", folder / "binaries" / "linux64" / "balanced_wheels.so"
+    cc = find_compiler()
+    flags = ["-std=c99", "-O2", "-fPIC", "-I.", "-DFMU_RUN_CHUNK=7L"]
+    subprocess.run([cc, *flags, "-c", "balanced_wheels.c", "vscmg_fmi2.c"], cwd=src, check=True)
+    subprocess.run([cc, "-shared", "-o", str(lib), "balanced_wheels.o", "vscmg_fmi2.o", "-lm"], cwd=src, check=True)
+    ref = simulate(sc, Backend.COMPILED, progress=False)
+    a = Instance(folder)
+    try:
+        a.start()
+        a.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=sc.integrator.steps * sc.integrator.dt)
+        assert np.array_equal(a.x(), ref.x[-1])
+    finally:
+        a.close()
+

@@ -54,7 +54,7 @@ typedef struct {
     int logging;
     int stale_derivatives, stale_out;  /* 1: the derivatives / outputs in r are not those of the current x */
     double time, last_good_time;
-    long steps;                 /* Co-Simulation: RK4 steps taken since initialisation */
+    long long steps;            /* Co-Simulation: RK4 steps taken since initialisation */
     double r[FMU_NR];
     double x_log[FMU_NX];       /* <name>_rk4_run's sample */
     double u_applied[FMU_NU];
@@ -65,7 +65,7 @@ typedef struct {
 #if FMU_CONTROL
     double x_dev[3 * FMU_N_DEVICES];  /* gamma, gammaDot, Omega one RK4 step before now (x0 at 0) */
     double z[3], z_next[3];           /* mrpFeedback's integral */
-    long calls;                       /* FSW calls made */
+    long long calls;                  /* FSW calls made */
 #endif
 } instance;
 
@@ -228,9 +228,9 @@ static fmi2Status computed(instance *c, const char *fn, int rc)
 #if FMU_CONTROL
 
 /* First RK4 step of the hold of FSW call k (docs/control.md, "Scheduling"). */
-static long call_start(long k)
+static long long call_start(long long k)
 {
-    long m = FMU_CONTROL_STEPS_PER_FSW;
+    long long m = FMU_CONTROL_STEPS_PER_FSW;
 #if FMU_CONTROL_FSW_FIRST
     return k * m - 1 > 0 ? k * m - 1 : 0;
 #else
@@ -300,21 +300,34 @@ static int first_fsw_call(instance *c)
 #endif
 
 /* n RK4 steps of dt with the model's own loop (the simulator's: commands conditioned once per step and
- * held, MRP switch after it, the increment added by plain addition). Returns the steps taken (fewer
- * when the next would make the state non-finite: x is then the state before it), -2 on a failure. */
-static long rk4_steps(instance *c, double dt, long n)
-{
-    long done;
-    if (n <= 0) {
-        return 0;
-    }
-#if FMU_NP > 0
-    done = FMU_RK4_RUN(c->r + FMU_VR_X, commands(c), params(c), dt, 1, n, c->x_log, NULL);
-#else
-    done = FMU_RK4_RUN(c->r + FMU_VR_X, commands(c), dt, 1, n, c->x_log, NULL);
+ * held, MRP switch after it, the increment added by plain addition), in runs of at most FMU_RUN_CHUNK
+ * (the loop counts in long, 32 bits on some platforms). Returns the steps taken (fewer when the next
+ * would make the state non-finite: x is then the state before it), -2 on a failure. */
+#ifndef FMU_RUN_CHUNK
+#define FMU_RUN_CHUNK 1000000000L
 #endif
-    state_changed(c);
-    return done < 0 ? -2 : done;
+static long long rk4_steps(instance *c, double dt, long long n)
+{
+    long long total = 0;
+    long chunk, done;
+    while (n > 0) {
+        chunk = n > FMU_RUN_CHUNK ? FMU_RUN_CHUNK : (long) n;
+#if FMU_NP > 0
+        done = FMU_RK4_RUN(c->r + FMU_VR_X, commands(c), params(c), dt, 1, chunk, c->x_log, NULL);
+#else
+        done = FMU_RK4_RUN(c->r + FMU_VR_X, commands(c), dt, 1, chunk, c->x_log, NULL);
+#endif
+        state_changed(c);
+        if (done < 0) {
+            return -2;
+        }
+        total += done;
+        if (done < chunk) {
+            break;
+        }
+        n -= chunk;
+    }
+    return total;
 }
 
 /* ---- start values, initialisation ---------------------------------------------------------- */
@@ -948,7 +961,7 @@ fmi2Status fmi2DoStep(fmi2Component cc, fmi2Real currentCommunicationPoint, fmi2
 {
     instance *c = (instance *) cc;
     double h = communicationStepSize, dt, step, ratio;
-    long n, done;
+    long long n, done;
     char text[200];
     (void) noSetFMUStatePriorToCurrentPoint;
     if (!cs(c, "fmi2DoStep") || !allowed(c, "fmi2DoStep", IN(PH_STEP))) {
@@ -967,7 +980,7 @@ fmi2Status fmi2DoStep(fmi2Component cc, fmi2Real currentCommunicationPoint, fmi2
     if (ratio > 1e15) {
         return fail(c, "fmi2DoStep", "the communication step is more than 1e15 RK4 steps");
     }
-    n = (long) floor(ratio + 0.5);
+    n = (long long) floor(ratio + 0.5);
     if (n >= 1 && fabs((double) n * dt - h) <= 1e-9 * dt) {
         step = dt;
     } else {
@@ -975,7 +988,7 @@ fmi2Status fmi2DoStep(fmi2Component cc, fmi2Real currentCommunicationPoint, fmi2
         snprintf(text, sizeof text, "the closed loop steps by whole RK4 steps of %.17g s; %.17g s is not", dt, h);
         return fail(c, "fmi2DoStep", text);
 #else
-        n = (long) ceil(ratio - 1e-9);
+        n = (long long) ceil(ratio - 1e-9);
         if (n < 1) {
             n = 1;
         }
@@ -987,7 +1000,7 @@ fmi2Status fmi2DoStep(fmi2Component cc, fmi2Real currentCommunicationPoint, fmi2
     while (done < n) {
         /* the RK4 steps until the next FSW call (at least one: the calls due now are made) or the end
          * of this communication step; x_dev is the state one step before the run's end */
-        long run = call_start(c->calls) - c->steps, got, last;
+        long long run = call_start(c->calls) - c->steps, got, last;
         int rc;
         if (run > n - done) {
             run = n - done;
@@ -1023,7 +1036,7 @@ fmi2Status fmi2DoStep(fmi2Component cc, fmi2Real currentCommunicationPoint, fmi2
     if (done < n) {
         c->time = currentCommunicationPoint + (double) done * step;
         c->last_good_time = c->time;
-        snprintf(text, sizeof text, "the state would not be finite (NaN or inf) after RK4 step %ld (t = %.9g s); "
+        snprintf(text, sizeof text, "the state would not be finite (NaN or inf) after RK4 step %lld (t = %.9g s); "
                  "it is left at the state before that step", c->steps + 1, c->time + step);
         return fail(c, "fmi2DoStep", text);
     }
