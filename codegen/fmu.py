@@ -429,6 +429,17 @@ def check_fmu_args(scenario, out, name, param_mode, model) -> ParamMode:
     return mode
 
 
+ZIP_DATE = (2020, 1, 1, 0, 0, 0)
+"""Every member's date in the zip: the same model gives the same bytes (a reproducible FMU)."""
+
+
+def _member(name: str, mode: int = 0o644) -> zipfile.ZipInfo:
+    info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+    info.external_attr = mode << 16
+    info.compress_type = zipfile.ZIP_DEFLATED
+    return info
+
+
 class FmuWriteError(OSError):
     """The FMU could not be written (its message is one line naming the file); nothing was left."""
 
@@ -482,13 +493,10 @@ def build_fmu(scenario: Scenario, out, name: str = "vscmg", param_mode: ParamMod
     binary = entry.path(lib).read_bytes()
     def write(tmp: str) -> None:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", xml)
-            info = zipfile.ZipInfo(f"binaries/{PLATFORM}/{lib}", date_time=(2020, 1, 1, 0, 0, 0))
-            info.external_attr = 0o755 << 16
-            info.compress_type = zipfile.ZIP_DEFLATED
-            z.writestr(info, binary)
+            z.writestr(_member("modelDescription.xml"), xml)
+            z.writestr(_member(f"binaries/{PLATFORM}/{lib}", 0o755), binary)
             for f in sorted(src):
-                z.writestr(f"sources/{f}", src[f])
+                z.writestr(_member(f"sources/{f}"), src[f])
 
     try:
         atomic_write(path, write)

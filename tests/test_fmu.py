@@ -114,6 +114,14 @@ def test_the_model_sources_are_vscmg_codegens(seed_fmus, tmp_path):
             assert z.read(f"sources/{f}") == (tmp_path / "o" / f).read_bytes(), f
 
 
+def test_the_same_model_gives_the_same_fmu_from_the_cache(seed_fmus, tmp_path):
+    """A second FMU of the same scenario and name compiles nothing (the binary from the one cache) and
+    is the same file, byte for byte (every zip member dated alike)."""
+    sc, path, _ = seed_fmus["balanced_wheels"]
+    again = build_fmu(sc, tmp_path / "again.fmu", "balanced_wheels")
+    assert again.reused and again.path.read_bytes() == path.read_bytes()
+
+
 def test_variables_are_the_models_with_units_and_start_values(seed_fmus):
     from fmpy import read_model_description
     from vscmg.model.build import model_initial_state
