@@ -49,7 +49,7 @@ FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 WRAPPER = "vscmg_fmi2.c"
 BINDING = "vscmg_fmu_model.h"
 PLATFORM = "linux64"
-FMU_FORMAT = 1
+FMU_FORMAT = 2
 """Bumped whenever the FMU's layout or wrapper changes for the same model (part of the cache key)."""
 NAME_CHARS = 64
 """Characters of an instance name the FMU keeps (for its messages)."""
@@ -226,7 +226,7 @@ def model_description(model: Model, scenario: Scenario, name: str, guid: str, la
          f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(name)} guid="{guid}"',
          f'  description={quoteattr(_description(model, scenario))}',
          f'  generationTool="vscmg {vscmg.__version__}" variableNamingConvention="structured"',
-         '  numberOfEventIndicators="0">']
+         f'  numberOfEventIndicators="{0 if closed else 1}">']
     files = "".join(f'<File name="{f}"/>' for f in sources)
     if not closed:
         L.append(f'  <ModelExchange modelIdentifier="{name}" canGetAndSetFMUstate="false" '

@@ -6,6 +6,7 @@ test_fmu_closed_loop.py; bad input: test_fmu_input.py)."""
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import subprocess
 import zipfile
@@ -16,7 +17,7 @@ import pytest
 
 from vscmg.codegen import compiler_available
 from vscmg.codegen.build import find_compiler
-from vscmg.codegen.fmu import build_fmu
+from vscmg.codegen.fmu import build_fmu, fmi_name
 from vscmg.codegen.functions import C_DIR
 from vscmg.model.build import build_model
 from vscmg.model.layout import STATE_UNITS, Layout
@@ -461,4 +462,35 @@ def test_a_long_communication_step_runs_in_chunks_as_one(seed_fmus, tmp_path):
         assert np.array_equal(a.x(), ref.x[-1])
     finally:
         a.close()
+
+
+def test_the_mrp_switch_is_an_event_in_model_exchange_and_a_step_in_co_simulation(seed_fmus):
+    """Started near |sigma_BN| = 1 and turning outward, the attitude switches to the shadow set: in
+    Model Exchange as a state event (the indicator 1 - |sigma_BN|^2, located by fmpy's CVode), in
+    Co-Simulation inside the RK4 step. Both end where the simulator does (bit for bit in Co-Simulation, to the solver's tolerance in
+    Model Exchange), and no reported sigma_BN is beyond the switch."""
+    from vscmg.model.build import model_initial_state
+
+    sc, path, _ = seed_fmus["balanced_wheels"]
+    hub = dataclasses.replace(sc.spacecraft.hub, sigma_BNInit=(0.57, 0.57, 0.57), omega_BN_BInit=(0.3, 0.3, 0.3))
+    turned = dataclasses.replace(sc, spacecraft=dataclasses.replace(sc.spacecraft, hub=hub),
+                                 integrator=dataclasses.replace(sc.integrator, duration=0.5))
+    ref = simulate(turned, Backend.COMPILED, log_every=1, progress=False)
+    sig = ref.x[:, Layout(turned.spacecraft.shape).sigma_BN]
+    assert np.linalg.norm(sig, axis=1).max() <= 1
+    assert (np.sum(sig[1:] * sig[:-1], axis=1) < 0).sum() == 1  # the simulator switches once (sigma turns over)
+    model = build_model(turned.spacecraft)
+    lay = model.layout
+    x0 = model_initial_state(model, turned.spacecraft)
+    start = {fmi_name(n): float(v) for n, v in zip(lay.state_names(), x0)}
+    outs = [f"sigma_BN[{j}]" for j in (1, 2, 3)] + [k for g in GROUPS for k in element_names(lay, g)]
+    T, dt = turned.integrator.steps * turned.integrator.dt, turned.integrator.dt
+    for kind, kw, tol in (("CoSimulation", {"output_interval": dt}, 0.0),
+                          ("ModelExchange", {"relative_tolerance": ME_RTOL, "output_interval": T / 100}, ME_TOL)):
+        res = fmpy.simulate_fmu(str(path), fmi_type=kind, stop_time=T, start_values=start, output=outs, **kw)
+        sig = np.stack([res[f"sigma_BN[{j}]"] for j in (1, 2, 3)], axis=1)
+        # (to the wrapper's switching tolerance: 1e-8 of |sigma|^2, where the solver's root finding stops)
+        assert np.linalg.norm(sig, axis=1).max() <= 1 + 1e-8, kind
+        errors = relative_errors(_final(res, lay), {g: ref.state(g) for g in GROUPS})
+        assert max(errors.values()) <= tol, (kind, errors)
 

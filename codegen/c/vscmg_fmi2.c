@@ -766,6 +766,29 @@ static double sigma_norm2(const instance *c)
     return s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
 }
 
+/* Model Exchange's MRP switch is due: sigma_BN on or beyond the unit sphere (to FMU_SWITCH_TOL of
+ * |sigma|^2: a solver's root finding stops on either side of it) and leaving it. Then the shadow set
+ * is inside and entering, so the switch is never undone by the next event. 1 when due, 0 when not, -1
+ * when the state or its derivative is not finite. */
+#define FMU_SWITCH_TOL 1e-8
+static int switch_due(instance *c)
+{
+    const double *s = c->r + FMU_VR_X + FMU_X_SIGMA_BN, *sd = c->r + FMU_VR_XDOT + FMU_X_SIGMA_BN;
+    double s2 = sigma_norm2(c);
+    int rc;
+    if (!isfinite(s2)) {
+        return -1;
+    }
+    if (s2 < 1.0 - FMU_SWITCH_TOL) {
+        return 0;
+    }
+    rc = refresh_derivatives(c);
+    if (rc != 0) {
+        return rc == -1 ? -1 : -2;
+    }
+    return s[0] * sd[0] + s[1] * sd[1] + s[2] * sd[2] > 0 ? 1 : 0;
+}
+
 fmi2Status fmi2EnterEventMode(fmi2Component cc)
 {
     instance *c = (instance *) cc;
@@ -776,12 +799,13 @@ fmi2Status fmi2EnterEventMode(fmi2Component cc)
     return fmi2OK;
 }
 
-/* The one event: the MRP switch to the shadow set when |sigma_BN| > 1 (after an integrator step). */
+/* The one event: the MRP switch to the shadow set -sigma / |sigma|^2 where sigma_BN leaves the unit
+ * ball (the event indicator's root, or after an integrator step that went beyond it). */
 fmi2Status fmi2NewDiscreteStates(fmi2Component cc, fmi2EventInfo *info)
 {
     instance *c = (instance *) cc;
     double s2;
-    int i;
+    int i, due;
     if (!me(c, "fmi2NewDiscreteStates") || !allowed(c, "fmi2NewDiscreteStates", IN(PH_EVENT))) {
         return fmi2Error;
     }
@@ -789,11 +813,12 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component cc, fmi2EventInfo *info)
         return fail(c, "fmi2NewDiscreteStates", "NULL event info");
     }
     memset(info, 0, sizeof *info);
-    s2 = sigma_norm2(c);
-    if (!isfinite(s2)) {
-        return fail(c, "fmi2NewDiscreteStates", "the state is not finite (NaN or inf)");
+    due = switch_due(c);
+    if (due < 0) {
+        return computed(c, "fmi2NewDiscreteStates", due);
     }
-    if (s2 > 1) {
+    s2 = sigma_norm2(c);
+    if (due) {
         double *s = c->r + FMU_VR_X + FMU_X_SIGMA_BN;
         for (i = 0; i < 3; ++i) {
             s[i] = -s[i] / s2;
@@ -818,7 +843,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component cc, fmi2Boolean noSetFMUSta
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
 {
     instance *c = (instance *) cc;
-    double s2;
+    int due;
     (void) noSetFMUStatePriorToCurrentPoint;
     if (!me(c, "fmi2CompletedIntegratorStep") || !allowed(c, "fmi2CompletedIntegratorStep", IN(PH_CONT))) {
         return fmi2Error;
@@ -826,11 +851,14 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component cc, fmi2Boolean noSetFMUSta
     if (enterEventMode == NULL || terminateSimulation == NULL) {
         return fail(c, "fmi2CompletedIntegratorStep", "NULL arguments");
     }
-    s2 = sigma_norm2(c);
     if (!all_finite(c->r + FMU_VR_X, FMU_NX)) {
         return fail(c, "fmi2CompletedIntegratorStep", "the state is not finite (NaN or inf)");
     }
-    *enterEventMode = s2 > 1 ? fmi2True : fmi2False;
+    due = switch_due(c);
+    if (due < 0) {
+        return computed(c, "fmi2CompletedIntegratorStep", due);
+    }
+    *enterEventMode = due ? fmi2True : fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
 }
@@ -885,14 +913,25 @@ fmi2Status fmi2GetDerivatives(fmi2Component cc, fmi2Real derivatives[], size_t n
     return fmi2OK;
 }
 
+/* The one event indicator, 1 - |sigma_BN|^2: it crosses zero (downwards) where the attitude leaves the
+ * unit ball, so that a solver with root finding stops there and the event switches to the shadow set. */
 fmi2Status fmi2GetEventIndicators(fmi2Component cc, fmi2Real eventIndicators[], size_t ni)
 {
     instance *c = (instance *) cc;
-    (void) eventIndicators;
-    if (!me(c, "fmi2GetEventIndicators") || !allowed(c, "fmi2GetEventIndicators", ANY)) {
+    double s2;
+    if (!me(c, "fmi2GetEventIndicators")
+        || !allowed(c, "fmi2GetEventIndicators", IN(PH_INIT) | IN(PH_EVENT) | IN(PH_CONT) | IN(PH_TERMINATED) | IN(PH_ERROR))) {
         return fmi2Error;
     }
-    return ni == 0 ? fmi2OK : fail(c, "fmi2GetEventIndicators", "this FMU has no event indicators");
+    if (eventIndicators == NULL || ni != 1) {
+        return fail(c, "fmi2GetEventIndicators", "this FMU has one event indicator");
+    }
+    s2 = sigma_norm2(c);
+    if (!isfinite(s2)) {
+        return fail(c, "fmi2GetEventIndicators", "the state is not finite (NaN or inf)");
+    }
+    eventIndicators[0] = 1.0 - s2;
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component cc, fmi2Real x[], size_t nx)
