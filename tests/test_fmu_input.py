@@ -29,6 +29,7 @@ from cli_support import ROOT, assert_refused, run_main, run_process, vscmg_proce
 from conftest import scenario_path
 
 SCENARIO = scenario_path("balanced_wheels")
+NAME = "balanced_wheels"  # the name test_fmu.py builds it with: one compile in a session
 CLOSED_LOOP = ROOT / "examples" / "control" / "pyramid_slew60.toml"
 
 
@@ -137,7 +138,7 @@ def test_a_full_disk_while_writing_is_one_line_and_leaves_nothing(tmp_path, monk
 
     monkeypatch.setattr(zipfile.ZipFile, "writestr", full)
     out = tmp_path / "x.fmu"
-    status, stdout, stderr = _codegen(tmp_path, "--fmu", str(out))
+    status, stdout, stderr = _codegen(tmp_path, "--fmu", str(out), "--name", NAME)
     assert status == 1 and stdout == "", stderr
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in stderr
@@ -261,12 +262,12 @@ def test_o_and_fmu_together_write_both_from_one_model(tmp_path):
     """`-o DIR --fmu OUT.fmu`: the C sources and the FMU, whose model sources are the folder's (with
     --no-jacobians), and a line for each on stdout."""
     status, out, err = _codegen(tmp_path, "-o", str(tmp_path / "c"), "--no-jacobians", "--fmu",
-                                str(tmp_path / "bw.fmu"), "--name", "bw")
+                                str(tmp_path / "bw.fmu"), "--name", NAME)
     assert status == 0, err
     lines = out.strip().splitlines()
     assert len(lines) == 2 and lines[0].startswith(str(tmp_path / "c")) and lines[1].startswith(str(tmp_path / "bw.fmu"))
     assert "Model Exchange and Co-Simulation" in lines[1]
     with zipfile.ZipFile(tmp_path / "bw.fmu") as z:
-        assert z.read("sources/bw.c") == (tmp_path / "c" / "bw.c").read_bytes()
-        assert "binaries/linux64/bw.so" in z.namelist()
+        assert z.read(f"sources/{NAME}.c") == (tmp_path / "c" / f"{NAME}.c").read_bytes()
+        assert f"binaries/linux64/{NAME}.so" in z.namelist()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bw.fmu", "c"]
