@@ -37,7 +37,7 @@ from vscmg.model.energy import ENERGY_COLUMNS, ENERGY_NAMES, N_ENERGY
 from vscmg.model.files import atomic_write, check_writable
 from vscmg.model.layout import STATE_UNITS
 from vscmg.model.params import ParamMode, Scenario, initial_command, pack, param_names
-from vscmg.model.validate import InputError, wrong_type
+from vscmg.model.validate import InputError, member, wrong_type
 
 from .build import WARNINGS, accepts, compiler_version, require_compiler, run_compiler
 from .cache import cache_root, cached, key_of
@@ -412,10 +412,7 @@ def check_fmu_args(scenario, out, name, param_mode, model) -> ParamMode:
     if not isinstance(name, str):
         raise wrong_type("build_fmu", "name", "a str (a C identifier)", name)
     check_fmu_name(name)
-    if not isinstance(param_mode, (str, ParamMode)) or param_mode not in {m.value for m in ParamMode} | set(ParamMode):
-        raise ValueError(f"build_fmu: param_mode must be one of {', '.join(repr(m.value) for m in ParamMode)}, "
-                         f"got {param_mode!r}")
-    mode = ParamMode(param_mode)
+    mode = member("build_fmu", "param_mode", ParamMode, param_mode, "param_mode")
     if scenario.control is not None and mode is not ParamMode.BAKED:
         raise ValueError("a closed-loop scenario ([control]) is generated with --params baked only "
                          "(its laws' frames and gains are constants)")
@@ -505,4 +502,5 @@ def build_fmu(scenario: Scenario, out, name: str = "vscmg", param_mode: ParamMod
     return Fmu(path, name, guid, layout.variables, scenario.control is not None, entry.directory, entry.reused)
 
 
-__all__ = ["Fmu", "FmuWriteError", "build_fmu", "check_fmu_name", "check_fmu_path", "model_description", "variable_layout"]
+__all__ = ["Fmu", "FmuWriteError", "build_fmu", "check_fmu_name", "check_fmu_path", "model_description",
+           "variable_layout"]

@@ -93,8 +93,9 @@ def test_the_fmu_holds_the_binary_and_the_sources(seed_fmus):
     """The binary exports the FMI 2.0 functions and nothing else (two FMUs of different models in one
     process cannot take each other's symbols)."""
     _, path, unzipped = seed_fmus["jitter_simple"]
-    exported = subprocess.run(["nm", "-D", "--defined-only", str(unzipped / "binaries" / "linux64" / "jitter_simple.so")],
-                              capture_output=True, text=True, check=True).stdout.split()[2::3]
+    lib = unzipped / "binaries" / "linux64" / "jitter_simple.so"
+    exported = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True, text=True,
+                              check=True).stdout.split()[2::3]
     header = (C_DIR / "fmi2" / "fmi2Functions.h").read_text()
     standard = set(re.findall(r"#define (fmi2\w+) +fmi2FullName", header))
     assert set(exported) == standard and len(standard) == 44
@@ -237,7 +238,8 @@ def test_the_outputs_are_the_models_functions(seed_fmus):
         e = model.call("energy", x)
         g = model.call("gimbal_frame", x)
         assert a.get(["totRotEnergy"])[0] == pytest.approx(float(e[1]), rel=1e-15)
-        assert a.get([f"totRotAngMomPntC_N[{j}]" for j in (1, 2, 3)]) == pytest.approx(np.array(e[3], float).ravel(), rel=1e-14)
+        assert a.get([f"totRotAngMomPntC_N[{j}]" for j in (1, 2, 3)]) == pytest.approx(np.array(e[3], float).ravel(),
+                                                                                       rel=1e-14)
         gt = np.array(g[1])
         assert a.get([f"vscmg[2].frame.gtHat_B[{j}]" for j in (1, 2, 3)]) == pytest.approx(gt[:, 1], abs=1e-15)
         assert a.get(["manipulability"])[0] == pytest.approx(float(g[3]), rel=1e-12, abs=1e-15)
@@ -467,8 +469,8 @@ def test_a_long_communication_step_runs_in_chunks_as_one(seed_fmus, tmp_path):
 def test_the_mrp_switch_is_an_event_in_model_exchange_and_a_step_in_co_simulation(seed_fmus):
     """Started near |sigma_BN| = 1 and turning outward, the attitude switches to the shadow set: in
     Model Exchange as a state event (the indicator 1 - |sigma_BN|^2, located by fmpy's CVode), in
-    Co-Simulation inside the RK4 step. Both end where the simulator does (bit for bit in Co-Simulation, to the solver's tolerance in
-    Model Exchange), and no reported sigma_BN is beyond the switch."""
+    Co-Simulation inside the RK4 step. Both end where the simulator does (bit for bit in Co-Simulation,
+    to the solver's tolerance in Model Exchange), and no reported sigma_BN is beyond the switch."""
     from vscmg.model.build import model_initial_state
 
     sc, path, _ = seed_fmus["balanced_wheels"]

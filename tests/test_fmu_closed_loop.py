@@ -90,7 +90,8 @@ def test_every_fsw_period_is_the_simulators_with_its_commands(tmp_path, schedule
         a.start()
         assert np.array_equal(a.x(), ref.x[0]) and np.array_equal(a.get(names), ref.fsw["u"][0])
         for k in range(len(ref.t) - 1):
-            a.fmu.doStep(currentCommunicationPoint=step_of[k] * dt, communicationStepSize=(step_of[k + 1] - step_of[k]) * dt)
+            a.fmu.doStep(currentCommunicationPoint=step_of[k] * dt,
+                         communicationStepSize=(step_of[k + 1] - step_of[k]) * dt)
             assert np.array_equal(a.x(), ref.x[k + 1]), k
             if k + 1 < len(ref.fsw["u"]):
                 assert np.array_equal(a.get(names), ref.fsw["u"][k + 1]), k

@@ -161,7 +161,7 @@ def test_build_fmu_checks_its_arguments_before_work(tmp_path):
         build_fmu(sc, out, name="int")
     with pytest.raises(ValueError, match="ends in .fmu"):
         build_fmu(sc, tmp_path / "x.zip")
-    with pytest.raises(ValueError, match="param_mode must be one of 'baked', 'vector'"):
+    with pytest.raises(ValueError, match=r"build_fmu: param_mode: unknown param_mode 'vectr' \(expected one of 'baked'"):
         build_fmu(sc, out, param_mode="vectr")
     with pytest.raises(ValueError, match="--params baked only"):
         build_fmu(load_scenario(CLOSED_LOOP), out, param_mode="vector")
@@ -265,7 +265,8 @@ def test_o_and_fmu_together_write_both_from_one_model(tmp_path):
                                 str(tmp_path / "bw.fmu"), "--name", NAME)
     assert status == 0, err
     lines = out.strip().splitlines()
-    assert len(lines) == 2 and lines[0].startswith(str(tmp_path / "c")) and lines[1].startswith(str(tmp_path / "bw.fmu"))
+    assert len(lines) == 2 and lines[0].startswith(str(tmp_path / "c"))
+    assert lines[1].startswith(str(tmp_path / "bw.fmu"))
     assert "Model Exchange and Co-Simulation" in lines[1]
     with zipfile.ZipFile(tmp_path / "bw.fmu") as z:
         assert z.read(f"sources/{NAME}.c") == (tmp_path / "c" / f"{NAME}.c").read_bytes()
