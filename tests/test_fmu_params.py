@@ -2,7 +2,7 @@
 only: changing one (the hub's inertia, a wheel's inertia, the hub's mass) gives what the simulator gives
 for the spacecraft with that parameter, bit for bit in Co-Simulation and to the solver's tolerance in
 Model Exchange (a mass from the same start state: it moves the centre of mass the file places); a baked
-FMU has none."""
+FMU has none. The vector FMU meets Basilisk at 1e-9, and a hub inertia wrong by 1e-6 misses it."""
 
 from __future__ import annotations
 
@@ -31,6 +31,7 @@ pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler"
 
 ME_RTOL = 1e-10
 ME_TOL = 1e-6  # CVode at rtol 1e-10 against the simulator's RK4 of dt: the RK4 truncation error (test_fmu.py)
+CS_TOL = 1e-9  # test_fmu.py's tolerance of Co-Simulation against Basilisk
 
 
 def _hub(sc, **kw):
@@ -163,3 +164,18 @@ def test_a_baked_fmu_has_no_parameters_but_its_step(tmp_path):
     fmu = build_fmu(sc, tmp_path / "baked.fmu", "baked")
     md = fmpy.read_model_description(str(fmu.path))
     assert [v.name for v in md.modelVariables if v.causality == "parameter"] == ["dt"]
+
+
+def test_the_comparison_with_basilisk_fails_on_a_slightly_wrong_spacecraft(vector_fmu):
+    """test_fmu.py holds Co-Simulation to Basilisk at 1e-9: a hub inertia wrong by 1e-6 of itself misses
+    it, so that check can fail."""
+    from fmu_support import basilisk_final
+
+    sc, _, unzipped, _ = vector_fmu
+    I = np.array(sc.spacecraft.hub.IHubPntBc_B)
+    lay = Layout(sc.spacecraft.shape)
+    want = basilisk_final(scenario_path("jitter_simple").with_suffix(".bsk.json"))
+    for scale, fails in ((1.0, False), (1 + 1e-6, True)):
+        x = _fmu_final(unzipped, sc, {f"hub.IHubPntBc_B[{k}]": I.ravel()[k - 1] * scale for k in (1, 5, 9)})
+        errors = relative_errors({g: x[getattr(lay, g)] for g in GROUPS}, want)
+        assert (max(errors.values()) > CS_TOL) is fails, (scale, errors)
