@@ -94,7 +94,7 @@ def problems(reference):
     return {"reference": reference,
             "reference, manipulability_min 1e-3": reference.with_constraint(manipulability_bound(MANIP)),
             "150 deg in 40 s": reference.replace(sigma_BN_final=(math.tan(math.radians(150) / 4), 0.0, 0.0),
-                                                 duration=30.0)}
+                                                 duration=40.0)}
 
 
 def flown_excess(problem, substep_bounds: bool) -> tuple[dict, object]:
