@@ -39,9 +39,10 @@ other = method.solve(problem.replace(sigma_BN_final=(math.tan(math.radians(55) /
 print(f"55 deg instead: objective {other.objective:.6g} in {other.iterations} iterations; "
       f"NLPs built so far: {method.transcriptions}")
 
-# Keeping the gimbal array away from singularities is a constraint the user adds
-safe = method.solve(problem.with_constraint(manipulability_bound(0.1)))
-print(f"with det(A A^T) >= 0.1: objective {safe.objective:.6g} ({safe.status})")
+# Keeping the gimbal array away from singularities is a constraint the user adds (held along the path,
+# inside every interval: 125 iterations from the documented guess at 0.01, about 400 at 0.1)
+safe = method.solve(problem.with_constraint(manipulability_bound(0.01)))
+print(f"with det(A A^T) >= 0.01: objective {safe.objective:.6g} ({safe.status})")
 
 # Fly it: optimal torques as feedforward, gimbal servo and wheel-speed loop, 0.01 s steps
 flown = replay(problem, solution)
