@@ -17,10 +17,9 @@ from vscmg.cli.args import print_json, whole_number
 
 from .solution import SINGULAR_THRESHOLD
 
-DEFAULT_STARTS = 4
-"""Starts of ``vscmg slew`` unless told: the documented guess, the steered cubic and quintic profiles and
-the bare cubic one (docs/slew.md: on the reference problem the steered cubic start finds 7.0336 where
-the documented guess alone stops at 7.5651)."""
+DEFAULT_STARTS = None
+"""Starts of ``vscmg slew`` unless told (``--starts`` or slew.starts): None, the global search of
+:mod:`vscmg.ocp.search` (many starts screened on a coarse grid, the best few refined; docs/slew.md)."""
 
 FAILURE_HINTS = {
     "Infeasible_Problem_Detected": "no slew meets every limit: the limits are probably too tight for the "
@@ -58,8 +57,9 @@ def register(sub) -> None:
     ap.add_argument("--wheel-bandwidth", type=float, default=5.0, metavar="W",
                     help="wheel-speed loop bandwidth [rad/s] (default 5)")
     ap.add_argument("--starts", type=int, default=None, metavar="K",
-                    help=f"multi-start: solve from K different guesses and keep the best (default: the problem's "
-                         f"slew.starts, else {DEFAULT_STARTS}; 1 = the documented guess alone)")
+                    help="plain multi-start: solve from the first K guesses on the full grid and keep the best "
+                         "(default: the problem's slew.starts, else the global search, which screens many starts "
+                         "on a coarse grid and refines the best; 1 = the documented guess alone)")
     ap.add_argument("--solver", default=None, metavar="NAME",
                     help="NLP solver: ipopt or fatrop (default: the problem's slew.solver, else ipopt)")
     ap.add_argument("--workers", type=int, default=None, metavar="N",
@@ -180,16 +180,25 @@ def run(args) -> int:
     method = MultipleShooting(Backend(args.backend), opt=args.opt, notice=notice if show else None)
     progress = False if args.no_progress else None
     starts = args.starts or problem.starts or DEFAULT_STARTS
-    if args.verbose and starts > 1:  # IPOPT's log of parallel starts would interleave
+    if args.verbose and starts != 1:  # IPOPT's log of parallel starts would interleave
         print("vscmg slew: --verbose shows IPOPT's log of one start: solving from the documented guess only "
               "(--starts 1)", file=sys.stderr)
         starts = 1
     if args.verbose and args.json:  # IPOPT's log goes to stderr: stdout is the JSON object
         with contextlib.redirect_stdout(sys.stderr):
             sol = method.solve(problem, progress=progress, verbose=True, starts=1)
+    elif starts is None:
+        from .search import global_search
+
+        sol = global_search(method, problem, workers=args.workers, progress=progress)
     else:
         sol = method.solve(problem, progress=progress, verbose=args.verbose, starts=starts, workers=args.workers)
     parts = {"solve": time.perf_counter() - t_start}
+    if sol.diagnosis:
+        print(f"vscmg slew: {problem.source}: {sol.diagnosis}", file=sys.stderr)
+        if args.json:
+            print_json({"problem": problem.source, **sol.summary(args.singular_threshold)})
+        return 1
     if not sol.success:
         summary = {"problem": problem.source, **sol.summary(args.singular_threshold)}
         kind, worst = sol.max_violation()
@@ -243,6 +252,24 @@ def run(args) -> int:
     return 0
 
 
+def _print_search(s) -> None:
+    """The global search's lines: what it screened and refined, why it stopped, the optima it found."""
+    print(f"  search                        {s.screened} starts screened on {s.screen_intervals} intervals "
+          f"({s.screen_failed} not solved), {s.refined} refined on {s.intervals}; {s.cpu_s:.1f} s CPU")
+    print(f"  stopped                       {s.stop}")
+
+    def line(o) -> str:
+        more = f" and {o.count - 1} more" if o.count > 1 else ""
+        return f"{o.objective:.10g} reached {o.count}x (first: {o.starts[0]}{more})"
+
+    for label, optima in (("optima (full grid)", s.optima), (f"optima (screen, {s.screen_intervals} int.)",
+                                                              s.screen_optima[:6])):
+        for k, o in enumerate(optima):
+            print(f"  {label if k == 0 else '':<30}{line(o)}")
+    if len(s.screen_optima) > 6:
+        print(f"  {'':<30}... {len(s.screen_optima) - 6} more distinct screened optima")
+
+
 def _print_summary(problem, sol, flown, args, fine, parts) -> None:
     from .attitude import attitude_error
 
@@ -254,10 +281,16 @@ def _print_summary(problem, sol, flown, args, fine, parts) -> None:
           f"intervals x {problem.steps_per_interval} RK4 steps, {sol.backend}")
     print(f"  status                        {sol.status} ({sol.iterations} iterations, from the {sol.guess} guess)")
     print(f"  objective                     {sol.objective:.12g} N^2 m^2 s")
-    if sol.free_duration:
+    if sol.free_duration and sol.requested.minimum_time:
+        print(f"  minimum time                  {sol.duration:.9g} s (the torque cost as tie-break: "
+              f"{sol.torque_cost():.9g} N^2 m^2 s)")
+    elif sol.free_duration:
         print(f"  duration                      {sol.duration:.9g} s (torque cost {sol.torque_cost():.9g} N^2 m^2 s)")
+    if sol.search is not None:
+        _print_search(sol.search)
     if sol.starts:
-        print(f"  starts                        {len(sol.starts)}, {sol.reached_best} reached the best (to 1e-6):")
+        what = "refined" if sol.search is not None else "starts"
+        print(f"  {what:<30}{len(sol.starts)}, {sol.reached_best} reached the best (to 1e-6):")
         for r in sol.starts:
             mark = "*" if r.best else ("=" if r.reached_best else " ")
             print(f"   {mark} {r.name:<50} {r.status:<30} {r.objective:>16.10g} {r.iterations:>5d} it  "

@@ -18,7 +18,8 @@ u_s_max                 N m      |wheel torque| bound
 gammaDot_max            rad/s    |gimbal rate| bound
 Omega_min, Omega_max    rad/s    wheel speed band
 manipulability_min      -        optional: lower bound on det(A A^T) at every node (off if absent)
-starts                  -        optional: starts of the multi-start (``vscmg slew`` default 4)
+starts                  -        optional: starts of a plain multi-start (``vscmg slew`` default: the global search)
+objective               -        optional: "torque" (default) or "time" (minimum time, torque as tie-break; free duration)
 solver                  -        optional: "ipopt" (default) or "fatrop"
 ======================  =======  ===============================================================
 
@@ -58,7 +59,15 @@ SLEW_KEYS = {
     "Omega_min": "scalar", "Omega_max": "scalar",
 }
 SLEW_OPTIONAL = {"manipulability_min": "scalar", "starts": "int", "duration_min": "scalar",
-                 "duration_max": "scalar", "time_weight": "scalar", "solver": "str"}
+                 "duration_max": "scalar", "time_weight": "scalar", "solver": "str", "objective": "str"}
+OBJECTIVES = ("torque", "time")
+MIN_TIME_WEIGHT = 1e3
+"""The minimum-time objective's weight on the final time, per unit of the largest torque-cost rate
+q_max = n (u_g_max^2 + wheel_torque_weight u_s_max^2) [N^2 m^2]: the objective is torque cost +
+1e3 q_max T, so one second of duration outweighs a thousand seconds of every torque at its bound and
+the torque cost only chooses among the fastest slews (a tie-break): at the optimum the torque cost's
+slope in T is -1e3 q_max (the reference problem: -1.6e6 N^2 m^2, against the -1000 of the time_weight
+1000 that stops 0.02 s above the minimum)."""
 SOLVERS = ("ipopt", "fatrop")
 MAX_STARTS = 1000
 MAX_INTERVALS = 100_000
@@ -175,6 +184,7 @@ class SlewProblem:
     duration_max: float | None = None  # [s] free final time: upper bound
     time_weight: float = 0.0  # [N^2 m^2] objective: + time_weight * duration (free final time)
     solver: str = "ipopt"  # NLP solver: "ipopt" or "fatrop" (fixed duration, no node constraints)
+    objective: str = "torque"  # "torque" (time_weight on T when free) or "time" (minimum time, free duration)
     source: str = "<memory>"
 
     def __post_init__(self):
@@ -202,7 +212,20 @@ class SlewProblem:
     def fixed(self, duration: float) -> "SlewProblem":
         """The same slew with the final time fixed at ``duration`` (what a free-time optimum flies)."""
         return dataclasses.replace(self, duration=float(duration), duration_min=None, duration_max=None,
-                                   time_weight=0.0)
+                                   time_weight=0.0, objective="torque")
+
+    @property
+    def minimum_time(self) -> bool:
+        """Whether the objective is the final time (torque cost as a tie-break)."""
+        return self.objective == "time"
+
+    @property
+    def effective_time_weight(self) -> float:
+        """[N^2 m^2] the weight on the final time the NLP uses: ``time_weight``, or for the minimum-time
+        objective MIN_TIME_WEIGHT q_max."""
+        if self.minimum_time:
+            return MIN_TIME_WEIGHT * self.spacecraft.n * (self.u_g_max ** 2 + self.wheel_torque_weight * self.u_s_max ** 2)
+        return self.time_weight
 
     def replace(self, **changes) -> "SlewProblem":
         """A copy with some fields changed (validated again)."""
@@ -250,6 +273,14 @@ def validate(p: SlewProblem) -> None:
         raise _err(p, "spacecraft", "must be a vscmg.model.params.Spacecraft")
     validate_.vector(p.source, "slew.sigma_BN_final", list(p.sigma_BN_final), (3,))
     _validate_duration(p)
+    if p.objective not in OBJECTIVES:
+        raise _err(p, "slew.objective", f"unknown objective {p.objective!r}: one of {', '.join(OBJECTIVES)}")
+    if p.objective == "time":
+        if not p.free_duration:
+            raise _err(p, "slew.objective", '"time" (minimum time) needs duration = "free" with duration_min and '
+                                            'duration_max')
+        if p.time_weight != 0:
+            raise _err(p, "slew.time_weight", 'objective = "time" weighs the final time itself: leave out time_weight')
     if p.solver not in SOLVERS:
         raise _err(p, "slew.solver", f"unknown solver {p.solver!r}: one of {', '.join(SOLVERS)}")
     if p.solver == "fatrop" and (p.free_duration or p.constraints):

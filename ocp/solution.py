@@ -88,6 +88,8 @@ class SlewSolution:
     substep_excess: float = 0.0  # largest excess of a bound held at the RK4 step ends inside the intervals
     starts: tuple[StartReport, ...] = ()  # every start of a multi-start (empty for a single start)
     requested: SlewProblem | None = None  # the problem as asked (free duration); ``problem`` is as flown
+    search: object | None = None  # the global search's report (vscmg.ocp.search.SearchReport), when it ran
+    diagnosis: str | None = None  # why there is no solution, when it is known (e.g. "infeasible: ...")
 
     @property
     def duration(self) -> float:
@@ -225,4 +227,6 @@ class SlewSolution:
             "sigma_BN_final": self.x[-1, self.layout.sigma_BN].tolist(),
             "manipulability_min": sing["manipulability_min"], "singularity": sing,
             "starts": [r.as_dict() for r in self.starts], "starts_reached_best": self.reached_best,
+            "search": self.search.as_dict() if self.search is not None else None, "diagnosis": self.diagnosis,
+            "minimum_time": self.requested is not None and self.requested.minimum_time,
         }

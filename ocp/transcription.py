@@ -124,7 +124,7 @@ class Transcription:
 
     def parameters(self, problem: SlewProblem) -> np.ndarray:
         """The NLP parameter vector of ``problem``: [h, wheel_torque_weight (, the spacecraft's p)]."""
-        head = ([1.0 / problem.intervals, problem.wheel_torque_weight, problem.time_weight] if self.free
+        head = ([1.0 / problem.intervals, problem.wheel_torque_weight, problem.effective_time_weight] if self.free
                 else [problem.interval, problem.wheel_torque_weight])
         return np.concatenate([head, pack(problem.spacecraft)]) if self.shared else np.asarray(head, dtype=float)
 

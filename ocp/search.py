@@ -1,0 +1,377 @@
+"""A global search over a slew's local optima: many starts screened cheaply, the best few refined.
+
+The slew is not convex and IPOPT stops at the optimum nearest its start, so which starts are tried
+decides the answer. A plain multi-start solves every start on the full grid (about 1 s each on the
+reference problem, 55 to 80 s for a start that never converges) and so can afford only a few.
+:func:`global_search` instead:
+
+1. **screens** many starts on a coarse grid (the same slew on ``intervals / SearchSettings.coarse``
+   intervals with the same RK4 steps per interval: the same compiled interval library, a quarter of
+   the variables; each solve capped at ``screen_iter`` iterations). The starts
+   (:func:`search_starts`) are the documented guess, the eigen-axis profiles and the steered guesses of
+   every profile with null motions of both senses (towards and away from singular arrays) and growing
+   gain; with a free duration each is also started at several durations. The long way round is left
+   out: it never converged on the problems tried (300 deg in 20 s) and took 55 to 80 s a start;
+2. **stops** screening when the ``refine`` best distinct screened optima have not changed over the last
+   ``patience`` screened starts (or when ``screen_max`` starts are screened);
+3. **refines** the ``refine`` best distinct screened optima on the full grid, each from its coarse
+   solution interpolated onto the full grid (states linear between the coarse nodes, torques held);
+4. returns the best refined optimum, with a :class:`SearchReport`: the distinct optima found (full
+   grid and screen), how many starts reached each, and why the screening stopped.
+
+The coarse grid's optima are not the full grid's, but neighbours of them: ranked on the coarse grid
+and refined, the best few hold the full grid's best (docs/slew.md measures this).
+
+A fixed duration no screened start can meet is diagnosed, not left to IPOPT's iteration limit: the
+minimum time under the limits is solved (:func:`minimum_time`) and, when it exceeds the duration, the
+solution carries ``diagnosis`` "infeasible: these limits need at least X s" (``vscmg slew`` prints it
+and exits 1); when it does not, the slew is solved on the full grid from the minimum-time slew
+stretched to the duration.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .guess import StartSpec, Trajectory, eigen_axis_guess, steered_guess
+from .problem import SlewProblem
+from .solution import SlewSolution, StartReport
+
+PROFILE_ORDER = ("cubic", "quintic", "sine")
+NULL_GAINS = (0.0, -2.0, 2.0, -1.0, 1.0, -0.5, 0.5, -3.0, 3.0, -4.0, 4.0, -1.5, 1.5, -6.0, 6.0)
+"""Null-motion gains of the steered starts, in the order they are screened: both senses (< 0 towards
+singular arrays, > 0 away from them) at each magnitude (:func:`vscmg.ocp.guess.steered_guess`)."""
+DISTINCT_RTOL = 1e-6  # two optima whose objectives agree to this (relative) are counted as one
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """How :func:`global_search` screens and refines (the defaults are ``vscmg slew``'s)."""
+
+    coarse: int = 4  # the screen's grid has intervals / coarse intervals (at least COARSE_MIN)
+    screen_iter: int = 150  # IPOPT iterations per screened start
+    screen_min: int = 12  # starts screened before the stopping rule may stop
+    screen_max: int = 48  # starts screened at most
+    patience: int = 12  # stop when the refine best screened optima are unchanged over this many starts
+    refine: int = 4  # distinct screened optima refined on the full grid
+    refine_iter: int = 500  # IPOPT iterations per refinement
+    durations: int = 3  # free duration: each start at this many durations (geometric in the bounds)
+
+    def __post_init__(self):
+        for name in ("coarse", "screen_iter", "screen_min", "screen_max", "patience", "refine", "refine_iter",
+                     "durations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"SearchSettings.{name} must be a whole number >= 1, got {v!r}")
+
+
+COARSE_MIN = 12  # intervals of the coarsest screen grid (a problem on fewer is screened on its own grid)
+
+
+@dataclass(frozen=True)
+class SearchStart:
+    """One start of the search: how its guess is made and the duration it starts at."""
+
+    spec: StartSpec
+    duration: float
+
+    @property
+    def name(self) -> str:
+        return self.spec.name if self.duration is None else f"{self.spec.name}, T0 = {self.duration:.4g} s"
+
+
+@dataclass(frozen=True)
+class Optimum:
+    """A distinct optimum the search reached: its objective (and duration), and how many starts got there."""
+
+    objective: float
+    duration: float
+    count: int
+    starts: tuple[str, ...]  # the starts that reached it (their names)
+
+    def as_dict(self) -> dict:
+        return {"objective": self.objective, "duration": self.duration, "count": self.count,
+                "starts": list(self.starts)}
+
+
+@dataclass(frozen=True)
+class SearchReport:
+    """What :func:`global_search` did: the starts screened and refined, the optima, why it stopped."""
+
+    screened: int
+    screen_intervals: int
+    refined: int
+    intervals: int
+    stop: str  # why the screening stopped
+    optima: tuple[Optimum, ...]  # distinct full-grid optima, best first
+    screen_optima: tuple[Optimum, ...]  # distinct coarse-grid optima, best first
+    screen_failed: int  # screened starts IPOPT did not solve
+    cpu_s: float  # process CPU seconds of the search (every thread)
+    wall_s: float
+    minimum_time: float | None = None  # [s] the minimum time found, when it was solved (diagnosis)
+
+    def as_dict(self) -> dict:
+        return {"screened": self.screened, "screen_intervals": self.screen_intervals, "refined": self.refined,
+                "intervals": self.intervals, "stop": self.stop, "optima": [o.as_dict() for o in self.optima],
+                "screen_optima": [o.as_dict() for o in self.screen_optima], "screen_failed": self.screen_failed,
+                "cpu_s": self.cpu_s, "wall_s": self.wall_s, "minimum_time": self.minimum_time}
+
+
+def search_starts(problem: SlewProblem, settings: SearchSettings) -> list[SearchStart]:
+    """The search's starts in the order they are screened (the same every run): the documented guess,
+    the eigen-axis cubic and sine profiles, then the steered profiles with the null gains of
+    :data:`NULL_GAINS` in turn; with a free duration, each at ``settings.durations`` durations."""
+    specs = [StartSpec("eigen-axis quintic (documented)", "eigen-axis", "quintic"),
+             StartSpec("eigen-axis cubic", "eigen-axis", "cubic"),
+             StartSpec("eigen-axis sine", "eigen-axis", "sine")]
+    for gain in NULL_GAINS:
+        for shape in PROFILE_ORDER:
+            name = f"steered {shape}" + (f", null motion gain {gain:+g}" if gain else "")
+            specs.append(StartSpec(name, "steered", shape, gain))
+    if not problem.free_duration:
+        return [SearchStart(s, None) for s in specs][:settings.screen_max]
+    lo, hi = problem.duration_min, problem.duration_max
+    k = settings.durations
+    ds = [lo * (hi / lo) ** ((j + 0.5) / k) for j in range(k)] if k > 1 else [math.sqrt(lo * hi)]
+    order = sorted(range(k), key=lambda j: abs(j - (k - 1) / 2))  # the middle duration first
+    return [SearchStart(s, ds[j]) for s in specs for j in order][:settings.screen_max]
+
+
+def resample(traj: Trajectory, intervals: int) -> Trajectory:
+    """A trajectory on ``intervals`` equal intervals from one on another grid of the same duration:
+    the states linear between the old nodes, each new interval's torques those of the old interval
+    holding its midpoint."""
+    n_old = traj.u.shape[0]
+    t_old = np.linspace(0.0, 1.0, n_old + 1)
+    t_new = np.linspace(0.0, 1.0, intervals + 1)
+    x = np.column_stack([np.interp(t_new, t_old, traj.x[:, j]) for j in range(traj.x.shape[1])])
+    k = np.minimum(((np.arange(intervals) + 0.5) / intervals * n_old).astype(int), n_old - 1)
+    return Trajectory(x, traj.u[k].copy())
+
+
+def coarse_intervals(problem: SlewProblem, settings: SearchSettings) -> int:
+    """The screen's intervals: ``intervals / coarse``, at least :data:`COARSE_MIN` (never more than the
+    problem's own)."""
+    return min(problem.intervals, max(COARSE_MIN, -(-problem.intervals // settings.coarse)))
+
+
+def _distinct(items: list[tuple[float, float, str]]) -> tuple[Optimum, ...]:
+    """Group (objective, duration, start name) by objective to DISTINCT_RTOL, best first."""
+    groups: list[list] = []
+    for f, d, name in sorted(items, key=lambda r: r[0]):
+        if groups and abs(f - groups[-1][0]) <= DISTINCT_RTOL * max(1.0, abs(groups[-1][0])):
+            groups[-1][2].append(name)
+        else:
+            groups.append([f, d, [name]])
+    return tuple(Optimum(f, d, len(names), tuple(names)) for f, d, names in groups)
+
+
+class _Pool:
+    """Runs solves of one method in threads, each thread on its own IPOPT instance (slot), results in
+    submission order."""
+
+    def __init__(self, workers: int):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.workers = workers
+        self._slots = list(range(workers))
+        self._lock = threading.Lock()
+        self._ex = ThreadPoolExecutor(workers)
+
+    def map(self, fn, items: list) -> list:
+        def one(item):
+            with self._lock:
+                slot = self._slots.pop()
+            try:
+                return fn(item, slot)
+            finally:
+                with self._lock:
+                    self._slots.append(slot)
+
+        return [f.result() for f in [self._ex.submit(one, it) for it in items]]
+
+    def close(self) -> None:
+        self._ex.shutdown(wait=True, cancel_futures=True)
+
+
+class _Solver:
+    """The pieces every solve of the search shares: the method, the start state, the path."""
+
+    def __init__(self, method, problem: SlewProblem):
+        from .transcription import SIGMA_BOUND
+
+        self.method = method
+        self.bound = SIGMA_BOUND
+        x0 = method.start_state(problem)
+        self.path = method.path(problem)
+        x0[problem.layout.sigma_BN] = self.path.sigma_start
+        self.x0 = x0
+        self._arr = None
+
+    def guess(self, problem: SlewProblem, start: SearchStart) -> Trajectory:
+        spec, p = start.spec, problem
+        T = p.duration if start.duration is None else start.duration
+        if spec.kind == "steered":
+            if self._arr is None:
+                self._arr = self.method.array_data(p)
+            return steered_guess(p.layout, self.x0, self.path, p.intervals, T, self._arr, spec.shape,
+                                 spec.null_gain, p.gammaDot_max)
+        return eigen_axis_guess(p.layout, self.x0, self.path, p.intervals, T, spec.shape)
+
+    def run(self, problem: SlewProblem, guess: Trajectory, name: str, max_iter: int, slot: int) -> SlewSolution:
+        tr, _ = self.method.transcribe(problem)
+        return self.method._run(tr, problem, self.x0, self.path, self.bound, guess, {}, name, time.perf_counter(),
+                                False, False, False, False, slot, {"max_iter": max_iter, **self.method.ipopt})
+
+
+def _at(problem: SlewProblem, duration: float | None) -> SlewProblem:
+    """``problem`` whose guesses start at ``duration`` (free duration; clipped into its bounds)."""
+    if duration is None or not problem.free_duration:
+        return problem
+    return problem.replace(duration=min(max(float(duration), problem.duration_min), problem.duration_max))
+
+
+def global_search(method, problem: SlewProblem, settings: SearchSettings | None = None, workers: int | None = None,
+                  progress: bool | None = None) -> SlewSolution:
+    """The best optimum of ``problem`` the search finds (module docstring), with ``solution.search`` (a
+    :class:`SearchReport`) and ``solution.starts`` (one report per refined start). ``method`` is a
+    :class:`vscmg.ocp.MultipleShooting`; ``workers`` threads (default one per core)."""
+    from .progress import StartsLine
+
+    settings = settings or SearchSettings()
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    t0 = time.perf_counter()
+    solver = _Solver(method, problem)
+    coarse = problem.replace(intervals=coarse_intervals(problem, settings))
+    method.transcribe(coarse)
+    method.transcribe(problem)
+    construction = time.perf_counter() - t0
+    plan = search_starts(problem, settings)
+    n_workers = max(1, min(len(plan), workers or (os.cpu_count() or 1)))
+    pool = _Pool(n_workers)
+    line = StartsLine(min(len(plan), settings.screen_max), progress)
+    screened: list[tuple[SearchStart, SlewSolution]] = []
+    stop = f"every one of the {len(plan)} starts screened"
+    try:
+        def screen(start: SearchStart, slot: int) -> SlewSolution:
+            p = _at(coarse, start.duration)
+            return solver.run(p, solver.guess(p, start), start.name, settings.screen_iter, slot)
+
+        last_change = 0
+        top: tuple = ()
+        pos = 0
+        done = False
+        while pos < len(plan) and not done:
+            batch = plan[pos:pos + n_workers]
+            for start, sol in zip(batch, pool.map(screen, batch)):
+                screened.append((start, sol))
+                line.done(sol)
+                now = tuple(round(o.objective, 6) for o in _distinct(
+                    [(s.objective, s.duration, st.name) for st, s in screened if s.success])[:settings.refine])
+                if now != top:
+                    top, last_change = now, len(screened)
+                k = len(screened)
+                if not top and k >= settings.patience:
+                    stop = f"none of the first {k} screened starts solved"
+                    done = True
+                    break
+                if k >= settings.screen_min and k - last_change >= settings.patience:
+                    stop = (f"the {len(top)} best screened optima unchanged over the last "
+                            f"{k - last_change} screened starts")
+                    done = True
+                    break
+            pos += len(batch)
+        if not done and len(screened) >= settings.screen_max:
+            stop = f"the most starts screened ({settings.screen_max})"
+        solved = [(st, s) for st, s in screened if s.success]
+        screen_optima = _distinct([(s.objective, s.duration, st.name) for st, s in solved])
+        if not solved:
+            return _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, cpu0, wall0,
+                             construction)
+        picks = []
+        for o in screen_optima[:settings.refine]:
+            picks.append(next((st, s) for st, s in solved if st.name == o.starts[0]))
+
+        def refine(item, slot: int) -> SlewSolution:
+            st, s = item
+            p = _at(problem, s.duration)
+            return solver.run(p, resample(s.trajectory, problem.intervals), st.name, settings.refine_iter, slot)
+
+        refined = pool.map(refine, picks)
+    finally:
+        pool.close()
+        line.close()
+    return _result(problem, picks, refined, screened, screen_optima, stop, coarse.intervals, construction,
+                   cpu0, wall0)
+
+
+def _result(problem, picks, refined, screened, screen_optima, stop, screen_intervals, construction, cpu0, wall0,
+            minimum_time=None, diagnosis=None) -> SlewSolution:
+    ok = [k for k, r in enumerate(refined) if r.success]
+    pool = ok or list(range(len(refined)))
+    best_k = min(pool, key=lambda k: (refined[k].objective if ok else refined[k].max_violation()[1], k))
+    best = refined[best_k]
+    f_best = best.objective
+    names = [f"{st.name} (screened {s.objective:.8g})" for st, s in picks]
+    reports = tuple(StartReport(name=names[k], status=r.status, success=r.success, objective=r.objective,
+                                iterations=r.iterations, solve_s=r.solve_s,
+                                reached_best=bool(r.success and best.success and
+                                                  abs(r.objective - f_best) <= DISTINCT_RTOL * max(1.0, abs(f_best))),
+                                best=k == best_k) for k, r in enumerate(refined))
+    report = SearchReport(
+        screened=len(screened), screen_intervals=screen_intervals, refined=len(refined), intervals=problem.intervals,
+        stop=stop, optima=_distinct([(r.objective, r.duration, picks[k][0].name) for k, r in enumerate(refined)
+                                     if r.success]),
+        screen_optima=screen_optima, screen_failed=sum(not s.success for _, s in screened),
+        cpu_s=time.process_time() - cpu0, wall_s=time.perf_counter() - wall0, minimum_time=minimum_time)
+    return dataclasses.replace(best, starts=reports, search=report, construction_s=construction,
+                               solve_s=time.perf_counter() - wall0 - construction, diagnosis=diagnosis,
+                               guess=picks[best_k][0].name if picks else best.guess)
+
+
+MIN_TIME_SPAN = 40.0  # the minimum-time diagnosis searches durations up to this many times the one asked
+
+
+def minimum_time(method, problem: SlewProblem, settings: SearchSettings | None = None,
+                 workers: int | None = None) -> SlewSolution:
+    """The minimum-time slew under ``problem``'s limits (its duration free in [duration / 40, 40
+    duration] for a fixed one), by :func:`global_search` on the minimum-time objective."""
+    if problem.free_duration:
+        lo, hi = problem.duration_min, problem.duration_max
+    else:
+        lo, hi = problem.duration / MIN_TIME_SPAN, problem.duration * MIN_TIME_SPAN
+    p = problem.replace(duration="free", duration_min=lo, duration_max=hi, objective="time", time_weight=0.0)
+    return global_search(method, p, settings or SearchSettings(screen_min=6, patience=6, screen_max=24, refine=2,
+                                                               durations=1), workers, False)
+
+
+def _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, cpu0, wall0, construction):
+    """No screened start solved: solve the minimum time; below it, say so; above it, solve from it."""
+    from .continuation import stretched
+
+    pool.close()
+    if problem.free_duration:
+        fastest = None
+    else:
+        fastest = minimum_time(method, problem)
+    picks = [(st, s) for st, s in screened[:1]]
+    if fastest is None or not fastest.success:
+        why = None if fastest is None else "the minimum-time solve found no slew either"
+        return _result(problem, picks, [s for _, s in screened[:1]], screened, (), stop, coarse.intervals,
+                       construction, cpu0, wall0, None, why)
+    T = fastest.duration
+    if problem.duration < T * (1 - 1e-6):
+        return _result(problem, picks, [s for _, s in screened[:1]], screened, (), stop, coarse.intervals,
+                       construction, cpu0, wall0, T, f"infeasible: these limits need at least {T:.6g} s (the "
+                                                     f"minimum-time slew found; {problem.duration:g} s asked)")
+    start = SearchStart(StartSpec("the minimum-time slew, stretched", "given", "minimum time"), None)
+    sol = solver.run(problem, stretched(fastest, problem.duration), start.name, settings.refine_iter, 0)
+    return _result(problem, [(start, fastest)], [sol], screened, (), stop, coarse.intervals, construction, cpu0,
+                   wall0, T)
