@@ -252,15 +252,17 @@ def run(args) -> int:
     return 0
 
 
-def _print_search(s) -> None:
-    """The global search's lines: what it screened and refined, why it stopped, the optima it found."""
+def _print_search(s, free: bool = False) -> None:
+    """The global search's lines: what it screened and refined, why it stopped, the optima it found
+    (``free``: with their durations and torque costs)."""
     print(f"  search                        {s.screened} starts screened on {s.screen_intervals} intervals "
           f"({s.screen_failed} not solved), {s.refined} refined on {s.intervals}; {s.cpu_s:.1f} s CPU")
     print(f"  stopped                       {s.stop}")
 
     def line(o) -> str:
         more = f" and {o.count - 1} more" if o.count > 1 else ""
-        return f"{o.objective:.10g} reached {o.count}x (first: {o.starts[0]}{more})"
+        value = f"T = {o.duration:.7g} s, torque cost {o.torque_cost:.7g}" if free else f"{o.objective:.10g}"
+        return f"{value} reached {o.count}x (first: {o.starts[0]}{more})"
 
     for label, optima in (("optima (full grid)", s.optima), (f"optima (screen, {s.screen_intervals} int.)",
                                                               s.screen_optima[:6])):
@@ -287,7 +289,7 @@ def _print_summary(problem, sol, flown, args, fine, parts) -> None:
     elif sol.free_duration:
         print(f"  duration                      {sol.duration:.9g} s (torque cost {sol.torque_cost():.9g} N^2 m^2 s)")
     if sol.search is not None:
-        _print_search(sol.search)
+        _print_search(sol.search, sol.free_duration)
     if sol.starts:
         what = "refined" if sol.search is not None else "starts"
         print(f"  {what:<30}{len(sol.starts)}, {sol.reached_best} reached the best (to 1e-6):")

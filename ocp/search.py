@@ -32,7 +32,6 @@ stretched to the duration.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import threading
 import time
@@ -92,13 +91,14 @@ class Optimum:
     """A distinct optimum the search reached: its objective (and duration), and how many starts got there."""
 
     objective: float
-    duration: float
+    duration: float  # [s]
+    torque_cost: float  # [N^2 m^2 s] the objective less its time term
     count: int
     starts: tuple[str, ...]  # the starts that reached it (their names)
 
     def as_dict(self) -> dict:
-        return {"objective": self.objective, "duration": self.duration, "count": self.count,
-                "starts": list(self.starts)}
+        return {"objective": self.objective, "duration": self.duration, "torque_cost": self.torque_cost,
+                "count": self.count, "starts": list(self.starts)}
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,10 @@ class SearchReport:
 def search_starts(problem: SlewProblem, settings: SearchSettings) -> list[SearchStart]:
     """The search's starts in the order they are screened (the same every run): the documented guess,
     the eigen-axis cubic and sine profiles, then the steered profiles with the null gains of
-    :data:`NULL_GAINS` in turn; with a free duration, each at ``settings.durations`` durations."""
+    :data:`NULL_GAINS` in turn; with a free duration, each at ``settings.durations`` durations from
+    ``duration_max`` down, geometric in the bounds (D = duration_max (duration_min / duration_max)^(j/k),
+    j = 0 .. k - 1: the longest allowed, where an objective without time weight has its optimum, and
+    never the shortest, which the limits rarely allow)."""
     specs = [StartSpec("eigen-axis quintic (documented)", "eigen-axis", "quintic"),
              StartSpec("eigen-axis cubic", "eigen-axis", "cubic"),
              StartSpec("eigen-axis sine", "eigen-axis", "sine")]
@@ -138,10 +141,8 @@ def search_starts(problem: SlewProblem, settings: SearchSettings) -> list[Search
     if not problem.free_duration:
         return [SearchStart(s, None) for s in specs][:settings.screen_max]
     lo, hi = problem.duration_min, problem.duration_max
-    k = settings.durations
-    ds = [lo * (hi / lo) ** ((j + 0.5) / k) for j in range(k)] if k > 1 else [math.sqrt(lo * hi)]
-    order = sorted(range(k), key=lambda j: abs(j - (k - 1) / 2))  # the middle duration first
-    return [SearchStart(s, ds[j]) for s in specs for j in order][:settings.screen_max]
+    ds = [hi * (lo / hi) ** (j / settings.durations) for j in range(settings.durations)]  # hi first, never lo
+    return [SearchStart(s, d) for s in specs for d in ds][:settings.screen_max]
 
 
 def resample(traj: Trajectory, intervals: int) -> Trajectory:
@@ -162,15 +163,16 @@ def coarse_intervals(problem: SlewProblem, settings: SearchSettings) -> int:
     return min(problem.intervals, max(COARSE_MIN, -(-problem.intervals // settings.coarse)))
 
 
-def _distinct(items: list[tuple[float, float, str]]) -> tuple[Optimum, ...]:
-    """Group (objective, duration, start name) by objective to DISTINCT_RTOL, best first."""
+def _distinct(items: list[tuple[str, SlewSolution]]) -> tuple[Optimum, ...]:
+    """Group (start name, solution) by objective to DISTINCT_RTOL, best first."""
     groups: list[list] = []
-    for f, d, name in sorted(items, key=lambda r: r[0]):
+    for name, s in sorted(items, key=lambda r: r[1].objective):
+        f = s.objective
         if groups and abs(f - groups[-1][0]) <= DISTINCT_RTOL * max(1.0, abs(groups[-1][0])):
-            groups[-1][2].append(name)
+            groups[-1][3].append(name)
         else:
-            groups.append([f, d, [name]])
-    return tuple(Optimum(f, d, len(names), tuple(names)) for f, d, names in groups)
+            groups.append([f, s.duration, s.torque_cost(), [name]])
+    return tuple(Optimum(f, d, q, len(names), tuple(names)) for f, d, q, names in groups)
 
 
 class _Pool:
@@ -260,9 +262,17 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     screened: list[tuple[SearchStart, SlewSolution]] = []
     stop = f"every one of the {len(plan)} starts screened"
     try:
+        w = problem.effective_time_weight
+
         def screen(start: SearchStart, slot: int) -> SlewSolution:
-            p = _at(coarse, start.duration)
-            return solver.run(p, solver.guess(p, start), start.name, settings.screen_iter, slot)
+            if start.duration is None:
+                return solver.run(coarse, solver.guess(coarse, start), start.name, settings.screen_iter, slot)
+            # a free duration is screened at fixed durations (the coarse fixed-time NLP, which IPOPT
+            # solves far more often than the free one from these guesses), valued by the free problem's
+            # objective, torque cost + time weight x duration
+            p = coarse.fixed(start.duration)
+            sol = solver.run(p, solver.guess(p, start), start.name, settings.screen_iter, slot)
+            return dataclasses.replace(sol, objective=sol.objective + w * start.duration)
 
         last_change = 0
         top: tuple = ()
@@ -273,8 +283,8 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
             for start, sol in zip(batch, pool.map(screen, batch)):
                 screened.append((start, sol))
                 line.done(sol)
-                now = tuple(round(o.objective, 6) for o in _distinct(
-                    [(s.objective, s.duration, st.name) for st, s in screened if s.success])[:settings.refine])
+                now = tuple(o.objective for o in _distinct(
+                    [(st.name, s) for st, s in screened if s.success])[:settings.refine])
                 if now != top:
                     top, last_change = now, len(screened)
                 k = len(screened)
@@ -291,7 +301,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
         if not done and len(screened) >= settings.screen_max:
             stop = f"the most starts screened ({settings.screen_max})"
         solved = [(st, s) for st, s in screened if s.success]
-        screen_optima = _distinct([(s.objective, s.duration, st.name) for st, s in solved])
+        screen_optima = _distinct([(st.name, s) for st, s in solved])
         if not solved:
             return _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, cpu0, wall0,
                              construction)
@@ -327,8 +337,7 @@ def _result(problem, picks, refined, screened, screen_optima, stop, screen_inter
                                 best=k == best_k) for k, r in enumerate(refined))
     report = SearchReport(
         screened=len(screened), screen_intervals=screen_intervals, refined=len(refined), intervals=problem.intervals,
-        stop=stop, optima=_distinct([(r.objective, r.duration, picks[k][0].name) for k, r in enumerate(refined)
-                                     if r.success]),
+        stop=stop, optima=_distinct([(picks[k][0].name, r) for k, r in enumerate(refined) if r.success]),
         screen_optima=screen_optima, screen_failed=sum(not s.success for _, s in screened),
         cpu_s=time.process_time() - cpu0, wall_s=time.perf_counter() - wall0, minimum_time=minimum_time)
     return dataclasses.replace(best, starts=reports, search=report, construction_s=construction,
@@ -336,20 +345,21 @@ def _result(problem, picks, refined, screened, screen_optima, stop, screen_inter
                                guess=picks[best_k][0].name if picks else best.guess)
 
 
-MIN_TIME_SPAN = 40.0  # the minimum-time diagnosis searches durations up to this many times the one asked
+MIN_TIME_SPAN = 40.0  # a fixed duration's minimum-time search spans durations up to this many times it
+MIN_TIME_SETTINGS = SearchSettings(screen_min=6, patience=8, screen_max=30, refine=2, durations=5)
+"""The minimum-time search of a fixed-duration problem (:func:`minimum_time`): few starts (the
+fastest slew is far less sensitive to the start than the torque optimum), each at five durations."""
 
 
-def minimum_time(method, problem: SlewProblem, settings: SearchSettings | None = None,
+def minimum_time(method, problem: SlewProblem, shortest: float | None = None, settings: SearchSettings | None = None,
                  workers: int | None = None) -> SlewSolution:
-    """The minimum-time slew under ``problem``'s limits (its duration free in [duration / 40, 40
-    duration] for a fixed one), by :func:`global_search` on the minimum-time objective."""
-    if problem.free_duration:
-        lo, hi = problem.duration_min, problem.duration_max
-    else:
-        lo, hi = problem.duration / MIN_TIME_SPAN, problem.duration * MIN_TIME_SPAN
-    p = problem.replace(duration="free", duration_min=lo, duration_max=hi, objective="time", time_weight=0.0)
-    return global_search(method, p, settings or SearchSettings(screen_min=6, patience=6, screen_max=24, refine=2,
-                                                               durations=1), workers, False)
+    """The minimum-time slew under ``problem``'s limits: :func:`global_search` on the objective "time"
+    with the duration free in [``shortest``, 40 duration] (``shortest`` default: duration / 40)."""
+    T = problem.duration
+    lo = T / MIN_TIME_SPAN if shortest is None else float(shortest)
+    p = problem.replace(duration="free", duration_min=lo, duration_max=T * MIN_TIME_SPAN, objective="time",
+                        time_weight=0.0)
+    return global_search(method, p, settings or MIN_TIME_SETTINGS, workers, False)
 
 
 def _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, cpu0, wall0, construction):
@@ -357,10 +367,8 @@ def _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, c
     from .continuation import stretched
 
     pool.close()
-    if problem.free_duration:
-        fastest = None
-    else:
-        fastest = minimum_time(method, problem)
+    # the duration asked is the shortest searched: no screened start met it
+    fastest = None if problem.free_duration else minimum_time(method, problem, shortest=problem.duration)
     picks = [(st, s) for st, s in screened[:1]]
     if fastest is None or not fastest.success:
         why = None if fastest is None else "the minimum-time solve found no slew either"

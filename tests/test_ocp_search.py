@@ -1,0 +1,147 @@
+"""The global search (vscmg.ocp.search): it reaches the best known optimum, says what it found and why it
+stopped; the minimum-time objective; a duration below the minimum time is diagnosed.
+
+Reference values (none is this search's own output):
+
+* the reference problem's best known optimum, 6.5596806087 N^2 m^2 s: issue 20, a 32-start plain
+  multi-start on the full grid (the steered sine start with null-motion gain -2); the search may find
+  a lower one, never a higher one. The figure holds the bounds at the nodes, so the method here does too
+  (``substep_bounds=False``).
+* a problem not in the repository (75 deg about (0.3, -0.5, 0.8) in 20 s, the reference spacecraft and
+  limits): 9.0983041 N^2 m^2 s, the best of an exhaustive run, every one of the search's 48 starts
+  solved directly on the full grid (500 iterations each; 9 of them reach it).
+* minimum time: the reaction-wheel problem's bang-bang time sqrt(4 theta I / tau_max) (closed form,
+  tests/test_ocp_free_time.py), and for the reference slew the issue's fixed 6.55 s slew that solves
+  (so the minimum is at most 6.55 s, below the weighted objective's 6.5686 s).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vscmg.codegen import Backend, compiler_available
+from vscmg.ocp import MultipleShooting, load_problem
+from vscmg.ocp.search import SearchSettings, global_search, resample, search_starts
+from vscmg.ocp.guess import Trajectory
+
+from ocp_common import PROBLEM, ROOT, TEST_OPT
+from cli_support import run_main as run_cli
+
+needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler: the compiled backend is tested")
+
+BEST_KNOWN = 6.5596806087  # [N^2 m^2 s] issue 20: 32 starts on the full grid
+OTHER_BEST = 9.0983041  # [N^2 m^2 s] the exhaustive run's best of the problem not in the repository
+RW = ROOT / "examples" / "problems" / "reaction_wheel_mintime.toml"
+T_BANG = math.sqrt(4 * math.radians(30.0) * 20.1 / 0.1)  # [s] tests/test_ocp_free_time.py
+RK4_TOL = 1e-6  # relative, as in tests/test_ocp_free_time.py
+
+
+@pytest.fixture(scope="module")
+def method():
+    return MultipleShooting(Backend.COMPILED, opt=TEST_OPT, substep_bounds=False)
+
+
+@pytest.fixture(scope="module")
+def found(method):
+    return global_search(method, load_problem(PROBLEM), progress=False)
+
+
+@needs_cc
+def test_the_default_search_reaches_the_best_known_optimum(found):
+    assert found.success and found.objective <= BEST_KNOWN * (1 + 1e-9)
+    assert max(found.end_condition_errors().values()) <= 1e-8 and found.gap <= 1e-8
+    assert max(found.bound_excess().values()) <= 1e-8
+
+
+@needs_cc
+def test_the_report_names_the_optima_and_why_it_stopped(found):
+    s = found.search
+    assert s.optima[0].objective == found.objective and s.optima[0].count >= 1
+    assert [o.objective for o in s.optima] == sorted(o.objective for o in s.optima)
+    assert sum(o.count for o in s.optima) == sum(r.success for r in found.starts) == s.refined
+    assert sum(o.count for o in s.screen_optima) + s.screen_failed == s.screened
+    assert s.screen_intervals < s.intervals == 100 and s.refined <= SearchSettings().refine
+    assert "unchanged over the last" in s.stop or "screened" in s.stop
+    assert found.guess in s.optima[0].starts
+    d = found.summary()["search"]
+    assert d["optima"][0]["objective"] == found.objective and d["stop"] == s.stop
+    assert json.dumps(d)  # JSON-ready
+
+
+@needs_cc
+def test_a_problem_not_in_the_repository(method):
+    """As well as the exhaustive run (every start on the full grid), at a fraction of its work."""
+    p = load_problem(PROBLEM)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    p = p.replace(sigma_BN_final=tuple(math.tan(math.radians(75.0) / 4) * axis))
+    sol = global_search(method, p, progress=False)
+    assert sol.success and sol.objective <= OTHER_BEST * (1 + 1e-7)
+
+
+def test_the_starts_cover_both_senses_and_every_profile():
+    p = load_problem(PROBLEM)
+    starts = search_starts(p, SearchSettings())
+    assert starts == search_starts(p, SearchSettings())  # fixed order
+    assert len({s.name for s in starts}) == len(starts) == SearchSettings().screen_max
+    steered = [s.spec for s in starts if s.spec.kind == "steered"]
+    assert {s.shape for s in steered} == {"cubic", "quintic", "sine"}
+    assert any(s.null_gain > 0 for s in steered) and any(s.null_gain < 0 for s in steered)
+    assert not any(s.spec.long_way for s in starts)  # the long way round never converged: left out
+    free = p.replace(duration="free", duration_min=4.0, duration_max=40.0)
+    ds = sorted({s.duration for s in search_starts(free, SearchSettings())})
+    assert len(ds) == 3 and ds[-1] == 40.0 and ds[0] > 4.0  # the longest allowed, never the shortest
+
+
+def test_resample_keeps_the_ends_and_holds_the_torques():
+    x = np.linspace(0.0, 1.0, 5)[:, None] * np.array([[1.0, 2.0]])
+    u = np.arange(4.0)[:, None]
+    r = resample(Trajectory(x, u), 8)
+    assert r.x.shape == (9, 2) and r.u.shape == (8, 1)
+    assert np.allclose(r.x[[0, -1]], x[[0, -1]]) and np.allclose(r.x[:, 1], np.linspace(0, 2, 9))
+    assert np.array_equal(r.u[:, 0], np.repeat(u[:, 0], 2))
+
+
+def test_settings_are_checked():
+    with pytest.raises(ValueError, match="patience"):
+        SearchSettings(patience=0)
+
+
+@needs_cc
+def test_minimum_time_is_the_bang_bang_bound(method):
+    """objective = "time": the final time first (the bang-bang bound), the torque cost a tie-break."""
+    p = load_problem(RW).replace(time_weight=0.0, objective="time")
+    sol = method.solve(p, progress=False)
+    assert sol.success and sol.duration == pytest.approx(T_BANG, rel=RK4_TOL) and sol.duration >= T_BANG * (1 - RK4_TOL)
+    assert sol.summary()["minimum_time"] is True
+
+
+@needs_cc
+def test_a_duration_below_the_minimum_time_is_diagnosed(tmp_path):
+    """The reaction-wheel slew fixed at 15 s, below its bang-bang time: one line, exit 1, the time named."""
+    text = RW.read_text().replace('duration = "free"', "duration = 15.0")
+    text = "\n".join(ln for ln in text.splitlines()
+                     if not ln.startswith(("duration_min", "duration_max", "time_weight")))
+    f = tmp_path / "too_fast.toml"
+    f.write_text(text + "\n")
+    status, out, err = run_cli(["slew", str(f), f"--opt={TEST_OPT}", "--no-progress", "--no-replay"])
+    assert status == 1 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err and "infeasible: these limits need at least" in lines[0]
+    need = float(lines[0].split("at least ")[1].split(" s")[0])
+    assert need == pytest.approx(T_BANG, rel=1e-4)
+
+
+@pytest.mark.parametrize("edit, key", [
+    ({"objective": '"fastest"'}, "slew.objective"),
+    ({"objective": '"time"'}, "slew.objective"),  # a fixed duration
+])
+def test_bad_objective_is_refused(tmp_path, edit, key):
+    text = PROBLEM.read_text().replace("[slew]\n", "[slew]\n" + "".join(f"{k} = {v}\n" for k, v in edit.items()))
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    status, out, err = run_cli(["slew", str(f), "--no-progress"])
+    assert status == 2 and key in err and len(err.strip().splitlines()) == 1
