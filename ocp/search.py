@@ -32,6 +32,7 @@ stretched to the duration.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import threading
 import time
@@ -157,10 +158,16 @@ def resample(traj: Trajectory, intervals: int) -> Trajectory:
     return Trajectory(x, traj.u[k].copy())
 
 
-def coarse_intervals(problem: SlewProblem, settings: SearchSettings) -> int:
-    """The screen's intervals: ``intervals / coarse``, at least :data:`COARSE_MIN` (never more than the
-    problem's own)."""
-    return min(problem.intervals, max(COARSE_MIN, -(-problem.intervals // settings.coarse)))
+def coarse_intervals(problem: SlewProblem, settings: SearchSettings, duration: float | None = None) -> int:
+    """The screen's intervals: ``intervals / coarse``, at least :data:`COARSE_MIN`, never more than the
+    problem's own. A free duration's screen at ``duration`` keeps the interval length of the screen at
+    the guess's duration (the geometric mean of the bounds): the intervals grow with the duration, so a
+    long screen is not on steps too long for RK4 (the reference spacecraft's gimbal nutation, about 4
+    rad/s, leaves RK4's stability region on 0.8 s steps)."""
+    n = problem.intervals / settings.coarse
+    if duration is not None and problem.free_duration:
+        n *= duration / problem.duration
+    return min(problem.intervals, max(COARSE_MIN, math.ceil(n)))
 
 
 def _distinct(items: list[tuple[str, SlewSolution]]) -> tuple[Optimum, ...]:
@@ -252,10 +259,12 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     t0 = time.perf_counter()
     solver = _Solver(method, problem)
     coarse = problem.replace(intervals=coarse_intervals(problem, settings))
+    plan = search_starts(problem, settings)
     method.transcribe(coarse)
     method.transcribe(problem)
+    for d in sorted({st.duration for st in plan if st.duration is not None}):  # built here, not in the threads
+        method.transcribe(problem.fixed(d).replace(intervals=coarse_intervals(problem, settings, d)))
     construction = time.perf_counter() - t0
-    plan = search_starts(problem, settings)
     n_workers = max(1, min(len(plan), workers or (os.cpu_count() or 1)))
     pool = _Pool(n_workers)
     line = StartsLine(min(len(plan), settings.screen_max), progress)
@@ -270,7 +279,8 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
             # a free duration is screened at fixed durations (the coarse fixed-time NLP, which IPOPT
             # solves far more often than the free one from these guesses), valued by the free problem's
             # objective, torque cost + time weight x duration
-            p = coarse.fixed(start.duration)
+            p = problem.fixed(start.duration)
+            p = p.replace(intervals=coarse_intervals(problem, settings, start.duration))
             sol = solver.run(p, solver.guess(p, start), start.name, settings.screen_iter, slot)
             return dataclasses.replace(sol, objective=sol.objective + w * start.duration)
 

@@ -100,7 +100,7 @@ def test_infeasible_problem_exits_1_with_a_message(tmp_path):
 def json_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("slew")
     status, out, err = run_cli(["slew", str(PROBLEM), "--json", "--out", str(d / "slew.npz"),
-                                "--plot", str(d / "slew.png"), *QUICK])  # the default multi-start
+                                "--plot", str(d / "slew.png"), *QUICK])  # the default global search
     return status, out, err, d
 
 
@@ -114,10 +114,11 @@ def test_json_summary(json_run):
     for k in ("status", "objective", "iterations", "solve_s", "final_attitude_error", "max_violation", "replay"):
         assert k in s, k
     assert s["status"] == "Solve_Succeeded" and s["max_violation"] < 1e-8
-    starts = s["starts"]  # the default multi-start: every start listed, and the best below the documented one
-    assert len(starts) > 1 and starts[0]["name"].startswith("eigen-axis quintic")
-    assert s["objective"] < starts[0]["objective"] and 1 <= s["starts_reached_best"] <= len(starts)
-    assert s["objective"] == min(r["objective"] for r in starts)
+    starts = s["starts"]  # the default global search: every refined start listed, the best of them returned,
+    search = s["search"]  # with the screened optima and why the screening stopped
+    assert len(starts) > 1 and search["screened"] > len(starts) and search["stop"]
+    assert s["objective"] == min(r["objective"] for r in starts) and 1 <= s["starts_reached_best"] <= len(starts)
+    assert search["optima"][0]["objective"] == s["objective"] and search["screen_optima"]
     assert sum(r["best"] for r in starts) == 1
     sing = s["singularity"]  # the optimum flies through a singular array: reported from the flown samples
     assert sing["singular"] and sing["time_below"] > 1.0 and sing["manipulability_min"] < 1e-6
