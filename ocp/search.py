@@ -186,10 +186,11 @@ class _Pool:
     """Runs solves of one method in threads, each thread on its own IPOPT instance (slot), results in
     submission order."""
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, stop: threading.Event):
         from concurrent.futures import ThreadPoolExecutor
 
         self.workers = workers
+        self.stop = stop
         self._slots = list(range(workers))
         self._lock = threading.Lock()
         self._ex = ThreadPoolExecutor(workers)
@@ -204,7 +205,13 @@ class _Pool:
                 with self._lock:
                     self._slots.append(slot)
 
-        return [f.result() for f in [self._ex.submit(one, it) for it in items]]
+        futures = [self._ex.submit(one, it) for it in items]
+        try:
+            return [f.result() for f in futures]
+        except BaseException:  # SIGINT, SIGTERM: queued solves dropped, running ones stop at their next iteration
+            self.stop.set()
+            self._ex.shutdown(wait=True, cancel_futures=True)
+            raise
 
     def close(self) -> None:
         self._ex.shutdown(wait=True, cancel_futures=True)
@@ -223,6 +230,7 @@ class _Solver:
         x0[problem.layout.sigma_BN] = self.path.sigma_start
         self.x0 = x0
         self._arr = None
+        self.stop = threading.Event()  # set by the pool on an exception: every running solve stops
 
     def guess(self, problem: SlewProblem, start: SearchStart) -> Trajectory:
         spec, p = start.spec, problem
@@ -237,7 +245,8 @@ class _Solver:
     def run(self, problem: SlewProblem, guess: Trajectory, name: str, max_iter: int, slot: int) -> SlewSolution:
         tr, _ = self.method.transcribe(problem)
         return self.method._run(tr, problem, self.x0, self.path, self.bound, guess, {}, name, time.perf_counter(),
-                                False, False, False, False, slot, {"max_iter": max_iter, **self.method.ipopt})
+                                False, False, False, False, slot, {"max_iter": max_iter, **self.method.ipopt},
+                                self.stop)
 
 
 def _at(problem: SlewProblem, duration: float | None) -> SlewProblem:
@@ -266,7 +275,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
         method.transcribe(problem.fixed(d).replace(intervals=coarse_intervals(problem, settings, d)))
     construction = time.perf_counter() - t0
     n_workers = max(1, min(len(plan), workers or (os.cpu_count() or 1)))
-    pool = _Pool(n_workers)
+    pool = _Pool(n_workers, solver.stop)
     line = StartsLine(min(len(plan), settings.screen_max), progress)
     screened: list[tuple[SearchStart, SlewSolution]] = []
     stop = f"every one of the {len(plan)} starts screened"

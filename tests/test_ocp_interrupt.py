@@ -44,14 +44,16 @@ def warm_cache():
         MultipleShooting(Backend.COMPILED, opt=TEST_OPT).transcribe(load_problem(PROBLEM))
 
 
-@pytest.mark.parametrize("sig, status, word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
-def test_a_signal_stops_a_multi_start_within_2_s(warm_cache, tmp_path, sig, status, word):
+@pytest.mark.parametrize("sig, status, word, starts", [(signal.SIGTERM, 143, "terminated", ["--starts", "9"]),
+                                                      (signal.SIGINT, 130, "interrupted", ["--starts", "9"]),
+                                                      (signal.SIGTERM, 143, "terminated", [])])  # the global search
+def test_a_signal_stops_a_multi_start_within_2_s(warm_cache, tmp_path, sig, status, word, starts):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     out = tmp_path / "slew.npz"
     env = {**os.environ, "TMPDIR": str(tmp)}
     # 9 starts: about 30 s of CPU on two threads uninterrupted (docs/slew.md)
-    proc = subprocess.Popen([sys.executable, "-c", DRIVER, "slew", str(PROBLEM), "--starts", "9", "--workers", "2",
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, "slew", str(PROBLEM), *starts, "--workers", "2",
                              f"--opt={TEST_OPT}", "--no-progress", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
     try:
