@@ -9,7 +9,7 @@ Reference values (none is this search's own output):
   (``substep_bounds=False``).
 * a problem not in the repository (75 deg about (0.3, -0.5, 0.8) in 20 s, the reference spacecraft and
   limits): 9.0983041 N^2 m^2 s, the best of an exhaustive run, every one of the search's 48 starts
-  solved directly on the full grid (500 iterations each; 6 of them reach it).
+  solved directly on the full grid (500 iterations each; 7 of them reach it).
 * minimum time: the reaction-wheel problem's bang-bang time sqrt(4 theta I / tau_max) (closed form,
   tests/test_ocp_free_time.py), and for the reference slew the issue's fixed 6.55 s slew that solves
   (so the minimum is at most 6.55 s, below the weighted objective's 6.5686 s).
