@@ -63,6 +63,7 @@ class SearchSettings:
     refine: int = 4  # distinct screened optima refined on the full grid
     refine_iter: int = 500  # IPOPT iterations per refinement
     durations: int = 3  # free duration: each start at this many durations (geometric in the bounds)
+    free_screen: bool = False  # free duration: screen in the free NLP from each duration, not at fixed ones
 
     def __post_init__(self):
         for name in ("coarse", "screen_iter", "screen_min", "screen_max", "patience", "refine", "refine_iter",
@@ -142,7 +143,11 @@ def search_starts(problem: SlewProblem, settings: SearchSettings) -> list[Search
     if not problem.free_duration:
         return [SearchStart(s, None) for s in specs][:settings.screen_max]
     lo, hi = problem.duration_min, problem.duration_max
-    ds = [hi * (lo / hi) ** (j / settings.durations) for j in range(settings.durations)]  # hi first, never lo
+    k = settings.durations
+    if settings.free_screen:  # starts of the free NLP: the geometric midpoints of k equal parts
+        ds = [lo * (hi / lo) ** ((j + 0.5) / k) for j in range(k)]
+    else:
+        ds = [hi * (lo / hi) ** (j / k) for j in range(k)]  # hi first, never lo
     return [SearchStart(s, d) for s in specs for d in ds][:settings.screen_max]
 
 
@@ -271,7 +276,8 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     plan = search_starts(problem, settings)
     method.transcribe(coarse)
     method.transcribe(problem)
-    for d in sorted({st.duration for st in plan if st.duration is not None}):  # built here, not in the threads
+    fixed_screens = problem.free_duration and not settings.free_screen
+    for d in sorted({st.duration for st in plan if st.duration is not None and fixed_screens}):  # not in the threads
         method.transcribe(problem.fixed(d).replace(intervals=coarse_intervals(problem, settings, d)))
     construction = time.perf_counter() - t0
     n_workers = max(1, min(len(plan), workers or (os.cpu_count() or 1)))
@@ -283,8 +289,9 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
         w = problem.effective_time_weight
 
         def screen(start: SearchStart, slot: int) -> SlewSolution:
-            if start.duration is None:
-                return solver.run(coarse, solver.guess(coarse, start), start.name, settings.screen_iter, slot)
+            if start.duration is None or not fixed_screens:
+                p = _at(coarse, start.duration)
+                return solver.run(p, solver.guess(p, start), start.name, settings.screen_iter, slot)
             # a free duration is screened at fixed durations (the coarse fixed-time NLP, which IPOPT
             # solves far more often than the free one from these guesses), valued by the free problem's
             # objective, torque cost + time weight x duration
@@ -365,9 +372,10 @@ def _result(problem, picks, refined, screened, screen_optima, stop, screen_inter
 
 
 MIN_TIME_SPAN = 40.0  # a fixed duration's minimum-time search spans durations up to this many times it
-MIN_TIME_SETTINGS = SearchSettings(screen_min=6, patience=8, screen_max=30, refine=2, durations=5)
+MIN_TIME_SETTINGS = SearchSettings(screen_min=6, patience=6, screen_max=24, refine=2, durations=2, free_screen=True)
 """The minimum-time search of a fixed-duration problem (:func:`minimum_time`): few starts (the
-fastest slew is far less sensitive to the start than the torque optimum), each at five durations."""
+fastest slew is far less sensitive to the start than the torque optimum), screened in the free NLP
+from two durations (screened at fixed durations, the reference slew at 5 s found no minimum-time slew)."""
 
 
 def minimum_time(method, problem: SlewProblem, shortest: float | None = None, settings: SearchSettings | None = None,
