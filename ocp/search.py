@@ -372,10 +372,11 @@ def _result(problem, picks, refined, screened, screen_optima, stop, screen_inter
 
 
 MIN_TIME_SPAN = 40.0  # a fixed duration's minimum-time search spans durations up to this many times it
-MIN_TIME_SETTINGS = SearchSettings(screen_min=6, patience=6, screen_max=24, refine=2, durations=2, free_screen=True)
+MIN_TIME_SETTINGS = SearchSettings(screen_min=6, patience=6, screen_max=24, refine=2, durations=1, free_screen=True)
 """The minimum-time search of a fixed-duration problem (:func:`minimum_time`): few starts (the
 fastest slew is far less sensitive to the start than the torque optimum), screened in the free NLP
-from two durations (screened at fixed durations, the reference slew at 5 s found no minimum-time slew)."""
+from the geometric mean of the bounds, the duration asked (screened at fixed durations, or from the
+asked duration as the shortest, the reference slew at 5 s found no minimum-time slew)."""
 
 
 def minimum_time(method, problem: SlewProblem, shortest: float | None = None, settings: SearchSettings | None = None,
@@ -394,8 +395,7 @@ def _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, c
     from .continuation import stretched
 
     pool.close()
-    # the duration asked is the shortest searched: no screened start met it
-    fastest = None if problem.free_duration else minimum_time(method, problem, shortest=problem.duration)
+    fastest = None if problem.free_duration else minimum_time(method, problem)
     picks = [(st, s) for st, s in screened[:1]]
     if fastest is None or not fastest.success:
         why = None if fastest is None else "the minimum-time solve found no slew either"
