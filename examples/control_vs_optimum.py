@@ -28,6 +28,7 @@ import numpy as np
 from vscmg.control import sub_mrp
 from vscmg.model.scenario import load_scenario
 from vscmg.ocp import MultipleShooting, load_problem, replay
+from vscmg.ocp.search import global_search
 from vscmg.sim import simulate
 
 HERE = Path(__file__).resolve().parent
@@ -77,7 +78,7 @@ def fly_chain(K_scale: float, P_scale: float, problem):
 def main() -> int:
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(".")
     problem = load_problem(HERE / "problems" / "slew_pyramid.toml")
-    sol = MultipleShooting(opt="-O1").solve(problem)
+    sol = global_search(MultipleShooting(opt="-O1"), problem, progress=False)  # what `vscmg slew` does by default
     flown = replay(problem, sol)
     n = problem.spacecraft.n
     w = problem.wheel_torque_weight

@@ -29,7 +29,8 @@ import sys
 import vscmg.ocp.transcription as t
 run = t.MultipleShooting._run
 def announced(self, *a, **k):
-    print("solving a start", file=sys.stderr, flush=True)
+    sys.stderr.write("solving a start\n")  # one write: two starts announcing at once give two whole lines
+    sys.stderr.flush()
     return run(self, *a, **k)
 t.MultipleShooting._run = announced
 from vscmg.cli.main import main
