@@ -29,7 +29,7 @@ import sys
 import vscmg.ocp.transcription as t
 run = t.MultipleShooting._run
 def announced(self, *a, **k):
-    sys.stderr.write("solving a start\n")  # one write: two starts announcing at once give two whole lines
+    sys.stderr.write("solving a start\\n")  # one write: two starts announcing at once give two whole lines
     sys.stderr.flush()
     return run(self, *a, **k)
 t.MultipleShooting._run = announced
