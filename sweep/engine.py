@@ -18,9 +18,12 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
+import signal
 import sys
+import tempfile
 import time
-from contextlib import ExitStack
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -171,20 +174,61 @@ mmapped and unmapped on each call, and a case costs about 30 % more CPU, all of 
 32 MiB for both keeps those blocks on the heap (measured: 0.092 -> 0.069 s per jitter case)."""
 
 
+WORKER_BLOCKED_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
+"""Signals the worker processes of a LocalCluster never act on. Ctrl-C at a terminal signals the whole
+foreground process group, workers included; each would print a traceback of its KeyboardInterrupt
+(and a nanny restart the worker) while this process is already closing the cluster. The workers are
+this process's to stop: it closes the cluster whatever stops it."""
+
+
+@contextmanager
 def local_cluster(workers: int | None = None, dashboard: bool = False):
-    """A LocalCluster of ``workers`` single-threaded worker processes (default: one per core)."""
+    """A LocalCluster of ``workers`` single-threaded worker processes (default: one per core), closed
+    when the ``with`` block ends. The workers' folders are in a temporary folder removed with it.
+
+    Its event loop runs in a thread started with :data:`WORKER_BLOCKED_SIGNALS` blocked, so that every
+    worker process it spawns (at start, or after a worker died) inherits them blocked; this process's
+    main thread keeps them and turns them into KeyboardInterrupt or SIGTERM's exception as usual.
+    """
     import warnings
 
     import dask
     from distributed import LocalCluster
+    from distributed.utils import LoopRunner
 
     n = workers or worker_count()
+    # the workers' folders (and dask's lock files) in a folder of this cluster, removed with it
+    scratch = tempfile.mkdtemp(prefix="vscmg-sweep-")
     env = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC_ENV.items()}
-    with warnings.catch_warnings(), dask.config.set(env):  # nannies read it once, restarts included
-        # without a dashboard the scheduler's HTTP endpoint moves off a busy port 8787: nothing to say
-        warnings.filterwarnings("ignore", message="Port 8787 is already in use")
-        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                            dashboard_address=":0" if dashboard else None, silence_logs=logging.ERROR)
+    env["temporary-directory"] = scratch
+    # multiprocessing's resource tracker, started on first use by whichever thread needs it, unblocks
+    # SIGINT and SIGTERM in that thread after spawning itself: start it here, so that it is not the
+    # loop's thread that starts it
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, WORKER_BLOCKED_SIGNALS)
+    try:
+        runner = LoopRunner()
+        runner.start()  # the loop's thread inherits this thread's mask now
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    try:
+        with warnings.catch_warnings(), dask.config.set(env):  # nannies read it once, restarts included
+            # without a dashboard the scheduler's HTTP endpoint moves off a busy port 8787: nothing to say
+            warnings.filterwarnings("ignore", message="Port 8787 is already in use")
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, loop=runner.loop,
+                                   dashboard_address=":0" if dashboard else None, silence_logs=logging.ERROR)
+        with cluster:
+            try:
+                yield cluster
+            except BaseException as exc:
+                if not isinstance(exc, Exception):  # Ctrl-C, SIGTERM: stop now, not in a second or two
+                    _kill_workers(cluster)
+                raise
+    finally:
+        runner.stop()
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 @dataclass
@@ -269,9 +313,14 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike | None = None, *, client=None
                 client.register_plugin(SweepModels(specs), name=PLUGIN_NAME)
                 stats["workers"] = len(client.nthreads())
                 t_run = time.perf_counter()
-                _run_on(client, sweep, todo, by_hash, results, journal, backend=stats["backend"],
-                        progress=progress, on_row=on_row, n_total=len(cases), n_done=skipped,
-                        window=window or max(WINDOW_MIN, TASKS_PER_WORKER * max(stats["workers"], 1)))
+                try:
+                    _run_on(client, sweep, todo, by_hash, results, journal, backend=stats["backend"],
+                            progress=progress, on_row=on_row, n_total=len(cases), n_done=skipped,
+                            window=window or max(WINDOW_MIN, TASKS_PER_WORKER * max(stats["workers"], 1)))
+                except BaseException as exc:
+                    if not isinstance(exc, Exception):  # Ctrl-C, SIGTERM: closing with cases in flight
+                        _quiet_shutdown()
+                    raise
                 wall = time.perf_counter() - t_run
     finally:
         rows = []
@@ -290,6 +339,27 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike | None = None, *, client=None
     stats["total_s"] = time.perf_counter() - t_start
     return SweepOutcome(rows=rows, n_cases=len(cases), ran=len(todo), skipped=skipped, failed=failed,
                         wall_s=wall, stats=stats, dropped=dropped)
+
+
+def _kill_workers(cluster) -> None:
+    """SIGKILL a LocalCluster's worker processes (closing it then takes 0.05 s instead of 1.2-2.2 s of
+    asking each worker to finish and close). Nothing is lost: every finished case is in this process
+    (and its journal), and a case in flight is run again on resume."""
+    _quiet_shutdown()
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        pid = getattr(getattr(nanny, "process", None), "pid", None)
+        if pid:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+
+
+def _quiet_shutdown() -> None:
+    """Silence distributed's loggers: a sweep stopped with cases in flight closes its client and then
+    its cluster, whose scheduler logs (as CRITICAL, with a traceback) every message it can no longer
+    send to the client that went away. The command line has said why it stops, in one line."""
+    logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)
 
 
 def _progress_bar(total: int, initial: int, enabled: bool | None):

@@ -1,0 +1,163 @@
+"""An interruption (SIGINT as Ctrl-C sends it, or SIGTERM) stops a command at once, with exit status 130
+or 143, one line and no traceback, and leaves nothing behind: no temporary file of ours, none of the
+compiler's (gcc writes its assembly to $TMPDIR and cannot remove it when it is killed), no half-made
+cache entry, no results journal.
+
+Each command runs as a child process in a session of its own (as a shell runs a foreground job), with
+$TMPDIR and the build cache pointed at folders of the test, so that "nothing left" is a listing. The
+signal is sent at the moment named by the test: while the C compiler runs (its ``cc1`` is a
+descendant of the command, read from /proc), or while a sweep's cases are being recorded.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from cli_support import ROOT
+from conftest import scenario_path
+from sweep_common import jitter_sweep
+from vscmg.codegen import compiler_available
+
+needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc to see the compiler run")
+needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+
+EXIT_WITHIN = 10.0
+"""[s] a bound on the exit after the signal on a loaded 2-core machine: the command stops within a second
+(measured 0.14-0.19 s for simulate and codegen, 0.54-0.65 s for a sweep of two workers); the bound only keeps a hung command from hanging the suite."""
+
+
+def _parent_and_name(pid: int) -> tuple[int, str] | None:
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    name = text[text.index("(") + 1: text.rindex(")")]
+    return int(text[text.rindex(")") + 2:].split()[1]), name
+
+
+def _descendant_named(root: int, name: str) -> bool:
+    """Whether a process called ``name`` runs below ``root``."""
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        info = _parent_and_name(int(entry))
+        if info is None or info[1] != name:
+            continue
+        pid = int(entry)
+        for _ in range(64):
+            info = _parent_and_name(pid)
+            if info is None:
+                break
+            pid = info[0]
+            if pid == root:
+                return True
+            if pid <= 1:
+                break
+    return False
+
+
+def _start(argv: list[str], tmp_path: Path, **env) -> tuple[subprocess.Popen, Path, Path]:
+    tmpdir, cache = tmp_path / "tmpdir", tmp_path / "cache"
+    tmpdir.mkdir()
+    full_env = {**os.environ, "TMPDIR": str(tmpdir), "VSCMG_CACHE_DIR": str(cache), **env}
+    p = subprocess.Popen([sys.executable, "-m", "vscmg.cli.main", *argv], cwd=tmp_path, env=full_env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return p, tmpdir, cache
+
+
+def _wait_for(p: subprocess.Popen, condition, what: str, timeout: float = 240.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if p.poll() is not None:
+            out, err = p.communicate()
+            pytest.fail(f"the command ended before {what}: exit {p.returncode}\n{out}\n{err}")
+        if time.monotonic() > deadline:
+            p.kill()
+            pytest.fail(f"no {what} within {timeout} s")
+        time.sleep(0.02)
+
+
+def _interrupt(p: subprocess.Popen, sig: signal.Signals) -> tuple[int, str, float]:
+    """Send ``sig`` to the command's whole process group (what Ctrl-C at a terminal does) and wait."""
+    t0 = time.monotonic()
+    os.killpg(p.pid, sig)
+    try:
+        _, err = p.communicate(timeout=EXIT_WITHIN)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        pytest.fail(f"still running {EXIT_WITHIN} s after {sig.name}")
+    return p.returncode, err, time.monotonic() - t0
+
+
+def _assert_stopped(status: int, err: str, sig: signal.Signals, command: str) -> None:
+    expected = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}[sig]
+    assert "Traceback" not in err, err
+    assert status == expected[0], (status, err)
+    assert err.strip().splitlines() == [f"vscmg {command}: {expected[1]}"], err
+
+
+def _leftovers(*folders: Path) -> list[str]:
+    return sorted(str(p) for f in folders if f.exists() for p in f.rglob("*"))
+
+
+@needs_proc
+@needs_cc
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+def test_a_signal_during_the_cold_compile_of_simulate_leaves_nothing(tmp_path, sig):
+    """The first run of a scenario compiles its model: stopped while gcc runs, nothing is left in $TMPDIR
+    (gcc's own assembly files included) or in the cache (no temporary entry)."""
+    p, tmpdir, cache = _start(["simulate", str(scenario_path("jitter_fully_coupled_gravity")), "--no-progress"],
+                              tmp_path)
+    _wait_for(p, lambda: _descendant_named(p.pid, "cc1"), "compiler run")
+    status, err, _ = _interrupt(p, sig)
+    _assert_stopped(status, err, sig, "simulate")
+    assert _leftovers(tmpdir) == []
+    assert [e.name for e in cache.rglob("*")] == [], "a build temporary is left in the cache"
+
+
+@needs_proc
+@needs_cc
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+def test_a_signal_during_the_measure_compile_of_codegen_leaves_nothing(tmp_path, sig):
+    """``codegen --measure`` compiles the written C in a temporary folder: stopped while gcc runs there,
+    neither that folder, nor gcc's temporaries, nor the output folder or its staging folder remain."""
+    out = tmp_path / "gen"
+    p, tmpdir, cache = _start(["codegen", str(scenario_path("jitter_fully_coupled_gravity")), "-o", str(out),
+                               "--measure", "--no-jacobians"], tmp_path)
+    _wait_for(p, lambda: _descendant_named(p.pid, "cc1"), "compiler run")
+    status, err, _ = _interrupt(p, sig)
+    _assert_stopped(status, err, sig, "codegen")
+    assert _leftovers(tmpdir) == []
+    assert not out.exists()
+    assert sorted(e.name for e in tmp_path.iterdir()) == ["tmpdir"]  # no staging folder beside it
+
+
+SLOW_SWEEP = jitter_sweep("seed = 5\nN = 400\nlog_every = 1", '"vscmg[0].Omega" = { uniform = [100.0, 600.0] }')
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda s: s.name)
+def test_a_signal_during_a_running_sweep_stops_it_cleanly(tmp_path, sig):
+    """Ctrl-C (SIGINT to the whole foreground group, the worker processes too) or SIGTERM while the
+    cases run: one line, 130 or 143, no worker's traceback, no journal left; the cases done so far are
+    in the results file, so that the same command resumes."""
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(SLOW_SWEEP)
+    results = tmp_path / "results.csv"
+    p, tmpdir, _ = _start(["sweep", str(sweep), "--out", str(results), "--no-plot", "--no-progress",
+                           "--workers", "2", "--backend", "casadi"], tmp_path)
+    journal = tmp_path / "results.csv.journal.jsonl"
+    _wait_for(p, lambda: journal.exists() and journal.read_text().count("\n") >= 3, "case recorded")
+    status, err, _ = _interrupt(p, sig)
+    _assert_stopped(status, err, sig, "sweep")
+    assert not journal.exists()
+    rows = results.read_text().splitlines()
+    assert 1 + 3 <= len(rows) < 1 + 800, len(rows)  # the cases done, not all of them
+    assert _leftovers(tmpdir) == []
