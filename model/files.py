@@ -40,6 +40,7 @@ def check_writable(p: Path, key: str) -> None:
     read-only folder. The folder is probed by creating (and removing) a temporary file in it, which is
     what writing the output will do."""
     path = str(p)
+    check_name_length(p, key)
     if p.is_dir():
         raise InputError(path, key, "is a folder: give a file name")
     parent = p.parent if str(p.parent) else Path(".")
@@ -63,6 +64,31 @@ def new_file_mode() -> int:
     umask = os.umask(0)
     os.umask(umask)
     return 0o666 & ~umask
+
+
+NAME_MAX = 255
+"""[bytes] the longest file name of the common file systems (ext4, XFS, Btrfs, tmpfs, APFS, NTFS), used
+when the file system cannot be asked (``pathconf``)."""
+
+
+def name_max(folder: Path) -> int:
+    """The longest file name (in bytes) the file system of ``folder`` (or its nearest existing parent) takes."""
+    for up in (folder, *folder.parents):
+        if up.is_dir():
+            try:
+                return int(os.pathconf(up, "PC_NAME_MAX"))
+            except (OSError, ValueError):
+                break
+    return NAME_MAX
+
+
+def check_name_length(p: Path, key: str, extra: str = "") -> None:
+    """Refuse a file name longer than its file system takes (``extra``: a suffix of a companion file made
+    beside it, e.g. a sweep's journal, that must fit too)."""
+    size, limit = len(os.fsencode(p.name + extra)), name_max(p.parent if str(p.parent) else Path("."))
+    if size > limit:
+        what = f"with {extra!r} added (a file written beside it) it is" if extra else "it is"
+        raise InputError(str(p), key, f"file name too long: {what} {size} bytes, the file system takes at most {limit}")
 
 
 def atomic_write(path: Path, write) -> None:

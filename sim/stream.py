@@ -46,7 +46,7 @@ class TrajectoryFile:
     # -- context --------------------------------------------------------------------------------
     def __enter__(self) -> "TrajectoryFile":
         parent = self.path.parent if str(self.path.parent) else Path(".")
-        self._tmp_dir = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".part", dir=parent))
+        self._tmp_dir = Path(tempfile.mkdtemp(prefix=".vscmg-out-", suffix=".part", dir=parent))
         if self.kind == ".csv":
             fh = open(self._tmp_dir / "data.csv", "w", newline="")
             fh.write(",".join(column_names(self.layout)) + "\n")

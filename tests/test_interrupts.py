@@ -20,7 +20,6 @@ from pathlib import Path
 
 import pytest
 
-from cli_support import ROOT
 from conftest import scenario_path
 from sweep_common import jitter_sweep
 from vscmg.codegen import compiler_available
