@@ -209,11 +209,14 @@ def build_key(model: Model, flags: list[str], cc: str, opts: Options) -> str:
                    "format": FORMAT_VERSION, "generator": generator_digest(), "options": opts.as_dict()})
 
 
-_WATCH = 'exec 3<&0; ( read x <&3; kill -KILL 0 ) & w=$!; "$@"; s=$?; kill $w 2>/dev/null; exit $s'
+_WATCH = ('exec 3<&0; ( read x <&3; kill -KILL 0 ) >/dev/null 2>&1 & w=$!; "$@"; s=$?; '
+          'kill -KILL $w 2>/dev/null; exit $s')
 """A shell around the compiler, in its own process group: a background reader waits for end-of-file
 on the shell's stdin, a pipe this process holds open while the compiler runs, and kills the group
 when it comes. The pipe closes when this process ends however it ends (even by SIGKILL), so the
-compiler (driver, cc1, as, ld) never outlives it."""
+compiler (driver, cc1, as, ld) never outlives it. The reader holds none of the compiler's output
+pipe, and is stopped with SIGKILL: a sweep's worker runs with SIGTERM blocked, a mask its children
+inherit, and a reader that outlived the compiler would keep the output pipe open forever."""
 
 
 def run_compiler(cmd: list[str], cwd: Path) -> str:

@@ -160,3 +160,18 @@ def test_a_signal_during_a_running_sweep_stops_it_cleanly(tmp_path, sig):
     rows = results.read_text().splitlines()
     assert 1 + 3 <= len(rows) < 1 + 800, len(rows)  # the cases done, not all of them
     assert _leftovers(tmpdir) == []
+
+
+@needs_cc
+def test_a_compile_in_a_process_that_blocks_the_signals_finishes(tmp_path):
+    """A sweep's worker processes start with SIGINT and SIGTERM blocked (so that Ctrl-C at the terminal
+    is this process's to handle), and a blocked mask is inherited by every program they start. The
+    compiler's watching shell once stopped its watcher with SIGTERM: blocked, the watcher lived on with
+    the compiler's output pipe open, and the compile (a slew case compiling its NLP) never returned."""
+    code = ("import signal, sys\n"
+            "signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})\n"
+            "from vscmg.codegen.build import require_compiler, run_compiler\n"
+            "out = run_compiler([require_compiler(), '--version'], sys.argv[1])\n"
+            "print('compiled' if out.strip() else 'no output')\n")
+    p = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 0 and p.stdout.strip() == "compiled", (p.returncode, p.stdout, p.stderr)
