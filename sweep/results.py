@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from vscmg.model.validate import InputError
-from vscmg.model.files import atomic_write, check_writable, new_file_mode
+from vscmg.model.files import atomic_write, check_name_length, check_writable, new_file_mode
 
 FORMATS = (".parquet", ".csv")
 BASE_COLUMNS = ("case", "case_hash", "draw", "status", "error")
@@ -26,6 +26,7 @@ def check_results_path(path: str) -> Path:
     if p.suffix.lower() not in FORMATS:
         raise InputError(path, "--out", f"unknown format {p.suffix or '(none)'!r} (expected .parquet or .csv)")
     check_writable(p, "--out")
+    check_name_length(p, "--out", JOURNAL_SUFFIX)
     if p.suffix.lower() == ".parquet":
         try:
             import pyarrow  # noqa: F401
@@ -34,8 +35,12 @@ def check_results_path(path: str) -> Path:
     return p
 
 
+JOURNAL_SUFFIX = ".journal.jsonl"
+"""Added to the results file's name to name its journal (written beside it while the sweep runs)."""
+
+
 def journal_path(path: Path) -> Path:
-    return path.with_name(path.name + ".journal.jsonl")
+    return path.with_name(path.name + JOURNAL_SUFFIX)
 
 
 def columns_of(rows: list[dict], key_columns: list[str], meta: tuple[str, ...]) -> list[str]:
