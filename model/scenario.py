@@ -300,13 +300,18 @@ def _check_magnitudes(source: str, sc: Spacecraft) -> None:
          [(mass_key, mass, 1), ("hub.r_CN_NInit", r, 1), ("hub.v_CN_NInit", v, 1)]),
         ("rotational energy", inertia * w * w, [("hub.IHubPntBc_B", inertia, 1), ("hub.omega_BN_BInit", w, 2)]),
     ]
-    if sc.mu is not None and r > 0:
+    if sc.mu is not None and r == 0:
+        raise InputError(source, "hub.r_CN_NInit", "is zero with [gravity]: the spacecraft would start at the "
+                                                   "attracting centre, where gravity is infinite")
+    if sc.mu is not None:
         figures.append(("gravitational potential energy", sc.mu * mass / r, [("gravity.mu", sc.mu, 1),
-                                                                            (mass_key, mass, 1)]))
+                                                                            (mass_key, mass, 1),
+                                                                            ("hub.r_CN_NInit", r, -1)]))
     for what, value, factors in figures:
         if not math.isfinite(value):
-            key = max(factors, key=lambda f: f[2] * math.log10(f[1]) if f[1] > 0 else -math.inf)[0]
-            raise InputError(source, key, f"too large: the {what} of the start state overflows a double")
+            key, _, power = max(factors, key=lambda f: f[2] * math.log10(f[1]) if f[1] > 0 else -math.inf)
+            size = "too large" if power > 0 else "too small"  # (a distance divides: too near the centre)
+            raise InputError(source, key, f"{size}: the {what} of the start state overflows a double")
 
 
 def load_scenario(path: str | Path) -> Scenario:

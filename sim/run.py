@@ -12,7 +12,7 @@ from vscmg.codegen import Backend, compile_model, resolve_backend
 from vscmg.model.build import Model, build_model, model_initial_state
 from vscmg.model.params import ParamMode, Scenario, initial_command
 
-from .simulator import Block, SimResult, Simulator, energy_dict, progress_bar
+from .simulator import Block, SimResult, Simulator, check_figures, energy_dict, progress_bar
 from .stream import TrajectoryFile
 
 
@@ -90,6 +90,7 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
         t0 = time.perf_counter()
         E = sim.energy(X)
         wall_s += time.perf_counter() - t0
+        check_figures(E, np.concatenate([b.t for b in kept]), dt)
     res = SimResult(model.layout, np.concatenate([b.t for b in kept]), X, energy_dict(E), steps, dt, wall_s)
     res.backend = backend
     res.meta["scenario"] = scenario.source

@@ -50,6 +50,28 @@ class NonFiniteState(ArithmeticError):
         self.step, self.t = step, t
 
 
+class NonFiniteFigure(NonFiniteState):
+    """An energy or momentum figure of a finite state is NaN or inf (a wheel speed whose energy overflows
+    a double): the run stops there, as for a state that is not finite (``step``: the sample's step)."""
+
+    def __init__(self, step: int, t: float, E_row: np.ndarray):
+        bad = [k for k, c in ENERGY_COLUMNS.items() if not np.isfinite(E_row[c]).all()]
+        ArithmeticError.__init__(self, f"the {', '.join(bad) or 'energy and momentum'} figure"
+                                       f"{'s are' if len(bad) > 1 else ' is'} not finite at step {step} "
+                                       f"(t = {t:.9g} s)")
+        self.step, self.t = step, t
+
+
+def check_figures(E: np.ndarray | None, t: np.ndarray, dt: float) -> None:
+    """Raise :class:`NonFiniteFigure` at the first sample of ``E`` (K, 8) that is not finite."""
+    if E is None or not len(E):
+        return
+    ok = np.isfinite(E).all(axis=1)
+    if not ok.all():
+        k = int(np.argmin(ok))
+        raise NonFiniteFigure(int(round(t[k] / dt)), float(t[k]), E[k])
+
+
 def energy_dict(E: np.ndarray) -> dict[str, np.ndarray]:
     """The figures of an energy array (K, 8) by name: scalars (K,), vectors (K, 3)."""
     return {k: (E[:, c].ravel() if c.stop - c.start == 1 else E[:, c]) for k, c in ENERGY_COLUMNS.items()}
@@ -222,6 +244,8 @@ class Simulator:
                 blk = Block(np.concatenate([first[0], blk.t]), np.vstack([first[1], blk.x]),
                             np.vstack([first[2], blk.E]) if energy else None)
                 first = None
+            if energy:
+                check_figures(blk.E, blk.t, dt)
             if taken < n * every:
                 if len(blk.t):
                     yield blk
@@ -232,6 +256,8 @@ class Simulator:
             if progress is not None:
                 progress(taken)
         if first is not None:  # no steps
+            if energy:
+                check_figures(first[2], first[0], dt)
             yield Block(*first)
 
     def _bad_state(self, x, u, dt) -> np.ndarray:
