@@ -38,7 +38,7 @@ import casadi as cs
 import vscmg
 from vscmg.model.build import Model
 
-from .cache import Entry, cache_root, cached, key_of, sources_digest
+from .cache import Entry, cache_root, cache_root_setting, cached, key_of, sources_digest
 from .generate import FORMAT_VERSION, Options, generate
 
 WARNINGS = ("-Wall", "-Wextra", "-Wno-unused-parameter")
@@ -329,7 +329,8 @@ def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: 
         if notice is not None:
             notice(f"compiling the model to C at {opt} (a few seconds, once: cached in {final})")
 
-    return Build.of(cached(cache_root(cache_dir), model.hash, key, make, before))
+    return Build.of(cached(cache_root(cache_dir), model.hash, key, make, before,
+                           setting=cache_root_setting(cache_dir)))
 
 
 def load_external(library: Path, symbolic: dict[str, cs.Function | None]) -> dict[str, cs.Function]:
@@ -426,7 +427,8 @@ def compile_functions(functions: Sequence[cs.Function] | Callable[[], Sequence[c
         if notice is not None:
             notice(f"compiling {what or ', '.join(names)} at {opt} (once: cached in {final})")
 
-    entry = cached(cache_root(cache_dir) / folder, name, key_of(record), make, before)
+    entry = cached(cache_root(cache_dir) / folder, name, key_of(record), make, before,
+                   setting=cache_root_setting(cache_dir))
     refs = {f.name(): f for f in given} if given is not None else {}
     loaded = load_external(entry.path(lib), {n: refs.get(n) for n in names})
     return Library(entry.directory, loaded, entry.record, entry.reused, entry.seconds)

@@ -58,6 +58,27 @@ def cache_root(cache_dir=None) -> Path:
     return base / "vscmg"
 
 
+def cache_root_setting(cache_dir=None) -> str:
+    """What chose the cache folder (for a message naming it): the argument, or the environment
+    variable."""
+    if cache_dir is not None:
+        return "cache_dir"
+    if os.environ.get("VSCMG_CACHE_DIR"):
+        return "$VSCMG_CACHE_DIR"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return "$XDG_CACHE_HOME" if xdg and Path(xdg).is_absolute() else "$HOME"
+
+
+def unusable_root(root: Path, exc: OSError, setting: str = "the build cache"):
+    """The InputError (one line: the folder, what chose it, why, what to do) for a cache folder that
+    cannot be made or written (a file in its way, a read-only folder)."""
+    from vscmg.model.validate import InputError
+
+    return InputError(str(root), setting, f"the build cache folder cannot be made or written "
+                                          f"({exc.strerror or exc}): set VSCMG_CACHE_DIR to a writable folder, "
+                                          "or run on the CasADi VM (--backend casadi)")
+
+
 def key_of(record: dict) -> str:
     """The cache key of a record of what a build depends on (16 hex digits of its SHA-256)."""
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
@@ -139,12 +160,13 @@ def lookup(root: Path, stem: str, key: str) -> Entry:
 
 
 def cached(root: Path, stem: str, key: str, make: Callable[[Path], dict],
-           before: Callable[[Path], None] | None = None) -> Entry:
+           before: Callable[[Path], None] | None = None, setting: str = "the build cache") -> Entry:
     """The entry ``<root>/<stem>-<key>``: found and verified, else built now by ``make(folder)``.
 
     ``make`` writes into the (temporary) folder it is given and returns the record to keep, with
     ``"artefacts"``: the names of the files that will be loaded (verified on every later use).
     ``before(final_folder)`` is called when a build is about to start (not when the cache has it).
+    A root that cannot be made or written is an InputError naming it and ``setting`` (what chose it).
     """
     final = entry_folder(root, stem, key)
     record, problem = check(final, key)
@@ -152,11 +174,18 @@ def cached(root: Path, stem: str, key: str, make: Callable[[Path], dict],
         return Entry(final, record, True, 0.0)
     if problem is not None:
         print(f"vscmg: cache entry {final} is unusable ({problem}); rebuilding it", file=sys.stderr)
-    root.mkdir(parents=True, exist_ok=True)
-    remove_stale(root)
-    if before is not None:
-        before(final)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{stem}-", dir=root))
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{stem}-", dir=root))
+    except OSError as exc:  # a file where a folder should be, a read-only folder: before any build
+        raise unusable_root(root, exc, setting) from None
+    try:
+        remove_stale(root)
+        if before is not None:
+            before(final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     try:
         (tmp / OWNER).write_text(json.dumps({"host": socket.gethostname(), "pid": os.getpid()}))
         t0 = time.perf_counter()
@@ -189,7 +218,13 @@ def _discard(folder: Path) -> None:
         folder.rename(aside)
     except OSError:  # already gone (another process discarded it)
         return
-    shutil.rmtree(aside, ignore_errors=True)
+    if aside.is_dir() and not aside.is_symlink():
+        shutil.rmtree(aside, ignore_errors=True)
+    else:  # a file (or link) where the entry's folder should be: rmtree would leave it
+        try:
+            aside.unlink()
+        except OSError:
+            pass
 
 
 def _abandoned(folder: Path, now: float) -> bool:

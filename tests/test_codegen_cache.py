@@ -255,3 +255,54 @@ def test_the_suite_does_not_write_the_users_cache():
     assert os.environ.get("VSCMG_CACHE_DIR") and root == Path(os.environ["VSCMG_CACHE_DIR"])
     assert root != Path.home() / ".cache" / "vscmg"
     assert os.environ.get("VSCMG_TEST_CACHE_DIR") or "pytest" in str(root)
+
+
+@pytest.mark.parametrize("variable", ["XDG_CACHE_HOME", "VSCMG_CACHE_DIR"])
+def test_a_cache_folder_that_cannot_be_made_is_one_line(tmp_path, variable):
+    """$XDG_CACHE_HOME (or $VSCMG_CACHE_DIR) naming a file: the cache folder cannot be made under it.
+    The command says so in one line naming the folder and the variable, and what to do (exit 2, before
+    any compile); it was a NotADirectoryError traceback."""
+    from cli_support import assert_refused, run_process
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder\n")
+    env = {k: v for k, v in os.environ.items() if k != "VSCMG_CACHE_DIR"}
+    env[variable] = str(blocker) if variable == "XDG_CACHE_HOME" else str(blocker / "vscmg")
+    status, out, err = run_process(["simulate", str(ROOT / "examples" / "scenarios" / "balanced_wheels.toml"),
+                                    "--backend", "compiled", "--no-progress"], env=env, timeout=120)
+    assert_refused(status, out, err, str(blocker / "vscmg"), f"${variable}", "cannot be made or written",
+                   "VSCMG_CACHE_DIR", "--backend casadi")
+    assert blocker.read_text() == "not a folder\n"
+
+
+def test_a_read_only_cache_folder_is_one_line(tmp_path):
+    """A read-only $XDG_CACHE_HOME (as a user who is not root sees it: the child drops root's file access)."""
+    from cli_support import assert_refused, run_process
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "VSCMG_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(ro)
+    os.chmod(ro, 0o555)
+    try:
+        status, out, err = run_process(["simulate", str(ROOT / "examples" / "scenarios" / "balanced_wheels.toml"),
+                                        "--backend", "compiled", "--no-progress"], env=env, unprivileged=True,
+                                       timeout=120)
+    finally:
+        os.chmod(ro, 0o755)
+    assert_refused(status, out, err, str(ro / "vscmg"), "$XDG_CACHE_HOME", "cannot be made or written")
+    assert list(ro.iterdir()) == []
+
+
+def test_an_entry_replaced_by_a_file_is_rebuilt_and_leaves_nothing(tmp_path):
+    """An entry's folder replaced by a plain file: rebuilt, with its notice, and the file set aside is
+    removed (rmtree of a file did nothing: a '.NAME.discarded-PID' file was left in the cache)."""
+    cache = tmp_path / "cache"
+    first = _values(run_python(SIM_CHILD, cache))
+    (entry,) = [p for p in cache.iterdir() if p.is_dir()]
+    shutil.rmtree(entry)
+    entry.write_text("in the way\n")
+    res = run_python(SIM_CHILD, cache)
+    np.testing.assert_array_equal(_values(res), first)
+    _rebuilt_notice(res.stderr, str(entry))
+    assert [p.name for p in cache.iterdir()] == [entry.name] and entry.is_dir()

@@ -9,7 +9,7 @@ import json
 
 import pytest
 
-from cli_support import assert_refused, assert_simulate_refuses, run_main
+from cli_support import assert_simulate_refuses, run_main
 from conftest import scenario_path
 from toml_edit import edit
 
