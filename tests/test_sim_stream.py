@@ -150,7 +150,8 @@ def _diverging(tmp_path, duration: float) -> str:
 
 @pytest.mark.parametrize("backend", ["compiled", "casadi"])
 def test_huge_wheel_speed_stops_the_run(tmp_path, backend):
-    """Omega = 1e300 (issue 14): the first step is not finite. Exit 1, one line naming the step and
+    """Omega = 1e300 (issue 14): the wheel's energy at the start (J Omega^2) is already inf, and the first
+    step is not finite. Exit 1, one line naming the first of them (the start's figure, step 0) and its
     time, no trajectory file, no JSON (no NaN on stdout)."""
     if backend == "compiled" and not compiler_available():
         pytest.skip("no C compiler")
@@ -162,7 +163,8 @@ def test_huge_wheel_speed_stops_the_run(tmp_path, backend):
                                    "--no-progress"])
     assert status == 1
     assert stdout == "" and "NaN" not in stderr
-    assert stderr.count("\n") == 1 and "step 1 (t = 0.001 s)" in stderr and "omega.toml" in stderr
+    assert stderr.count("\n") == 1 and "omega.toml" in stderr
+    assert "the totRotEnergy figure is not finite at step 0 (t = 0 s)" in stderr
     assert list(tmp_path.iterdir()) == [scn]
 
 
@@ -184,7 +186,8 @@ def test_divergence_is_caught_at_its_step(tmp_path):
 
 @needs_cc
 def test_simulator_blocks_stop_before_the_bad_sample():
-    """Simulator.blocks yields the finite samples, then raises: nothing non-finite is ever yielded."""
+    """Simulator.blocks yields the finite samples, then raises: nothing non-finite is ever yielded. (The
+    state check, without energy figures: with them, the start's wheel energy, inf, stops it at step 0.)"""
     scn = load_scenario(scenario_path("balanced_wheels"))
     model, _ = prepare_model(scn, Backend.COMPILED)
     x0 = model_initial_state(model, scn.spacecraft)
@@ -192,9 +195,11 @@ def test_simulator_blocks_stop_before_the_bad_sample():
     sim = Simulator(model, log_every=1)
     got = []
     with pytest.raises(NonFiniteState, match=r"step 1 \(t = 0.5 s\): "):
-        for blk in sim.blocks(x0, initial_command(scn.spacecraft), 0.5, 10):
+        for blk in sim.blocks(x0, initial_command(scn.spacecraft), 0.5, 10, energy=False):
             got.append(blk)
     assert all(np.isfinite(b.x).all() for b in got)
+    with pytest.raises(NonFiniteState, match=r"totRotEnergy figure is not finite at step 0 \(t = 0 s\)"):
+        next(iter(sim.blocks(x0, initial_command(scn.spacecraft), 0.5, 10)))
 
 
 def test_json_never_holds_nan(tmp_path):
