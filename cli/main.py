@@ -68,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
 
         ap = parser(argv)
         args = ap.parse_args(argv)  # (--help and --version exit here, having imported no model)
-        from vscmg.model.validate import InputError
+        from vscmg.model.files import DISK_FULL, WriteFailed
+        from vscmg.model.validate import InputError, one_line
     except ImportError as exc:  # e.g. a clone folder named vscmg shadowing the package
         print(f"vscmg: error: {exc}", file=sys.stderr)
         return 2
@@ -78,6 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"vscmg {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except WriteFailed as exc:  # a full disk: a machine fault, the output left as it was
+        print(f"vscmg {args.command}: error: {one_line(exc)}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"vscmg {args.command}: interrupted", file=sys.stderr)
         return 130
@@ -87,6 +91,13 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (| head): nothing more to say, and no traceback
         _silence_stdout()
         return 141
+    except OSError as exc:
+        if exc.errno not in DISK_FULL:
+            raise
+        # a full disk on a write no owner named (every output goes through model.files, which does)
+        print(f"vscmg {args.command}: error: {one_line(exc.filename or '')}: {one_line(exc.strerror or exc).lower()}",
+              file=sys.stderr)
+        return 1
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

@@ -31,9 +31,11 @@ def run(args) -> int:
     from vscmg.model.layout import DEVICE_GROUPS, HUB_GROUPS
     from vscmg.model.scenario import load_scenario
     from vscmg.sim import NonFiniteState, simulate
+    from vscmg.model.energy import N_ENERGY
+    from vscmg.model.layout import Layout
     from vscmg.sim.budget import check_closed_loop, check_trajectory_file
     from vscmg.sim.conserved import not_conserved
-    from vscmg.model.files import check_output_path
+    from vscmg.model.files import check_output_path, check_plot
     from vscmg.model.validate import one_line
     from vscmg.sim.plot import relative_drift
 
@@ -42,8 +44,9 @@ def run(args) -> int:
     if args.out:
         check_output_path(args.out)
         check_trajectory_file(scenario, log_every, args.out)
-    if args.plot:
-        check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
+    if args.plot:  # at most PLOT_POINTS samples of every state entry and energy component
+        samples = min(PLOT_POINTS, scenario.integrator.steps // log_every + 2)
+        check_plot(args.plot, samples * (Layout(scenario.spacecraft.shape).nx + N_ENERGY))
     if scenario.control is not None:
         check_closed_loop(scenario)
     try:

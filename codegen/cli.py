@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from vscmg.model.build import build_model
+from vscmg.model.files import check_free_space, disk_errors
 from vscmg.model.params import ParamMode
 from vscmg.model.scenario import load_scenario
 from vscmg.model.validate import InputError, one_line
@@ -109,7 +110,11 @@ def run(args: argparse.Namespace) -> int:
     with staged_output(out) as stage:
         try:
             manifest = generate(model, stage, args.name, float_, jacobians=args.jacobians,
-                                avoid_stack=args.avoid_stack, functions=only, scenario=scenario)
+                                avoid_stack=args.avoid_stack, functions=only, scenario=scenario,
+                                check_space=lambda need: check_free_space(
+                                    stage, need, SOURCE, "-o", f"{out}: the generated code"))
+        except InputError:
+            raise
         except ValueError as exc:  # an unknown function name
             raise InputError(SOURCE, "--functions", str(exc)) from None
         if args.measure:
@@ -167,13 +172,14 @@ def staged_output(out: Path) -> Iterator[Path]:
     base = out if out.is_dir() else next((up for up in out.parents if up.is_dir()), Path("."))
     stage = Path(tempfile.mkdtemp(dir=base, prefix=".vscmg-codegen-"))
     try:
-        yield stage
-        out.mkdir(parents=True, exist_ok=True)
-        for f in sorted(stage.iterdir()):
-            dest = out / f.name
-            if dest.is_dir() and not dest.is_symlink():
-                shutil.rmtree(dest)
-            os.replace(f, dest)
+        with disk_errors(out):  # a disk that fills: one line, the staging folder goes
+            yield stage
+            out.mkdir(parents=True, exist_ok=True)
+            for f in sorted(stage.iterdir()):
+                dest = out / f.name
+                if dest.is_dir() and not dest.is_symlink():
+                    shutil.rmtree(dest)
+                os.replace(f, dest)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 

@@ -27,6 +27,7 @@ import tempfile
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import casadi as cs
 import numpy as np
@@ -81,16 +82,20 @@ class Options:
 
 
 def generate(model: Model, out_dir, name: str = "vscmg", float_: bool = False, *, jacobians: bool = True,
-             avoid_stack: bool = False, functions=None, scenario: Scenario | None = None) -> dict:
+             avoid_stack: bool = False, functions=None, scenario: Scenario | None = None,
+             check_space: Callable[[int], None] | None = None) -> dict:
     """Write ``<name>.c``, ``<name>.h``, ``<name>_manifest.json`` and the C API to ``out_dir``.
 
     ``functions`` (optional): generate only these quantities (e.g. ``["rk4_step", "xdot_jac"]``) and
     what the C API needs (``rk4_increment``, ``energy``). ``scenario`` (optional) adds its initial
     state, commands, step size and step count (and, for a vector build, its parameter vector) to the
-    header, for the example program. Returns the manifest.
+    header, for the example program. ``check_space(bytes)`` (optional) is called with the size of all
+    the files before any is written (to refuse what the disk cannot take). Returns the manifest.
     """
     only = tuple(functions) if functions is not None else None
     files = render(model, Options(name, float_, jacobians, avoid_stack, only), scenario)
+    if check_space is not None:
+        check_space(sum(len(text.encode()) for text in files.values()))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for fname, text in files.items():

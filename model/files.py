@@ -8,10 +8,13 @@ half-written file (:func:`atomic_write`). JSON is strict: :func:`finite` turns N
 
 from __future__ import annotations
 
+import errno
 import math
 import numbers
 import os
+import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
 
@@ -91,17 +94,113 @@ def check_name_length(p: Path, key: str, extra: str = "") -> None:
         raise InputError(str(p), key, f"file name too long: {what} {size} bytes, the file system takes at most {limit}")
 
 
+DISK_FULL = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+"""What a write that does not fit raises (no space left, the quota exceeded, a file too large)."""
+
+
+class WriteFailed(Exception):
+    """An output could not be written whole (the disk is full): a machine fault, not bad input (the
+    command line prints it in one line and exits with status 1). Nothing of it is left: the file it was
+    to replace is as it was."""
+
+    def __init__(self, path, reason: str):
+        super().__init__(f"{path}: {reason}; nothing written")
+        self.path = str(path)
+
+
+@contextmanager
+def disk_errors(path):
+    """Turn a write that does not fit (:data:`DISK_FULL`) inside the block into :class:`WriteFailed`
+    naming ``path`` (the output, not the temporary file the error names)."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno not in DISK_FULL:
+            raise
+        raise WriteFailed(path, (exc.strerror or str(exc)).lower()) from None
+
+
+def free_disk(path) -> int | None:
+    """Bytes free on the file system an output ``path`` goes to (None when it cannot be asked)."""
+    p = Path(path)
+    for up in (p.parent if str(p.parent) else Path("."), *p.parent.parents):
+        if up.is_dir():
+            try:
+                return shutil.disk_usage(up).free
+            except OSError:
+                return None
+    return None
+
+
+def human_bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} PB"
+
+
+def check_free_space(path, need: float, source: str, key: str, what: str, hint: str = "") -> None:
+    """Refuse, before any work, an output of about ``need`` bytes that the disk it goes to cannot take."""
+    free = free_disk(path)
+    if free is not None and need > free:
+        raise InputError(source, key, f"{what} is about {human_bytes(need)}, more than the {human_bytes(free)} "
+                                      f"free there{hint}")
+
+
+PNG_BYTES_PER_PIXEL = 0.25
+"""A plot's PNG, compressed: at most 0.19 bytes a pixel measured (225 KB for a run's 1210 x 990 pixels of
+20000 samples), taken as 0.25."""
+VECTOR_BYTES_PER_POINT = 8.0
+"""A plot's SVG or PDF: about 4 bytes per plotted point measured (1.5 MB of SVG for 380000), taken as 8."""
+VECTOR_BASE_BYTES = 100e3  # axes, labels, fonts
+
+
+def figure_bytes(path, figsize: tuple[float, float], dpi: float, points: float) -> float:
+    """The size of a plot of ``points`` plotted points, ``figsize`` inches at ``dpi``, in ``path``'s format."""
+    if Path(path).suffix.lower() == ".png":
+        return PNG_BYTES_PER_PIXEL * figsize[0] * figsize[1] * dpi * dpi
+    return VECTOR_BASE_BYTES + VECTOR_BYTES_PER_POINT * points
+
+
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+PLOT_FIGSIZE = (15.0, 14.0)
+"""[in] the largest of the plots' figures (a slew's is 15 wide, a closed loop's 14 high), at :data:`PLOT_DPI`."""
+PLOT_DPI = 110
+PLOT_POINTS = 20000 * 20
+"""Plotted points when a command cannot tell: 20000 samples (the most a run's plot keeps) of 20 curves."""
+
+
+def check_plot(path: str, points: float = PLOT_POINTS, key: str = "--plot") -> Path:
+    """Refuse a plot before any work: an unknown format, a place that cannot be written
+    (:func:`check_output_path`), or a disk without room for about :func:`figure_bytes` of it."""
+    p = check_output_path(path, key, PLOT_FORMATS)
+    check_free_space(p, figure_bytes(p, PLOT_FIGSIZE, PLOT_DPI, points), path, key, "the plot",
+                     ": plot elsewhere, or free some space")
+    return p
+
+
 def atomic_write(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` then rename onto ``path``."""
+    """Call ``write(tmp_path)`` then rename onto ``path``; a write that does not fit is
+    :class:`WriteFailed` (the temporary file removed, ``path`` untouched)."""
+    path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", suffix=path.suffix + ".part")
     os.close(fd)
     try:
-        write(tmp)
+        with disk_errors(path):
+            write(tmp)
         os.chmod(tmp, new_file_mode())
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def save_figure(fig, path, **savefig) -> None:
+    """``fig.savefig`` to ``path`` atomically (:func:`atomic_write`: whole or not at all), in the format
+    its suffix names."""
+    path = Path(path)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format=path.suffix[1:].lower(), **savefig))
 
 
 def write_results(path: Path, table: Callable[[], tuple[list[str], np.ndarray]],

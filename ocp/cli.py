@@ -72,12 +72,12 @@ def register(sub) -> None:
 
 def _check_args(args) -> None:
     from vscmg.model.validate import InputError
-    from vscmg.model.files import check_output_path
+    from vscmg.model.files import check_output_path, check_plot
 
     if args.out:
         check_output_path(args.out)
     if args.plot:
-        check_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
+        check_plot(args.plot)
     from vscmg.model import validate
 
     from .problem import MAX_STARTS

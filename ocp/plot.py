@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vscmg.model.files import save_figure
+
 from .attitude import attitude_error, attitude_errors
 from .replay import ReplayResult
 from .solution import SINGULAR_THRESHOLD, SlewSolution
@@ -99,8 +101,10 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
     import matplotlib.pyplot as plt
 
     fig = slew_figure(sol, replayed, title, threshold, fine)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=110)  # whole or not at all
+    finally:
+        plt.close(fig)
 
 
 def slew_figure(sol: SlewSolution, replayed: ReplayResult | None = None, title: str = "",

@@ -12,6 +12,7 @@ import os
 
 from vscmg.model.energy import N_ENERGY
 from vscmg.model.layout import Layout
+from vscmg.model.files import free_disk, human_bytes
 from vscmg.model.params import Shape
 from vscmg.model.validate import MAX_STEPS, InputError
 
@@ -31,14 +32,6 @@ def available_memory() -> int | None:
         return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (OSError, ValueError, AttributeError):
         return None
-
-
-def human_bytes(n: float) -> str:
-    for unit in ("B", "KB", "MB", "GB", "TB", "PB"):
-        if n < 1000 or unit == "PB":
-            return f"{n:.3g} {unit}"
-        n /= 1000
-    return f"{n:.3g} PB"
 
 
 def check_memory(source: str, key: str, need: float, what: str, hint: str = "") -> None:
@@ -97,17 +90,6 @@ def trajectory_bytes(scenario, log_every: int, suffix: str) -> float:
     if suffix.lower() == ".csv":
         return float(samples) * values * CSV_BYTES_PER_VALUE
     return float(samples) * values * 8 * NPZ_COPIES
-
-
-def free_disk(path) -> int | None:
-    import shutil
-    from pathlib import Path
-
-    folder = Path(path).parent if str(Path(path).parent) else Path(".")
-    try:
-        return shutil.disk_usage(folder).free
-    except OSError:
-        return None
 
 
 def check_trajectory_file(scenario, log_every: int, path: str, key: str = "--out") -> None:

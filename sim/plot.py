@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vscmg.model.files import save_figure
+
 from vscmg.model.energy import ENERGY_NAMES
 
 from .simulator import SimResult
@@ -72,8 +74,10 @@ def plot_simulation(res: SimResult, path: str, title: str = "",
         ax.set_xlabel("time [s]")
     fig.suptitle(title or f"{res.meta.get('scenario', '')}: {res.steps} RK4 steps of {res.dt:g} s")
     fig.tight_layout(h_pad=0.5)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=110)  # whole or not at all
+    finally:
+        plt.close(fig)
 
 
 def _legend_above(ax, ncol: int | None = None) -> None:

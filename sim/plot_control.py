@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vscmg.model.files import save_figure
+
 from vscmg.model.energy import ENERGY_NAMES
 
 from .closed_loop import ClosedLoopResult, attitude_error_deg
@@ -50,5 +52,7 @@ def plot_closed_loop(res: ClosedLoopResult, path: str, title: str = "") -> None:
         ax.set_xlabel("time [s]")
     fig.suptitle(title or f"{res.meta.get('scenario', '')}: closed loop, {res.steps} RK4 steps of {res.dt:g} s")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=100)  # whole or not at all
+    finally:
+        plt.close(fig)

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from vscmg.model.energy import ENERGY_COLUMNS, ENERGY_NAMES
-from vscmg.model.files import CSV_FORMAT, new_file_mode
+from vscmg.model.files import CSV_FORMAT, disk_errors, new_file_mode
 from vscmg.model.layout import Layout
 
 from .simulator import Block, column_names, table
@@ -45,6 +45,14 @@ class TrajectoryFile:
 
     # -- context --------------------------------------------------------------------------------
     def __enter__(self) -> "TrajectoryFile":
+        try:
+            with disk_errors(self.path):
+                return self._enter()
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+
+    def _enter(self) -> "TrajectoryFile":
         parent = self.path.parent if str(self.path.parent) else Path(".")
         self._tmp_dir = Path(tempfile.mkdtemp(prefix=".vscmg-out-", suffix=".part", dir=parent))
         if self.kind == ".csv":
@@ -66,19 +74,32 @@ class TrajectoryFile:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        self._close()
+        try:
+            self._close()
+        except OSError:  # flushing onto a full disk what is being thrown away
+            pass
         if self._tmp_dir is not None:
             shutil.rmtree(self._tmp_dir, ignore_errors=True)
             self._tmp_dir = None
 
     def _close(self) -> None:
-        for fh in self._files.values():
-            fh.close()
-        self._files = {}
+        files, self._files = list(self._files.values()), {}
+        failed = None
+        for fh in files:  # every one closed, even when one's flush fails
+            try:
+                fh.close()
+            except OSError as exc:
+                failed = failed or exc
+        if failed is not None:
+            raise failed
 
     # -- writing --------------------------------------------------------------------------------
     def write(self, blk: Block) -> None:
-        """Append one block of samples."""
+        """Append one block of samples (a disk that fills: :class:`~vscmg.model.files.WriteFailed`)."""
+        with disk_errors(self.path):
+            self._write(blk)
+
+    def _write(self, blk: Block) -> None:
         n = len(blk.t)
         if self.written + n > self.n_samples:
             raise ValueError(f"{self.path}: more than the {self.n_samples} samples announced")
@@ -93,6 +114,10 @@ class TrajectoryFile:
 
     def commit(self) -> None:
         """Move the complete file into place (all announced samples must have been written)."""
+        with disk_errors(self.path):
+            self._commit()
+
+    def _commit(self) -> None:
         if self.written != self.n_samples:
             raise ValueError(f"{self.path}: {self.written} samples written, {self.n_samples} announced")
         self._close()

@@ -35,7 +35,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from vscmg.model.validate import InputError
-    from vscmg.model.files import check_output_path
+    from vscmg.model.files import check_plot
 
     from .engine import run_sweep, worker_count
     from .results import check_results_path
@@ -57,7 +57,7 @@ def run(args) -> int:
     plot = None
     if not args.no_plot:
         plot = args.plot or str(out.with_suffix(".png"))
-        check_output_path(plot, "--plot", (".png", ".pdf", ".svg"))
+        check_plot(plot)
     if not args.dry_run:
         try:
             import distributed  # noqa: F401

@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from vscmg.model.validate import InputError
-from vscmg.model.files import atomic_write, check_name_length, check_writable, new_file_mode
+from vscmg.model.files import atomic_write, check_name_length, check_writable, disk_errors, new_file_mode
 
 FORMATS = (".parquet", ".csv")
 BASE_COLUMNS = ("case", "case_hash", "draw", "status", "error")
@@ -178,10 +178,11 @@ class Journal:
         self.fh = None
 
     def append(self, row: dict) -> None:
-        if self.fh is None:
-            self.fh = open(self.path, "a")
-        self.fh.write(json.dumps(row) + "\n")
-        self.fh.flush()
+        with disk_errors(self.path):  # a full disk: one line (a torn last line is ignored on resume)
+            if self.fh is None:
+                self.fh = open(self.path, "a")
+            self.fh.write(json.dumps(row) + "\n")
+            self.fh.flush()
 
     def close(self, remove: bool = False) -> None:
         if self.fh is not None:

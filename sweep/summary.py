@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vscmg.model.files import save_figure
+
 from .labels import label
 from .spec import Sweep
 
@@ -218,8 +220,10 @@ def plot_sweep(sweep: Sweep, rows: list[dict], path: str) -> None:
         fig = _plot_trade(plt, sweep, rows)
     else:
         fig = _plot_scatter(plt, sweep, ok)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=110)  # whole or not at all
+    finally:
+        plt.close(fig)
 
 
 def _first_random_key(sweep: Sweep, prefer: str) -> str | None:
