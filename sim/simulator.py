@@ -20,6 +20,7 @@ collects the blocks into a :class:`SimResult`. A step whose result is not finite
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import sys
 import time
@@ -225,10 +226,11 @@ class Simulator:
         self.wall_s += time.perf_counter() - t0
         first = (np.zeros(1), x[None, :].copy(), E0)
         n_samples, rest = divmod(steps, self.log_every)
-        plan = [(min(self.samples_per_call, n_samples - k), self.log_every)
-                for k in range(0, n_samples, self.samples_per_call)]
-        if rest:
-            plan.append((1, rest))
+        # the blocks' (samples, steps per sample), made as they are run: a list of them held 5e6 tuples
+        # (400 MB) for a run at the 1e10-step limit before its first step
+        plan = itertools.chain(((min(self.samples_per_call, n_samples - k), self.log_every)
+                                for k in range(0, n_samples, self.samples_per_call)),
+                               [(1, rest)] if rest else [])
         run = functools.partial(self._loop.run, self.model) if self._loop is not None else self._casadi_run
         done = 0
         for n, every in plan:

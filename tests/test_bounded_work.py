@@ -174,3 +174,32 @@ def test_a_closed_loop_with_more_fsw_calls_than_memory_is_refused(tmp_path):
     status, out, err = run_main(["simulate", str(f), "--backend", "casadi", "--no-progress"])
     assert_refused(status, out, err, str(f), "control.fsw_dt", "1e+09 calls", "TB in memory")
     assert time.perf_counter() - t0 < 30
+
+
+def test_a_run_at_the_step_limit_holds_no_list_of_its_blocks():
+    """1e10 steps (the limit a scenario may ask for): the run's memory is one block, from its first block
+    on. It held the plan of its 5e6 blocks as a list (400 MB, built for 20 s before the first step)."""
+    import tracemalloc
+
+    from vscmg.model.build import model_initial_state
+    from vscmg.model.params import initial_command
+    from vscmg.model.scenario import load_scenario
+    from vscmg.model.validate import MAX_STEPS
+    from vscmg.sim import Backend, Simulator, prepare_model
+
+    scn = load_scenario(SCENARIO)
+    model, _ = prepare_model(scn, Backend.CASADI)
+    sim = Simulator(model, log_every=1)
+    blocks = sim.blocks(model_initial_state(model, scn.spacecraft), initial_command(scn.spacecraft),
+                        scn.integrator.dt, int(MAX_STEPS), energy=False)
+    tracemalloc.start()
+    try:
+        t0 = time.perf_counter()
+        first = next(blocks)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+        blocks.close()
+    assert len(first.t) == 1 + sim.samples_per_call
+    assert peak < 5e6, f"{peak / 1e6:.0f} MB before the first block"  # a block: 2000 x 21 doubles, 0.3 MB
+    assert time.perf_counter() - t0 < 10
