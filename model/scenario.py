@@ -130,6 +130,10 @@ def parse_gravity(source: str, table: Any) -> float:
 MAX_FILE_BYTES = 16 * 2**20
 """The largest input file read (16 MB; a scenario is a few kB, a sweep's lists of values a few hundred):
 the size is checked before reading, and no more than this is read whatever the file claims."""
+MAX_DEVICES = 64
+"""The most [[vscmg]] tables a spacecraft may have (a real one has 4 to 8): the model's size grows with the
+square of the count (measured on the CasADi VM: 7 s to build and run 100 devices, 2 s for 30; compiled
+C 19 s for 30), so that a spacecraft of 1000 would build for hours without a word."""
 MAX_DEPTH = 32
 """The deepest nesting of arrays and tables in an input file (a matrix is 2 deep)."""
 
@@ -268,6 +272,10 @@ def parse_spacecraft(source: str, data: dict, allowed_tables: set[str], kind: st
     devs = data["vscmg"]
     if not isinstance(devs, list) or not devs:
         raise InputError(source, "vscmg", "must be one or more [[vscmg]] tables")
+    if len(devs) > MAX_DEVICES:
+        raise InputError(source, "vscmg", f"{len(devs)} [[vscmg]] tables, more than the {MAX_DEVICES} a model takes "
+                                          "(its equations grow with the square of the count: building and "
+                                          "compiling 1000 would take hours)")
     hub = parse_hub(source, data["hub"])
     vscmgs = tuple(parse_vscmg(source, i, t) for i, t in enumerate(devs))
     mu = parse_gravity(source, data["gravity"]) if "gravity" in data else None

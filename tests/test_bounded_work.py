@@ -203,3 +203,26 @@ def test_a_run_at_the_step_limit_holds_no_list_of_its_blocks():
     assert len(first.t) == 1 + sim.samples_per_call
     assert peak < 5e6, f"{peak / 1e6:.0f} MB before the first block"  # a block: 2000 x 21 doubles, 0.3 MB
     assert time.perf_counter() - t0 < 10
+
+
+def test_a_spacecraft_of_a_thousand_devices_is_refused_up_front(tmp_path):
+    """1000 [[vscmg]] tables ran past 60 s without a word (the model grows with the square of the count):
+    refused at once, in one line; 64 (the limit) loads."""
+    from vscmg.model.scenario import MAX_DEVICES, load_scenario
+
+    text = SCENARIO.read_text()
+    first = text.index("[[vscmg]]")
+    device = text[first:text.index("[[vscmg]]", first + 1)]
+    others = text[text.index("[integrator]"):]
+    assert "[[vscmg]]" not in others
+
+    def spacecraft(n: int) -> Path:
+        f = tmp_path / f"n{n}.toml"
+        f.write_text(text[:first] + device * n + others)
+        return f
+
+    t0 = time.perf_counter()
+    status, out, err = run_main(["simulate", str(spacecraft(1000)), "--backend", "casadi", "--no-progress"])
+    assert_refused(status, out, err, "n1000.toml", "vscmg", "1000 [[vscmg]] tables", f"more than the {MAX_DEVICES}")
+    assert time.perf_counter() - t0 < 10
+    assert len(load_scenario(spacecraft(MAX_DEVICES)).spacecraft.vscmgs) == MAX_DEVICES
