@@ -232,6 +232,7 @@ class Simulator:
                                 for k in range(0, n_samples, self.samples_per_call)),
                                [(1, rest)] if rest else [])
         run = functools.partial(self._loop.run, self.model) if self._loop is not None else self._casadi_run
+        run = functools.partial(_in_chunks, run, lay.nx)
         done = 0
         for n, every in plan:
             X = np.empty((n, lay.nx))
@@ -273,6 +274,29 @@ class Simulator:
         E = np.vstack([b.E for b in blocks])
         return SimResult(self.model.layout, np.concatenate([b.t for b in blocks]), np.vstack([b.x for b in blocks]),
                          energy_dict(E), steps, dt, self.wall_s)
+
+
+def _in_chunks(run, nx: int, x, u, dt: float, n: int, every: int, X: np.ndarray, E: np.ndarray | None) -> int:
+    """``run`` (the loop's contract: ``n`` samples ``every`` steps apart from ``x``, updated in place; the
+    steps taken returned) with no call longer than :data:`BLOCK_STEPS` steps: a sample a billion steps
+    apart (``--log-every 1000000000``) was one call of minutes, during which SIGINT and SIGTERM wait (a
+    signal is handled between calls). Each sample's steps are then run in chunks, the last one logging it."""
+    if every <= BLOCK_STEPS:
+        return run(x, u, dt, n, every, X, E)
+    scratch = np.empty((1, nx))
+    done = 0
+    for i in range(n):
+        left = every
+        while left:
+            c = min(BLOCK_STEPS, left)
+            last = c == left
+            taken = run(x, u, dt, 1, c, X[i:i + 1] if last else scratch,
+                        E[i:i + 1] if last and E is not None else None)
+            done += taken
+            if taken < c:
+                return done
+            left -= c
+    return done
 
 
 def progress_bar(total: int, enabled: bool | None = None):

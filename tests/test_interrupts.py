@@ -175,3 +175,20 @@ def test_a_compile_in_a_process_that_blocks_the_signals_finishes(tmp_path):
             "print('compiled' if out.strip() else 'no output')\n")
     p = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, timeout=30)
     assert p.returncode == 0 and p.stdout.strip() == "compiled", (p.returncode, p.stdout, p.stderr)
+
+
+@pytest.mark.parametrize("backend", ["casadi", "compiled"])
+def test_a_signal_while_a_sample_is_a_billion_steps_away_stops_the_run_at_once(tmp_path, backend):
+    """``--log-every 1000000000`` on a run of 1e10 steps: each sample was one call of a billion steps
+    (minutes), and a signal waits for the call to return. Steps are now run at most a block at a time."""
+    scn = tmp_path / "long.toml"
+    text = scenario_path("balanced_wheels").read_text()
+    scn.write_text(text.replace("duration = 1.0", "duration = 1e7"))  # 1e10 steps of 1 ms
+    assert scn.read_text() != text
+    p, tmpdir, _ = _start(["simulate", str(scn), "--no-progress", "--backend", backend,
+                           "--log-every", "1000000000"], tmp_path, VSCMG_CACHE_DIR=os.environ["VSCMG_CACHE_DIR"])
+    time.sleep(3.0 if backend == "casadi" else 8.0)  # past building (and compiling): stepping
+    assert p.poll() is None
+    status, err, took = _interrupt(p, signal.SIGINT)
+    _assert_stopped(status, err, signal.SIGINT, "simulate")
+    assert took < 2.0, took
