@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         if exc.errno not in DISK_FULL:
             raise
         # a full disk on a write no owner named (every output goes through model.files, which does)
-        print(f"vscmg {args.command}: error: {one_line(exc.filename or '')}: {one_line(exc.strerror or exc).lower()}",
+        print(f"vscmg {args.command}: error: {one_line(exc.filename or '')}: {one_line(exc.strerror or exc)}",
               file=sys.stderr)
         return 1
     finally:

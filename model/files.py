@@ -117,7 +117,7 @@ def disk_errors(path):
     except OSError as exc:
         if exc.errno not in DISK_FULL:
             raise
-        raise WriteFailed(path, (exc.strerror or str(exc)).lower()) from None
+        raise WriteFailed(path, exc.strerror or str(exc)) from None
 
 
 def free_disk(path) -> int | None:

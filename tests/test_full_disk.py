@@ -47,7 +47,7 @@ def _assert_one_line(status: int, out: str, err: str, path: Path) -> None:
     assert status == 1, (status, err)
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
-    assert str(path) in lines[0] and "file too large" in lines[0] and "nothing written" in lines[0], lines[0]
+    assert str(path) in lines[0] and "File too large" in lines[0] and "nothing written" in lines[0], lines[0]
 
 
 def _ours(folder: Path) -> list[str]:
@@ -108,7 +108,7 @@ def test_the_message_of_a_full_file_system():
     """ENOSPC itself (/dev/full) through the one owner of output writes."""
     if not Path("/dev/full").exists():
         pytest.fail("/dev/full is missing")  # every Linux has it
-    with pytest.raises(files.WriteFailed, match=r"^out\.csv: no space left on device; nothing written$"):
+    with pytest.raises(files.WriteFailed, match=r"^out\.csv: No space left on device; nothing written$"):
         with files.disk_errors("out.csv"), open("/dev/full", "w") as fh:
             fh.write("x" * 10000)
             fh.flush()
