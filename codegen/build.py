@@ -38,7 +38,7 @@ import casadi as cs
 import vscmg
 from vscmg.model.build import Model
 
-from .cache import Entry, cache_root, cached, key_of, sources_digest
+from .cache import Entry, cache_root, cache_root_setting, cached, key_of, sources_digest
 from .generate import FORMAT_VERSION, Options, generate
 
 WARNINGS = ("-Wall", "-Wextra", "-Wno-unused-parameter")
@@ -209,11 +209,14 @@ def build_key(model: Model, flags: list[str], cc: str, opts: Options) -> str:
                    "format": FORMAT_VERSION, "generator": generator_digest(), "options": opts.as_dict()})
 
 
-_WATCH = 'exec 3<&0; ( read x <&3; kill -KILL 0 ) & w=$!; "$@"; s=$?; kill $w 2>/dev/null; exit $s'
+_WATCH = ('exec 3<&0; ( read x <&3; kill -KILL 0 ) >/dev/null 2>&1 & w=$!; "$@"; s=$?; '
+          'kill -KILL $w 2>/dev/null; exit $s')
 """A shell around the compiler, in its own process group: a background reader waits for end-of-file
 on the shell's stdin, a pipe this process holds open while the compiler runs, and kills the group
 when it comes. The pipe closes when this process ends however it ends (even by SIGKILL), so the
-compiler (driver, cc1, as, ld) never outlives it."""
+compiler (driver, cc1, as, ld) never outlives it. The reader holds none of the compiler's output
+pipe, and is stopped with SIGKILL: a sweep's worker runs with SIGTERM blocked, a mask its children
+inherit, and a reader that outlived the compiler would keep the output pipe open forever."""
 
 
 def run_compiler(cmd: list[str], cwd: Path) -> str:
@@ -326,7 +329,8 @@ def build_library(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: 
         if notice is not None:
             notice(f"compiling the model to C at {opt} (a few seconds, once: cached in {final})")
 
-    return Build.of(cached(cache_root(cache_dir), model.hash, key, make, before))
+    return Build.of(cached(cache_root(cache_dir), model.hash, key, make, before,
+                           setting=cache_root_setting(cache_dir)))
 
 
 def load_external(library: Path, symbolic: dict[str, cs.Function | None]) -> dict[str, cs.Function]:
@@ -423,7 +427,8 @@ def compile_functions(functions: Sequence[cs.Function] | Callable[[], Sequence[c
         if notice is not None:
             notice(f"compiling {what or ', '.join(names)} at {opt} (once: cached in {final})")
 
-    entry = cached(cache_root(cache_dir) / folder, name, key_of(record), make, before)
+    entry = cached(cache_root(cache_dir) / folder, name, key_of(record), make, before,
+                   setting=cache_root_setting(cache_dir))
     refs = {f.name(): f for f in given} if given is not None else {}
     loaded = load_external(entry.path(lib), {n: refs.get(n) for n in names})
     return Library(entry.directory, loaded, entry.record, entry.reused, entry.seconds)

@@ -20,6 +20,7 @@ collects the blocks into a :class:`SimResult`. A step whose result is not finite
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import sys
 import time
@@ -48,6 +49,28 @@ class NonFiniteState(ArithmeticError):
         super().__init__(f"the state is not finite after step {step} (t = {t:.9g} s)"
                          + (f": {', '.join(bad[:4])}{more}" if bad else ""))
         self.step, self.t = step, t
+
+
+class NonFiniteFigure(NonFiniteState):
+    """An energy or momentum figure of a finite state is NaN or inf (a wheel speed whose energy overflows
+    a double): the run stops there, as for a state that is not finite (``step``: the sample's step)."""
+
+    def __init__(self, step: int, t: float, E_row: np.ndarray):
+        bad = [k for k, c in ENERGY_COLUMNS.items() if not np.isfinite(E_row[c]).all()]
+        ArithmeticError.__init__(self, f"the {', '.join(bad) or 'energy and momentum'} figure"
+                                       f"{'s are' if len(bad) > 1 else ' is'} not finite at step {step} "
+                                       f"(t = {t:.9g} s)")
+        self.step, self.t = step, t
+
+
+def check_figures(E: np.ndarray | None, t: np.ndarray, dt: float) -> None:
+    """Raise :class:`NonFiniteFigure` at the first sample of ``E`` (K, 8) that is not finite."""
+    if E is None or not len(E):
+        return
+    ok = np.isfinite(E).all(axis=1)
+    if not ok.all():
+        k = int(np.argmin(ok))
+        raise NonFiniteFigure(int(round(t[k] / dt)), float(t[k]), E[k])
 
 
 def energy_dict(E: np.ndarray) -> dict[str, np.ndarray]:
@@ -203,11 +226,13 @@ class Simulator:
         self.wall_s += time.perf_counter() - t0
         first = (np.zeros(1), x[None, :].copy(), E0)
         n_samples, rest = divmod(steps, self.log_every)
-        plan = [(min(self.samples_per_call, n_samples - k), self.log_every)
-                for k in range(0, n_samples, self.samples_per_call)]
-        if rest:
-            plan.append((1, rest))
+        # the blocks' (samples, steps per sample), made as they are run: a list of them held 5e6 tuples
+        # (400 MB) for a run at the 1e10-step limit before its first step
+        plan = itertools.chain(((min(self.samples_per_call, n_samples - k), self.log_every)
+                                for k in range(0, n_samples, self.samples_per_call)),
+                               [(1, rest)] if rest else [])
         run = functools.partial(self._loop.run, self.model) if self._loop is not None else self._casadi_run
+        run = functools.partial(_in_chunks, run, lay.nx)
         done = 0
         for n, every in plan:
             X = np.empty((n, lay.nx))
@@ -222,6 +247,8 @@ class Simulator:
                 blk = Block(np.concatenate([first[0], blk.t]), np.vstack([first[1], blk.x]),
                             np.vstack([first[2], blk.E]) if energy else None)
                 first = None
+            if energy:
+                check_figures(blk.E, blk.t, dt)
             if taken < n * every:
                 if len(blk.t):
                     yield blk
@@ -232,6 +259,8 @@ class Simulator:
             if progress is not None:
                 progress(taken)
         if first is not None:  # no steps
+            if energy:
+                check_figures(first[2], first[0], dt)
             yield Block(*first)
 
     def _bad_state(self, x, u, dt) -> np.ndarray:
@@ -245,6 +274,29 @@ class Simulator:
         E = np.vstack([b.E for b in blocks])
         return SimResult(self.model.layout, np.concatenate([b.t for b in blocks]), np.vstack([b.x for b in blocks]),
                          energy_dict(E), steps, dt, self.wall_s)
+
+
+def _in_chunks(run, nx: int, x, u, dt: float, n: int, every: int, X: np.ndarray, E: np.ndarray | None) -> int:
+    """``run`` (the loop's contract: ``n`` samples ``every`` steps apart from ``x``, updated in place; the
+    steps taken returned) with no call longer than :data:`BLOCK_STEPS` steps: a sample a billion steps
+    apart (``--log-every 1000000000``) was one call of minutes, during which SIGINT and SIGTERM wait (a
+    signal is handled between calls). Each sample's steps are then run in chunks, the last one logging it."""
+    if every <= BLOCK_STEPS:
+        return run(x, u, dt, n, every, X, E)
+    scratch = np.empty((1, nx))
+    done = 0
+    for i in range(n):
+        left = every
+        while left:
+            c = min(BLOCK_STEPS, left)
+            last = c == left
+            taken = run(x, u, dt, 1, c, X[i:i + 1] if last else scratch,
+                        E[i:i + 1] if last and E is not None else None)
+            done += taken
+            if taken < c:
+                return done
+            left -= c
+    return done
 
 
 def progress_bar(total: int, enabled: bool | None = None):
