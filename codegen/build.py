@@ -112,17 +112,17 @@ def require_compiler() -> str:
 @functools.lru_cache(maxsize=None)
 def compiler_version(cc: str) -> str:
     """The first line of `cc --version` (part of every build key)."""
-    out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True)
-    return out.stdout.splitlines()[0].strip()
+    return run_compiler([cc, "--version"], Path(tempfile.gettempdir())).splitlines()[0].strip()
 
 
 @functools.lru_cache(maxsize=None)
 def native_arch(cc: str) -> str | None:
     """What -march=native means here (e.g. "rocketlake"), or None if the compiler does not take it."""
-    probe = subprocess.run([cc, "-march=native", "-Q", "--help=target"], capture_output=True, text=True)
-    if probe.returncode != 0:
+    try:  # (through run_compiler: gcc runs cc1 for it, with a temporary file a signal would leave behind)
+        out = run_compiler([cc, "-march=native", "-Q", "--help=target"], Path(tempfile.gettempdir()))
+    except CompileError:
         return None
-    m = re.search(r"^\s*-march=\s*(\S+)", probe.stdout, re.MULTILINE)
+    m = re.search(r"^\s*-march=\s*(\S+)", out, re.MULTILINE)
     return m.group(1) if m else "native"
 
 
