@@ -61,8 +61,10 @@ def fsw_chain(sc: Spacecraft, ctrl: ControlConfig, numbers: ChainNumbers, target
     target = cs.SX.sym("sigma_RN", 3) if target_input else cs.DM(ctrl.sigma_RN)
     zero3 = cs.SX.zeros(3)
     sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B = guidance()(sigma_BN, omega_BN_B, target, zero3, zero3)
-    L, z_next = mrp_feedback()(sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B, cs.DM(numbers.ISCPntB_B), z, dt,
-                               ctrl.K, ctrl.P, ctrl.Ki, ctrl.integralLimit, ctrl.controlLawType)
+    # (no reaction wheels: mrpFeedback's wheel momentum is zero; it has no VSCMG input)
+    L, z_next, _ = mrp_feedback()(sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B, cs.DM(numbers.ISCPntB_B), z, dt,
+                                  ctrl.K, ctrl.P, ctrl.Ki, ctrl.integralLimit, ctrl.controlLawType,
+                                  cs.DM(ctrl.knownTorquePntB_B), zero3)
     Od, gd, delta, W_s = velocity_steering(sc, pv)(omega_BN_B, omega_RN_B, L, gamma, Omega, numbers.h_bar2, ctrl.mu,
                                                    cs.DM(ctrl.W0_s), cs.DM(ctrl.W_g))
     u_g, u_s = gimbal_rate_servo(sc, pv)(gd, Od, omega_BN_B, gamma, gammaDot, Omega, ctrl.K_gammaDot)

@@ -8,9 +8,10 @@ Function               inputs                                         outputs
 =====================  =============================================  ==========================================
 guidance               sigma_BN, omega_BN_B, sigma_RN, omega_RN_N,    sigma_BR, omega_BR_B, omega_RN_B,
                        domega_RN_N                                    domega_RN_B
-mrpFeedback            sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B, torqueRequestBody, z_next
-                       ISCPntB_B, z, dt, K, P, Ki, integralLimit,
-                       controlLawType
+mrpFeedback            sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B, torqueRequestBody, z_next,
+                       ISCPntB_B, z, dt, K, P, Ki, integralLimit,     intFeedbackTorque
+                       controlLawType, knownTorquePntB_B,
+                       rwMomentum_B
 vscmgVelocitySteering  omega_BN_B, omega_RN_B, torqueRequestBody,     wheelAccels, gimbalRates, delta, W_s
                        gamma, Omega, h_bar2, mu, W0_s, W_g
 vscmgGimbalRateServo   gimbalRates_ref, wheelAccels_ref, omega_BN_B,  u_g, u_s
@@ -79,16 +80,23 @@ def guidance() -> cs.Function:
 
 
 def mrp_feedback() -> cs.Function:
-    """mrpFeedback (no reaction wheels, no known external torque): the torque requested on the body.
+    """mrpFeedback: the torque requested on the body, the integral state and the integral feedback.
 
     ``z`` is the integral state (Basilisk's K * integral of sigma_BR dt, clipped per component to
-    integralLimit); it is used only when Ki > 0 and passes unchanged otherwise.
+    integralLimit); it is used only when Ki > 0 and passes unchanged otherwise. ``knownTorquePntB_B`` is
+    the known external torque the law cancels (added to Lr before the sign change). ``rwMomentum_B`` is
+    the momentum Basilisk's mrpFeedback adds to [I] omega_BN_B in its gyroscopic term: its reaction
+    wheels' sum of Js (gsHat . omega_BN_B + Omega) gsHat. The model has no reaction wheels, and
+    Basilisk's mrpFeedback has no VSCMG input, so the chain passes zero; the input is there so that the
+    law is Basilisk's whole law. ``intFeedbackTorque`` is Basilisk's ``intFeedbackTorqueOutMsg``:
+    -P Ki z_used (zero with the integral off).
     """
     sigma_BR, omega_BR_B = SX.sym("sigma_BR", 3), SX.sym("omega_BR_B", 3)
     omega_RN_B, domega_RN_B = SX.sym("omega_RN_B", 3), SX.sym("domega_RN_B", 3)
     I = SX.sym("ISCPntB_B", 3, 3)
     z, dt = SX.sym("z", 3), SX.sym("dt")
     K, P, Ki, lim, law = SX.sym("K"), SX.sym("P"), SX.sym("Ki"), SX.sym("integralLimit"), SX.sym("controlLawType")
+    known, h_rw = SX.sym("knownTorquePntB_B", 3), SX.sym("rwMomentum_B", 3)
     on = Ki > 0
     acc = z + K * dt * sigma_BR
     clipped = cs.vertcat(*[cs.if_else(cs.fabs(acc[j]) > lim, cs.sign(acc[j]) * lim, acc[j]) for j in range(3)])
@@ -97,13 +105,14 @@ def mrp_feedback() -> cs.Function:
     w = omega_BR_B + omega_RN_B
     Lr = K * sigma_BR + P * omega_BR_B + P * Ki * zz
     v = cs.if_else(law == 1, w, omega_RN_B + Ki * zz)
-    Lr = Lr - cs.cross(v, I @ w)
+    Lr = Lr - cs.cross(v, I @ w + h_rw)
     Lr = Lr + I @ (cs.cross(w, omega_RN_B) - domega_RN_B)
-    return cs.Function("mrpFeedback", [sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B, I, z, dt, K, P, Ki, lim, law],
-                       [-Lr, z_next],
-                       ["sigma_BR", "omega_BR_B", "omega_RN_B", "domega_RN_B", "ISCPntB_B", "z", "dt", "K", "P",
-                        "Ki", "integralLimit", "controlLawType"],
-                       ["torqueRequestBody", "z_next"])
+    Lr = Lr + known
+    names_in = ["sigma_BR", "omega_BR_B", "omega_RN_B", "domega_RN_B", "ISCPntB_B", "z", "dt", "K", "P", "Ki",
+                "integralLimit", "controlLawType", "knownTorquePntB_B", "rwMomentum_B"]
+    return cs.Function("mrpFeedback", [sigma_BR, omega_BR_B, omega_RN_B, domega_RN_B, I, z, dt, K, P, Ki, lim, law,
+                                       known, h_rw],
+                       [-Lr, z_next, -P * Ki * zz], names_in, ["torqueRequestBody", "z_next", "intFeedbackTorque"])
 
 
 @dataclass(frozen=True)

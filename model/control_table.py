@@ -67,6 +67,7 @@ class ControlConfig:
     steps_per_fsw: int  # fsw_dt / dt
     integralLimit: float = 0.0  # [N m s] clip of each integral component (Basilisk: 0 clips to 0)
     controlLawType: int = 0  # 0 or 1 (mrpFeedback)
+    knownTorquePntB_B: Vec3 = (0.0, 0.0, 0.0)  # [N m] known external torque on the body, in B (mrpFeedback)
     schedule: Schedule = Schedule.DYN_FIRST
     sampling: Sampling = Sampling.BASILISK
     h_bar: NominalMomentum = NominalMomentum.JS
@@ -82,7 +83,7 @@ class ControlConfig:
 
 
 REQUIRED = ("sigma_RN", "K", "P", "Ki", "mu", "W0_s", "W_g", "K_gammaDot", "fsw_dt")
-OPTIONAL = ("integralLimit", "controlLawType", "schedule", "sampling", "h_bar")
+OPTIONAL = ("integralLimit", "controlLawType", "knownTorquePntB_B", "schedule", "sampling", "h_bar")
 
 
 def parse_control(source: str, table: Any, n_devices: int, dt: float) -> ControlConfig:
@@ -105,6 +106,8 @@ def parse_control(source: str, table: Any, n_devices: int, dt: float) -> Control
         vals["integralLimit"] = r.get("integralLimit", "scalar", nonnegative=True)
     if "controlLawType" in t:
         vals["controlLawType"] = validate.integer(r.source, r.full_key("controlLawType"), t["controlLawType"], 0, 1)
+    if "knownTorquePntB_B" in t:
+        vals["knownTorquePntB_B"] = r.get("knownTorquePntB_B", "vec3")
     for key, enum_cls in (("schedule", Schedule), ("sampling", Sampling), ("h_bar", NominalMomentum)):
         if key in t:
             vals[key] = validate.member(r.source, r.full_key(key), enum_cls, r.get(key, "str"))

@@ -83,6 +83,7 @@ class ClosedLoopSim:
         fb.K, fb.P, fb.Ki = float(ctrl.K), float(ctrl.P), float(ctrl.Ki)
         fb.integralLimit = float(ctrl.integralLimit)
         fb.controlLawType = int(ctrl.controlLawType)
+        fb.knownTorquePntB_B = [float(v) for v in ctrl.knownTorquePntB_B]
         fb.guidInMsg.subscribeTo(err.attGuidOutMsg)
         fb.vehConfigInMsg.subscribeTo(self.vehMsg)
 

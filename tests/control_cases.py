@@ -41,19 +41,20 @@ class Spec:
     gravity: bool
     steps_per_fsw: int
     seed: int
+    known_torque: bool = False  # a non-zero knownTorquePntB_B (mrpFeedback)
 
 
 SPECS = (
     Spec(1, Mode.BALANCED, Schedule.DYN_FIRST, 0, "off", False, 1, 11),
     Spec(2, Mode.JITTER_SIMPLE, Schedule.FSW_FIRST, 1, "unlimited", True, 5, 12),
-    Spec(3, Mode.JITTER_FULLY_COUPLED, Schedule.DYN_FIRST, 0, "limited", False, 10, 13),
+    Spec(3, Mode.JITTER_FULLY_COUPLED, Schedule.DYN_FIRST, 0, "limited", False, 10, 13, known_torque=True),
     Spec(4, None, Schedule.FSW_FIRST, 0, "off", True, 50, 14),
     Spec(5, Mode.BALANCED, Schedule.DYN_FIRST, 1, "limited", True, 20, 15),
     Spec(6, Mode.JITTER_SIMPLE, Schedule.FSW_FIRST, 0, "unlimited", False, 2, 16),
     Spec(4, Mode.BALANCED, Schedule.DYN_FIRST, 1, "off", False, 50, 17),
     Spec(3, Mode.JITTER_FULLY_COUPLED, Schedule.FSW_FIRST, 1, "limited", True, 1, 18),
     Spec(2, None, Schedule.DYN_FIRST, 0, "unlimited", False, 25, 19),
-    Spec(6, None, Schedule.DYN_FIRST, 1, "limited", True, 3, 20),
+    Spec(6, None, Schedule.DYN_FIRST, 1, "limited", True, 3, 20, known_torque=True),
     Spec(1, Mode.JITTER_FULLY_COUPLED, Schedule.FSW_FIRST, 1, "unlimited", False, 7, 21),
 )
 
@@ -61,7 +62,7 @@ SPECS = (
 def spec_id(s: Spec) -> str:
     mode = "mixed" if s.modes is None else s.modes.value
     return (f"n{s.n}-{mode}-{s.schedule.value}-law{s.law}-int_{s.integral}-{'grav' if s.gravity else 'nograv'}"
-            f"-M{s.steps_per_fsw}")
+            f"-M{s.steps_per_fsw}" + ("-known" if s.known_torque else ""))
 
 
 def random_case(s: Spec, dt: float = 1e-3, steps: int = 600) -> Scenario:
@@ -89,10 +90,14 @@ def random_case(s: Spec, dt: float = 1e-3, steps: int = 600) -> Scenario:
     target *= math.tan(math.radians(rng.uniform(5, 20)) / 4) / np.linalg.norm(target)
     Ki = {"off": -1.0, "limited": 0.05, "unlimited": 0.05}[s.integral]
     limit = {"off": 0.0, "limited": 0.002, "unlimited": 1e6}[s.integral]
+    K = float(rng.uniform(0.5, 1.5) * 0.02 * I)
+    # the known torque from its own generator (the other cases' numbers stay as they were): a bias of
+    # about K * 0.01, which the loop holds against with an attitude offset of that order
+    known = np.random.default_rng(1000 + s.seed).normal(size=3) * 0.01 * K if s.known_torque else np.zeros(3)
     ctrl = ControlConfig(
-        sigma_RN=tuple(target.tolist()), K=float(rng.uniform(0.5, 1.5) * 0.02 * I), P=float(rng.uniform(0.5, 1.5) * 0.2 * I),
+        sigma_RN=tuple(target.tolist()), K=K, P=float(rng.uniform(0.5, 1.5) * 0.2 * I),
         Ki=Ki, mu=float(rng.uniform(0.5, 5)), W0_s=tuple(rng.uniform(50, 200, s.n).tolist()),
         W_g=tuple(rng.uniform(0.5, 2, s.n).tolist()), K_gammaDot=float(rng.uniform(2, 10)),
         fsw_dt=s.steps_per_fsw * dt, steps_per_fsw=s.steps_per_fsw, integralLimit=limit, controlLawType=s.law,
-        schedule=s.schedule)
+        schedule=s.schedule, knownTorquePntB_B=tuple(float(v) for v in known))
     return Scenario(sc, Integrator("rk4", dt, steps * dt), source=f"random:{spec_id(s)}", name=spec_id(s), control=ctrl)

@@ -41,7 +41,8 @@ def _relative(a, b) -> float:
 @pytest.fixture(scope="module")
 def jitter_case(tmp_path_factory):
     """A random closed loop with fully coupled devices, gravity and fsw_first (one period: 1 step) and a
-    mixed one (3 steps per period): each generated, compiled strictly and loaded."""
+    mixed one (3 steps per period, a known torque for mrpFeedback): each generated, compiled strictly and
+    loaded."""
     out = {}
     for spec in (SPECS[7], SPECS[9]):
         scn = random_case(spec)
@@ -96,6 +97,29 @@ def test_compiled_closed_loop_equals_symbolic(jitter_case, quantity):
             for k, v in got.items():
                 assert _relative(v, want[k]) <= REL_TOL or np.linalg.norm(np.asarray(want[k])) == 0 == \
                     np.linalg.norm(np.asarray(v)), (quantity, k)
+
+
+def test_compiled_chain_carries_the_known_torque(jitter_case):
+    """The mixed case's known torque L is in the generated chain: its request is the same chain's
+    without L (built symbolically with L = 0) minus L, to round-off of the request (1e-13 of its norm)."""
+    import dataclasses
+
+    from vscmg.codegen.control import chain_for_c
+
+    scn, model, gen, _, _ = jitter_case[SPECS[9]]
+    known = np.array(scn.control.knownTorquePntB_B)
+    assert np.all(known != 0)
+    without = dataclasses.replace(scn, control=dataclasses.replace(scn.control, knownTorquePntB_B=(0.0, 0.0, 0.0)))
+    _, chain0 = chain_for_c(model, without, "clx")
+    lay = model.layout
+    from vscmg.model.build import model_initial_state
+
+    x = model_initial_state(model, scn.spacecraft)
+    args = [x[lay.sigma_BN], x[lay.omega_BN_B], x[lay.gamma], x[lay.gammaDot], x[lay.Omega], np.zeros(3), 0.0]
+    got = np.array(dict(zip(gen["fsw_chain"].name_out(), gen["fsw_chain"](*args)))["torqueRequestBody"]).ravel()
+    want0 = np.array(dict(zip(chain0.name_out(), chain0(*args)))["torqueRequestBody"]).ravel()
+    assert np.abs(got - want0 + known).max() <= 1e-13 * np.linalg.norm(got)
+    assert np.abs(known).min() > 1e3 * 1e-13 * np.linalg.norm(got)  # (so that a chain without L fails)
 
 
 def test_header_binds_the_control_api(jitter_case):

@@ -30,6 +30,9 @@ CASES = {
     "law_type": bad(BASE, "control.controlLawType", "2", "0 or 1"),
     "negative_limit": bad(BASE, "control.integralLimit", "-0.1", "negative"),
     "target_shape": bad(BASE, "control.sigma_RN", "[0.1, 0.0]", "3-vector"),
+    "known_torque_shape": bad(BASE, "control.knownTorquePntB_B", "[1.0, 1.0]", "3-vector"),
+    "known_torque_not_a_number": bad(BASE, "control.knownTorquePntB_B", '[1.0, "a", 1.0]', "number"),
+    "known_torque_not_finite": bad(BASE, "control.knownTorquePntB_B", "[1.0, nan, 1.0]", "finite"),
     "unknown_sampling": bad(BASE, "control.sampling", '"late"', "unknown sampling"),
     "unknown_h_bar": bad(BASE, "control.h_bar", '"IW2"', "unknown h_bar"),
     "synchronous_fsw_first": (edit(edit(BASE, "control", "sampling", '"synchronous"'), "control", "schedule",
@@ -54,6 +57,6 @@ def test_the_defaults_are_basilisks(tmp_path):
     f = tmp_path / "defaults.toml"
     f.write_text(text)
     c = load_scenario(f).control
-    assert (c.integralLimit, c.controlLawType, c.schedule, c.sampling, c.h_bar) == (
-        0.0, 0, Schedule.DYN_FIRST, Sampling.BASILISK, NominalMomentum.JS)
+    assert (c.integralLimit, c.controlLawType, c.schedule, c.sampling, c.h_bar, c.knownTorquePntB_B) == (
+        0.0, 0, Schedule.DYN_FIRST, Sampling.BASILISK, NominalMomentum.JS, (0.0, 0.0, 0.0))
     assert c.W0_s == (200.0,) * 4 and c.W_g == (1.0,) * 4 and c.steps_per_fsw == 10

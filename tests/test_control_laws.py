@@ -57,9 +57,9 @@ def test_guidance_rotates_the_reference_rate_into_B():
 I_DIAG = np.diag([1.0, 2.0, 3.0])
 
 
-def feedback(sigma, omega, z=Z3, dt=0.0, K=2.0, P=3.0, Ki=-1.0, lim=0.0, law=0):
-    out = mrp_feedback()(sigma, omega, Z3, Z3, I_DIAG, z, dt, K, P, Ki, lim, law)
-    return num(out[0]), num(out[1])
+def feedback(sigma, omega, z=Z3, dt=0.0, K=2.0, P=3.0, Ki=-1.0, lim=0.0, law=0, known=Z3, h_rw=Z3, integral=False):
+    out = mrp_feedback()(sigma, omega, Z3, Z3, I_DIAG, z, dt, K, P, Ki, lim, law, known, h_rw)
+    return (num(out[0]), num(out[1])) + ((num(out[2]),) if integral else ())
 
 
 def test_proportional_derivative_law_for_a_fixed_target():
@@ -95,6 +95,28 @@ def test_integral_rate_term_and_zero_dt():
     zu = z0 + I_DIAG @ w
     Lr = 3 * w + 3 * 0.5 * zu - np.cross(0.5 * zu, I_DIAG @ w)
     assert np.allclose(L, -Lr, atol=TOL)
+
+
+def test_known_torque_is_cancelled_and_the_integral_feedback_reported():
+    """The known torque L enters as Lr += L: the request changes by exactly -L; the integral feedback
+    is -P Ki z_u (z_u = z + [I] omega_BR = (0.01, 1, 0) here), and zero with the integral off."""
+    known = np.array([1.0, -2.0, 0.5])
+    w = np.array([0.0, 0.5, 0.0])
+    z0 = np.array([0.01, 0.0, 0.0])
+    L0, _, int0 = feedback(Z3, w, z=z0, Ki=0.5, lim=1.0, integral=True)
+    L1, _, int1 = feedback(Z3, w, z=z0, Ki=0.5, lim=1.0, known=known, integral=True)
+    assert np.allclose(L1 - L0, -known, atol=TOL)
+    assert np.allclose(int0, -3 * 0.5 * np.array([0.01, 1.0, 0.0]), atol=TOL) and np.array_equal(int0, int1)
+    _, _, off = feedback(Z3, w, z=z0, known=known, integral=True)
+    assert np.all(off == 0)
+
+
+def test_wheel_momentum_enters_the_gyroscopic_term():
+    """h_RW adds to [I] w in -v x ([I] w + h_RW): law 1, omega = (1, 1, 0), h_RW = (0, 0, 2):
+    -(1, 1, 0) x (0, 0, 2) = (-2, 2, 0) in Lr, so (2, -2, 0) in the request."""
+    L0, _ = feedback([0.1, -0.2, 0.05], [1.0, 1.0, 0.0], law=1)
+    L1, _ = feedback([0.1, -0.2, 0.05], [1.0, 1.0, 0.0], law=1, h_rw=[0.0, 0.0, 2.0])
+    assert np.allclose(L1 - L0, [2.0, -2.0, 0.0], atol=TOL)
 
 
 # ------------------------------------------------------------------------------------------ one device
