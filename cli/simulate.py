@@ -34,10 +34,10 @@ def run(args) -> int:
     from vscmg.model.energy import N_ENERGY
     from vscmg.model.layout import Layout
     from vscmg.sim.budget import check_closed_loop, check_trajectory_file
-    from vscmg.sim.conserved import not_conserved
+    from vscmg.sim.conserved import drift, drift_scales, not_conserved
     from vscmg.model.files import check_output_path, check_plot
     from vscmg.model.validate import one_line
-    from vscmg.sim.plot import relative_drift
+    from vscmg.model.energy import SCALE_MEANING
 
     scenario = load_scenario(args.scenario)
     log_every = min(args.log_every, max(scenario.integrator.steps, 1))
@@ -56,16 +56,18 @@ def run(args) -> int:
         print(f"vscmg simulate: error: {one_line(scenario.source)}: {one_line(exc)}; nothing written", file=sys.stderr)
         return 1
     changes = not_conserved(scenario.spacecraft, controlled=scenario.control is not None)
+    scales = drift_scales(scenario.spacecraft, res) if args.plot or not args.json else None
     if args.plot and scenario.control is not None:
         from vscmg.sim.plot_control import plot_closed_loop
 
         plot_closed_loop(res, args.plot, f"{scenario.name}: closed loop, {res.steps} RK4 steps of {res.dt:g} s, "
-                                         f"FSW every {scenario.control.fsw_dt:g} s")
+                                         f"FSW every {scenario.control.fsw_dt:g} s", not_conserved=changes,
+                         scales=scales)
     elif args.plot:
         from vscmg.sim.plot import plot_simulation
 
         plot_simulation(res, args.plot, f"{scenario.name}: {res.steps} RK4 steps of {res.dt:g} s",
-                        not_conserved=changes)
+                        not_conserved=changes, scales=scales)
     summary = res.summary()
     if args.json:
         summary["conserved"] = {k: why is None for k, why in changes.items()}
@@ -77,10 +79,11 @@ def run(args) -> int:
         print(f"  {k:<11} = " + ", ".join(f"{v:.15g}" for v in summary[k]))
     for k, e in res.energy.items():
         why = changes.get(k)
+        of = f"of {scales[k]:.4g} ({SCALE_MEANING[k]})"
         if why is None:
-            print(f"  {k:<19} conserved: relative drift {relative_drift(e)[-1]:.3e}")
+            print(f"  {k:<19} conserved: drift {drift(e, scales[k])[-1]:.3e} {of}")
         else:
-            print(f"  {k:<19} relative change {relative_drift(e)[-1]:.3e} (not conserved: {why})")
+            print(f"  {k:<19} change {drift(e, scales[k])[-1]:.3e} {of}; not conserved: {why}")
     if scenario.control is not None:
         print(f"  closed loop: {summary['fsw_steps']} FSW calls every {scenario.control.fsw_dt:g} s "
               f"({scenario.control.schedule.value})")

@@ -39,7 +39,7 @@ import numpy as np
 from . import backsub, eom, per_body
 from .bodies import gimbal_array
 from .conditioning import condition
-from .energy import ENERGY_NAMES, energy_momentum
+from .energy import ENERGY_NAMES, energy_momentum, energy_scales
 from .faults import Mutate, hook
 from .layout import Layout
 from .params import ParamMode, Shape, Spacecraft, n_params, pack
@@ -241,3 +241,29 @@ def model_initial_state(model: Model, sc: Spacecraft) -> np.ndarray:
     from .initial import initial_state
 
     return initial_state(sc, lambda x: model.call("mass_properties", x))
+
+
+def energy_scale_function(shape: Shape) -> cs.Function:
+    """(x, p) -> the four figures' drift scales (:func:`vscmg.model.energy.energy_scales`) for any
+    spacecraft of ``shape`` (p: its parameter vector, :func:`vscmg.model.params.pack`). Not part of a
+    Model's Functions (it is read twice per run, never generated as C)."""
+    lay = Layout(shape)
+    x, p = cs.SX.sym("x", lay.nx), cs.SX.sym("p", n_params(shape))
+    pv = ParamView(shape, p)
+    s = eom.unpack(lay, x)
+    bl = eom.bodies(pv, shape, s)
+    sc = energy_scales(bl, s.r_BN_N, s.v_BN_N, s.sigma_BN, s.omega_BN_B, eom.mass_properties(bl), pv.mu)
+    return cs.Function("energy_scale", [x, p], [sc[k] for k in ENERGY_NAMES], ["x", "p"], list(ENERGY_NAMES))
+
+
+def energy_scales_of(sc: Spacecraft, states, function: cs.Function | None = None) -> dict[str, float]:
+    """Each figure's drift scale for ``sc``: the largest over ``states`` (rows of x; the simulator gives a
+    run's first and last) of :func:`vscmg.model.energy.energy_scales`. ``function``: the shape's
+    :func:`energy_scale_function`, when the caller keeps one (a sweep, one per shape)."""
+    f = function if function is not None else energy_scale_function(sc.shape)
+    p = pack(sc)
+    out = dict.fromkeys(ENERGY_NAMES, 0.0)
+    for x in states:
+        for k, v in zip(ENERGY_NAMES, f(np.asarray(x, dtype=float), p)):
+            out[k] = max(out[k], float(v))
+    return out

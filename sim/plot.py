@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from vscmg.model.energy import ENERGY_NAMES, SCALE_MEANING
 from vscmg.model.files import save_figure
 
-from vscmg.model.energy import ENERGY_NAMES
-
+from .conserved import drift
 from .simulator import SimResult
+
+LARGEST_OVER_RUN = "the largest |q| logged"
+"""What a plot measures the change against when it is given no scales."""
 
 
 def relative_drift(e: np.ndarray) -> np.ndarray:
@@ -37,10 +40,10 @@ STATE_PANELS = [
 
 
 def plot_simulation(res: SimResult, path: str, title: str = "",
-                    not_conserved: dict[str, str | None] | None = None) -> None:
-    """Attitude, body rates, gimbal angles and rates, wheel speeds, and the relative change of the four
-    energy and momentum figures: solid and named "drift" when the scenario conserves the figure, dashed and
-    marked "not conserved" when it does not (``not_conserved``: :func:`vscmg.sim.conserved.not_conserved`)."""
+                    not_conserved: dict[str, str | None] | None = None,
+                    scales: dict[str, float] | None = None) -> None:
+    """Attitude, body rates, gimbal angles and rates, wheel speeds, and the change of the four energy and
+    momentum figures (:func:`energy_panel`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -56,20 +59,7 @@ def plot_simulation(res: SimResult, path: str, title: str = "",
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         _legend_above(ax)
-    ax = axs.flat[5]
-    changes = not_conserved or {}
-    for k in ENERGY_NAMES:
-        d = relative_drift(res.energy[k])[1:]
-        why = changes.get(k)
-        exact = " (exactly 0)" if not np.any(d) else ""
-        label = f"{k}: drift{exact}" if why is None else f"{k}: not conserved{exact}"
-        # a figure that is exact throughout is drawn at the round-off level; isolated exact zeros are
-        # left out (a gap of one sample) rather than drawn as spikes down to the axis floor
-        y = np.full_like(d, ROUND_OFF) if exact else np.where(d > 0, d, np.nan)
-        ax.semilogy(t[1:], y, label=label, linestyle="-" if why is None else "--")
-    ax.set_ylabel("relative change |q - q0| / |q0|")
-    ax.grid(True, which="both", alpha=0.3)
-    _legend_above(ax, ncol=2)
+    energy_panel(axs.flat[5], res, not_conserved, scales)
     for ax in axs[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(title or f"{res.meta.get('scenario', '')}: {res.steps} RK4 steps of {res.dt:g} s")
@@ -78,6 +68,51 @@ def plot_simulation(res: SimResult, path: str, title: str = "",
         save_figure(fig, path, dpi=110)  # whole or not at all
     finally:
         plt.close(fig)
+
+
+def energy_labels(not_conserved: dict[str, str | None] | None,
+                  scales: dict[str, float] | None) -> dict[str, str]:
+    """Each figure's legend entry: "drift" when the scenario conserves it, "not conserved" when it does
+    not (``not_conserved``: :func:`vscmg.sim.conserved.not_conserved`; None: every figure's change is
+    called a change), and what it is divided by (``scales``: :func:`vscmg.sim.conserved.drift_scales`;
+    None: :data:`LARGEST_OVER_RUN`)."""
+    out = {}
+    for k in ENERGY_NAMES:
+        if not_conserved is None:
+            kind = "change"
+        else:
+            kind = "drift" if not_conserved.get(k) is None else "not conserved"
+        of = LARGEST_OVER_RUN if scales is None else f"{scales[k]:.4g}, {SCALE_MEANING[k]}"
+        out[k] = f"{k}: {kind}; scale {of}"
+    return out
+
+
+def energy_panel(ax, res: SimResult, not_conserved: dict[str, str | None] | None = None,
+                 scales: dict[str, float] | None = None) -> dict[str, str]:
+    """The change |q - q0| of the four energy and momentum figures, each divided by its scale, on a log
+    axis: solid and named "drift" when the scenario conserves the figure, dashed and marked "not
+    conserved" when it does not (:func:`energy_labels`). Returns the labels drawn."""
+    labels = energy_labels(not_conserved, scales)
+    t = res.t
+    for k in ENERGY_NAMES:
+        e = res.energy[k]
+        if scales is None:
+            mag = np.abs(e) if np.ndim(e) == 1 else np.linalg.norm(e, axis=1)
+            scale = float(np.nanmax(mag)) if np.any(np.isfinite(mag)) else 0.0
+        else:
+            scale = scales[k]
+        d = drift(e, scale)[1:]
+        conserved = not_conserved is not None and not_conserved.get(k) is None
+        exact = " (exactly 0)" if not np.any(d) else ""
+        labels[k] += exact
+        # a figure that is exact throughout is drawn at the round-off level; isolated exact zeros are
+        # left out (a gap of one sample) rather than drawn as spikes down to the axis floor
+        y = np.full_like(d, ROUND_OFF) if exact else np.where(d > 0, d, np.nan)
+        ax.semilogy(t[1:], y, label=labels[k], linestyle="-" if conserved or not_conserved is None else "--")
+    ax.set_ylabel("change |q - q0| / scale [-]")
+    ax.grid(True, which="both", alpha=0.3)
+    _legend_above(ax, ncol=1)
+    return labels
 
 
 def _legend_above(ax, ncol: int | None = None) -> None:

@@ -7,15 +7,18 @@ import numpy as np
 
 from vscmg.model.files import save_figure
 
-from vscmg.model.energy import ENERGY_NAMES
-
 from .closed_loop import ClosedLoopResult, attitude_error_deg
-from .plot import STATE_PANELS, relative_drift
+from .plot import STATE_PANELS, energy_panel
 
 FLOOR = 1e-17  # below double round-off: keeps log axes finite where a quantity is exact
 
 
-def plot_closed_loop(res: ClosedLoopResult, path: str, title: str = "") -> None:
+def plot_closed_loop(res: ClosedLoopResult, path: str, title: str = "",
+                     not_conserved: dict[str, str | None] | None = None,
+                     scales: dict[str, float] | None = None) -> None:
+    """The open-loop panels (the energy and momentum figures as :func:`vscmg.sim.plot.energy_panel`
+    draws them: the closed loop's torques do work, so its rotational energy is "not conserved"), the
+    attitude error, the commanded torques and the steering's delta."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -29,10 +32,7 @@ def plot_closed_loop(res: ClosedLoopResult, path: str, title: str = "") -> None:
         for j in range(y.shape[1]):
             ax.plot(t, y[:, j], label=(legend or devices)[j])
         ax.set_ylabel(label)
-    ax = axs.flat[5]
-    for k in ENERGY_NAMES:
-        ax.semilogy(t[1:], np.maximum(relative_drift(res.energy[k])[1:], FLOOR), label=k)
-    ax.set_ylabel("relative drift |q - q0| / |q0|")
+    energy_panel(axs.flat[5], res, not_conserved, scales)
     ax = axs.flat[6]
     ax.semilogy(tf, np.maximum(attitude_error_deg(res.fsw["sigma_BR"]), FLOOR), label="FSW sample")
     ax.set_ylabel("attitude error 4 atan|sigma_BR| [deg]")
@@ -45,9 +45,10 @@ def plot_closed_loop(res: ClosedLoopResult, path: str, title: str = "") -> None:
     ax = axs.flat[9]
     ax.semilogy(tf, np.maximum(res.fsw["delta"][:, 0], FLOOR), label="delta")
     ax.set_ylabel("manipulability delta = det(D1 D1^T / h_bar^2)")
-    for ax in axs.flat:
+    for j, ax in enumerate(axs.flat):
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        if j != 5:  # (the energy panel has its legend above it)
+            ax.legend(fontsize=7, loc="best")
     for ax in axs[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(title or f"{res.meta.get('scenario', '')}: closed loop, {res.steps} RK4 steps of {res.dt:g} s")

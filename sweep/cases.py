@@ -58,6 +58,7 @@ class ModelStore:
         self._models: dict[tuple[str, str], Model] = {}  # (shape key, backend) -> model
         self._sims: dict[tuple[str, str, int], tuple[Simulator, threading.Lock]] = {}
         self._slew_methods: dict = {}  # backend -> the process's vscmg.ocp.MultipleShooting
+        self._scales: dict[str, object] = {}  # shape key -> its energy_scale_function
         self._lock = threading.Lock()
         self.solve_lock = threading.Lock()
         """One slew solve at a time per store (IPOPT instances are shared per NLP)."""
@@ -91,6 +92,17 @@ class ModelStore:
                 self._models[key] = m
                 self.loads += 1
         return replace(m, p=pack(scenario_sc))
+
+    def drift_scales(self, sc, res: SimResult) -> dict[str, float]:
+        """The case's drift scales (:func:`vscmg.sim.conserved.drift_scales`), the shape's Function built once."""
+        from vscmg.model.build import energy_scale_function
+        from vscmg.sim.conserved import drift_scales
+
+        with self._lock:
+            f = self._scales.get(sc.shape.key)
+            if f is None:
+                f = self._scales[sc.shape.key] = energy_scale_function(sc.shape)
+        return drift_scales(sc, res, f)
 
     def simulator(self, model: Model, backend: Backend, log_every: int) -> tuple[Simulator, threading.Lock]:
         """A Simulator per (shape, backend, log_every): its mapaccum blocks are built once and reused."""
@@ -133,7 +145,7 @@ def scenario_figures(task: Task, store: ModelStore) -> dict:
     if "final_state" in collect["figures"]:
         out.update(fig.final_state(res))
     if "drift" in collect["figures"]:
-        out.update(fig.drift(res))
+        out.update(fig.drift(res, store.drift_scales(scn.spacecraft, res)))
     if task.reference is not None:
         ref_scn = _scenario(task.reference, f"{task.source} (reference)")
         ref = store.simulate(ref_scn, log_every, task.backend)

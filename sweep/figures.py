@@ -1,8 +1,10 @@
 """The figures a case reports: plain numbers (and one spectrum) computed from logged trajectories.
 
 * ``final_state``: every state entry at the final time, ``final.<state name>`` (docs/notation.md).
-* ``drift``: the largest relative drift over the run of each energy/momentum figure,
-  ``drift.<name>`` = max_t |q(t) - q(0)| / |q(0)| (norms for vectors).
+* ``drift``: the largest drift over the run of each energy/momentum figure against its scale,
+  ``drift.<name>`` = max_t |q(t) - q(0)| / scale (norms for vectors; the scale: the sum of the
+  magnitudes of the bodies' terms, :func:`vscmg.sim.conserved.drift_scales`), as ``vscmg simulate``
+  reports it.
 * ``jitter``: the case against its reference case (same time grid; typically the same spacecraft with
   balanced wheels). The attitude error is the rotation of the case's attitude relative to the
   reference's (4 sigma_BR, a rotation vector for small angles), the rate error omega_BN_B -
@@ -27,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vscmg.sim.plot import relative_drift
+from vscmg.sim.conserved import drift as drift_of
 from vscmg.sim.simulator import ENERGY_NAMES, SimResult
 
 
@@ -36,8 +38,9 @@ def final_state(res: SimResult) -> dict:
     return {f"final.{n}": float(v) for n, v in zip(names, res.x[-1])}
 
 
-def drift(res: SimResult) -> dict:
-    return {f"drift.{k}": float(np.max(relative_drift(res.energy[k]))) for k in ENERGY_NAMES}
+def drift(res: SimResult, scales: dict[str, float]) -> dict:
+    """``scales``: :func:`vscmg.sim.conserved.drift_scales` of the case."""
+    return {f"drift.{k}": float(np.max(drift_of(res.energy[k], scales[k]))) for k in ENERGY_NAMES}
 
 
 def mrp_relative(s_bn: np.ndarray, s_rn: np.ndarray) -> np.ndarray:

@@ -75,7 +75,7 @@ def label(key: str | None) -> str:
         return f"body-rate jitter at wheel {int(m.group(1)) + 1}'s spin frequency [rad/s]"
     m = re.match(r"^drift\.(\w+)$", key)
     if m:
-        return f"largest relative change of {m.group(1)} [-]"
+        return f"largest change of {m.group(1)} / its scale [-]"
     m = re.match(r"^final\.(\w+)(?:\[(\d+)\])?$", key)
     if m and m.group(1) in STATE_UNITS:
         idx = f"[{m.group(2)}]" if m.group(2) else ""

@@ -86,6 +86,8 @@ def test_print_json_writes_null_for_non_finite():
 
 @pytest.mark.parametrize("name", SEED_SCENARIOS)
 def test_conserved_labels_follow_the_scenario(name):
+    from vscmg.model.energy import SCALE_MEANING
+
     # the reference's statement of what each seed scenario conserves (conftest.CONSERVED)
     status, out, err = run_main(["simulate", str(scenario_path(name)), "--json", "--backend", "casadi",
                                  "--no-progress"])
@@ -96,9 +98,9 @@ def test_conserved_labels_follow_the_scenario(name):
     for k in conserved:
         line = next(ln for ln in out.splitlines() if ln.strip().startswith(k))
         if k in CONSERVED[name]:
-            assert "conserved: relative drift" in line, line
+            assert "conserved: drift" in line and f"({SCALE_MEANING[k]})" in line, line
         else:
-            assert "drift" not in line and "relative change" in line and "not conserved:" in line, line
+            assert "drift" not in line and " change " in line and "not conserved:" in line, line
 
 
 def test_friction_makes_rotational_energy_not_conserved():

@@ -28,7 +28,7 @@ from conftest import ROOT  # noqa: E402
     ("jitter.pointing_peak_rad", "peak pointing jitter [rad]"),
     ("jitter.wheel_line[0]", "body-rate jitter at wheel 1's spin frequency [rad/s]"),
     ("final.sigma_BN[2]", "final sigma_BN[2] [-]"),
-    ("drift.totRotEnergy", "largest relative change of totRotEnergy [-]"),
+    ("drift.totRotEnergy", "largest change of totRotEnergy / its scale [-]"),
     ("some.column", "some.column"),
 ])
 def test_labels(key, text):
