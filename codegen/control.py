@@ -4,8 +4,8 @@ For a scenario with a ``[control]`` table, ``vscmg codegen`` adds to the model's
 
 * ``<name>_fsw_chain``: (sigma_BN, omega_BN_B, gamma, gammaDot, Omega, z, dt) -> z_next, sigma_BR,
   torqueRequestBody, u, gimbalRates, wheelAccels, delta, W_s: guidance, mrpFeedback,
-  vscmgVelocitySteering and vscmgGimbalRateServo with the scenario's gains baked in
-  (:func:`vscmg.control.fsw_chain`);
+  vscmgVelocitySteering and vscmgGimbalRateServo with the scenario's gains and mrpFeedback's known
+  torque ``knownTorquePntB_B`` baked in (:func:`vscmg.control.fsw_chain`);
 * ``<name>_control_period``: (x, x_dev, z, dt_fb) -> x_next, x_dev_next, z_next, sigma_BR,
   torqueRequestBody, u, gimbalRates, wheelAccels, delta, W_s: one FSW period of fsw_dt / dt RK4 steps
   (:func:`vscmg.control.period_function`), calling the generated ``<name>_rk4_step``;
@@ -187,4 +187,5 @@ def add_control_files(files: dict, model: Model, scenario: Scenario, opts, work:
     ctrl = scenario.control
     manifest["control"] = {"steps_per_fsw": ctrl.steps_per_fsw, "fsw_dt": ctrl.fsw_dt,
                            "schedule": ctrl.schedule.value, "sampling": ctrl.sampling.value,
-                           "h_bar": ctrl.h_bar.value, "work": work[f"{opts.name}_fsw_chain"]}
+                           "h_bar": ctrl.h_bar.value, "knownTorquePntB_B": list(ctrl.knownTorquePntB_B),
+                           "work": work[f"{opts.name}_fsw_chain"]}

@@ -130,6 +130,7 @@ def test_header_binds_the_control_api(jitter_case):
     assert (folder / "vscmg_api_control.c").is_file() and (folder / "vscmg_api_control.h").is_file()
     manifest = json.loads((folder / "clx_manifest.json").read_text())
     assert manifest["control"]["schedule"] == "fsw_first"
+    assert manifest["control"]["knownTorquePntB_B"] == list(scn.control.knownTorquePntB_B)
 
 
 def test_control_api_compiles_strictly_and_holds_no_data(jitter_case, tmp_path):
