@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import casadi as cs
 import numpy as np
 
-from vscmg.model.build import Model, build_model, model_initial_state
+from vscmg.model.build import Model, build_model, model_initial_state, rk4_sum
 from vscmg.model.layout import Layout
 from vscmg.model.params import Mode, Spacecraft
 
@@ -208,11 +208,7 @@ def reference(problem: SlewProblem, solution: SlewSolution, substeps: int, model
     dt = cs.SX.sym("dt")
     xd = model["xdot"]
     extra = model.extra_args()
-    k1 = xd(x, u, *extra)
-    k2 = xd(x + dt / 2 * k1, u, *extra)
-    k3 = xd(x + dt / 2 * k2, u, *extra)
-    k4 = xd(x + dt * k3, u, *extra)
-    step = cs.Function("ref_step", [x, u, dt], [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    step = cs.Function("ref_step", [x, u, dt], [x + rk4_sum(xd, x, u, dt, extra)])
     xm, um, dm = cs.MX.sym("x", nx), cs.MX.sym("u", nu), cs.MX.sym("dt")
     acc = step.mapaccum(substeps)
     seg = cs.Function("ref_interval", [xm, um, dm], [acc(xm, cs.repmat(um, 1, substeps), cs.repmat(dm, 1, substeps))])
