@@ -56,12 +56,6 @@ def ep_from_dcm(C: np.ndarray) -> np.ndarray:
     return b if b[0] >= 0 else -b
 
 
-def ep_from_mrp(sigma) -> np.ndarray:
-    s = np.asarray(sigma, dtype=float)
-    s2 = float(s @ s)
-    return np.concatenate([[(1 - s2) / (1 + s2)], 2 * s / (1 + s2)])
-
-
 def mrp_from_ep(beta) -> np.ndarray:
     b = np.asarray(beta, dtype=float)
     return b[1:] / (1 + b[0])
@@ -71,12 +65,6 @@ def shadow(sigma) -> np.ndarray:
     """The shadow set -sigma / |sigma|^2 (the same attitude)."""
     s = np.asarray(sigma, dtype=float)
     return -s / float(s @ s)
-
-
-def short_set(sigma) -> np.ndarray:
-    """The MRP set with |sigma| <= 1 (principal rotation of at most 180 deg)."""
-    s = np.asarray(sigma, dtype=float)
-    return shadow(s) if float(s @ s) > 1.0 else s.copy()
 
 
 def axis_angle_dcm(axis, angle: float) -> np.ndarray:
@@ -117,18 +105,6 @@ def attitude_errors(sigmas, sigma_target) -> np.ndarray:
     cos = (C[0, 0] + C[1, 1] + C[2, 2] - 1) / 2
     f = cs.Function("attitude_error", [s], [cs.atan2(sin, cos)])
     return np.array(f.map(S.shape[0])(S.T), dtype=float).ravel()
-
-
-def smooth_profile(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Quintic rest-to-rest profile s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its two derivatives.
-
-    s goes from 0 to 1 with zero rate and zero acceleration at both ends (derivatives per unit tau).
-    """
-    t = np.asarray(tau, dtype=float)
-    s = t ** 3 * (10 - 15 * t + 6 * t ** 2)
-    ds = 30 * t ** 2 * (1 - t) ** 2
-    dds = 60 * t * (1 - t) * (1 - 2 * t)
-    return s, ds, dds
 
 
 @dataclass(frozen=True)

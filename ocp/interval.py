@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import casadi as cs
 
 from vscmg.model.build import Model, rk4_sum
+from vscmg.model.layout import Layout
 from vscmg.model.params import ParamMode
 
 
@@ -68,9 +69,9 @@ def is_shared(model: Model) -> bool:
     return model.param_mode is ParamMode.VECTOR
 
 
-TRANSLATION = tuple(range(6))
-"""Indices in x of r_BN_N and v_BN_N (docs/notation.md): the translation, which a slew carries only when
-the other states' xdot depends on it (:func:`carried_states`)."""
+TRANSLATION = tuple(range(Layout.HUB_STATES)[Layout.translation])
+"""Indices in x of r_BN_N and v_BN_N (``Layout.translation``): the translation, which a slew carries only
+when the other states' xdot depends on it (:func:`carried_states`)."""
 
 
 def interval_names(name: str, external: bool = False) -> list[str]:
