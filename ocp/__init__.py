@@ -19,9 +19,9 @@ from .problem import (NodeConstraint, SlewProblem, gimbal_torque_axes, load_prob
                       manipulability_bound, problem_from_dict)
 from .replay import ReplayResult, ServoGains, replay
 from .solution import SlewSolution
-from .transcription import MultipleShooting, Transcription, solve_slew
+from .transcription import MultipleShooting, Transcription, shape_key, solve_slew
 
 __all__ = ["MultipleShooting", "NodeConstraint", "ReplayResult", "ServoGains", "SlewProblem", "SlewSolution",
            "Trajectory", "Transcription", "attitude_error", "eigen_axis_guess", "eigen_axis_path",
            "gimbal_torque_axes", "load_problem", "manipulability", "manipulability_bound", "problem_from_dict",
-           "replay", "shadow", "solve_slew", "duration_continuation", "stretched"]
+           "replay", "shadow", "shape_key", "solve_slew", "duration_continuation", "stretched"]

@@ -80,14 +80,14 @@ def _check_args(args) -> None:
         check_plot(args.plot)
     from vscmg.model import validate
 
-    from .problem import MAX_STARTS
+    from .problem import MAX_STARTS, SOLVERS
 
     if args.starts is not None:  # the same cap as the file's slew.starts (one owner: problem.MAX_STARTS)
         validate.integer(args.problem, "--starts", args.starts, 1, MAX_STARTS)
-    if args.workers is not None and args.workers < 1:
-        raise InputError(args.problem, "--workers", f"must be a whole number >= 1, got {args.workers}")
-    if args.solver is not None and args.solver not in ("ipopt", "fatrop"):
-        raise InputError(args.problem, "--solver", f"unknown solver {args.solver!r}: one of ipopt, fatrop")
+    if args.workers is not None:
+        validate.integer(args.problem, "--workers", args.workers, 1)
+    if args.solver is not None and args.solver not in SOLVERS:
+        raise InputError(args.problem, "--solver", f"unknown solver {args.solver!r}: one of {', '.join(SOLVERS)}")
     t = args.singular_threshold
     if not (math.isfinite(t) and t > 0):
         raise InputError(args.problem, "--singular-threshold", f"must be a finite number > 0, got {t}")

@@ -48,6 +48,7 @@ import numpy as np
 from vscmg.codegen import Backend, compile_functions, resolve_backend
 from vscmg.model.build import Model, build_model, model_initial_state
 from vscmg.model.layout import Layout
+from vscmg.model import validate
 from vscmg.model.params import ParamMode, n_params, pack
 
 from .attitude import EigenAxisPath, eigen_axis_path, long_way
@@ -56,7 +57,7 @@ from .guess import ArrayData, StartSpec, Trajectory, eigen_axis_guess, start_spe
 from .path import SubstepBounds
 from .interval import (IntervalFunctions, NodeFunctions, carried_states, embed, interval_functions, interval_names,
                        is_shared, node_functions, recovery_function)
-from .problem import MAX_STARTS, SlewProblem, gimbal_torque_axes
+from .problem import MAX_STARTS, SOLVERS, SlewProblem, gimbal_torque_axes
 from .progress import IterationCallback, ProgressLine, StartsLine
 from .solution import SlewSolution, StartReport
 
@@ -74,7 +75,6 @@ IPOPT_DEFAULTS = {
     "max_iter": 1000,
 }
 FATROP_DEFAULTS = {"tol": 1e-8, "max_iter": 1000}
-SOLVERS = ("ipopt", "fatrop")
 WARM_START = {
     "warm_start_init_point": "yes",
     "warm_start_bound_push": 1e-9,
@@ -550,7 +550,7 @@ def _status(tr: Transcription, stats: dict) -> str:
     return str(stats["return_status"])
 
 
-def _shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED,
+def shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED,
                solver: str = "ipopt", reduce: bool = True, substep_bounds: bool = True) -> tuple:
     """What the NLP depends on: the spacecraft itself (baked), or only its shape (shared), with the
     intervals, the RK4 steps, the node constraints' expressions and the backend."""
@@ -632,7 +632,7 @@ class MultipleShooting:
     def transcribe(self, problem: SlewProblem) -> tuple[Transcription, bool]:
         """The problem's NLP and whether it was built now (False: reused)."""
         solver = self.solver_for(problem)
-        key = _shape_key(problem, self.backend, self.params, solver, self.reduce, self.substep_bounds)
+        key = shape_key(problem, self.backend, self.params, solver, self.reduce, self.substep_bounds)
         if key in self._transcriptions:
             return self._transcriptions[key], False
         tr = build_transcription(self.model_of(problem), problem, self.backend, self.opt, self.cache_dir,
@@ -758,13 +758,10 @@ class MultipleShooting:
         ``success`` False and IPOPT's status; it does not raise.
         """
         if not isinstance(problem, SlewProblem):
-            from vscmg.model.validate import wrong_type
-
-            raise wrong_type("MultipleShooting.solve", "problem", "a SlewProblem", problem, loader="load_problem(path)")
+            raise validate.wrong_type("MultipleShooting.solve", "problem", "a SlewProblem", problem, loader="load_problem(path)")
         if starts is None:
             starts = 1 if guess is not None or warm_start is not None else (problem.starts or 1)
-        if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 1 <= starts <= MAX_STARTS:
-            raise ValueError(f"starts must be a whole number between 1 and {MAX_STARTS}, got {starts!r}")
+        starts = validate.integer("MultipleShooting.solve", "starts", starts, 1, MAX_STARTS)
         if starts > 1:
             if guess is not None or warm_start is not None:
                 raise ValueError("a multi-start makes its own guesses: give starts=1 with a guess or a warm start")

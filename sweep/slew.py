@@ -68,7 +68,7 @@ def prepare(problems, backend: Backend, cache_dir=None) -> tuple[dict, dict]:
     or shipped.
     """
     from vscmg.codegen.cache import entry_files
-    from vscmg.ocp.transcription import _shape_key
+    from vscmg.ocp import shape_key
 
     from .modelcache import ModelSpec
 
@@ -77,7 +77,7 @@ def prepare(problems, backend: Backend, cache_dir=None) -> tuple[dict, dict]:
     seen: set = set()
     calls = 0
     for problem in problems:
-        key = _shape_key(problem, method.backend, method.params)
+        key = shape_key(problem, method.backend, method.params)
         if key in seen:
             continue
         seen.add(key)
