@@ -63,15 +63,15 @@ class SubstepBounds:
     """The path constraints inside every interval (module docstring).
 
     ``gd``, ``om``: positions of gammaDot and Omega in a node's NLP state (of size ``nx``; the carried
-    model states come first, ``nxl`` of them, which the node constraints take).
+    model states come first, ``n_model_states`` of them, which the node constraints take).
     """
 
-    def __init__(self, fns: IntervalFunctions, nodes: NodeFunctions | None, nx: int, nu: int, nxl: int,
+    def __init__(self, fns: IntervalFunctions, nodes: NodeFunctions | None, nx: int, nu: int, n_model_states: int,
                  gd: list[int], om: list[int]):
         self.fns, self.nodes = fns, nodes
         self.S = fns.substeps
         self.m = self.S + 1
-        self.nx, self.nu, self.nz, self.nxl = nx, nu, nx + nu, nxl
+        self.nx, self.nu, self.nz, self.n_model_states = nx, nu, nx + nu, n_model_states
         self.n = len(gd)
         self.rows = list(gd) + list(om)
         self.nc = nodes.size if nodes is not None else 0
@@ -128,7 +128,7 @@ class SubstepBounds:
     def _values(self, ends, slopes, h) -> cs.MX:
         parts = [cs.mtimes(self.E, self._combine(c, ends, slopes)) for c in self._coefficients(self.lin_samples, h)]
         for c in self._coefficients(self.samples, h):
-            parts.append(self.nodes.C(self._combine(c, ends, slopes)[:self.nxl]))
+            parts.append(self.nodes.C(self._combine(c, ends, slopes)[:self.n_model_states]))
         return cs.vertcat(*parts)
 
     def value_function(self) -> cs.Function:
@@ -147,8 +147,8 @@ class SubstepBounds:
         dends, dslopes = self._sensitivities(Yn, Ys, Fs)
         rows = [cs.mtimes(self.E, self._combine(c, dends, dslopes)) for c in self._coefficients(self.lin_samples, h)]
         for c in self._coefficients(self.samples, h):
-            _, jc = self.nodes.JC(self._combine(c, ends, slopes)[:self.nxl])
-            rows.append(cs.mtimes(jc, self._combine(c, dends, dslopes)[:self.nxl, :]))
+            _, jc = self.nodes.JC(self._combine(c, ends, slopes)[:self.n_model_states])
+            rows.append(cs.mtimes(jc, self._combine(c, dends, dslopes)[:self.n_model_states, :]))
         return cs.Function("path_jac", [x, xn, ys, fs, Yn, Ys, Fs, h],
                            [self._values(ends, slopes, h), cs.vertcat(*rows)])
 
@@ -189,12 +189,13 @@ class SubstepBounds:
         H = cs.MX(self.nz, self.nz)
         for k, c in enumerate(self._coefficients(self.samples, h)):
             nu_c = mu[self.n_lin + k * self.nc:self.n_lin + (k + 1) * self.nc]
-            v = self._combine(c, ends, slopes)[:self.nxl]
+            v = self._combine(c, ends, slopes)[:self.n_model_states]
             _, jc = self.nodes.JC(v)
-            self._seed(c, cs.vertcat(cs.mtimes(jc.T, nu_c), cs.MX(self.nx - self.nxl, 1)), end_seeds, slope_seeds)
+            self._seed(c, cs.vertcat(cs.mtimes(jc.T, nu_c), cs.MX(self.nx - self.n_model_states, 1)), end_seeds,
+                       slope_seeds)
             Ht = self.nodes.HC(v, nu_c)
             Hs = Ht + Ht.T - cs.diag(cs.diag(Ht))
-            V = self._combine(c, dends, dslopes)[:self.nxl, :]
+            V = self._combine(c, dends, dslopes)[:self.n_model_states, :]
             H = H + cs.mtimes([V.T, Hs, V])
         return cs.Function("path_seeds", [x, xn, ys, fs, Yn, Ys, Fs, h, mu],
                            [*self._pack(end_seeds, slope_seeds), cs.triu(H)])

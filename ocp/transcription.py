@@ -12,7 +12,7 @@ and wheel-speed limits and the node constraints' bounds are variable or constrai
 interval, node constraints), and :class:`MultipleShooting` keeps one per shape: a second solve with a
 new target, new limits or a new duration builds and compiles nothing.
 
-With ``MultipleShooting(params=ParamMode.VECTOR)`` (the shared NLP) the spacecraft's numbers are data
+With ``MultipleShooting(param_mode=ParamMode.VECTOR)`` (the shared NLP) the spacecraft's numbers are data
 too: the interval Functions are built from the parameter-vector model, the NLP parameter is
 [h, weight, p] with ``p = vscmg.model.params.pack(spacecraft)``, and the shape in the sentence above is
 the spacecraft's *shape* (device count and modes, gravity), not the spacecraft: one NLP and one
@@ -144,7 +144,7 @@ class Transcription:
         return len(self.carried) < self.layout.nx
 
     @property
-    def nxa(self) -> int:
+    def nx_node(self) -> int:
         """States per node in the NLP: the carried model states, and the duration when it is free."""
         return len(self.carried) + int(self.free)
 
@@ -163,15 +163,15 @@ class Transcription:
 
     @property
     def nz(self) -> int:
-        return self.nxa + self.layout.nu
+        return self.nx_node + self.layout.nu
 
     @property
     def nw(self) -> int:
-        return self.nz * self.intervals + self.nxa
+        return self.nz * self.intervals + self.nx_node
 
     @property
     def n_gaps(self) -> int:
-        return self.nxa * self.intervals
+        return self.nx_node * self.intervals
 
     @property
     def n_node(self) -> int:
@@ -204,7 +204,7 @@ class Transcription:
         nk, N = len(self.carried), self.intervals
         z = w[: self.nz * N].reshape(N, self.nz)
         xr = np.vstack([z[:, :nk], w[self.nz * N:][:nk]])
-        u = z[:, self.nxa:].copy()
+        u = z[:, self.nx_node:].copy()
         if not self.reduced:
             return Trajectory(xr, u)
         if x0 is None or h is None:
@@ -277,8 +277,8 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     IPOPT only: fatrop gets the bounds at the nodes)."""
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
-    fat = solver == "fatrop"
-    if fat and (problem.constraints or problem.free_duration or model.param_mode is ParamMode.VECTOR):
+    use_fatrop = solver == "fatrop"
+    if use_fatrop and (problem.constraints or problem.free_duration or model.param_mode is ParamMode.VECTOR):
         raise ValueError("fatrop is offered for fixed-duration slews without node constraints on the baked "
                          "model; use solver = \"ipopt\"")
     t0 = time.perf_counter()
@@ -287,18 +287,18 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     states = _carried(model, problem) if reduce else tuple(range(model.layout.nx))
     reduced = len(states) < model.layout.nx
     name = (f"slew_{_digest(model.hash, str(M), repr(states) if reduced else '')}" + ("t" if free else "")
-            + ("x" if fat else ""))
+            + ("x" if use_fatrop else ""))
     carried = states if reduced else None
 
     def symbolic() -> IntervalFunctions:
-        return interval_functions(model, M, name, free, external=fat, states=carried)
+        return interval_functions(model, M, name, free, external=use_fatrop, states=carried)
 
     nodes = _node_functions(problem, model.layout.nx, states)  # a node constraint sees the model's states
     compiled = _Compiled()
     if backend is Backend.COMPILED:
         # keyed on what the interval Functions are made from (the model's hash, the steps, the states,
         # the code that builds them), so a cache hit builds none of them: no SX derivatives, no C
-        record = {"model": model.hash, "steps": M, "free": free, "external": fat, "states": list(states),
+        record = {"model": model.hash, "steps": M, "free": free, "external": use_fatrop, "states": list(states),
                   "interval_code": _interval_code_digest()}
         t_build = time.perf_counter() - t0
         fns, nodes = compiled.load(name, symbolic, record, is_shared(model), nodes, cache_dir, opt, native, notice)
@@ -307,8 +307,8 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
         t_build = time.perf_counter() - t0
     t1 = time.perf_counter()
     nlp = _NLP(model, problem.intervals, fns, nodes, free, threads or THREADS_DEFAULT, states,
-               substep_bounds and not fat)
-    if fat:  # fatrop differentiates this NLP itself, through F's compiled derivatives
+               substep_bounds and not use_fatrop)
+    if use_fatrop:  # fatrop differentiates this NLP itself, through F's compiled derivatives
         problem_nlp, jac_g, hess_lag = nlp.fatrop_nlp(), None, None
     else:
         problem_nlp, jac_g, hess_lag = nlp.functions()
@@ -395,11 +395,12 @@ class _NLP:
                  threads: int, carried: tuple[int, ...], substep_bounds: bool = True):
         lay = model.layout
         self.fns, self.nodes, self.free, self.threads, self.N, self.n = fns, nodes, free, threads, N, lay.n
-        self.nxl = len(carried)  # the model states carried; nx: per node in the NLP (and the duration when free)
-        self.nx, self.nu = self.nxl + int(free), lay.nu
+        self.n_model_states = len(carried)  # the model states carried
+        # nx: per node in the NLP (the carried model states, and the duration when free)
+        self.nx, self.nu = self.n_model_states + int(free), lay.nu
         self.nz = nz = self.nx + self.nu
         pos = {i: j for j, i in enumerate(carried)}
-        self.path = (SubstepBounds(fns, nodes, self.nx, self.nu, self.nxl,
+        self.path = (SubstepBounds(fns, nodes, self.nx, self.nu, self.n_model_states,
                                    [pos[i] for i in range(lay.nx)[lay.gammaDot]],
                                    [pos[i] for i in range(lay.nx)[lay.Omega]])
                      if substep_bounds else None)
@@ -408,7 +409,7 @@ class _NLP:
         # [h, wheel_torque_weight (, time_weight when free) (, the spacecraft's parameter vector)]; free: h = 1/N
         self.p = p = cs.MX.sym("p", 2 + int(free) + np_sc)
         self.h, self.weight = p[0], p[1]
-        self.psc = [p[2 + int(free):]] if fns.shared else []
+        self.shared_p = [p[2 + int(free):]] if fns.shared else []
         self.Z = cs.reshape(w[: nz * N], nz, N)
         self.Xk, self.Uk = self.Z[:self.nx, :], self.Z[self.nx:, :]
         self.XN = w[nz * N:]
@@ -423,13 +424,13 @@ class _NLP:
         n, h, weight, Uk = self.n, self.h, self.weight, self.Uk
         if self.free:  # sum_k (T_k h) q(u_k) + time_weight T, T_k the duration at node k (all equal at the optimum)
             q = cs.sum1(Uk[:n, :] ** 2) + weight * cs.sum1(Uk[n:, :] ** 2)
-            return h * cs.dot(self.Xk[self.nxl, :], q) + self.p[2] * self.Xk[self.nxl, 0]
+            return h * cs.dot(self.Xk[self.n_model_states, :], q) + self.p[2] * self.Xk[self.n_model_states, 0]
         return h * (cs.sumsqr(Uk[:n, :]) + weight * cs.sumsqr(Uk[n:, :]))
 
     def fatrop_nlp(self) -> dict:
         """The NLP with the gaps as x_{k+1} - F(x_k, u_k), for fatrop (which differentiates it itself)."""
         Xnext = cs.horzcat(self.Xk[:, 1:], self.XN)
-        g = cs.vec(Xnext - self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc))
+        g = cs.vec(Xnext - self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.shared_p))
         return {"x": self.w, "p": self.p, "f": self.objective(), "g": g}
 
     def gaps(self) -> tuple[cs.MX, cs.MX]:
@@ -437,7 +438,7 @@ class _NLP:
         nx, nz, N, fns = self.nx, self.nz, self.N, self.fns
         Xnext = cs.horzcat(self.Xk[:, 1:], self.XN)
         jac = self._jf()[1]
-        g = cs.vec(self.mapped(fns.F, N)(self.Xk, self.Uk, self.h, *self.psc) - Xnext)
+        g = cs.vec(self.mapped(fns.F, N)(self.Xk, self.Uk, self.h, *self.shared_p) - Xnext)
         J = cs.horzcat(cs.diagcat(*cs.horzsplit(jac, nz)), cs.MX(nx * N, nx))
         rows = [k * nx + i for k in range(N) for i in range(nx)]
         cols = [(k + 1) * nz + i for k in range(N) for i in range(nx)]
@@ -446,7 +447,7 @@ class _NLP:
     def _jf(self) -> list:
         """The one mapped call of JF (its outputs shared by the gaps' and the path bounds' Jacobians)."""
         if not hasattr(self, "_jf_out"):
-            self._jf_out = self.mapped(self.fns.JF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+            self._jf_out = self.mapped(self.fns.JF, self.N)(self.Xk, self.Uk, self.h, *self.shared_p)
         return self._jf_out
 
     def _sub(self, jac: bool) -> list:
@@ -455,8 +456,8 @@ class _NLP:
         if jac:
             xn, J, ys, Ys, fs, Fs = self._jf()
             return [xn, ys, fs, J, Ys, Fs]
-        ys, fs = self.mapped(self.fns.SF, self.N)(self.Xk, self.Uk, self.h, *self.psc)
-        xn = self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.psc)
+        ys, fs = self.mapped(self.fns.SF, self.N)(self.Xk, self.Uk, self.h, *self.shared_p)
+        xn = self.mapped(self.fns.F, self.N)(self.Xk, self.Uk, self.h, *self.shared_p)
         return [xn, ys, fs]
 
     def path_parts(self, jac: bool = True) -> tuple[cs.MX, cs.MX | None]:
@@ -470,7 +471,7 @@ class _NLP:
 
     def hessian_blocks(self) -> list[cs.MX]:
         """Per interval, the Lagrangian's Hessian block of the gaps, the path bounds and the objective."""
-        nx, nz, nxl, n, N = self.nx, self.nz, self.nxl, self.n, self.N
+        nx, nz, n_model_states, n, N = self.nx, self.nz, self.n_model_states, self.n, self.N
         L_gap = cs.reshape(self.lam_g[: nx * N], nx, N)
         S = self.fns.substeps
         seeds_sub, seeds_slope, H_path = cs.MX(nx, S * N), cs.MX(nx, (S + 2) * N), None
@@ -484,13 +485,14 @@ class _NLP:
                 H_path = cs.horzsplit(H_path, nz)
             L_gap = L_gap + s_end
         H_blocks = cs.horzsplit(self.mapped(self.fns.HF, N)(self.Xk, self.Uk, self.h, L_gap, seeds_sub, seeds_slope,
-                                                            *self.psc), nz)
+                                                            *self.shared_p), nz)
         if H_path is not None:
             H_blocks = [a + b for a, b in zip(H_blocks, H_path)]
         if self.free:  # d2/du2 = T h 2 D, d2/dT du = h 2 D u: one small SX Function, mapped
             zs, hs, ws, ls = cs.SX.sym("z", nz), cs.SX.sym("h"), cs.SX.sym("w"), cs.SX.sym("lam_f")
             qs = cs.sumsqr(zs[nx:nx + n]) + ws * cs.sumsqr(zs[nx + n:])
-            cost_hess = cs.Function("cost_hess", [zs, hs, ws, ls], [cs.triu(cs.hessian(ls * hs * zs[nxl] * qs, zs)[0])])
+            duration = zs[n_model_states]  # the node's T follows its model states
+            cost_hess = cs.Function("cost_hess", [zs, hs, ws, ls], [cs.triu(cs.hessian(ls * hs * duration * qs, zs)[0])])
             CH = cs.horzsplit(cost_hess.map(N)(self.Z, self.h, self.weight, self.lam_f), nz)
             return [b + c for b, c in zip(H_blocks, CH)]
         D = np.zeros(nz)
@@ -503,18 +505,19 @@ class _NLP:
     def node_parts(self, H_blocks: list) -> tuple[cs.MX, cs.MX, list, cs.MX]:
         """The node constraints at x_1..x_N: their values, Jacobian rows, the Hessian blocks with their
         share added, and the last node's block."""
-        nodes, nx, nxl, nz, N = self.nodes, self.nx, self.nxl, self.nz, self.N
+        nodes, nx, n_model_states, nz, N = self.nodes, self.nx, self.n_model_states, self.nz, self.N
         nc = nodes.size
-        Xnodes = cs.horzcat(self.Xk[:, 1:], self.XN)[:nxl, :]  # x_1 .. x_N (the carried model states)
+        Xnodes = cs.horzcat(self.Xk[:, 1:], self.XN)[:n_model_states, :]  # x_1 .. x_N (the carried model states)
         c_val, c_jac = self.mapped(nodes.JC, N)(Xnodes)
         g = cs.vec(self.mapped(nodes.C, N)(Xnodes))
-        jb = cs.horzsplit(c_jac, nxl)
-        J = cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nz - nxl)) for b in jb[:-1]],
-                       cs.horzcat(jb[-1], cs.MX(nc, nx - nxl)))
+        jb = cs.horzsplit(c_jac, n_model_states)
+        J = cs.diagcat(cs.MX(0, nz), *[cs.horzcat(b, cs.MX(nc, nz - n_model_states)) for b in jb[:-1]],
+                       cs.horzcat(jb[-1], cs.MX(nc, nx - n_model_states)))
         L_c = cs.reshape(self.lam_g[nx * N:nx * N + self.n_node], nc, N)
-        hb = cs.horzsplit(self.mapped(nodes.HC, N)(Xnodes, L_c), nxl)
-        H_blocks = [H_blocks[0]] + [H_blocks[k] + cs.diagcat(hb[k - 1], cs.MX(nz - nxl, nz - nxl)) for k in range(1, N)]
-        return g, J, H_blocks, cs.diagcat(hb[-1], cs.MX(nx - nxl, nx - nxl))
+        hb = cs.horzsplit(self.mapped(nodes.HC, N)(Xnodes, L_c), n_model_states)
+        rest = nz - n_model_states  # the node's other entries (duration, torques)
+        H_blocks = [H_blocks[0]] + [H_blocks[k] + cs.diagcat(hb[k - 1], cs.MX(rest, rest)) for k in range(1, N)]
+        return g, J, H_blocks, cs.diagcat(hb[-1], cs.MX(nx - n_model_states, nx - n_model_states))
 
     def functions(self) -> tuple[dict, cs.Function, cs.Function]:
         """(the nlp dict, jac_g, hess_lag)."""
@@ -550,15 +553,15 @@ def _status(tr: Transcription, stats: dict) -> str:
     return str(stats["return_status"])
 
 
-def shape_key(problem: SlewProblem, backend: Backend, params: ParamMode = ParamMode.BAKED,
+def shape_key(problem: SlewProblem, backend: Backend, param_mode: ParamMode = ParamMode.BAKED,
                solver: str = "ipopt", reduce: bool = True, substep_bounds: bool = True) -> tuple:
     """What the NLP depends on: the spacecraft itself (baked), or only its shape (shared), with the
     intervals, the RK4 steps, the node constraints' expressions and the backend."""
     xs = cs.SX.sym("x", problem.layout.nx)
     cons = tuple((c.name, cs.Function("c", [xs], [c.expression(xs, problem.spacecraft)]).serialize())
                  for c in problem.constraints)
-    sc = problem.spacecraft.shape if params is ParamMode.VECTOR else problem.spacecraft
-    return (params, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration, solver,
+    sc = problem.spacecraft.shape if param_mode is ParamMode.VECTOR else problem.spacecraft
+    return (param_mode, sc, problem.intervals, problem.steps_per_interval, cons, backend, problem.free_duration, solver,
             reduce, substep_bounds)
 
 
@@ -570,7 +573,7 @@ class MultipleShooting:
     ``threads``: threads evaluating the intervals (default :data:`THREADS_DEFAULT`, one); ``ipopt``: extra IPOPT options; ``notice``: called
     with a message before a compile starts.
 
-    ``params``: how the spacecraft's numbers enter the NLP. ``ParamMode.BAKED`` (default): as constants
+    ``param_mode``: how the spacecraft's numbers enter the NLP. ``ParamMode.BAKED`` (default): as constants
     of the interval Functions, the fastest code, one NLP (and library) per spacecraft.
     ``ParamMode.VECTOR`` (shared): the interval Functions are built from the parameter-vector model
     and the numbers (``vscmg.model.params.pack``) are part of the NLP parameter, so one NLP and one
@@ -596,14 +599,14 @@ class MultipleShooting:
 
     def __init__(self, backend: Backend = Backend.AUTO, opt: str = "-O2", cache_dir=None,
                  threads: int | None = None, ipopt: dict | None = None, notice=None,
-                 params: ParamMode | str = ParamMode.BAKED, native: bool = True, solver: str | None = None,
+                 param_mode: ParamMode | str = ParamMode.BAKED, native: bool = True, solver: str | None = None,
                  reduce: bool = True, substep_bounds: bool = True):
         if solver is not None and solver not in SOLVERS:
             raise ValueError(f"unknown solver {solver!r}: one of {', '.join(SOLVERS)}")
         self.solver = solver
         self.reduce = bool(reduce)
         self.substep_bounds = bool(substep_bounds)
-        self.params = ParamMode(params)
+        self.param_mode = ParamMode(param_mode)
         self.native = native
         self.backend = resolve_backend(backend, who="vscmg slew")
         self.opt = opt
@@ -618,7 +621,7 @@ class MultipleShooting:
 
     @property
     def shared(self) -> bool:
-        return self.params is ParamMode.VECTOR
+        return self.param_mode is ParamMode.VECTOR
 
     def model_of(self, problem: SlewProblem) -> Model:
         """The model the NLP is built on: the spacecraft's baked model, or its shape's parameter-vector
@@ -626,13 +629,13 @@ class MultipleShooting:
         sc = problem.spacecraft
         key = sc.shape if self.shared else sc
         if key not in self._models:
-            self._models[key] = build_model(sc, self.params)
+            self._models[key] = build_model(sc, self.param_mode)
         return self._models[key]
 
     def transcribe(self, problem: SlewProblem) -> tuple[Transcription, bool]:
         """The problem's NLP and whether it was built now (False: reused)."""
         solver = self.solver_for(problem)
-        key = shape_key(problem, self.backend, self.params, solver, self.reduce, self.substep_bounds)
+        key = shape_key(problem, self.backend, self.param_mode, solver, self.reduce, self.substep_bounds)
         if key in self._transcriptions:
             return self._transcriptions[key], False
         tr = build_transcription(self.model_of(problem), problem, self.backend, self.opt, self.cache_dir,
@@ -683,7 +686,7 @@ class MultipleShooting:
         lb0, ub0 = lbz.copy(), ubz.copy()
         lb0[:lay.nx] = ub0[:lay.nx] = x0
         zi = tr.z_index()
-        xi = zi[:tr.nxa]
+        xi = zi[:tr.nx_node]
         lbx = np.concatenate([lb0[zi], np.tile(lbz[zi], N - 1), lbN[xi]])
         ubx = np.concatenate([ub0[zi], np.tile(ubz[zi], N - 1), ubN[xi]])
         lbg, ubg = np.zeros(tr.ng), np.zeros(tr.ng)
@@ -911,7 +914,7 @@ class MultipleShooting:
     def settings(self) -> dict:
         """What a worker needs to make the same method (for :func:`_remote_start`)."""
         return {"backend": self.backend.value, "opt": self.opt, "cache_dir": self.cache_dir, "threads": 1,
-                "ipopt": self.ipopt, "params": self.params.value, "native": self.native, "solver": self.solver,
+                "ipopt": self.ipopt, "param_mode": self.param_mode.value, "native": self.native, "solver": self.solver,
                 "reduce": self.reduce, "substep_bounds": self.substep_bounds}
 
 

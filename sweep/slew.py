@@ -1,6 +1,6 @@
 """Slew cases: one solve of :mod:`vscmg.ocp` per case, through its public API.
 
-Slew cases use the OCP's shared variant (``MultipleShooting(params=ParamMode.VECTOR)``): the interval
+Slew cases use the OCP's shared variant (``MultipleShooting(param_mode=ParamMode.VECTOR)``): the interval
 functions are built from the parameter-vector model and the spacecraft's numbers are an NLP parameter,
 so one NLP and one compiled library serve every case of the same problem shape (spacecraft shape,
 intervals, RK4 steps per interval, node constraints), whatever its numbers (``pyramid.skew_deg``, any
@@ -52,7 +52,7 @@ def new_method(backend: Backend, cache_dir=None):
     from vscmg.model.params import ParamMode
     from vscmg.ocp import MultipleShooting
 
-    return MultipleShooting(backend, opt=OPT, cache_dir=cache_dir, threads=1, params=ParamMode.VECTOR,
+    return MultipleShooting(backend, opt=OPT, cache_dir=cache_dir, threads=1, param_mode=ParamMode.VECTOR,
                             native=NATIVE)
 
 
@@ -77,7 +77,7 @@ def prepare(problems, backend: Backend, cache_dir=None) -> tuple[dict, dict]:
     seen: set = set()
     calls = 0
     for problem in problems:
-        key = shape_key(problem, method.backend, method.params)
+        key = shape_key(problem, method.backend, method.param_mode)
         if key in seen:
             continue
         seen.add(key)

@@ -77,10 +77,10 @@ def test_a_cached_slew_library_builds_no_interval_functions(tmp_path, monkeypatc
     again, built = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, cache_dir=tmp_path).transcribe(problem)
     assert built and again.compiles == 0 and again.libraries == first.libraries
     rng = np.random.default_rng(3)
-    x, u = rng.normal(size=again.nxa), rng.normal(size=problem.layout.nu)
-    lam = rng.normal(size=again.nxa)
-    sub = rng.normal(size=(again.nxa, problem.steps_per_interval - 1))  # seeds on the states inside
-    slopes = rng.normal(size=(again.nxa, problem.steps_per_interval + 1))  # and on the slopes (ocp/path.py)
+    x, u = rng.normal(size=again.nx_node), rng.normal(size=problem.layout.nu)
+    lam = rng.normal(size=again.nx_node)
+    sub = rng.normal(size=(again.nx_node, problem.steps_per_interval - 1))  # seeds on the states inside
+    slopes = rng.normal(size=(again.nx_node, problem.steps_per_interval + 1))  # and on the slopes (ocp/path.py)
     for a, b in ((first.functions.JF(x, u, 0.2)[1], again.functions.JF(x, u, 0.2)[1]),
                  (first.functions.HF(x, u, 0.2, lam, sub, slopes), again.functions.HF(x, u, 0.2, lam, sub, slopes))):
         assert np.array_equal(np.array(a), np.array(b))

@@ -69,15 +69,15 @@ def test_gravity_keeps_every_state(problem):
     model = build_model(p.spacecraft)
     assert carried_states(model) == tuple(range(model.layout.nx))
     tr, _ = MultipleShooting(Backend.CASADI).transcribe(p)
-    assert not tr.reduced and tr.nxa == model.layout.nx
+    assert not tr.reduced and tr.nx_node == model.layout.nx
 
 
 def test_a_node_constraint_on_r_keeps_every_state(problem):
     on_r = NodeConstraint("r_BN_N", lambda x, sc: cs.sumsqr(x[0:3]), upper=1.0, key="test.r")
     tr, _ = MultipleShooting(Backend.CASADI).transcribe(problem.with_constraint(on_r))
-    assert not tr.reduced and tr.nxa == problem.layout.nx
+    assert not tr.reduced and tr.nx_node == problem.layout.nx
     tr, _ = MultipleShooting(Backend.CASADI).transcribe(problem)
-    assert tr.reduced and tr.nxa == 18
+    assert tr.reduced and tr.nx_node == 18
 
 
 def test_the_reduced_nlp_reaches_the_full_optimum_from_the_same_guess(solutions):

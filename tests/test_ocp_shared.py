@@ -1,4 +1,4 @@
-"""The shared slew NLP (``MultipleShooting(params=ParamMode.VECTOR)``): the spacecraft's numbers are an NLP
+"""The shared slew NLP (``MultipleShooting(param_mode=ParamMode.VECTOR)``): the spacecraft's numbers are an NLP
 parameter, so one NLP and one compiled library serve every spacecraft of the same shape.
 
 Checks: the same optimum as the baked NLP on the reference problem; two pyramids of different skew (a
@@ -36,7 +36,7 @@ def skewed(skew_deg: float, intervals: int = 20, steps: int = 2):
 def test_shared_and_baked_give_the_same_optimum_on_the_reference_problem():
     problem = load_problem(PROBLEM)
     baked = MultipleShooting(Backend.COMPILED, opt=TEST_OPT).solve(problem, progress=False)
-    method = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, params=ParamMode.VECTOR)
+    method = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, param_mode=ParamMode.VECTOR)
     shared = method.solve(problem, progress=False)
     assert baked.success and shared.success
     assert abs(shared.objective - baked.objective) <= 1e-8 * abs(baked.objective)
@@ -46,7 +46,7 @@ def test_shared_and_baked_give_the_same_optimum_on_the_reference_problem():
 
 
 def test_two_spacecraft_of_one_shape_solve_with_one_build(tmp_path):
-    method = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, cache_dir=tmp_path, params="vector")
+    method = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, cache_dir=tmp_path, param_mode="vector")
     a, b = skewed(50.0), skewed(60.0)
     assert a.spacecraft != b.spacecraft and a.spacecraft.shape == b.spacecraft.shape
     sa = method.solve(a, progress=False)
@@ -69,7 +69,7 @@ def test_two_spacecraft_of_one_shape_solve_with_one_build(tmp_path):
 
 
 def test_a_new_shape_builds_a_new_nlp():
-    method = MultipleShooting(Backend.CASADI, params=ParamMode.VECTOR)
+    method = MultipleShooting(Backend.CASADI, param_mode=ParamMode.VECTOR)
     method.transcribe(skewed(50.0))
     method.transcribe(skewed(60.0))
     assert method.transcriptions == 1
