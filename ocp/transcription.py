@@ -855,6 +855,7 @@ class MultipleShooting:
         stop = threading.Event()  # set on any exception here (SIGINT, SIGTERM): the running starts stop
         try:
             if client is not None:
+                client.register_plugin(StartMethods())  # idempotent: a worker keeps its methods
                 futures = [client.submit(_remote_start, self.settings(), problem, x0, path, bound, guess,
                                          spec.name, pure=False) for spec, guess, path, bound in plan]
                 try:
@@ -918,17 +919,36 @@ class MultipleShooting:
                 "reduce": self.reduce, "substep_bounds": self.substep_bounds}
 
 
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # without distributed a multi-start runs on threads (a client needs distributed)
+    _WorkerPlugin = object
+
+
+class StartMethods(_WorkerPlugin):
+    """Worker plugin: the methods of the multi-starts a Dask worker runs, one per settings
+    (:meth:`MultipleShooting.settings`), so that a worker builds each NLP once. Registered by every
+    multi-start on a client; ``idempotent``: a second registration keeps the worker's methods."""
+
+    name = "vscmg-ocp-start-methods"
+    idempotent = True
+
+    def __init__(self):
+        self.methods: dict[str, MultipleShooting] = {}
+
+    def method(self, settings: dict) -> MultipleShooting:
+        key = repr(sorted(settings.items()))
+        if key not in self.methods:
+            s = dict(settings)
+            self.methods[key] = MultipleShooting(Backend(s.pop("backend")), **s)
+        return self.methods[key]
+
+
 def _remote_start(settings: dict, problem: SlewProblem, x0, path, bound, guess, name) -> SlewSolution:
-    """One start on a Dask worker: the worker keeps one method per settings (its NLP built once)."""
+    """One start on a Dask worker, on its :class:`StartMethods` plugin's method for ``settings``."""
     from distributed import get_worker
 
-    worker = get_worker()
-    methods = worker.__dict__.setdefault("_vscmg_ocp_methods", {})
-    key = repr(sorted(settings.items()))
-    if key not in methods:
-        s = dict(settings)
-        methods[key] = MultipleShooting(Backend(s.pop("backend")), **s)
-    method = methods[key]
+    method = get_worker().plugins[StartMethods.name].method(settings)
     t0 = time.perf_counter()
     tr, built = method.transcribe(problem)
     ipopt = {"max_iter": MULTI_START_MAX_ITER, **method.ipopt}
