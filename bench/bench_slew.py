@@ -43,7 +43,7 @@ import numpy as np
 from vscmg.codegen import Backend
 from vscmg.model.scenario import read_toml
 from vscmg.ocp import MultipleShooting, load_problem, problem_from_dict
-from vscmg.ocp.transcription import IPOPT_DEFAULTS, SIGMA_BOUND
+from vscmg.ocp.nlp import IPOPT_DEFAULTS, SIGMA_BOUND
 
 PROBLEM = Path(__file__).resolve().parents[1] / "examples" / "problems" / "slew_pyramid.toml"
 TOL = 1e-8

@@ -8,8 +8,9 @@
     again = method.solve(problem.replace(sigma_BN_final=(0.3, 0, 0)), warm_start=solution)
     flown = replay(problem, solution)                               # feedforward + servo, fine step
 
-The problem (``vscmg.ocp.problem``) knows nothing of how it is solved; the transcription
-(``vscmg.ocp.transcription``) is chosen at solve time, as in rockit.
+The problem (``vscmg.ocp.problem``) knows nothing of how it is solved; the transcription method
+(``vscmg.ocp.method``, on the NLP of ``vscmg.ocp.nlp`` and the starts of ``vscmg.ocp.starts``) is
+chosen at solve time, as in rockit.
 """
 
 from .attitude import attitude_error, eigen_axis_path, shadow
@@ -19,7 +20,8 @@ from .problem import (NodeConstraint, SlewProblem, gimbal_torque_axes, load_prob
                       manipulability_bound, problem_from_dict)
 from .replay import ReplayResult, ServoGains, replay
 from .solution import SlewSolution
-from .transcription import MultipleShooting, Transcription, shape_key, solve_slew
+from .method import MultipleShooting, shape_key, solve_slew
+from .nlp import Transcription
 
 __all__ = ["MultipleShooting", "NodeConstraint", "ReplayResult", "ServoGains", "SlewProblem", "SlewSolution",
            "Trajectory", "Transcription", "attitude_error", "eigen_axis_guess", "eigen_axis_path",

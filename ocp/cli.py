@@ -159,7 +159,7 @@ def run(args) -> int:
 
     from .problem import load_problem
     from .replay import ServoGains, fine_plan, replay
-    from .transcription import MultipleShooting
+    from .method import MultipleShooting
 
     from vscmg.sim.budget import check_replay
 

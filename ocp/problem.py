@@ -1,4 +1,4 @@
-"""The slew problem: what is asked, not how it is solved (the transcription is ``vscmg.ocp.transcription``).
+"""The slew problem: what is asked, not how it is solved (the transcription method is ``vscmg.ocp.method``).
 
 A slew problem is a spacecraft whose file state is the start (scenario tables ``[hub]``, ``[[vscmg]]``,
 optional ``[gravity]``) and a ``[slew]`` table (examples/problems/slew_pyramid.toml):

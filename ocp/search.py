@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .guess import StartSpec, Trajectory, eigen_axis_guess, steered_guess
+from .nlp import SIGMA_BOUND, SolveRequest
 from .problem import SlewProblem
 from .solution import SlewSolution, StartReport
 
@@ -226,8 +227,6 @@ class _Solver:
     """The pieces every solve of the search shares: the method, the start state, the path."""
 
     def __init__(self, method, problem: SlewProblem):
-        from .transcription import SIGMA_BOUND
-
         self.method = method
         self.bound = SIGMA_BOUND
         x0 = method.start_state(problem)
@@ -249,9 +248,9 @@ class _Solver:
 
     def run(self, problem: SlewProblem, guess: Trajectory, name: str, max_iter: int, slot: int) -> SlewSolution:
         tr, _ = self.method.transcribe(problem)
-        return self.method._run(tr, problem, self.x0, self.path, self.bound, guess, {}, name, time.perf_counter(),
-                                False, False, False, False, slot, {"max_iter": max_iter, **self.method.ipopt},
-                                self.stop)
+        request = SolveRequest(problem, self.x0, self.path, guess, name, self.bound,
+                               ipopt={"max_iter": max_iter, **self.method.ipopt}, slot=slot)
+        return self.method.run_request(tr, request, time.perf_counter(), stop=self.stop)
 
 
 def _at(problem: SlewProblem, duration: float | None) -> SlewProblem:

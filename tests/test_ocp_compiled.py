@@ -59,7 +59,7 @@ def test_a_cached_slew_library_builds_no_interval_functions(tmp_path, monkeypatc
     from vscmg.codegen import Backend
     from vscmg.model.scenario import read_toml
     from vscmg.ocp import MultipleShooting, problem_from_dict
-    from vscmg.ocp import transcription
+    from vscmg.ocp import nlp
 
     from ocp_common import PROBLEM, TEST_OPT
 
@@ -73,7 +73,7 @@ def test_a_cached_slew_library_builds_no_interval_functions(tmp_path, monkeypatc
     def refuse(*args, **kw):
         raise AssertionError("the interval Functions were built on a cache hit")
 
-    monkeypatch.setattr(transcription, "interval_functions", refuse)
+    monkeypatch.setattr(nlp, "interval_functions", refuse)
     again, built = MultipleShooting(Backend.COMPILED, opt=TEST_OPT, cache_dir=tmp_path).transcribe(problem)
     assert built and again.compiles == 0 and again.libraries == first.libraries
     rng = np.random.default_rng(3)

@@ -26,13 +26,13 @@ STOP_WITHIN = 2.0  # [s] the issue's limit from the signal to the process's end
 # signal is sent during the multi-start, not while loading)
 DRIVER = """
 import sys
-import vscmg.ocp.transcription as t
-run = t.MultipleShooting._run
+import vscmg.ocp.method as m
+run = m.MultipleShooting.run_request
 def announced(self, *a, **k):
     sys.stderr.write("solving a start\\n")  # one write: two starts announcing at once give two whole lines
     sys.stderr.flush()
     return run(self, *a, **k)
-t.MultipleShooting._run = announced
+m.MultipleShooting.run_request = announced
 from vscmg.cli.main import main
 sys.exit(main(sys.argv[1:]))
 """

@@ -10,7 +10,7 @@ import pytest
 
 from vscmg.codegen import compiler_available
 from vscmg.ocp import MultipleShooting, Trajectory, manipulability_bound, replay
-from vscmg.ocp.transcription import SIGMA_BOUND
+from vscmg.ocp.nlp import SIGMA_BOUND
 from vscmg.codegen import Backend
 
 from ocp_common import NODE_ONLY, slew_fixtures
