@@ -56,8 +56,8 @@ class MultipleShooting:
 
     ``backend``: where the interval Functions run (compiled C, or the CasADi VM); ``opt``: the C
     optimisation level; ``cache_dir``: the build cache (default $VSCMG_CACHE_DIR or ~/.cache/vscmg);
-    ``threads``: threads evaluating the intervals (default :data:`THREADS_DEFAULT`, one); ``ipopt``: extra IPOPT options; ``notice``: called
-    with a message before a compile starts.
+    ``threads``: threads evaluating the intervals (default :data:`vscmg.ocp.nlp.THREADS_DEFAULT`, one);
+    ``ipopt``: extra IPOPT options; ``notice``: called with a message before a compile starts.
 
     ``param_mode``: how the spacecraft's numbers enter the NLP. ``ParamMode.BAKED`` (default): as constants
     of the interval Functions, the fastest code, one NLP (and library) per spacecraft.
