@@ -155,13 +155,9 @@ def _diverged(flown) -> str | None:
 
 
 def run(args) -> int:
-    from vscmg.codegen import Backend
+    from vscmg.sim.budget import check_replay
 
     from .problem import load_problem
-    from .replay import ServoGains, fine_plan, replay
-    from .method import MultipleShooting
-
-    from vscmg.sim.budget import check_replay
 
     t_start = time.perf_counter()
     problem = load_problem(args.problem)
@@ -173,55 +169,15 @@ def run(args) -> int:
                      replays=2 if args.coupled else 1)
         if not args.open_loop:
             _check_servo_step(args, problem)
-    def notice(message: str) -> None:
-        print(f"vscmg slew: {message}", file=sys.stderr, flush=True)
-
-    show = sys.stderr.isatty() and not args.no_progress  # a compile notice on a terminal only
-    method = MultipleShooting(Backend(args.backend), opt=args.opt, notice=notice if show else None)
-    progress = False if args.no_progress else None
-    starts = args.starts or problem.starts or DEFAULT_STARTS
-    if args.verbose and starts != 1:  # IPOPT's log of parallel starts would interleave
-        print("vscmg slew: --verbose shows IPOPT's log of one start: solving from the documented guess only "
-              "(--starts 1)", file=sys.stderr)
-        starts = 1
-    if args.verbose and args.json:  # IPOPT's log goes to stderr: stdout is the JSON object
-        with contextlib.redirect_stdout(sys.stderr):
-            sol = method.solve(problem, progress=progress, verbose=True, starts=1)
-    elif starts is None:
-        from .search import global_search
-
-        sol = global_search(method, problem, workers=args.workers, progress=progress)
-    else:
-        sol = method.solve(problem, progress=progress, verbose=args.verbose, starts=starts, workers=args.workers)
+    sol = _solve(args, problem)
     parts = {"solve": time.perf_counter() - t_start}
-    if sol.diagnosis:
-        print(f"vscmg slew: {problem.source}: {sol.diagnosis}", file=sys.stderr)
-        if args.json:
-            print_json({"problem": problem.source, **sol.summary(args.singular_threshold)})
+    if _failed(args, problem, sol):
         return 1
-    if not sol.success:
-        summary = {"problem": problem.source, **sol.summary(args.singular_threshold)}
-        kind, worst = sol.max_violation()
-        hint = FAILURE_HINTS.get(sol.status, "IPOPT stopped without a solution")
-        print(f"vscmg slew: {problem.source}: no solution: {hint} (IPOPT status {sol.status} after "
-              f"{sol.iterations} iterations; largest constraint violation {worst:.3g}, {kind})", file=sys.stderr)
-        if args.json:
-            print_json(summary)
-        return 1
-    flown = []
     t0 = time.perf_counter()
-    if not args.no_replay:
-        gains = ServoGains(args.gimbal_bandwidth, args.gimbal_damping, args.wheel_bandwidth)
-        flown.append(replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop))
-        if args.coupled:
-            flown.append(replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop, coupled=True))
-        why = _diverged(flown)
-        if why is not None:
-            print(f"vscmg slew: error: {problem.source}: {why}; nothing written", file=sys.stderr)
-            return 1
-        fine = flown[0]
-    else:
-        fine = fine_plan(sol.problem, sol, args.substeps)  # the reports still see between the nodes
+    flown, fine, why = _fly(args, sol)
+    if why is not None:
+        print(f"vscmg slew: error: {problem.source}: {why}; nothing written", file=sys.stderr)
+        return 1
     summary = {"problem": problem.source, **sol.summary(args.singular_threshold, fine)}
     if flown:
         summary["replay"] = flown[0].summary()
@@ -250,6 +206,66 @@ def run(args) -> int:
         return 0
     _print_summary(problem, sol, flown, args, fine, parts)
     return 0
+
+
+def _solve(args, problem):
+    """The slew's solution: one start, a multi-start, or the global search (``--starts``)."""
+    from vscmg.codegen import Backend
+
+    from .method import MultipleShooting
+
+    def notice(message: str) -> None:
+        print(f"vscmg slew: {message}", file=sys.stderr, flush=True)
+
+    show = sys.stderr.isatty() and not args.no_progress  # a compile notice on a terminal only
+    method = MultipleShooting(Backend(args.backend), opt=args.opt, notice=notice if show else None)
+    progress = False if args.no_progress else None
+    starts = args.starts or problem.starts or DEFAULT_STARTS
+    if args.verbose and starts != 1:  # IPOPT's log of parallel starts would interleave
+        print("vscmg slew: --verbose shows IPOPT's log of one start: solving from the documented guess only "
+              "(--starts 1)", file=sys.stderr)
+        starts = 1
+    if args.verbose and args.json:  # IPOPT's log goes to stderr: stdout is the JSON object
+        with contextlib.redirect_stdout(sys.stderr):
+            return method.solve(problem, progress=progress, verbose=True, starts=1)
+    if starts is None:
+        from .search import global_search
+
+        return global_search(method, problem, workers=args.workers, progress=progress)
+    return method.solve(problem, progress=progress, verbose=args.verbose, starts=starts, workers=args.workers)
+
+
+def _failed(args, problem, sol) -> bool:
+    """Whether the solve found no usable optimum (a diagnosis, or IPOPT without a solution): the
+    message said, and the summary printed with ``--json``."""
+    if sol.diagnosis:
+        print(f"vscmg slew: {problem.source}: {sol.diagnosis}", file=sys.stderr)
+        if args.json:
+            print_json({"problem": problem.source, **sol.summary(args.singular_threshold)})
+        return True
+    if not sol.success:
+        summary = {"problem": problem.source, **sol.summary(args.singular_threshold)}
+        kind, worst = sol.max_violation()
+        hint = FAILURE_HINTS.get(sol.status, "IPOPT stopped without a solution")
+        print(f"vscmg slew: {problem.source}: no solution: {hint} (IPOPT status {sol.status} after "
+              f"{sol.iterations} iterations; largest constraint violation {worst:.3g}, {kind})", file=sys.stderr)
+        if args.json:
+            print_json(summary)
+        return True
+    return False
+
+
+def _fly(args, sol):
+    """(the replays flown, the fine-step trajectory the reports see, why a replay diverged or None)."""
+    from .replay import ServoGains, fine_plan, replay
+
+    if args.no_replay:
+        return [], fine_plan(sol.problem, sol, args.substeps), None  # the reports still see between the nodes
+    gains = ServoGains(args.gimbal_bandwidth, args.gimbal_damping, args.wheel_bandwidth)
+    flown = [replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop)]
+    if args.coupled:
+        flown.append(replay(sol.problem, sol, gains, args.substeps, servo=not args.open_loop, coupled=True))
+    return flown, flown[0], _diverged(flown)
 
 
 def _print_search(s, free: bool = False) -> None:

@@ -107,6 +107,66 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
         plt.close(fig)
 
 
+def _attitude_panel(ax, sol: SlewSolution, replayed: ReplayResult | None) -> None:
+    """The attitude error to the target at the nodes (and flown)."""
+    p, t = sol.problem, sol.t
+    err = np.degrees(attitude_errors(sol.series("sigma_BN"), p.sigma_BN_final))
+    seen = [err]
+    if replayed is not None:
+        flown_err = np.degrees(replayed.attitude_errors())
+        ax.plot(replayed.t, flown_err, lw=1.0, label=f"replay (final {flown_err[-1]:.2g} deg)")
+        seen.append(flown_err)
+    ax.plot(t, err, "o", ms=2.5, label="optimum (nodes)")
+    _view(ax, np.concatenate(seen), (), "deg")
+    ax.set_ylabel("attitude error to target [deg]")
+
+
+def _torque_panels(ax_g, ax_s, sol: SlewSolution, replayed: ReplayResult | None, colors: list, dev: list) -> None:
+    """The gimbal and wheel torques held over each interval (and flown), with their bounds."""
+    p, t, n = sol.problem, sol.t, sol.layout.n
+    for ax, sl, bound, label in ((ax_g, slice(0, n), p.u_g_max, "gimbal torque u_g [N m]"),
+                                 (ax_s, slice(n, 2 * n), p.u_s_max, "wheel torque u_s [N m]")):
+        u = sol.u[:, sl]
+        same = coinciding(u)
+        seen = [np.ravel(u)]
+        for j in range(n):
+            twin = same.get(j)
+            ls = (0, (4, 3)) if twin is not None else "-"
+            color = colors[twin] if twin is not None else colors[j]
+            if replayed is not None:
+                ax.plot(replayed.t[:-1], replayed.u[:, sl][:, j], color=color, lw=0.6, alpha=0.7, ls=ls)
+                seen.append(replayed.u[:, sl][:, j])
+            ax.step(t, np.append(u[:, j], u[-1, j]), where="post", color=color, lw=1.2, ls=ls,
+                    label=dev[j] if twin is None else f"{dev[j]} (= {dev[twin]}, coincide)")
+        _view(ax, np.concatenate(seen), (-bound, bound), "N m")
+        ax.set_ylabel(label)
+
+
+def _manipulability_panel(ax, sol: SlewSolution, replayed: ReplayResult | None, threshold: float, fine) -> None:
+    """det(A A^T) at the nodes and on the fine step (log scale), the time below ``threshold`` shaded."""
+    p, t = sol.problem, sol.t
+    m = sol.manipulability()
+    fine = replayed if fine is None else fine
+    mf = fine.manipulability() if fine is not None else m
+    tf = fine.t if fine is not None else t
+    floor = 1e-12  # the log axis' floor (a sample at 0 exactly is drawn there)
+    if fine is not None:
+        ax.semilogy(tf, np.maximum(mf, floor), lw=1.0, label="replay" if fine is replayed else "fine-step plan")
+    ax.semilogy(t, np.maximum(m, floor), "o", ms=2.5, label="optimum (nodes)")
+    sing = sol.singularity(threshold, fine)
+    ax.axhline(threshold, color="C3", ls=":", lw=1.0,
+               label=f"threshold {threshold:g}: {sing['time_below']:.3g} s below "
+                     f"({'flown' if fine is replayed and fine is not None else 'fine steps' if fine is not None else 'nodes'})")
+    bounds = [float(np.min(c.lower)) for c in p.constraints if c.name == "manipulability"]
+    low = max(floor, min(float(mf.min()), float(m.min()), threshold, *bounds) / 3)  # from the flown data
+    high = max(float(mf.max()), float(m.max()), threshold, *bounds) * 3
+    ax.fill_between(tf, low, threshold, where=mf < threshold, color="C3", alpha=0.12)
+    ax.set_ylim(low, high)
+    for b in bounds:
+        ax.axhline(b, color="k", ls="--", lw=0.8, label=f"bound manipulability_min {b:g}")
+    ax.set_ylabel("manipulability det(A A^T) [-]")
+
+
 def slew_figure(sol: SlewSolution, replayed: ReplayResult | None = None, title: str = "",
                 threshold: float = SINGULAR_THRESHOLD, fine=None):
     """The figure :func:`plot_slew` writes (a matplotlib Figure; the caller closes it)."""
@@ -138,16 +198,7 @@ def slew_figure(sol: SlewSolution, replayed: ReplayResult | None = None, title: 
         return np.concatenate([np.ravel(s) for s in seen])
 
     dev = [f"VSCMG {i + 1}" for i in range(n)]
-    ax = axs[0, 0]
-    err = np.degrees(attitude_errors(sol.series("sigma_BN"), p.sigma_BN_final))
-    seen = [err]
-    if replayed is not None:
-        flown_err = np.degrees(replayed.attitude_errors())
-        ax.plot(replayed.t, flown_err, lw=1.0, label=f"replay (final {flown_err[-1]:.2g} deg)")
-        seen.append(flown_err)
-    ax.plot(t, err, "o", ms=2.5, label="optimum (nodes)")
-    _view(ax, np.concatenate(seen), (), "deg")
-    ax.set_ylabel("attitude error to target [deg]")
+    _attitude_panel(axs[0, 0], sol, replayed)
 
     ax = axs[0, 1]
     _view(ax, nodes_and_replay(ax, "omega_BN_B", ["omega_1", "omega_2", "omega_3"]), (), "rad/s")
@@ -162,44 +213,9 @@ def slew_figure(sol: SlewSolution, replayed: ReplayResult | None = None, title: 
     _view(ax, nodes_and_replay(ax, "Omega", dev), (p.Omega_min, p.Omega_max), "rad/s")
     ax.set_ylabel("wheel speed Omega [rad/s]")
 
-    for ax, sl, bound, label in ((axs[2, 1], slice(0, n), p.u_g_max, "gimbal torque u_g [N m]"),
-                                 (axs[3, 0], slice(n, 2 * n), p.u_s_max, "wheel torque u_s [N m]")):
-        u = sol.u[:, sl]
-        same = coinciding(u)
-        seen = [np.ravel(u)]
-        for j in range(n):
-            twin = same.get(j)
-            ls = (0, (4, 3)) if twin is not None else "-"
-            color = colors[twin] if twin is not None else colors[j]
-            if replayed is not None:
-                ax.plot(replayed.t[:-1], replayed.u[:, sl][:, j], color=color, lw=0.6, alpha=0.7, ls=ls)
-                seen.append(replayed.u[:, sl][:, j])
-            ax.step(t, np.append(u[:, j], u[-1, j]), where="post", color=color, lw=1.2, ls=ls,
-                    label=dev[j] if twin is None else f"{dev[j]} (= {dev[twin]}, coincide)")
-        _view(ax, np.concatenate(seen), (-bound, bound), "N m")
-        ax.set_ylabel(label)
+    _torque_panels(axs[2, 1], axs[3, 0], sol, replayed, colors, dev)
 
-    ax = axs[3, 1]
-    m = sol.manipulability()
-    fine = replayed if fine is None else fine
-    mf = fine.manipulability() if fine is not None else m
-    tf = fine.t if fine is not None else t
-    floor = 1e-12  # the log axis' floor (a sample at 0 exactly is drawn there)
-    if fine is not None:
-        ax.semilogy(tf, np.maximum(mf, floor), lw=1.0, label="replay" if fine is replayed else "fine-step plan")
-    ax.semilogy(t, np.maximum(m, floor), "o", ms=2.5, label="optimum (nodes)")
-    sing = sol.singularity(threshold, fine)
-    ax.axhline(threshold, color="C3", ls=":", lw=1.0,
-               label=f"threshold {threshold:g}: {sing['time_below']:.3g} s below "
-                     f"({'flown' if fine is replayed and fine is not None else 'fine steps' if fine is not None else 'nodes'})")
-    bounds = [float(np.min(c.lower)) for c in p.constraints if c.name == "manipulability"]
-    low = max(floor, min(float(mf.min()), float(m.min()), threshold, *bounds) / 3)  # from the flown data
-    high = max(float(mf.max()), float(m.max()), threshold, *bounds) * 3
-    ax.fill_between(tf, low, threshold, where=mf < threshold, color="C3", alpha=0.12)
-    ax.set_ylim(low, high)
-    for b in bounds:
-        ax.axhline(b, color="k", ls="--", lw=0.8, label=f"bound manipulability_min {b:g}")
-    ax.set_ylabel("manipulability det(A A^T) [-]")
+    _manipulability_panel(axs[3, 1], sol, replayed, threshold, fine)
     for a in axs.flat:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
