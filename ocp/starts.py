@@ -29,7 +29,8 @@ MULTI_START_MAX_ITER = 500  # IPOPT iterations per start of a multi-start (unles
 BEST_RTOL = 1e-6  # starts whose objective is within this (relative) of the best one "reached the best"
 
 
-def start_guesses(method, problem: SlewProblem, count: int) -> list[tuple[StartSpec, Trajectory, EigenAxisPath, float]]:
+def start_guesses(method, problem: SlewProblem,
+                  count: int) -> list[tuple[StartSpec, Trajectory, EigenAxisPath, float]]:
     """The first ``count`` starts of :func:`vscmg.ocp.guess.start_specs` on ``method`` (a
     :class:`~vscmg.ocp.method.MultipleShooting`): (spec, guess, path the slew runs on, MRP bound), the
     same every call."""
@@ -56,8 +57,8 @@ def start_guesses(method, problem: SlewProblem, count: int) -> list[tuple[StartS
 
 def multi_start(method, problem: SlewProblem, count: int, workers: int | None, client,
                 progress: bool | None) -> SlewSolution:
-    """The best of ``count`` starts of ``problem`` on ``method`` (a :class:`~vscmg.ocp.method.MultipleShooting`):
-    :meth:`~vscmg.ocp.method.MultipleShooting.solve` with ``starts`` > 1."""
+    """The best of ``count`` starts of ``problem`` on ``method`` (a
+    :class:`~vscmg.ocp.method.MultipleShooting`): its ``solve`` with ``starts`` > 1."""
     t0 = time.perf_counter()
     tr, built = method.transcribe(problem)
     x0 = method.start_state(problem)
