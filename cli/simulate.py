@@ -28,27 +28,14 @@ PLOT_POINTS = 20000
 
 
 def run(args) -> int:
-    from vscmg.model.layout import DEVICE_GROUPS, HUB_GROUPS
     from vscmg.model.scenario import load_scenario
-    from vscmg.sim import NonFiniteState, simulate
-    from vscmg.model.energy import N_ENERGY
-    from vscmg.model.layout import Layout
-    from vscmg.sim.budget import check_closed_loop, check_trajectory_file
-    from vscmg.sim.conserved import drift, drift_scales, not_conserved
-    from vscmg.model.files import check_output_path, check_plot
     from vscmg.model.validate import one_line
-    from vscmg.model.energy import SCALE_MEANING
+    from vscmg.sim import NonFiniteState, simulate
+    from vscmg.sim.conserved import drift_scales, not_conserved
 
     scenario = load_scenario(args.scenario)
     log_every = min(args.log_every, max(scenario.integrator.steps, 1))
-    if args.out:
-        check_output_path(args.out)
-        check_trajectory_file(scenario, log_every, args.out)
-    if args.plot:  # at most PLOT_POINTS samples of every state entry and energy component
-        samples = min(PLOT_POINTS, scenario.integrator.steps // log_every + 2)
-        check_plot(args.plot, samples * (Layout(scenario.spacecraft.shape).nx + N_ENERGY))
-    if scenario.control is not None:
-        check_closed_loop(scenario)
+    _check_before_the_run(args, scenario, log_every)
     try:
         res = simulate(scenario, args.backend, log_every=log_every, progress=False if args.no_progress else None,
                        out=args.out, keep=PLOT_POINTS if args.plot else 2, notice=_notice(args))
@@ -57,22 +44,58 @@ def run(args) -> int:
         return 1
     changes = not_conserved(scenario.spacecraft, controlled=scenario.control is not None)
     scales = drift_scales(scenario.spacecraft, res) if args.plot or not args.json else None
-    if args.plot and scenario.control is not None:
-        from vscmg.sim.plot_control import plot_closed_loop
-
-        plot_closed_loop(res, args.plot, f"{scenario.name}: closed loop, {res.steps} RK4 steps of {res.dt:g} s, "
-                                         f"FSW every {scenario.control.fsw_dt:g} s", not_conserved=changes,
-                         scales=scales)
-    elif args.plot:
-        from vscmg.sim.plot import plot_simulation
-
-        plot_simulation(res, args.plot, f"{scenario.name}: {res.steps} RK4 steps of {res.dt:g} s",
-                        not_conserved=changes, scales=scales)
+    if args.plot:
+        _plot(args.plot, scenario, res, changes, scales)
     summary = res.summary()
     if args.json:
         summary["conserved"] = {k: why is None for k, why in changes.items()}
         print_json(summary)
         return 0
+    _print_summary(scenario, res, summary, changes, scales)
+    if args.out:
+        print(f"  trajectory: {args.out}")
+    if args.plot:
+        print(f"  plot: {args.plot}")
+    return 0
+
+
+def _check_before_the_run(args, scenario, log_every: int) -> None:
+    """Every output and budget refused before any work (one line, exit 2)."""
+    from vscmg.model.energy import N_ENERGY
+    from vscmg.model.files import check_output_path, check_plot
+    from vscmg.model.layout import Layout
+    from vscmg.sim.budget import check_closed_loop, check_trajectory_file
+
+    if args.out:
+        check_output_path(args.out)
+        check_trajectory_file(scenario, log_every, args.out)
+    if args.plot:  # at most PLOT_POINTS samples of every state entry and energy component
+        samples = min(PLOT_POINTS, scenario.integrator.steps // log_every + 2)
+        check_plot(args.plot, samples * (Layout(scenario.spacecraft.shape).nx + N_ENERGY))
+    if scenario.control is not None:
+        check_closed_loop(scenario)
+
+
+def _plot(path: str, scenario, res, changes: dict, scales: dict) -> None:
+    if scenario.control is not None:
+        from vscmg.sim.plot_control import plot_closed_loop
+
+        plot_closed_loop(res, path, f"{scenario.name}: closed loop, {res.steps} RK4 steps of {res.dt:g} s, "
+                                    f"FSW every {scenario.control.fsw_dt:g} s", not_conserved=changes, scales=scales)
+    else:
+        from vscmg.sim.plot import plot_simulation
+
+        plot_simulation(res, path, f"{scenario.name}: {res.steps} RK4 steps of {res.dt:g} s",
+                        not_conserved=changes, scales=scales)
+
+
+def _print_summary(scenario, res, summary: dict, changes: dict, scales: dict) -> None:
+    """The text summary: the run, the final state, each figure's drift or change against its scale,
+    and the closed loop's figures."""
+    from vscmg.model.energy import SCALE_MEANING
+    from vscmg.model.layout import DEVICE_GROUPS, HUB_GROUPS
+    from vscmg.sim.conserved import drift
+
     print(f"{scenario.source}: {res.steps} steps of {res.dt:g} s on {res.backend.label} in {res.wall_s:.3f} s "
           f"({1e6 * res.wall_s / max(res.steps, 1):.2f} us/step)")
     for k in HUB_GROUPS + DEVICE_GROUPS:
@@ -92,11 +115,6 @@ def run(args) -> int:
         print(f"  attitude error {err['final']:.6g} deg (peak {err['peak']:.6g} deg); peak commanded torques "
               f"gimbal {summary['peak_gimbal_torque']:.6g} N m, wheel {summary['peak_wheel_torque']:.6g} N m; "
               f"peak gimbal rate {summary['peak_gammaDot']:.6g} rad/s")
-    if args.out:
-        print(f"  trajectory: {args.out}")
-    if args.plot:
-        print(f"  plot: {args.plot}")
-    return 0
 
 
 def _notice(args):

@@ -225,8 +225,7 @@ def reference(problem: SlewProblem, solution: SlewSolution, substeps: int, model
 def closed_loop_step(model: Model, gains: tuple[np.ndarray, np.ndarray, np.ndarray], servo: bool) -> cs.Function:
     """(x, x_ref, u_ff, dt) -> (x_next, u_fb): the servo, then one step of the model's rk4_step."""
     lay = model.layout
-    n = lay.n
-    nref = 12 + 3 * n  # the balanced layout's entries, which every model's layout starts with
+    nref = lay.devices.stop  # the hub and the devices: the balanced layout, which every layout starts with
     x = cs.MX.sym("x", lay.nx)
     xr = cs.MX.sym("x_ref", nref)
     uff = cs.MX.sym("u_ff", lay.nu)
@@ -272,7 +271,7 @@ def replay(problem: SlewProblem, solution: SlewSolution, gains: ServoGains = Ser
     dt = problem.interval / substeps
     K = N * substeps
     uff = np.repeat(solution.u, substeps, axis=0)  # (K, nu)
-    nref = 12 + 3 * lay.n
+    nref = lay.devices.stop
     blocks: dict[int, cs.Function] = {}
     xs, fbs = [], []
     x = cs.DM(x0)
