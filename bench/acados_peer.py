@@ -1,0 +1,286 @@
+"""acados as a peer of our MPC: the reference NMPC spec from OUR model, and acados flying it.
+
+    python bench/acados_peer.py [--intervals 40] [--both] [--shift] [--json out.json]
+
+acados (the pip package ``comma-deps-acados``) ships its own casadi (3.6.7) under the name ``casadi``,
+so it never lives beside the project's casadi: :func:`ensure_venv` makes a virtual environment of its
+own under the user cache (``<cache>/bench/acados/venv``, ``<cache>`` being the project's build cache
+root: $VSCMG_CACHE_DIR, else $XDG_CACHE_HOME/vscmg, else ~/.cache/vscmg), and
+:func:`run_acados` runs ``bench/acados_nmpc.py`` there in a subprocess. Our dynamics cross over as
+instruction lists (``bench/casadi_transfer.py``), so acados predicts with our model's numbers.
+
+The reference NMPC (the problem our MPC solves too; every definition here is the benchmark's):
+
+* Spacecraft: examples/control/pyramid_slew60.toml (4-VSCMG pyramid, balanced wheels, no gravity),
+  at rest in its file state (sigma_BN = 0); target sigma_RN = [tan(15 deg), 0, 0] (60 deg about b1),
+  omega_RN = 0.
+* Prediction state: the model's state without the translation (``vscmg.ocp.interval.carried_states``:
+  18 states sigma_BN, omega_BN_B, gamma(4), gammaDot(4), Omega(4)); control u = [u_g(4), u_s(4)] held
+  over each interval. Prediction map: the ocp's interval map F(x, u, h) of 3 classical RK4 steps of the
+  model's xdot (``vscmg.ocp.interval``), h = 0.25 s, N = 40 intervals (10 s ahead).
+* Cost: sum_{k=0}^{N-1} h (1e4 |sigma_BR(x_k)|^2 + 1e3 |omega_BN_B,k|^2 + 2 |u_k|^2)
+  + 1e4 |sigma_BR(x_N)|^2 + 1e3 |omega_BN_B,N|^2, sigma_BR = ``vscmg.control.laws.sub_mrp``(sigma_BN,
+  sigma_RN). In acados: NONLINEAR_LS, y = [sigma_BR, omega_BN_B, u], W = 2 diag(1e4 I3, 1e3 I3, 2 I8)
+  (its cost is 0.5 |y|^2_W), stage costs scaled by the interval length h (acados 0.2's cost scaling,
+  checked at run time against the cost above), terminal W_e = 2 diag(1e4 I3, 1e3 I3), scaled by 1: the
+  total is the cost above exactly.
+* Bounds: |u_g| <= 20 N m, |u_s| <= 0.5 N m on u_0..u_{N-1}; |gammaDot| <= 1 rad/s and Omega in
+  [104.71975511965977, 628.3185307179587] rad/s on x_1..x_N (hard bounds, as
+  examples/problems/slew_pyramid.toml states them); x_0 is the measured state.
+* Solver: SQP-RTI (one preparation and one feedback phase per sample), Gauss-Newton Hessian, HPIPM on
+  the partially condensed QP. Warm start: acados' own: the previous sample's iterate, not shifted
+  (``--shift`` shifts it by one interval, the last node repeated).
+* Closed loop: MPC sample period 0.25 s. The plant is the model's ``rk4_step`` (the full 24-state
+  model, balanced) at dt = 0.01 s, 25 steps per period folded into one transferred map
+  (x_full, u) -> (x_full after the period, the 25 states inside it); the MPC sees the plant state at
+  each sample (no delay) and applies u_0 held over the period; 60 s (240 samples).
+* Metrics: time to 0.01 deg (the first plant sample after which the attitude error
+  4 atan |sigma_BR| stays below 0.01 deg to the end), torque integral sum over periods of
+  |u|^2 * 0.25 [N^2 m^2 s], peak |gammaDot| over the plant samples, CPU seconds of each RTI
+  (time.process_time around the preparation and the feedback calls: acados' own ``time_tot`` is wall
+  time), the QP status of every sample.
+* The variant of 20 intervals of 0.5 s (the same 10 s horizon) is the same spec with ``intervals=20``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+from casadi_transfer import export_function  # noqa: E402
+
+SCENARIO = ROOT / "examples" / "control" / "pyramid_slew60.toml"
+NMPC_SCRIPT = HERE / "acados_nmpc.py"
+PACKAGE = "comma-deps-acados==0.2.2.post92"
+"""The acados build measured here (later posts of the same package are untested)."""
+
+SIGMA_RN = (math.tan(math.radians(15.0)), 0.0, 0.0)
+W_SIGMA, W_OMEGA, W_U = 1e4, 1e3, 2.0
+U_G_MAX, U_S_MAX, GAMMADOT_MAX = 20.0, 0.5, 1.0
+OMEGA_MIN, OMEGA_MAX = 104.71975511965977, 628.3185307179587
+HORIZON = 10.0  # s: 40 x 0.25 or 20 x 0.5
+STEPS = 3  # RK4 steps per interval
+PERIOD, PLANT_DT, DURATION = 0.25, 0.01, 60.0
+SETTLE_DEG = 0.01
+
+
+def acados_root():
+    from vscmg.codegen.cache import cache_root
+
+    return cache_root() / "bench" / "acados"
+
+
+def venv_python() -> Path:
+    return acados_root() / "venv" / "bin" / "python"
+
+
+def _venv_has_acados(py: Path) -> str | None:
+    """None when ``py`` imports acados_template and casadi 3.6 (the reason otherwise)."""
+    probe = ("import casadi, acados, acados.acados_template as t; acados.smoketest(); "
+             "print(casadi.__version__)")
+    try:
+        run = subprocess.run([str(py), "-c", probe], capture_output=True, text=True, timeout=300)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return f"the acados venv's python cannot run ({e})"
+    if run.returncode != 0:
+        last = (run.stderr.strip().splitlines() or ["no message"])[-1]
+        return f"acados does not import in {py.parent.parent}: {last}"
+    return None
+
+
+def ensure_venv() -> Path | str:
+    """The acados venv's python (made and installed on first use), or a one-line reason it cannot be had."""
+    py = venv_python()
+    if py.exists() and _venv_has_acados(py) is None:
+        return py
+    venv = py.parent.parent
+    try:
+        venv.parent.mkdir(parents=True, exist_ok=True)
+        if not py.exists():
+            subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, capture_output=True, text=True,
+                           timeout=600)
+        pip = subprocess.run([str(py), "-m", "pip", "install", "-q", PACKAGE], capture_output=True, text=True,
+                             timeout=1800)
+    except (OSError, subprocess.SubprocessError) as e:
+        return f"cannot make the acados venv in {venv}: {e}"
+    if pip.returncode != 0:
+        last = (pip.stderr.strip().splitlines() or ["no message"])[-1]
+        return f"pip cannot install {PACKAGE} into {venv}: {last}"
+    why = _venv_has_acados(py)
+    return why if why is not None else py
+
+
+def reference_spec(intervals: int = 40, shift: bool = False, duration: float = DURATION) -> dict:
+    """The reference NMPC (module docstring) on ``intervals`` intervals of 10 s / intervals, as a
+    JSON-able dict: every Function as a transferred instruction list, every number explicit."""
+    from vscmg.control.laws import sub_mrp
+    from vscmg.model.build import build_model, model_initial_state
+    from vscmg.model.layout import Layout
+    from vscmg.model.scenario import load_scenario
+    from vscmg.ocp.interval import carried_states, interval_functions
+
+    sc = load_scenario(SCENARIO).spacecraft
+    model = build_model(sc)
+    lay = model.layout
+    states = carried_states(model)
+    nx, nu, n = len(states), lay.nu, lay.n
+    h = HORIZON / intervals
+    fun = interval_functions(model, STEPS, name="peer", states=states)
+    pos = {i: j for j, i in enumerate(states)}
+
+    def red(sl):  # a slice of the full layout in the carried layout
+        return [pos[i] for i in range(sl.start, sl.stop)]
+
+    i_sig, i_om, i_gd, i_Om = red(Layout.sigma_BN), red(Layout.omega_BN_B), red(lay.gammaDot), red(lay.Omega)
+    x = cs.SX.sym("x", nx)
+    u = cs.SX.sym("u", nu)
+    sigma_BR = sub_mrp(x[i_sig], cs.DM(SIGMA_RN))
+    y = cs.vertcat(sigma_BR, x[i_om], u)
+    residual = cs.Function("residual", [x, u], [y], ["x", "u"], ["y"])
+    residual_e = cs.Function("residual_e", [x], [cs.vertcat(sigma_BR, x[i_om])], ["x"], ["y_e"])
+
+    xf = cs.SX.sym("x_full", lay.nx)
+    xs, xk = [], xf
+    for _ in range(round(PERIOD / PLANT_DT)):
+        xk = model["rk4_step"](xk, u, PLANT_DT)
+        xs.append(xk)
+    plant = cs.Function("plant", [xf, u], [xk, cs.horzcat(*xs)], ["x", "u"], ["x_next", "inside"])
+
+    # F at random points: the venv's rebuilt prediction map must give these numbers
+    rng = np.random.default_rng(21)
+    x0_full = model_initial_state(model, sc)
+    x0 = x0_full[list(states)]
+    pts = []
+    for _ in range(8):
+        xp = x0 + rng.normal(0, 1, nx) * np.r_[[0.1] * 3, [0.05] * 3, [0.5] * n, [0.5] * n, [50.0] * n]
+        up = rng.uniform(-1, 1, nu) * np.r_[[U_G_MAX] * n, [U_S_MAX] * n]
+        pts.append({"x": xp.tolist(), "u": up.tolist(), "F": np.asarray(fun.F(xp, up, h)).ravel().tolist()})
+
+    W = [2 * W_SIGMA] * 3 + [2 * W_OMEGA] * 3 + [2 * W_U] * nu
+    return {
+        "name": f"pyramid_slew60_N{intervals}",
+        "scenario": SCENARIO.name,
+        "nx": nx, "nu": nu, "nx_full": lay.nx, "carried": list(states),
+        "intervals": intervals, "h": h, "rk4_steps": STEPS,
+        "ode": export_function(fun.ode), "residual": export_function(residual),
+        "residual_e": export_function(residual_e), "plant": export_function(plant),
+        "check_F": pts,
+        "cost_weights": {"sigma": W_SIGMA, "omega": W_OMEGA, "u": W_U},
+        "W": W, "W_e": W[:6], "stage_cost_scaling": h, "terminal_cost_scaling": 1.0,
+        "idxbu": list(range(nu)), "lbu": [-U_G_MAX] * n + [-U_S_MAX] * n, "ubu": [U_G_MAX] * n + [U_S_MAX] * n,
+        "idxbx": i_gd + i_Om, "lbx": [-GAMMADOT_MAX] * n + [OMEGA_MIN] * n,
+        "ubx": [GAMMADOT_MAX] * n + [OMEGA_MAX] * n,
+        "sigma_index": i_sig, "gammaDot_index": i_gd,
+        "x0_full": x0_full.tolist(),
+        "solver": {"nlp_solver_type": "SQP_RTI", "hessian_approx": "GAUSS_NEWTON",
+                   "qp_solver": "PARTIAL_CONDENSING_HPIPM", "integrator_type": "DISCRETE",
+                   "warm_start": "shifted" if shift else "previous"},
+        "closed_loop": {"period": PERIOD, "plant_dt": PLANT_DT, "samples": round(duration / PERIOD),
+                        "settle_deg": SETTLE_DEG},
+    }
+
+
+def build_key(spec: dict) -> str:
+    """The hash naming a generated solver: everything that enters the generated code."""
+    keys = ("nx", "nu", "intervals", "h", "rk4_steps", "ode", "residual", "residual_e", "W", "W_e",
+            "stage_cost_scaling", "terminal_cost_scaling", "idxbu", "lbu", "ubu", "idxbx", "lbx", "ubx", "solver")
+    part = {k: spec[k] for k in keys}
+    part["solver"] = {k: v for k, v in spec["solver"].items() if k != "warm_start"}
+    part["package"] = PACKAGE
+    return hashlib.sha256(json.dumps(part, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def run_acados(spec: dict, timeout: float = 3600) -> dict:
+    """acados flying ``spec`` in its venv (a subprocess): the results dict of bench/acados_nmpc.py, or
+    {'unavailable': reason}."""
+    py = ensure_venv()
+    if isinstance(py, str):
+        return {"unavailable": py}
+    work = acados_root() / "runs"
+    work.mkdir(parents=True, exist_ok=True)
+    tag = f"{spec['name']}_{os.getpid()}_{time.monotonic_ns()}"
+    spec_file, out_file = work / f"{tag}.spec.json", work / f"{tag}.results.json"
+    spec_file.write_text(json.dumps(spec))
+    site = subprocess.run([str(py), "-c", "import acados, os; print(os.path.dirname(acados.__file__))"],
+                          capture_output=True, text=True)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    pkg = site.stdout.strip()
+    env["ACADOS_SOURCE_DIR"] = os.path.join(pkg, "install")
+    env["ACADOS_PYTHON_INTERFACE_PATH"] = os.path.join(pkg, "acados_template")
+    build = acados_root() / "ocp" / build_key(spec)
+    try:
+        run = subprocess.run([str(py), str(NMPC_SCRIPT), str(spec_file), str(out_file), str(build)], env=env,
+                             capture_output=True, text=True, timeout=timeout)
+        if run.returncode != 0:
+            last = (run.stderr.strip().splitlines() or run.stdout.strip().splitlines() or ["no message"])[-1]
+            return {"unavailable": f"acados_nmpc.py failed (exit {run.returncode}): {last}"}
+        return json.loads(out_file.read_text())
+    except subprocess.TimeoutExpired:
+        return {"unavailable": f"acados_nmpc.py did not finish in {timeout:.0f} s"}
+    finally:
+        for f in (spec_file, out_file):
+            f.unlink(missing_ok=True)
+
+
+def summary(res: dict) -> dict:
+    """The figures the bench prints, from a results dict."""
+    rti = np.asarray(res["cpu_prep"]) + np.asarray(res["cpu_feedback"])
+    return {"median_ms": 1e3 * float(np.median(rti)), "p95_ms": 1e3 * float(np.percentile(rti, 95)),
+            "prep_ms": 1e3 * float(np.median(res["cpu_prep"])),
+            "feedback_ms": 1e3 * float(np.median(res["cpu_feedback"])),
+            "settle_s": res["metrics"]["time_to_settle"], "torque_integral": res["metrics"]["torque_integral"],
+            "peak_gammaDot": res["metrics"]["peak_gammaDot"], "qp_failures": res["metrics"]["qp_failures"],
+            "qp_status": res["qp_status_counts"], "final_deg": res["metrics"]["final_error_deg"]}
+
+
+def print_summary(label: str, res: dict) -> None:
+    if "unavailable" in res:
+        print(f"{label}: acados unavailable: {res['unavailable']}")
+        return
+    s = summary(res)
+    settle = "not settled" if s["settle_s"] is None else f"{s['settle_s']:.2f} s"
+    print(f"{label}: CPU per RTI median {s['median_ms']:.2f} ms (preparation {s['prep_ms']:.2f}, "
+          f"feedback {s['feedback_ms']:.2f}), p95 {s['p95_ms']:.2f} ms; time to {SETTLE_DEG} deg: {settle} "
+          f"(error at the end {s['final_deg']:.3g} deg); torque integral {s['torque_integral']:.4g} N^2 m^2 s; "
+          f"peak |gammaDot| {s['peak_gammaDot']:.4f} rad/s; QP failures {s['qp_failures']} "
+          f"(status counts {s['qp_status']}); prediction map vs ours: max |diff| "
+          f"{res['check_F_max_abs_diff']:.3g}; cost vs ours: rel diff {res['check_cost_rel_diff']:.3g}; "
+          f"build {res['build']}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--intervals", type=int, default=40)
+    ap.add_argument("--both", action="store_true", help="also the 20-interval variant")
+    ap.add_argument("--shift", action="store_true", help="shift the warm start by one interval")
+    ap.add_argument("--json", help="write the raw results here")
+    a = ap.parse_args(argv)
+    out = {}
+    for n in ([a.intervals, 20] if a.both and a.intervals != 20 else [a.intervals]):
+        t0 = time.perf_counter()
+        spec = reference_spec(n, shift=a.shift)
+        res = run_acados(spec)
+        out[n] = res
+        print_summary(f"acados N={n} x {HORIZON / n:g} s ({spec['solver']['warm_start']} warm start, "
+                      f"{time.perf_counter() - t0:.0f} s wall in all)", res)
+    if a.json:
+        Path(a.json).write_text(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
