@@ -170,6 +170,16 @@ def main(argv) -> int:
     diff = max(float(np.max(np.abs(np.asarray(F(p["x"], p["u"])).ravel() - np.asarray(p["F"]))))
                for p in spec["check_F"])
 
+    fdiff = {}
+    for name, cases in spec["check_functions"].items():
+        f, worst = fns[name], 0.0
+        for case in cases:
+            outs = f(*[np.reshape(a, f.size_in(i), order="F") for i, a in enumerate(case["in"])])
+            outs = outs if isinstance(outs, (list, tuple)) else [outs]
+            for o, want in zip(outs, case["out"]):
+                worst = max(worst, float(np.max(np.abs(np.asarray(o).ravel(order="F") - np.asarray(want)))))
+        fdiff[name] = worst
+
     solver, how = build_solver(spec, build, fns)
 
     carried = spec["carried"]
@@ -192,7 +202,17 @@ def main(argv) -> int:
         s = np.asarray(res_e(xr)).ravel()[:3]
         return math.degrees(4 * math.atan(float(np.linalg.norm(s))))
 
+    # optional start: full RTIs at the initial state before the loop (not part of any sample's time)
+    cpu_start = []
+    solver.set(0, "lbx", x0)
+    solver.set(0, "ubx", x0)
+    solver.options_set("rti_phase", 0)
+    for _ in range(spec["solver"].get("start_iterations", 0)):
+        c0 = time.process_time()
+        solver.solve()
+        cpu_start.append(time.process_time() - c0)
     cpu_prep, cpu_fb, wall_tot, status, qp_iter = [], [], [], [], []
+    pred_x1, pred_gd = [], []  # the QP's x_1 and its largest |gammaDot| over x_1..x_N, each sample
     t_s, X_s, U_s = [], [], []
     err = [att_deg(x0)]
     peak_gd = float(np.max(np.abs(x_full[gd_full])))
@@ -224,6 +244,9 @@ def main(argv) -> int:
         qi = np.atleast_1d(solver.get_stats("qp_iter"))
         qp_iter.append(int(qi[-1]) if qi.size else -1)
         u0 = np.asarray(solver.get(0, "u"), dtype=float)
+        pred_x1.append(np.asarray(solver.get(1, "x"), dtype=float).tolist())
+        pred_gd.append(max(float(np.max(np.abs(np.asarray(solver.get(i, "x"))[spec["gammaDot_index"]])))
+                           for i in range(1, N + 1)))
         if k == 0:
             X = [np.asarray(solver.get(i, "x")) for i in range(N + 1)]
             U = [np.asarray(solver.get(i, "u")) for i in range(N)]
@@ -273,15 +296,19 @@ def main(argv) -> int:
     results = {
         "peer": "acados", "package": f"comma-deps-acados {version('comma-deps-acados')}", "casadi": cs.__version__,
         "spec": spec["name"], "intervals": N, "h": h, "warm_start": spec["solver"]["warm_start"],
-        "build": how, "check_F_max_abs_diff": diff, "check_cost": cost_check,
+        "start_iterations": len(cpu_start),
+        "build": how, "check_F_max_abs_diff": diff, "check_functions_max_abs_diff": fdiff, "check_cost": cost_check,
         "check_cost_rel_diff": cost_check["rel_diff"] if cost_check else float("nan"),
-        "cpu_prep": cpu_prep, "cpu_feedback": cpu_fb, "wall_time_tot": wall_tot,
+        "cpu_start": cpu_start, "cpu_prep": cpu_prep, "cpu_feedback": cpu_fb, "wall_time_tot": wall_tot,
         "qp_status": status, "qp_iter": qp_iter, "qp_status_counts": counts,
-        "t": t_s, "x": X_s, "u": U_s, "x_end": x_full.tolist(), "stopped": stopped,
+        "t": t_s, "x": X_s, "u": U_s, "predicted_x1": pred_x1, "predicted_peak_gammaDot": pred_gd,
+        "x_end": x_full.tolist(), "stopped": stopped,
         "plant_error_deg": err, "plant_dt": dt_plant,
         "metrics": {"time_to_settle": settle, "settle_deg": cl["settle_deg"],
                     "torque_integral": float(sum(np.dot(v, v) for v in U_s) * period),
-                    "peak_gammaDot": peak_gd, "largest_state_bound_excess": excess,
+                    "peak_gammaDot": peak_gd,
+                    "peak_gammaDot_at_samples": float(np.max(np.abs(np.asarray(X_s)[:, gd_full]))),
+                    "largest_state_bound_excess": excess,
                     "qp_failures": sum(1 for s in status if s != 0), "final_error_deg": err[-1]},
     }
     tmp = out_path.with_name(out_path.name + ".part")

@@ -124,9 +124,14 @@ def ensure_venv() -> Path | str:
     return why if why is not None else py
 
 
-def reference_spec(intervals: int = 40, shift: bool = False, duration: float = DURATION) -> dict:
+def reference_spec(intervals: int = 40, shift: bool = False, duration: float = DURATION,
+                   start_iterations: int = 0) -> dict:
     """The reference NMPC (module docstring) on ``intervals`` intervals of 10 s / intervals, as a
-    JSON-able dict: every Function as a transferred instruction list, every number explicit."""
+    JSON-able dict: every Function as a transferred instruction list, every number explicit.
+
+    ``shift``: warm start each sample from the previous iterate shifted by one interval (default: the
+    previous iterate as it is). ``start_iterations``: SQP-RTI iterations at the initial state before
+    the loop starts (default 0: the first sample starts from every node at the initial state, u = 0)."""
     from vscmg.control.laws import sub_mrp
     from vscmg.model.build import build_model, model_initial_state
     from vscmg.model.layout import Layout
@@ -170,6 +175,15 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
         up = rng.uniform(-1, 1, nu) * np.r_[[U_G_MAX] * n, [U_S_MAX] * n]
         pts.append({"x": xp.tolist(), "u": up.tolist(), "F": np.asarray(fun.F(xp, up, h)).ravel().tolist()})
 
+    def samples(f, args):  # (inputs, outputs) of the original Function: the rebuilt one must match them
+        return [{"in": [np.asarray(a, dtype=float).ravel(order="F").tolist() for a in ins],
+                 "out": [np.asarray(o).ravel(order="F").tolist() for o in f(*ins)] if f.n_out() > 1
+                 else [np.asarray(f(*ins)).ravel(order="F").tolist()]} for ins in args]
+
+    checks = {"ode": samples(fun.ode, [(p["x"], p["u"]) for p in pts[:3]]),
+              "residual": samples(residual, [(p["x"], p["u"]) for p in pts[:3]]),
+              "residual_e": samples(residual_e, [(p["x"],) for p in pts[:3]]),
+              "plant": samples(plant, [(x0_full, p["u"]) for p in pts[:2]])}
     W = [2 * W_SIGMA] * 3 + [2 * W_OMEGA] * 3 + [2 * W_U] * nu
     return {
         "name": f"pyramid_slew60_N{intervals}",
@@ -178,7 +192,7 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
         "intervals": intervals, "h": h, "rk4_steps": STEPS,
         "ode": export_function(fun.ode), "residual": export_function(residual),
         "residual_e": export_function(residual_e), "plant": export_function(plant),
-        "check_F": pts,
+        "check_F": pts, "check_functions": checks,
         "cost_weights": {"sigma": W_SIGMA, "omega": W_OMEGA, "u": W_U},
         "W": W, "W_e": W[:6], "stage_cost_scaling": h, "terminal_cost_scaling": 1.0,
         "idxbu": list(range(nu)), "lbu": [-U_G_MAX] * n + [-U_S_MAX] * n, "ubu": [U_G_MAX] * n + [U_S_MAX] * n,
@@ -188,7 +202,7 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
         "x0_full": x0_full.tolist(),
         "solver": {"nlp_solver_type": "SQP_RTI", "hessian_approx": "GAUSS_NEWTON",
                    "qp_solver": "PARTIAL_CONDENSING_HPIPM", "integrator_type": "DISCRETE",
-                   "warm_start": "shifted" if shift else "previous"},
+                   "warm_start": "shifted" if shift else "previous", "start_iterations": int(start_iterations)},
         "closed_loop": {"period": PERIOD, "plant_dt": PLANT_DT, "samples": round(duration / PERIOD),
                         "settle_deg": SETTLE_DEG},
     }
@@ -199,7 +213,7 @@ def build_key(spec: dict) -> str:
     keys = ("nx", "nu", "intervals", "h", "rk4_steps", "ode", "residual", "residual_e", "W", "W_e",
             "stage_cost_scaling", "terminal_cost_scaling", "idxbu", "lbu", "ubu", "idxbx", "lbx", "ubx", "solver")
     part = {k: spec[k] for k in keys}
-    part["solver"] = {k: v for k, v in spec["solver"].items() if k != "warm_start"}
+    part["solver"] = {k: v for k, v in spec["solver"].items() if k not in ("warm_start", "start_iterations")}
     part["package"] = PACKAGE
     return hashlib.sha256(json.dumps(part, sort_keys=True).encode()).hexdigest()[:20]
 
@@ -243,7 +257,9 @@ def summary(res: dict) -> dict:
             "prep_ms": 1e3 * float(np.median(res["cpu_prep"])),
             "feedback_ms": 1e3 * float(np.median(res["cpu_feedback"])),
             "settle_s": res["metrics"]["time_to_settle"], "torque_integral": res["metrics"]["torque_integral"],
-            "peak_gammaDot": res["metrics"]["peak_gammaDot"], "qp_failures": res["metrics"]["qp_failures"],
+            "peak_gammaDot": res["metrics"]["peak_gammaDot"],
+            "peak_gammaDot_at_samples": res["metrics"]["peak_gammaDot_at_samples"],
+            "qp_failures": res["metrics"]["qp_failures"],
             "qp_status": res["qp_status_counts"], "final_deg": res["metrics"]["final_error_deg"]}
 
 
@@ -256,9 +272,11 @@ def print_summary(label: str, res: dict) -> None:
     print(f"{label}: CPU per RTI median {s['median_ms']:.2f} ms (preparation {s['prep_ms']:.2f}, "
           f"feedback {s['feedback_ms']:.2f}), p95 {s['p95_ms']:.2f} ms; time to {SETTLE_DEG} deg: {settle} "
           f"(error at the end {s['final_deg']:.3g} deg); torque integral {s['torque_integral']:.4g} N^2 m^2 s; "
-          f"peak |gammaDot| {s['peak_gammaDot']:.4f} rad/s; QP failures {s['qp_failures']} "
+          f"peak |gammaDot| {s['peak_gammaDot']:.4f} rad/s over the plant samples "
+          f"({s['peak_gammaDot_at_samples']:.4f} at the MPC samples); QP failures {s['qp_failures']} "
           f"(status counts {s['qp_status']}); prediction map vs ours: max |diff| "
-          f"{res['check_F_max_abs_diff']:.3g}; cost vs ours: rel diff {res['check_cost_rel_diff']:.3g}; "
+          f"{res['check_F_max_abs_diff']:.3g}, transferred Functions vs ours: max |diff| "
+          f"{max(res['check_functions_max_abs_diff'].values()):.3g}; cost vs ours: rel diff {res['check_cost_rel_diff']:.3g}; "
           f"build {res['build']}")
 
 
@@ -267,15 +285,18 @@ def main(argv=None) -> int:
     ap.add_argument("--intervals", type=int, default=40)
     ap.add_argument("--both", action="store_true", help="also the 20-interval variant")
     ap.add_argument("--shift", action="store_true", help="shift the warm start by one interval")
+    ap.add_argument("--start-iterations", type=int, default=0,
+                    help="SQP-RTI iterations at the initial state before the loop (default 0)")
     ap.add_argument("--json", help="write the raw results here")
     a = ap.parse_args(argv)
     out = {}
     for n in ([a.intervals, 20] if a.both and a.intervals != 20 else [a.intervals]):
         t0 = time.perf_counter()
-        spec = reference_spec(n, shift=a.shift)
+        spec = reference_spec(n, shift=a.shift, start_iterations=a.start_iterations)
         res = run_acados(spec)
         out[n] = res
         print_summary(f"acados N={n} x {HORIZON / n:g} s ({spec['solver']['warm_start']} warm start, "
+                      f"{a.start_iterations} start iterations, "
                       f"{time.perf_counter() - t0:.0f} s wall in all)", res)
     if a.json:
         Path(a.json).write_text(json.dumps(out))
