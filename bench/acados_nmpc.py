@@ -212,7 +212,7 @@ def main(argv) -> int:
         solver.solve()
         cpu_start.append(time.process_time() - c0)
     cpu_prep, cpu_fb, wall_tot, status, qp_iter = [], [], [], [], []
-    pred_x1, pred_gd = [], []  # the QP's x_1 and its largest |gammaDot| over x_1..x_N, each sample
+    pred_x1, pred_gd, qp_solver_status = [], [], []  # the QP's x_1 and its largest |gammaDot| over x_1..x_N, each sample
     t_s, X_s, U_s = [], [], []
     err = [att_deg(x0)]
     peak_gd = float(np.max(np.abs(x_full[gd_full])))
@@ -241,6 +241,8 @@ def main(argv) -> int:
         cpu_fb.append(c3 - c2)
         wall_tot.append(w + float(np.ravel(solver.get_stats("time_tot"))[0]))
         status.append(int(st))
+        stat = np.atleast_2d(solver.get_stats("statistics"))  # rows: iteration, QP solver status, its iterations
+        qp_solver_status.append(int(stat[1, -1]) if stat.shape[0] > 1 else -1)
         qi = np.atleast_1d(solver.get_stats("qp_iter"))
         qp_iter.append(int(qi[-1]) if qi.size else -1)
         u0 = np.asarray(solver.get(0, "u"), dtype=float)
@@ -300,7 +302,7 @@ def main(argv) -> int:
         "build": how, "check_F_max_abs_diff": diff, "check_functions_max_abs_diff": fdiff, "check_cost": cost_check,
         "check_cost_rel_diff": cost_check["rel_diff"] if cost_check else float("nan"),
         "cpu_start": cpu_start, "cpu_prep": cpu_prep, "cpu_feedback": cpu_fb, "wall_time_tot": wall_tot,
-        "qp_status": status, "qp_iter": qp_iter, "qp_status_counts": counts,
+        "qp_status": status, "qp_solver_status": qp_solver_status, "qp_iter": qp_iter, "qp_status_counts": counts,
         "t": t_s, "x": X_s, "u": U_s, "predicted_x1": pred_x1, "predicted_peak_gammaDot": pred_gd,
         "x_end": x_full.tolist(), "stopped": stopped,
         "plant_error_deg": err, "plant_dt": dt_plant,

@@ -250,6 +250,10 @@ def run_acados(spec: dict, timeout: float = 3600) -> dict:
             f.unlink(missing_ok=True)
 
 
+def _counts(values) -> dict:
+    return {str(v): list(values).count(v) for v in sorted(set(values))}
+
+
 def summary(res: dict) -> dict:
     """The figures the bench prints, from a results dict."""
     rti = np.asarray(res["cpu_prep"]) + np.asarray(res["cpu_feedback"])
@@ -260,7 +264,8 @@ def summary(res: dict) -> dict:
             "peak_gammaDot": res["metrics"]["peak_gammaDot"],
             "peak_gammaDot_at_samples": res["metrics"]["peak_gammaDot_at_samples"],
             "qp_failures": res["metrics"]["qp_failures"],
-            "qp_status": res["qp_status_counts"], "final_deg": res["metrics"]["final_error_deg"]}
+            "qp_status": res["qp_status_counts"],
+            "hpipm_status": _counts(res["qp_solver_status"]), "final_deg": res["metrics"]["final_error_deg"]}
 
 
 def print_summary(label: str, res: dict) -> None:
@@ -269,15 +274,20 @@ def print_summary(label: str, res: dict) -> None:
         return
     s = summary(res)
     settle = "not settled" if s["settle_s"] is None else f"{s['settle_s']:.2f} s"
-    print(f"{label}: CPU per RTI median {s['median_ms']:.2f} ms (preparation {s['prep_ms']:.2f}, "
-          f"feedback {s['feedback_ms']:.2f}), p95 {s['p95_ms']:.2f} ms; time to {SETTLE_DEG} deg: {settle} "
-          f"(error at the end {s['final_deg']:.3g} deg); torque integral {s['torque_integral']:.4g} N^2 m^2 s; "
-          f"peak |gammaDot| {s['peak_gammaDot']:.4f} rad/s over the plant samples "
-          f"({s['peak_gammaDot_at_samples']:.4f} at the MPC samples); QP failures {s['qp_failures']} "
-          f"(status counts {s['qp_status']}); prediction map vs ours: max |diff| "
-          f"{res['check_F_max_abs_diff']:.3g}, transferred Functions vs ours: max |diff| "
-          f"{max(res['check_functions_max_abs_diff'].values()):.3g}; cost vs ours: rel diff {res['check_cost_rel_diff']:.3g}; "
-          f"build {res['build']}")
+    if res.get("stopped"):
+        settle += f" (stopped: {res['stopped']})"
+    print(f"{label}\n"
+          f"  CPU per RTI      median {s['median_ms']:.2f} ms (preparation {s['prep_ms']:.2f}, "
+          f"feedback {s['feedback_ms']:.2f}), p95 {s['p95_ms']:.2f} ms\n"
+          f"  time to {SETTLE_DEG} deg {settle} (error at the end {s['final_deg']:.3g} deg)\n"
+          f"  torque integral  {s['torque_integral']:.4g} N^2 m^2 s\n"
+          f"  peak |gammaDot|  {s['peak_gammaDot']:.4f} rad/s over the plant samples, "
+          f"{s['peak_gammaDot_at_samples']:.4f} at the MPC samples (bound 1)\n"
+          f"  QP failures      {s['qp_failures']} of {len(res['qp_status'])} (acados status counts {s['qp_status']}, "
+          f"HPIPM's {s['hpipm_status']})\n"
+          f"  checks           prediction map vs ours max |diff| {res['check_F_max_abs_diff']:.3g}, "
+          f"transferred Functions {max(res['check_functions_max_abs_diff'].values()):.3g}, "
+          f"acados' cost vs ours rel diff {res['check_cost_rel_diff']:.3g}; solver {res['build']}")
 
 
 def main(argv=None) -> int:
