@@ -212,7 +212,8 @@ def main(argv) -> int:
         solver.solve()
         cpu_start.append(time.process_time() - c0)
     cpu_prep, cpu_fb, wall_tot, status, qp_iter = [], [], [], [], []
-    pred_x1, pred_gd, qp_solver_status = [], [], []  # the QP's x_1 and its largest |gammaDot| over x_1..x_N, each sample
+    # each sample: the QP's x_1, its largest |gammaDot| over x_1..x_N, the QP solver's own status
+    pred_x1, pred_gd, qp_solver_status = [], [], []
     t_s, X_s, U_s = [], [], []
     err = [att_deg(x0)]
     peak_gd = float(np.max(np.abs(x_full[gd_full])))
