@@ -76,6 +76,7 @@ HORIZON = 10.0  # s: 40 x 0.25 or 20 x 0.5
 STEPS = 3  # RK4 steps per interval
 PERIOD, PLANT_DT, DURATION = 0.25, 0.01, 60.0
 SETTLE_DEG = 0.01
+MAX_INTERVALS = 400  # a generated solver of more is minutes of compiling: refused up front
 
 
 def acados_root():
@@ -133,11 +134,17 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     previous iterate as it is). ``start_iterations``: SQP-RTI iterations at the initial state before
     the loop starts (default 0: the first sample starts from every node at the initial state, u = 0)."""
     from vscmg.control.laws import sub_mrp
+    from vscmg.model import validate
     from vscmg.model.build import build_model, model_initial_state
     from vscmg.model.layout import Layout
     from vscmg.model.scenario import load_scenario
     from vscmg.ocp.interval import carried_states, interval_functions
 
+    intervals = validate.integer("reference_spec", "intervals", intervals, 1, MAX_INTERVALS)
+    start_iterations = validate.integer("reference_spec", "start_iterations", start_iterations, 0, 1000)
+    duration = validate.number("reference_spec", "duration", duration, positive=True)
+    if duration > 3600:
+        raise validate.InputError("reference_spec", "duration", f"at most 3600 s, got {duration:g}")
     sc = load_scenario(SCENARIO).spacecraft
     model = build_model(sc)
     lay = model.layout
@@ -299,6 +306,25 @@ def main(argv=None) -> int:
                     help="SQP-RTI iterations at the initial state before the loop (default 0)")
     ap.add_argument("--json", help="write the raw results here")
     a = ap.parse_args(argv)
+    from vscmg.model.validate import InputError
+
+    try:
+        return _run(a)
+    except InputError as e:
+        print(f"acados_peer: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("acados_peer: interrupted", file=sys.stderr)
+        return 130
+
+
+def _run(a) -> int:
+    if a.json:
+        target = Path(a.json)
+        if target.is_dir() or not os.access(target.parent if str(target.parent) else ".", os.W_OK):
+            from vscmg.model.validate import InputError
+
+            raise InputError("--json", a.json, "cannot be written (a folder, or its folder is not writable)")
     out = {}
     for n in ([a.intervals, 20] if a.both and a.intervals != 20 else [a.intervals]):
         t0 = time.perf_counter()
