@@ -129,6 +129,8 @@ def build_solver(spec: dict, build: Path, fns: dict):
     so.nlp_solver_type = spec["solver"]["nlp_solver_type"]
     so.hessian_approx = spec["solver"]["hessian_approx"]
     so.qp_solver = spec["solver"]["qp_solver"]
+    if "regularize_method" in spec["solver"]:
+        so.regularize_method = spec["solver"]["regularize_method"]
     so.print_level = 0
     ocp.code_export_directory = str(build / "c_generated_code")
     json_file = str(build / "acados_ocp.json")

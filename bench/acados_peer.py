@@ -126,13 +126,15 @@ def ensure_venv() -> Path | str:
 
 
 def reference_spec(intervals: int = 40, shift: bool = False, duration: float = DURATION,
-                   start_iterations: int = 0) -> dict:
+                   start_iterations: int = 0, exact_hessian: bool = False) -> dict:
     """The reference NMPC (module docstring) on ``intervals`` intervals of 10 s / intervals, as a
     JSON-able dict: every Function as a transferred instruction list, every number explicit.
 
     ``shift``: warm start each sample from the previous iterate shifted by one interval (default: the
     previous iterate as it is). ``start_iterations``: SQP-RTI iterations at the initial state before
-    the loop starts (default 0: the first sample starts from every node at the initial state, u = 0)."""
+    the loop starts (default 0: the first sample starts from every node at the initial state, u = 0).
+    ``exact_hessian``: the exact Hessian of the Lagrangian (projected onto the positive definite
+    matrices, acados' PROJECT regularisation) instead of Gauss-Newton: a variant, not the reference."""
     from vscmg.control.laws import sub_mrp
     from vscmg.model import validate
     from vscmg.model.build import build_model, model_initial_state
@@ -207,7 +209,8 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
         "ubx": [GAMMADOT_MAX] * n + [OMEGA_MAX] * n,
         "sigma_index": i_sig, "gammaDot_index": i_gd,
         "x0_full": x0_full.tolist(),
-        "solver": {"nlp_solver_type": "SQP_RTI", "hessian_approx": "GAUSS_NEWTON",
+        "solver": {"nlp_solver_type": "SQP_RTI", "hessian_approx": "EXACT" if exact_hessian else "GAUSS_NEWTON",
+                   **({"regularize_method": "PROJECT"} if exact_hessian else {}),
                    "qp_solver": "PARTIAL_CONDENSING_HPIPM", "integrator_type": "DISCRETE",
                    "warm_start": "shifted" if shift else "previous", "start_iterations": int(start_iterations)},
         "closed_loop": {"period": PERIOD, "plant_dt": PLANT_DT, "samples": round(duration / PERIOD),
@@ -304,6 +307,8 @@ def main(argv=None) -> int:
     ap.add_argument("--shift", action="store_true", help="shift the warm start by one interval")
     ap.add_argument("--start-iterations", type=int, default=0,
                     help="SQP-RTI iterations at the initial state before the loop (default 0)")
+    ap.add_argument("--exact-hessian", action="store_true",
+                    help="the exact Hessian (PROJECT regularisation), not Gauss-Newton (a first build: minutes)")
     ap.add_argument("--json", help="write the raw results here")
     a = ap.parse_args(argv)
     from vscmg.model.validate import InputError
@@ -326,13 +331,14 @@ def _run(a) -> int:
 
             raise InputError("--json", a.json, "cannot be written (a folder, or its folder is not writable)")
     out = {}
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (CPU times grow with the load)")
     for n in ([a.intervals, 20] if a.both and a.intervals != 20 else [a.intervals]):
         t0 = time.perf_counter()
-        spec = reference_spec(n, shift=a.shift, start_iterations=a.start_iterations)
+        spec = reference_spec(n, shift=a.shift, start_iterations=a.start_iterations, exact_hessian=a.exact_hessian)
         res = run_acados(spec)
         out[n] = res
         print_summary(f"acados N={n} x {HORIZON / n:g} s ({spec['solver']['warm_start']} warm start, "
-                      f"{a.start_iterations} start iterations, "
+                      f"{a.start_iterations} start iterations, {spec['solver']['hessian_approx']} Hessian, "
                       f"{time.perf_counter() - t0:.0f} s wall in all)", res)
     if a.json:
         Path(a.json).write_text(json.dumps(out))
