@@ -20,9 +20,11 @@ in, plain data out):
   ``complete`` mark is wiped and rebuilt). Under Gauss-Newton acados never calls the discrete
   dynamics' Hessian (its template leaves it unset); its generator still writes and compiles one, so
   here it is generated as zeros to save minutes of compiling code that is never run;
-* the closed loop on the transferred plant map: at each sample the preparation phase, then x_0 set
-  to the measured plant state, then the feedback phase; u_0 applied over the period, whatever the QP
-  status (the status is counted); a non-finite u_0 or plant state ends the run (``stopped`` says when).
+* the closed loop on the transferred plant step, folded over the period (``plant_steps`` steps,
+  ``mapaccum``; checked against the project's step-by-step flight of the period): at each sample the
+  preparation phase, then x_0 set to the measured plant state, then the feedback phase; u_0 applied
+  over the period, whatever the QP status (the status is counted); a non-finite u_0 or plant state
+  ends the run (``stopped`` says when).
 
 Timing: time.process_time() around each phase's solve() call (CPU seconds of this process; acados'
 ``time_tot`` is wall time and is reported beside it).
@@ -163,7 +165,15 @@ def main(argv) -> int:
     import numpy as np
     from casadi_transfer import rebuild_function
 
-    fns = {k: rebuild_function(spec[k]) for k in ("ode", "residual", "residual_e", "plant")}
+    fns = {k: rebuild_function(spec[k]) for k in ("ode", "residual", "residual_e", "plant_step", "manipulability")}
+    n_plant = spec["plant_steps"]
+    fold = fns["plant_step"].mapaccum("plant_fold", n_plant)  # (x, u per step) -> the states after each step
+
+    def plant(xv, uv):
+        inside = np.asarray(fold(xv, np.tile(np.reshape(uv, (-1, 1)), (1, n_plant))))
+        return inside[:, -1], inside
+
+    fns["plant"] = plant
     nx, nu, N, h = spec["nx"], spec["nu"], spec["intervals"], spec["h"]
 
     # our prediction map, rebuilt: the same numbers as the project's at the spec's points
@@ -176,7 +186,7 @@ def main(argv) -> int:
     for name, cases in spec["check_functions"].items():
         f, worst = fns[name], 0.0
         for case in cases:
-            outs = f(*[np.reshape(a, f.size_in(i), order="F") for i, a in enumerate(case["in"])])
+            outs = f(*[np.asarray(a, dtype=float) for a in case["in"]])
             outs = outs if isinstance(outs, (list, tuple)) else [outs]
             for o, want in zip(outs, case["out"]):
                 worst = max(worst, float(np.max(np.abs(np.asarray(o).ravel(order="F") - np.asarray(want)))))
@@ -195,10 +205,12 @@ def main(argv) -> int:
     period, samples = cl["period"], cl["samples"]
     shifted = spec["solver"]["warm_start"] == "shifted"
     res_e = fns["residual_e"]
-    n_plant = fns["plant"].size2_out(1)
     gd_full = [carried[i] for i in spec["gammaDot_index"]]
     bx_full = [carried[i] for i in spec["idxbx"]]
     lbx, ubx = np.asarray(spec["lbx"]), np.asarray(spec["ubx"])
+    idxbu, lbu, ubu = spec["idxbu"], np.asarray(spec["lbu"]), np.asarray(spec["ubu"])
+    manip_map = fns["manipulability"].map(n_plant)
+    manip_min = float(fns["manipulability"](x_full))
 
     def att_deg(xr):
         s = np.asarray(res_e(xr)).ravel()[:3]
@@ -219,7 +231,7 @@ def main(argv) -> int:
     t_s, X_s, U_s = [], [], []
     err = [att_deg(x0)]
     peak_gd = float(np.max(np.abs(x_full[gd_full])))
-    excess = 0.0
+    excess = 0.0  # the largest bound excess relative to the bound: states over the plant samples, u_0
     stopped = None
     cost_check = None
     for k in range(samples):
@@ -278,7 +290,11 @@ def main(argv) -> int:
             break
         peak_gd = max(peak_gd, float(np.max(np.abs(inside[gd_full, :]))))
         b = inside[bx_full, :]
-        excess = max(excess, float(np.max(b - ubx[:, None])), float(np.max(lbx[:, None] - b)))
+        excess = max(excess, float(np.max((b - ubx[:, None]) / np.abs(ubx)[:, None])),
+                     float(np.max((lbx[:, None] - b) / np.abs(lbx)[:, None])))
+        excess = max(excess, float(np.max((u0[idxbu] - ubu) / np.abs(ubu))),
+                     float(np.max((lbu - u0[idxbu]) / np.abs(lbu))))
+        manip_min = min(manip_min, float(np.min(np.asarray(manip_map(inside)))))
         for j in range(n_plant):
             err.append(att_deg(inside[carried, j]))
         x_full = np.asarray(xn).ravel()
@@ -300,7 +316,8 @@ def main(argv) -> int:
 
     results = {
         "peer": "acados", "package": f"comma-deps-acados {version('comma-deps-acados')}", "casadi": cs.__version__,
-        "spec": spec["name"], "intervals": N, "h": h, "warm_start": spec["solver"]["warm_start"],
+        "spec": spec["name"], "plant_mode": spec.get("plant_mode", "balanced"), "intervals": N, "h": h,
+        "warm_start": spec["solver"]["warm_start"],
         "start_iterations": len(cpu_start),
         "build": how, "check_F_max_abs_diff": diff, "check_functions_max_abs_diff": fdiff, "check_cost": cost_check,
         "check_cost_rel_diff": cost_check["rel_diff"] if cost_check else float("nan"),
@@ -313,7 +330,7 @@ def main(argv) -> int:
                     "torque_integral": float(sum(np.dot(v, v) for v in U_s) * period),
                     "peak_gammaDot": peak_gd,
                     "peak_gammaDot_at_samples": float(np.max(np.abs(np.asarray(X_s)[:, gd_full]))),
-                    "largest_state_bound_excess": excess,
+                    "largest_bound_excess": excess, "smallest_manipulability": manip_min,
                     "qp_failures": sum(1 for s in status if s != 0), "final_error_deg": err[-1]},
     }
     tmp = out_path.with_name(out_path.name + ".part")

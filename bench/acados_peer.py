@@ -31,8 +31,9 @@ The reference NMPC (the problem our MPC solves too; every definition here is the
   the partially condensed QP. Warm start: acados' own: the previous sample's iterate, not shifted
   (``--shift`` shifts it by one interval, the last node repeated).
 * Closed loop: MPC sample period 0.25 s. The plant is the model's ``rk4_step`` (the full 24-state
-  model, balanced) at dt = 0.01 s, 25 steps per period folded into one transferred map
-  (x_full, u) -> (x_full after the period, the 25 states inside it); the MPC sees the plant state at
+  model, balanced) at dt = 0.01 s, transferred as one step and folded in the venv (casadi's
+  ``mapaccum``) into the map (x_full, u) -> (the 25 states inside the period, the last one the
+  period's end), the same operations as 25 calls of the step; the MPC sees the plant state at
   each sample (no delay) and applies u_0 held over the period; 60 s (240 samples).
 * Metrics: time to 0.01 deg (the first plant sample after which the attitude error
   4 atan |sigma_BR| stays below 0.01 deg to the end), torque integral sum over periods of
@@ -45,6 +46,7 @@ The reference NMPC (the problem our MPC solves too; every definition here is the
 from __future__ import annotations
 
 import argparse
+import copy
 import hashlib
 import json
 import math
@@ -75,6 +77,7 @@ OMEGA_MIN, OMEGA_MAX = 104.71975511965977, 628.3185307179587
 HORIZON = 10.0  # s: 40 x 0.25 or 20 x 0.5
 STEPS = 3  # RK4 steps per interval
 PERIOD, PLANT_DT, DURATION = 0.25, 0.01, 60.0
+JITTER_PLANT_DT = 0.001  # the scenario file's [integrator] dt
 SETTLE_DEG = 0.01
 MAX_INTERVALS = 400  # a generated solver of more is minutes of compiling: refused up front
 
@@ -126,7 +129,8 @@ def ensure_venv() -> Path | str:
 
 
 def reference_spec(intervals: int = 40, shift: bool = False, duration: float = DURATION,
-                   start_iterations: int = 0, exact_hessian: bool = False) -> dict:
+                   start_iterations: int = 0, exact_hessian: bool = False, plant_mode: str = "balanced",
+                   sigma_BN0=(0.0, 0.0, 0.0), omega_BN_B0=(0.0, 0.0, 0.0), plant_dt: float | None = None) -> dict:
     """The reference NMPC (module docstring) on ``intervals`` intervals of 10 s / intervals, as a
     JSON-able dict: every Function as a transferred instruction list, every number explicit.
 
@@ -134,12 +138,16 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     previous iterate as it is). ``start_iterations``: SQP-RTI iterations at the initial state before
     the loop starts (default 0: the first sample starts from every node at the initial state, u = 0).
     ``exact_hessian``: the exact Hessian of the Lagrangian (projected onto the positive definite
-    matrices, acados' PROJECT regularisation) instead of Gauss-Newton: a variant, not the reference."""
+    matrices, acados' PROJECT regularisation) instead of Gauss-Newton: a variant, not the reference.
+    ``plant_mode``: the plant's wheel model for every device ("balanced", "jitter_simple",
+    "jitter_fully_coupled"; the prediction stays balanced); ``sigma_BN0``, ``omega_BN_B0``: the initial
+    attitude and body rate (the reference: at rest, sigma_BN = 0). ``plant_dt``: the plant's RK4 step
+    (None: 0.01 s for the balanced plant, the scenario file's 0.001 s for a jitter plant, whose wheel
+    imbalance at 419 rad/s a 0.01 s step does not resolve)."""
     from vscmg.control.laws import sub_mrp
     from vscmg.model import validate
     from vscmg.model.build import build_model, model_initial_state
     from vscmg.model.layout import Layout
-    from vscmg.model.scenario import load_scenario
     from vscmg.ocp.interval import carried_states, interval_functions
 
     intervals = validate.integer("reference_spec", "intervals", intervals, 1, MAX_INTERVALS)
@@ -147,8 +155,27 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     duration = validate.number("reference_spec", "duration", duration, positive=True)
     if duration > 3600:
         raise validate.InputError("reference_spec", "duration", f"at most 3600 s, got {duration:g}")
-    sc = load_scenario(SCENARIO).spacecraft
+    from vscmg.model.params import Mode
+    from vscmg.model.scenario import read_toml, scenario_from_dict
+
+    plant_mode = validate.member("reference_spec", "plant_mode", Mode, plant_mode).value
+    validate.vector("reference_spec", "sigma_BN0", sigma_BN0, (3,))
+    validate.vector("reference_spec", "omega_BN_B0", omega_BN_B0, (3,))
+    source, data = read_toml(SCENARIO)
+
+    def spacecraft(mode: str):
+        d = copy.deepcopy(data)
+        d["hub"]["sigma_BNInit"] = [float(v) for v in sigma_BN0]
+        d["hub"]["omega_BN_BInit"] = [float(v) for v in omega_BN_B0]
+        for dev in d["vscmg"]:
+            dev["model"] = mode
+        return scenario_from_dict(d, source).spacecraft
+
+    sc = spacecraft("balanced")
     model = build_model(sc)
+    sc_plant = sc if plant_mode == "balanced" else spacecraft(plant_mode)
+    plant_model = model if sc_plant is sc else build_model(sc_plant)
+    plant_lay = plant_model.layout
     lay = model.layout
     states = carried_states(model)
     nx, nu, n = len(states), lay.nu, lay.n
@@ -167,17 +194,31 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     residual = cs.Function("residual", [x, u], [y], ["x", "u"], ["y"])
     residual_e = cs.Function("residual_e", [x], [cs.vertcat(sigma_BR, x[i_om])], ["x"], ["y_e"])
 
-    xf = cs.SX.sym("x_full", lay.nx)
-    xs, xk = [], xf
-    for _ in range(round(PERIOD / PLANT_DT)):
-        xk = model["rk4_step"](xk, u, PLANT_DT)
-        xs.append(xk)
-    plant = cs.Function("plant", [xf, u], [xk, cs.horzcat(*xs)], ["x", "u"], ["x_next", "inside"])
+    if plant_dt is None:
+        plant_dt = PLANT_DT if plant_mode == "balanced" else JITTER_PLANT_DT
+    plant_dt = validate.number("reference_spec", "plant_dt", plant_dt, positive=True)
+    plant_steps = round(PERIOD / plant_dt)
+    if plant_steps < 1 or abs(plant_steps * plant_dt - PERIOD) > 1e-12 * PERIOD:
+        raise validate.InputError("reference_spec", "plant_dt",
+                                  f"must divide the period {PERIOD:g} s, got {plant_dt:g}")
+    xf = cs.SX.sym("x_full", plant_lay.nx)
+    plant_step = cs.Function("plant_step", [xf, u], [plant_model["rk4_step"](xf, u, plant_dt)], ["x", "u"],
+                             ["x_next"])
+
+    def plant_period(xv, uv):  # the plant over one period, step by step: what the venv's fold must give
+        for _ in range(plant_steps):
+            xv = np.asarray(plant_step(xv, uv)).ravel()
+        return xv
+    manip = cs.Function("manipulability", [xf], [plant_model["gimbal_frame"](xf)[3]], ["x"], ["manipulability"])
+    # the plant's states the MPC measures: the carried states, at the same place in the plant's layout
+    # (theta, the jitter devices' wheel angles, comes after every state the prediction has)
+    measured = list(states)
+    assert plant_lay.nx >= lay.nx and plant_lay.devices == lay.devices
 
     # F at random points: the venv's rebuilt prediction map must give these numbers
     rng = np.random.default_rng(21)
-    x0_full = model_initial_state(model, sc)
-    x0 = x0_full[list(states)]
+    x0_full = model_initial_state(plant_model, sc_plant)
+    x0 = x0_full[measured]
     pts = []
     for _ in range(8):
         xp = x0 + rng.normal(0, 1, nx) * np.r_[[0.1] * 3, [0.05] * 3, [0.5] * n, [0.5] * n, [50.0] * n]
@@ -192,15 +233,20 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     checks = {"ode": samples(fun.ode, [(p["x"], p["u"]) for p in pts[:3]]),
               "residual": samples(residual, [(p["x"], p["u"]) for p in pts[:3]]),
               "residual_e": samples(residual_e, [(p["x"],) for p in pts[:3]]),
-              "plant": samples(plant, [(x0_full, p["u"]) for p in pts[:2]])}
+              "plant_step": samples(plant_step, [(x0_full, p["u"]) for p in pts[:2]]),
+              "plant": [{"in": [x0_full.tolist(), p["u"]], "out": [plant_period(x0_full, np.asarray(p["u"])).tolist()]}
+                        for p in pts[:2]],
+              "manipulability": samples(manip, [(x0_full,)])}
     W = [2 * W_SIGMA] * 3 + [2 * W_OMEGA] * 3 + [2 * W_U] * nu
     return {
-        "name": f"pyramid_slew60_N{intervals}",
+        "name": f"pyramid_slew60_N{intervals}_{plant_mode}",
         "scenario": SCENARIO.name,
-        "nx": nx, "nu": nu, "nx_full": lay.nx, "carried": list(states),
+        "nx": nx, "nu": nu, "nx_full": plant_lay.nx, "carried": measured,
         "intervals": intervals, "h": h, "rk4_steps": STEPS,
         "ode": export_function(fun.ode), "residual": export_function(residual),
-        "residual_e": export_function(residual_e), "plant": export_function(plant),
+        "residual_e": export_function(residual_e), "plant_step": export_function(plant_step),
+        "plant_steps": plant_steps,
+        "manipulability": export_function(manip), "plant_mode": plant_mode,
         "check_F": pts, "check_functions": checks,
         "cost_weights": {"sigma": W_SIGMA, "omega": W_OMEGA, "u": W_U},
         "W": W, "W_e": W[:6], "stage_cost_scaling": h, "terminal_cost_scaling": 1.0,
@@ -213,7 +259,7 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
                    **({"regularize_method": "PROJECT"} if exact_hessian else {}),
                    "qp_solver": "PARTIAL_CONDENSING_HPIPM", "integrator_type": "DISCRETE",
                    "warm_start": "shifted" if shift else "previous", "start_iterations": int(start_iterations)},
-        "closed_loop": {"period": PERIOD, "plant_dt": PLANT_DT, "samples": round(duration / PERIOD),
+        "closed_loop": {"period": PERIOD, "plant_dt": plant_dt, "samples": round(duration / PERIOD),
                         "settle_deg": SETTLE_DEG},
     }
 
@@ -274,6 +320,8 @@ def summary(res: dict) -> dict:
             "peak_gammaDot": res["metrics"]["peak_gammaDot"],
             "peak_gammaDot_at_samples": res["metrics"]["peak_gammaDot_at_samples"],
             "qp_failures": res["metrics"]["qp_failures"],
+            "bound_excess": res["metrics"]["largest_bound_excess"],
+            "manipulability": res["metrics"]["smallest_manipulability"],
             "qp_status": res["qp_status_counts"],
             "hpipm_status": _counts(res["qp_solver_status"]), "final_deg": res["metrics"]["final_error_deg"]}
 
@@ -293,6 +341,8 @@ def print_summary(label: str, res: dict) -> None:
           f"  torque integral  {s['torque_integral']:.4g} N^2 m^2 s\n"
           f"  peak |gammaDot|  {s['peak_gammaDot']:.4f} rad/s over the plant samples, "
           f"{s['peak_gammaDot_at_samples']:.4f} at the MPC samples (bound 1)\n"
+          f"  largest bound excess {100 * s['bound_excess']:.2f} % of the bound; smallest manipulability "
+          f"{s['manipulability']:.4g}\n"
           f"  QP failures      {s['qp_failures']} of {len(res['qp_status'])} (acados status counts {s['qp_status']}, "
           f"HPIPM's {s['hpipm_status']})\n"
           f"  checks           prediction map vs ours max |diff| {res['check_F_max_abs_diff']:.3g}, "
@@ -309,6 +359,9 @@ def main(argv=None) -> int:
                     help="SQP-RTI iterations at the initial state before the loop (default 0)")
     ap.add_argument("--exact-hessian", action="store_true",
                     help="the exact Hessian (PROJECT regularisation), not Gauss-Newton (a first build: minutes)")
+    ap.add_argument("--plant", default="balanced", help="the plant's wheel model (the prediction stays balanced)")
+    ap.add_argument("--initial-error", action="store_true",
+                    help="start 1 deg off about b2 with 1e-3 rad/s about b3 (default: at rest, sigma_BN = 0)")
     ap.add_argument("--json", help="write the raw results here")
     a = ap.parse_args(argv)
     from vscmg.model.validate import InputError
@@ -334,11 +387,15 @@ def _run(a) -> int:
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores (CPU times grow with the load)")
     for n in ([a.intervals, 20] if a.both and a.intervals != 20 else [a.intervals]):
         t0 = time.perf_counter()
-        spec = reference_spec(n, shift=a.shift, start_iterations=a.start_iterations, exact_hessian=a.exact_hessian)
+        err = math.tan(math.radians(1.0) / 4)
+        spec = reference_spec(n, shift=a.shift, start_iterations=a.start_iterations, exact_hessian=a.exact_hessian,
+                              plant_mode=a.plant, sigma_BN0=(0.0, err, 0.0) if a.initial_error else (0.0, 0.0, 0.0),
+                              omega_BN_B0=(0.0, 0.0, 1e-3) if a.initial_error else (0.0, 0.0, 0.0))
         res = run_acados(spec)
         out[n] = res
         print_summary(f"acados N={n} x {HORIZON / n:g} s ({spec['solver']['warm_start']} warm start, "
                       f"{a.start_iterations} start iterations, {spec['solver']['hessian_approx']} Hessian, "
+                      f"{spec['plant_mode']} plant, "
                       f"{time.perf_counter() - t0:.0f} s wall in all)", res)
     if a.json:
         Path(a.json).write_text(json.dumps(out))
