@@ -109,7 +109,12 @@ def build_solver(spec: dict, build: Path, fns: dict):
     model = AcadosModel()
     model.name = "vscmg_peer"
     model.x, model.u = x, u
-    model.disc_dyn_expr = rk4_map(cs, fns["ode"], x, u, h, spec["rk4_steps"])
+    if spec["solver"]["integrator_type"] == "DISCRETE":
+        model.disc_dyn_expr = rk4_map(cs, fns["ode"], x, u, h, spec["rk4_steps"])
+    else:  # acados' own explicit RK4 on our xdot (a cross-check of the discrete form)
+        model.f_expl_expr = fns["ode"](x, u)
+        model.xdot = cs.MX.sym("xdot", nx)
+        model.f_impl_expr = model.xdot - model.f_expl_expr
     model.cost_y_expr = fns["residual"](x, u)
     model.cost_y_expr_e = fns["residual_e"](x)
     ocp = AcadosOcp()
@@ -128,6 +133,8 @@ def build_solver(spec: dict, build: Path, fns: dict):
     so = ocp.solver_options
     so.tf = N * h
     so.integrator_type = spec["solver"]["integrator_type"]
+    if so.integrator_type == "ERK":
+        so.sim_method_num_stages, so.sim_method_num_steps = 4, spec["rk4_steps"]
     so.nlp_solver_type = spec["solver"]["nlp_solver_type"]
     so.hessian_approx = spec["solver"]["hessian_approx"]
     so.qp_solver = spec["solver"]["qp_solver"]

@@ -130,7 +130,8 @@ def ensure_venv() -> Path | str:
 
 def reference_spec(intervals: int = 40, shift: bool = False, duration: float = DURATION,
                    start_iterations: int = 0, exact_hessian: bool = False, plant_mode: str = "balanced",
-                   sigma_BN0=(0.0, 0.0, 0.0), omega_BN_B0=(0.0, 0.0, 0.0), plant_dt: float | None = None) -> dict:
+                   sigma_BN0=(0.0, 0.0, 0.0), omega_BN_B0=(0.0, 0.0, 0.0), plant_dt: float | None = None,
+                   integrator: str = "DISCRETE") -> dict:
     """The reference NMPC (module docstring) on ``intervals`` intervals of 10 s / intervals, as a
     JSON-able dict: every Function as a transferred instruction list, every number explicit.
 
@@ -143,7 +144,9 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     "jitter_fully_coupled"; the prediction stays balanced); ``sigma_BN0``, ``omega_BN_B0``: the initial
     attitude and body rate (the reference: at rest, sigma_BN = 0). ``plant_dt``: the plant's RK4 step
     (None: 0.01 s for the balanced plant, the scenario file's 0.001 s for a jitter plant, whose wheel
-    imbalance at 419 rad/s a 0.01 s step does not resolve)."""
+    imbalance at 419 rad/s a 0.01 s step does not resolve). ``integrator``: "DISCRETE" (the
+    reference: our interval map) or "ERK" (acados' own explicit RK4, 4 stages x ``STEPS`` steps, on our
+    xdot: the same discretisation, a cross-check)."""
     from vscmg.control.laws import sub_mrp
     from vscmg.model import validate
     from vscmg.model.build import build_model, model_initial_state
@@ -159,6 +162,8 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     from vscmg.model.scenario import read_toml, scenario_from_dict
 
     plant_mode = validate.member("reference_spec", "plant_mode", Mode, plant_mode).value
+    if integrator not in ("DISCRETE", "ERK"):
+        raise validate.InputError("reference_spec", "integrator", f"'DISCRETE' or 'ERK', got {integrator!r}")
     validate.vector("reference_spec", "sigma_BN0", sigma_BN0, (3,))
     validate.vector("reference_spec", "omega_BN_B0", omega_BN_B0, (3,))
     source, data = read_toml(SCENARIO)
@@ -257,7 +262,7 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
         "x0_full": x0_full.tolist(),
         "solver": {"nlp_solver_type": "SQP_RTI", "hessian_approx": "EXACT" if exact_hessian else "GAUSS_NEWTON",
                    **({"regularize_method": "PROJECT"} if exact_hessian else {}),
-                   "qp_solver": "PARTIAL_CONDENSING_HPIPM", "integrator_type": "DISCRETE",
+                   "qp_solver": "PARTIAL_CONDENSING_HPIPM", "integrator_type": integrator,
                    "warm_start": "shifted" if shift else "previous", "start_iterations": int(start_iterations)},
         "closed_loop": {"period": PERIOD, "plant_dt": plant_dt, "samples": round(duration / PERIOD),
                         "settle_deg": SETTLE_DEG},
@@ -359,6 +364,7 @@ def main(argv=None) -> int:
                     help="SQP-RTI iterations at the initial state before the loop (default 0)")
     ap.add_argument("--exact-hessian", action="store_true",
                     help="the exact Hessian (PROJECT regularisation), not Gauss-Newton (a first build: minutes)")
+    ap.add_argument("--erk", action="store_true", help="acados' own RK4 (ERK) on our xdot instead of our interval map")
     ap.add_argument("--plant", default="balanced", help="the plant's wheel model (the prediction stays balanced)")
     ap.add_argument("--initial-error", action="store_true",
                     help="start 1 deg off about b2 with 1e-3 rad/s about b3 (default: at rest, sigma_BN = 0)")
@@ -390,12 +396,13 @@ def _run(a) -> int:
         err = math.tan(math.radians(1.0) / 4)
         spec = reference_spec(n, shift=a.shift, start_iterations=a.start_iterations, exact_hessian=a.exact_hessian,
                               plant_mode=a.plant, sigma_BN0=(0.0, err, 0.0) if a.initial_error else (0.0, 0.0, 0.0),
-                              omega_BN_B0=(0.0, 0.0, 1e-3) if a.initial_error else (0.0, 0.0, 0.0))
+                              omega_BN_B0=(0.0, 0.0, 1e-3) if a.initial_error else (0.0, 0.0, 0.0),
+                              integrator="ERK" if a.erk else "DISCRETE")
         res = run_acados(spec)
         out[n] = res
         print_summary(f"acados N={n} x {HORIZON / n:g} s ({spec['solver']['warm_start']} warm start, "
                       f"{a.start_iterations} start iterations, {spec['solver']['hessian_approx']} Hessian, "
-                      f"{spec['plant_mode']} plant, "
+                      f"{spec['plant_mode']} plant, {spec['solver']['integrator_type']} dynamics, "
                       f"{time.perf_counter() - t0:.0f} s wall in all)", res)
     if a.json:
         Path(a.json).write_text(json.dumps(out))
