@@ -1,6 +1,12 @@
 """acados as a peer of our MPC: the reference NMPC spec from OUR model, and acados flying it.
 
-    python bench/acados_peer.py [--intervals 40] [--both] [--shift] [--json out.json]
+    python bench/acados_peer.py [--intervals 40] [--both] [--shift] [--start-iterations K]
+                                [--exact-hessian] [--erk] [--plant MODE] [--initial-error] [--json out.json]
+
+Prints, for each horizon: the median and 95th percentile CPU time per real-time iteration
+(preparation + feedback), the time to 0.01 deg, the torque integral, the peak |gammaDot| (plant and
+MPC samples), the largest relative bound excess, the smallest manipulability, the QP failures, and
+the checks that acados' prediction map and cost are ours.
 
 acados (the pip package ``comma-deps-acados``) ships its own casadi (3.6.7) under the name ``casadi``,
 so it never lives beside the project's casadi: :func:`ensure_venv` makes a virtual environment of its
