@@ -164,11 +164,9 @@ def build_solver(spec: dict, build: Path, fns: dict):
     return solver, f"built in {time.perf_counter() - t0:.0f} s"
 
 
-def main(argv) -> int:
-    spec_path, out_path, build = Path(argv[1]), Path(argv[2]), Path(argv[3])
-    spec = json.loads(spec_path.read_text())
-    preload()
-    import casadi as cs
+def rebuild(spec: dict) -> dict:
+    """The spec's Functions rebuilt in this casadi, and ``plant``: (x, u) -> (x after the period, the
+    states after each plant step in it), the transferred step folded over the period."""
     import numpy as np
     from casadi_transfer import rebuild_function
 
@@ -181,14 +179,19 @@ def main(argv) -> int:
         return inside[:, -1], inside
 
     fns["plant"] = plant
-    nx, nu, N, h = spec["nx"], spec["nu"], spec["intervals"], spec["h"]
+    return fns
 
-    # our prediction map, rebuilt: the same numbers as the project's at the spec's points
-    xs, us = cs.MX.sym("x", nx), cs.MX.sym("u", nu)
-    F = cs.Function("F", [xs, us], [rk4_map(cs, fns["ode"], xs, us, h, spec["rk4_steps"])])
+
+def checks(spec: dict, fns: dict) -> tuple[float, dict]:
+    """(the largest |difference| of the rebuilt prediction map from the project's at the spec's points,
+    {name: the largest |difference| of each rebuilt Function from the project's outputs})."""
+    import casadi as cs
+    import numpy as np
+
+    xs, us = cs.MX.sym("x", spec["nx"]), cs.MX.sym("u", spec["nu"])
+    F = cs.Function("F", [xs, us], [rk4_map(cs, fns["ode"], xs, us, spec["h"], spec["rk4_steps"])])
     diff = max(float(np.max(np.abs(np.asarray(F(p["x"], p["u"])).ravel() - np.asarray(p["F"]))))
                for p in spec["check_F"])
-
     fdiff = {}
     for name, cases in spec["check_functions"].items():
         f, worst = fns[name], 0.0
@@ -198,6 +201,19 @@ def main(argv) -> int:
             for o, want in zip(outs, case["out"]):
                 worst = max(worst, float(np.max(np.abs(np.asarray(o).ravel(order="F") - np.asarray(want)))))
         fdiff[name] = worst
+    return diff, fdiff
+
+
+def main(argv) -> int:
+    spec_path, out_path, build = Path(argv[1]), Path(argv[2]), Path(argv[3])
+    spec = json.loads(spec_path.read_text())
+    preload()
+    import casadi as cs
+    import numpy as np
+
+    fns = rebuild(spec)
+    nu, N, h, n_plant = spec["nu"], spec["intervals"], spec["h"], spec["plant_steps"]
+    diff, fdiff = checks(spec, fns)
 
     solver, how = build_solver(spec, build, fns)
 

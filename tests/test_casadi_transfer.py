@@ -6,7 +6,9 @@ the reference pyramid's interval map (3 RK4 steps of the 18 carried states' xdot
 exported to JSON text and rebuilt, equals the original bit for bit at random points (no tolerance: the
 rebuild performs the same IEEE operations in the same order); the MX RK4 of the rebuilt xdot that the
 peer hands to acados (bench/acados_nmpc.py's ``rk4_map``) equals the project's interval map bit for
-bit too; the sparsity of a sparse output survives; and the comparison notices one changed constant
+bit too, and so does everything in the spec the peer is sent (its prediction map, residuals, plant
+step and the plant folded over a period, against the project's step-by-step flight); the sparsity of a
+sparse output survives; and the comparison notices one changed constant
 (one ulp) or one swapped operation, so the equality is not vacuous. An export that cannot be replayed
 (an MX Function, an unknown operation) is refused with a message.
 """
@@ -41,6 +43,7 @@ def _load(name: str):
 
 transfer = _load("casadi_transfer")
 nmpc = _load("acados_nmpc")
+peer = _load("acados_peer")
 
 
 @pytest.fixture(scope="module")
@@ -131,3 +134,24 @@ def test_what_cannot_be_replayed_is_refused(pyramid):
         transfer.rebuild_function(data)
     with pytest.raises(ValueError, match="not a vscmg-sx-instructions"):
         transfer.rebuild_function({"format": "something else"})
+
+
+def test_peer_spec_rebuilds_to_our_numbers():
+    """The reference NMPC spec, rebuilt as the peer's script rebuilds it (here in our casadi): every
+    check it carries holds exactly, and acados' cost convention on its W reproduces the spec's cost."""
+    spec = json.loads(json.dumps(peer.reference_spec(40, duration=1.0)))
+    fns = nmpc.rebuild(spec)
+    diff, fdiff = nmpc.checks(spec, fns)
+    assert diff == 0.0
+    assert set(fdiff) == {"ode", "residual", "residual_e", "plant_step", "plant", "manipulability"}
+    assert all(v == 0.0 for v in fdiff.values()), fdiff
+    # 0.5 |y|^2_W scaled by h for a stage is h (1e4 |sigma_BR|^2 + 1e3 |omega|^2 + 2 |u|^2) (to 1e-15:
+    # the same sum rounded in another order)
+    p = spec["check_F"][0]
+    y = np.asarray(fns["residual"](p["x"], p["u"])).ravel()
+    w = spec["cost_weights"]
+    want = spec["h"] * (w["sigma"] * y[:3] @ y[:3] + w["omega"] * y[3:6] @ y[3:6] + w["u"] * y[6:] @ y[6:])
+    assert spec["stage_cost_scaling"] * 0.5 * y @ (np.asarray(spec["W"]) * y) == pytest.approx(want, rel=1e-15)
+    ye = y[:6]
+    assert spec["terminal_cost_scaling"] * 0.5 * ye @ (np.asarray(spec["W_e"]) * ye) == pytest.approx(
+        w["sigma"] * ye[:3] @ ye[:3] + w["omega"] * ye[3:] @ ye[3:], rel=1e-15)
