@@ -138,6 +138,12 @@ def build_solver(spec: dict, build: Path, fns: dict):
     so.nlp_solver_type = spec["solver"]["nlp_solver_type"]
     so.hessian_approx = spec["solver"]["hessian_approx"]
     so.qp_solver = spec["solver"]["qp_solver"]
+    if spec["solver"].get("qp_tol") is not None:
+        so.qp_tol = float(spec["solver"]["qp_tol"])
+    if spec["solver"].get("qp_solver_iter_max") is not None:
+        so.qp_solver_iter_max = int(spec["solver"]["qp_solver_iter_max"])
+    if spec["solver"].get("qp_solver_cond_N") is not None:
+        so.qp_solver_cond_N = int(spec["solver"]["qp_solver_cond_N"])
     if "regularize_method" in spec["solver"]:
         so.regularize_method = spec["solver"]["regularize_method"]
     so.print_level = 0

@@ -137,7 +137,8 @@ def ensure_venv() -> Path | str:
 def reference_spec(intervals: int = 40, shift: bool = False, duration: float = DURATION,
                    start_iterations: int = 0, exact_hessian: bool = False, plant_mode: str = "balanced",
                    sigma_BN0=(0.0, 0.0, 0.0), omega_BN_B0=(0.0, 0.0, 0.0), plant_dt: float | None = None,
-                   integrator: str = "DISCRETE") -> dict:
+                   integrator: str = "DISCRETE", qp_solver: str = "PARTIAL_CONDENSING_HPIPM",
+                   cond_N: int | None = None, qp_tol: float | None = None, qp_iter_max: int | None = None) -> dict:
     """The reference NMPC (module docstring) on ``intervals`` intervals of 10 s / intervals, as a
     JSON-able dict: every Function as a transferred instruction list, every number explicit.
 
@@ -152,7 +153,10 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     (None: 0.01 s for the balanced plant, the scenario file's 0.001 s for a jitter plant, whose wheel
     imbalance at 419 rad/s a 0.01 s step does not resolve). ``integrator``: "DISCRETE" (the
     reference: our interval map) or "ERK" (acados' own explicit RK4, 4 stages x ``STEPS`` steps, on our
-    xdot: the same discretisation, a cross-check)."""
+    xdot: the same discretisation, a cross-check). ``qp_solver``: "PARTIAL_CONDENSING_HPIPM" (the
+    reference) or "FULL_CONDENSING_HPIPM"; ``cond_N``: the partially condensed horizon (None: acados'
+    default, N, no condensing). ``qp_tol``, ``qp_iter_max``: HPIPM's tolerance (all four of them) and
+    iteration cap (None: acados' defaults)."""
     from vscmg.control.laws import sub_mrp
     from vscmg.model import validate
     from vscmg.model.build import build_model, model_initial_state
@@ -168,6 +172,14 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
     from vscmg.model.scenario import read_toml, scenario_from_dict
 
     plant_mode = validate.member("reference_spec", "plant_mode", Mode, plant_mode).value
+    if qp_solver not in ("PARTIAL_CONDENSING_HPIPM", "FULL_CONDENSING_HPIPM"):
+        raise validate.InputError("reference_spec", "qp_solver", f"a HPIPM QP solver of acados, got {qp_solver!r}")
+    if cond_N is not None:
+        cond_N = validate.integer("reference_spec", "cond_N", cond_N, 1, intervals)
+    if qp_tol is not None:
+        qp_tol = validate.number("reference_spec", "qp_tol", qp_tol, positive=True)
+    if qp_iter_max is not None:
+        qp_iter_max = validate.integer("reference_spec", "qp_iter_max", qp_iter_max, 1, 10000)
     if integrator not in ("DISCRETE", "ERK"):
         raise validate.InputError("reference_spec", "integrator", f"'DISCRETE' or 'ERK', got {integrator!r}")
     validate.vector("reference_spec", "sigma_BN0", sigma_BN0, (3,))
@@ -268,7 +280,10 @@ def reference_spec(intervals: int = 40, shift: bool = False, duration: float = D
         "x0_full": x0_full.tolist(),
         "solver": {"nlp_solver_type": "SQP_RTI", "hessian_approx": "EXACT" if exact_hessian else "GAUSS_NEWTON",
                    **({"regularize_method": "PROJECT"} if exact_hessian else {}),
-                   "qp_solver": "PARTIAL_CONDENSING_HPIPM", "integrator_type": integrator,
+                   "qp_solver": qp_solver, "integrator_type": integrator,
+                   **({"qp_solver_cond_N": cond_N} if cond_N is not None else {}),
+                   **({"qp_tol": qp_tol} if qp_tol is not None else {}),
+                   **({"qp_solver_iter_max": qp_iter_max} if qp_iter_max is not None else {}),
                    "warm_start": "shifted" if shift else "previous", "start_iterations": int(start_iterations)},
         "closed_loop": {"period": PERIOD, "plant_dt": plant_dt, "samples": round(duration / PERIOD),
                         "settle_deg": SETTLE_DEG},
@@ -370,6 +385,10 @@ def main(argv=None) -> int:
                     help="SQP-RTI iterations at the initial state before the loop (default 0)")
     ap.add_argument("--exact-hessian", action="store_true",
                     help="the exact Hessian (PROJECT regularisation), not Gauss-Newton (a first build: minutes)")
+    ap.add_argument("--full-condensing", action="store_true", help="FULL_CONDENSING_HPIPM")
+    ap.add_argument("--cond-n", type=int, help="the partially condensed horizon (default: N, no condensing)")
+    ap.add_argument("--qp-tol", type=float, help="HPIPM's tolerance (default: acados')")
+    ap.add_argument("--qp-iter-max", type=int, help="HPIPM's iteration cap (default: acados', 50)")
     ap.add_argument("--erk", action="store_true", help="acados' own RK4 (ERK) on our xdot instead of our interval map")
     ap.add_argument("--plant", default="balanced", help="the plant's wheel model (the prediction stays balanced)")
     ap.add_argument("--initial-error", action="store_true",
@@ -403,12 +422,17 @@ def _run(a) -> int:
         spec = reference_spec(n, shift=a.shift, start_iterations=a.start_iterations, exact_hessian=a.exact_hessian,
                               plant_mode=a.plant, sigma_BN0=(0.0, err, 0.0) if a.initial_error else (0.0, 0.0, 0.0),
                               omega_BN_B0=(0.0, 0.0, 1e-3) if a.initial_error else (0.0, 0.0, 0.0),
-                              integrator="ERK" if a.erk else "DISCRETE")
+                              integrator="ERK" if a.erk else "DISCRETE",
+                              qp_solver="FULL_CONDENSING_HPIPM" if a.full_condensing else "PARTIAL_CONDENSING_HPIPM",
+                              cond_N=a.cond_n, qp_tol=a.qp_tol, qp_iter_max=a.qp_iter_max)
         res = run_acados(spec)
         out[n] = res
         print_summary(f"acados N={n} x {HORIZON / n:g} s ({spec['solver']['warm_start']} warm start, "
                       f"{a.start_iterations} start iterations, {spec['solver']['hessian_approx']} Hessian, "
                       f"{spec['plant_mode']} plant, {spec['solver']['integrator_type']} dynamics, "
+                      f"{spec['solver']['qp_solver']} (cond_N {spec['solver'].get('qp_solver_cond_N', 'default')}, "
+                      f"tol {spec['solver'].get('qp_tol', 'default')}, "
+                      f"cap {spec['solver'].get('qp_solver_iter_max', 'default')}), "
                       f"{time.perf_counter() - t0:.0f} s wall in all)", res)
     if a.json:
         Path(a.json).write_text(json.dumps(out))
