@@ -298,7 +298,7 @@ def binding_header(model: Model, scenario: Scenario, name: str, guid: str, layou
     """``vscmg_fmu_model.h``: the model's sizes, value references, start values and functions."""
     lay = model.layout
     closed = scenario.control is not None
-    used = ["xdot", "condition", "energy", "gimbal_frame"] + (["fsw_chain_target"] if closed else [])
+    used = ["xdot", "condition", "energy", "gimbal_frame", "mrp_switch"] + (["fsw_chain_target"] if closed else [])
     sz = {k: max(1, *(work[f"{name}_{q}"][f"sz_{k}"] for q in used)) for k in ("arg", "res", "iw", "w")}
     o = layout.offsets
     L = ["/* vscmg_fmu_model.h: written by vscmg codegen --fmu; binds vscmg_fmi2.c to the generated model. */",
@@ -320,6 +320,7 @@ def binding_header(model: Model, scenario: Scenario, name: str, guid: str, layou
     L += [f"#define FMU_SZ_{k.upper()} {v}" for k, v in sz.items()]
     L += [f"#define FMU_XDOT {name}_xdot", f"#define FMU_CONDITION {name}_condition",
           f"#define FMU_ENERGY {name}_energy", f"#define FMU_GIMBAL {name}_gimbal_frame",
+          f"#define FMU_MRP_SWITCH {name}_mrp_switch",
           f"#define FMU_RK4_RUN {name}_{RUNNER}", f"#define FMU_CONTROL {1 if closed else 0}"]
     if closed:
         from vscmg.model.control_table import Sampling, Schedule

@@ -107,6 +107,8 @@ ARGUMENT_DOCS = {
     "x_next": ("", "state after one RK4 step (layout: STATE; commands conditioned once at the start "
                "and held; MRP switched to its shadow set when |sigma| > 1 after the step)"),
     "dx": ("", "x_next - x of rk4_step (layout: STATE)"),
+    "sigma_BN": ("-", "MRP attitude of B relative to N"),
+    "sigma_BN_shadow": ("-", "the shadow set -sigma_BN / |sigma_BN|^2: the same attitude, the other MRP set"),
     "gsHat_B": ("-", "spin axes of the devices at the state's gimbal angles, in B (column i: device i)"),
     "gtHat_B": ("-", "transverse axes (the directions of the gimbal-rate torques), in B (column i: device i)"),
     "ggHat_B": ("-", "gimbal axes, in B (column i: device i)"),
@@ -126,6 +128,7 @@ SUMMARIES = {
     "energy": "energy and angular momentum figures (Basilisk's names)",
     "condition": "Basilisk's actuator command conditioning",
     "rk4_step": "one classical RK4 step of dt seconds, commands held",
+    "mrp_switch": "the MRP switch: sigma_BN's shadow set (what rk4_step takes when |sigma_BN| > 1 after the step)",
     "gimbal_frame": "the gimbal frames of the devices and the array's manipulability",
     INCREMENT: "rk4_step(x, u, dt) - x, computed without cancellation (what vscmg_api_step adds to x)",
     JACOBIAN: "Jacobians of the state derivative with respect to state and controls",

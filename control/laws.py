@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import casadi as cs
 
 from vscmg.model.bodies import device_frame
-from vscmg.model.linalg import dcm_BN
+from vscmg.model.linalg import dcm_BN, mrp_shadow
 from vscmg.model.params import Spacecraft, pack
 from vscmg.model.pview import ParamView
 
@@ -56,12 +56,11 @@ def sub_mrp(sigma_1: SX, sigma_2: SX) -> SX:
         return num, den
 
     num, den = compose(sigma_1)
-    shadow = -sigma_1 / cs.dot(sigma_1, sigma_1)
-    num_s, den_s = compose(shadow)
+    num_s, den_s = compose(mrp_shadow(sigma_1)[1])
     use_shadow = cs.fabs(den) < 0.1
     s = cs.if_else(use_shadow, num_s / den_s, num / den)
-    s2 = cs.dot(s, s)
-    return cs.if_else(s2 > 1, -s / s2, s)
+    s2, shadow = mrp_shadow(s)
+    return cs.if_else(s2 > 1, shadow, s)
 
 
 def guidance() -> cs.Function:

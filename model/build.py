@@ -21,6 +21,9 @@ energy             x [, p]                totOrbEnergy, totRotEnergy, totOrbAngM
                                           totRotAngMomPntC_N
 condition          x, u [, p]             u_applied (Basilisk's command conditioning)
 rk4_step           x, u, dt [, p]         x_next (u conditioned once, held; MRP switch)
+mrp_switch         sigma_BN [, p]         sigma_BN_shadow = -sigma_BN / |sigma_BN|^2, the other MRP
+                                          set of the same attitude (rk4_step takes it when
+                                          |sigma_BN| > 1 after the step; the FMU at its event)
 gimbal_frame       x [, p]                gsHat_B, gtHat_B, ggHat_B (3 x N: column i is device
                                           i's axis in B), manipulability det(A A^T), A = gtHat_B
 =================  =====================  ===============================================
@@ -42,13 +45,14 @@ from .conditioning import condition
 from .energy import ENERGY_NAMES, energy_momentum, energy_scales
 from .faults import Mutate, hook
 from .layout import Layout
+from .linalg import mrp_shadow
 from .params import ParamMode, Shape, Spacecraft, n_params, pack
 from .pview import ParamView
 
 GIMBAL_NAMES = ("gsHat_B", "gtHat_B", "ggHat_B", "manipulability")
 """The outputs of the model's ``gimbal_frame`` Function, in order."""
 FUNCTION_NAMES = ("mass_properties", "mass_matrix", "rhs", "accel", "accel_backsub", "backsub_matrices", "xdot",
-                  "energy", "condition", "rk4_step", "gimbal_frame")
+                  "energy", "condition", "rk4_step", "mrp_switch", "gimbal_frame")
 
 
 class ModelForm(enum.Enum):
@@ -161,9 +165,8 @@ def rk4_increment(xdot: cs.Function, condition: cs.Function, lay: Layout, x, u, 
     -sigma/|sigma|^2 - x (the same numbers as rk4_step's, x_next = x + dx to within an ulp)."""
     d = rk4_sum(xdot, x, condition(x, u, *pin), dt, pin)
     sig = lay.sigma_BN
-    sg = x[sig] + d[sig]
-    s2 = cs.dot(sg, sg)
-    return cs.vertcat(d[:sig.start], cs.if_else(s2 > 1, -sg / s2 - x[sig], d[sig]), d[sig.stop:])
+    s2, shadow = mrp_shadow(x[sig] + d[sig])
+    return cs.vertcat(d[:sig.start], cs.if_else(s2 > 1, shadow - x[sig], d[sig]), d[sig.stop:])
 
 
 def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
@@ -187,9 +190,9 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
     pin = [] if param_mode is ParamMode.BAKED else [p]
     xdot_fun = cs.Function("xdot_x", [x, u, *pin], [ex["xdot"]])
     xn = x + rk4_sum(xdot_fun, x, ex["u_applied"], dt, pin)
-    sg = xn[lay.sigma_BN]
-    s2 = cs.dot(sg, sg)
-    xn[lay.sigma_BN] = cs.if_else(s2 > 1, -sg / s2, sg)  # MRP shadow set after the step
+    s2, shadow = mrp_shadow(xn[lay.sigma_BN])
+    xn[lay.sigma_BN] = cs.if_else(s2 > 1, shadow, xn[lay.sigma_BN])  # MRP shadow set after the step
+    sigma = cs.SX.sym("sigma_BN", 3)
 
     mp, em = ex["mp"], ex["em"]
     specs = {
@@ -205,6 +208,7 @@ def build_model(sc: Spacecraft, param_mode: ParamMode = ParamMode.BAKED,
         "energy": ([("x", x)], [(k, em[k]) for k in ENERGY_NAMES]),
         "condition": ([("x", x), ("u", u)], [("u_applied", ex["u_applied"])]),
         "rk4_step": ([("x", x), ("u", u), ("dt", dt)], [("x_next", xn)]),
+        "mrp_switch": ([("sigma_BN", sigma)], [("sigma_BN_shadow", mrp_shadow(sigma)[1])]),
         "gimbal_frame": ([("x", x)], list(zip(GIMBAL_NAMES, ex["gimbal"]))),
     }
     functions = {}

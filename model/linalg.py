@@ -39,3 +39,13 @@ def mrp_B(sigma):
     """[B(sigma)] with sigma_dot = 1/4 [B(sigma)] omega."""
     s2 = cs.dot(sigma, sigma)
     return (1 - s2) * cs.SX.eye(3) + 2 * tilde(sigma) + 2 * sigma @ sigma.T
+
+
+def mrp_shadow(sigma):
+    """(|sigma|^2, -sigma / |sigma|^2): an MRP set's squared norm and its shadow set, the other MRP set
+    of the same attitude (SX or MX). The one place the MRP switch's map is written: the model's
+    ``rk4_step`` and ``rk4_increment`` take it when |sigma| > 1 after the step and its ``mrp_switch``
+    Function is it (the FMU's state event calls that Function's generated C); the FSW chain's
+    ``sub_mrp`` maps its result with it."""
+    s2 = cs.dot(sigma, sigma)
+    return s2, -sigma / s2

@@ -38,7 +38,7 @@ def random_inputs(lay: Layout, n: int, rng: np.random.Generator, gravity: bool) 
     Position near the seed's orbit when gravity is on; MRPs anywhere in the unit ball, a tenth of them
     near its surface with large rates so that the RK4 step's shadow-set switch is taken; wheel speeds
     up to past Omega_max (500 rad/s); gimbal rates across the friction bands; torques across the
-    saturation (0.05 N m) and deadband (0.002 N m) limits.
+    saturation (0.05 N m) and deadband (0.002 N m) limits. ``sigma_BN``: MRPs for ``mrp_switch``.
     """
     x = np.zeros((lay.nx, n))
     r0 = np.array(library.SEED_HUB.r_CN_NInit) if gravity else np.zeros(3)
@@ -59,7 +59,8 @@ def random_inputs(lay: Layout, n: int, rng: np.random.Generator, gravity: bool) 
     u = rng.uniform(-0.1, 0.1, (lay.nu, n))
     u[:, : n // 10] *= 0.02  # some inside the deadband
     dt = 10 ** rng.uniform(-4, -1, (1, n))
-    return {"x": x, "u": u, "dt": dt}
+    sigma = d * rng.uniform(0.5, 2, n)  # the MRP switch's input: on either side of the unit sphere
+    return {"x": x, "u": u, "dt": dt, "sigma_BN": sigma}
 
 
 def run_checked(cmd: list[str], cwd: Path | None = None) -> subprocess.CompletedProcess:

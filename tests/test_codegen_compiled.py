@@ -89,7 +89,7 @@ def _relative_errors(got, ref) -> np.ndarray:
 
 
 FUNCTIONS = ("mass_properties", "mass_matrix", "rhs", "accel", "accel_backsub", "backsub_matrices", "xdot",
-             "energy", "condition", "rk4_step", "gimbal_frame", "rk4_increment", "xdot_jac")
+             "energy", "condition", "rk4_step", "mrp_switch", "gimbal_frame", "rk4_increment", "xdot_jac")
 
 
 def test_every_generated_function_is_compared(models):

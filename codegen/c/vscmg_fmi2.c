@@ -799,13 +799,28 @@ fmi2Status fmi2EnterEventMode(fmi2Component cc)
     return fmi2OK;
 }
 
+/* sigma_BN to its shadow set, by the model's own mrp_switch (the map rk4_step takes after a step
+ * beyond the unit sphere); 0, or -2 when the function fails. */
+static int switch_to_shadow_set(instance *c)
+{
+    double *s = c->r + FMU_VR_X + FMU_X_SIGMA_BN, shadow[3];
+    c->arg[0] = s;
+    c->arg[1] = params(c);
+    c->res[0] = shadow;
+    if (FMU_MRP_SWITCH(c->arg, c->res, c->iw, c->w, 0) != 0) {
+        return -2;
+    }
+    memcpy(s, shadow, sizeof shadow);
+    state_changed(c);
+    return 0;
+}
+
 /* The one event: the MRP switch to the shadow set -sigma / |sigma|^2 where sigma_BN leaves the unit
  * ball (the event indicator's root, or after an integrator step that went beyond it). */
 fmi2Status fmi2NewDiscreteStates(fmi2Component cc, fmi2EventInfo *info)
 {
     instance *c = (instance *) cc;
-    double s2;
-    int i, due;
+    int due;
     if (!me(c, "fmi2NewDiscreteStates") || !allowed(c, "fmi2NewDiscreteStates", IN(PH_EVENT))) {
         return fmi2Error;
     }
@@ -814,19 +829,11 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component cc, fmi2EventInfo *info)
     }
     memset(info, 0, sizeof *info);
     due = switch_due(c);
-    if (due < 0) {
-        return computed(c, "fmi2NewDiscreteStates", due);
+    if (due == 1) {
+        due = switch_to_shadow_set(c);
+        info->valuesOfContinuousStatesChanged = due == 0 ? fmi2True : fmi2False;
     }
-    s2 = sigma_norm2(c);
-    if (due) {
-        double *s = c->r + FMU_VR_X + FMU_X_SIGMA_BN;
-        for (i = 0; i < 3; ++i) {
-            s[i] = -s[i] / s2;
-        }
-        state_changed(c);
-        info->valuesOfContinuousStatesChanged = fmi2True;
-    }
-    return fmi2OK;
+    return due < 0 ? computed(c, "fmi2NewDiscreteStates", due) : fmi2OK;
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component cc)
