@@ -83,13 +83,25 @@ NPZ_COPIES = 2  # the .npy members while streaming, then the zip made of them
 
 
 def trajectory_bytes(scenario, log_every: int, suffix: str) -> float:
-    """Bytes of a ``--out`` trajectory (.csv or .npz) of ``scenario`` logged every ``log_every`` steps."""
+    """Bytes of a ``--out`` trajectory (.csv or .npz) of ``scenario`` logged every ``log_every`` steps;
+    a closed loop logs a row per FSW call (every ``log_every``-th), with the 3 N + 1 commands held from
+    it, and its .npz also every call's outputs."""
+    from vscmg.control.chain import log_sizes
+
+    shape = scenario.spacecraft.shape
     steps = scenario.integrator.steps
-    samples = steps // max(log_every, 1) + 2
-    values = 1 + Layout(scenario.spacecraft.shape).nx + N_ENERGY
+    values = 1 + Layout(shape).nx + N_ENERGY
+    calls, per_call = 0, 0
+    if scenario.control is None:
+        samples = steps // max(log_every, 1) + 2
+    else:
+        calls = steps // scenario.control.steps_per_fsw + 1
+        samples = calls // max(log_every, 1) + 2
+        values += 3 * shape.n + 1
+        per_call = 1 + sum(log_sizes(shape.n).values()) + 3  # fsw_t, the outputs, the integral fsw_z
     if suffix.lower() == ".csv":
         return float(samples) * values * CSV_BYTES_PER_VALUE
-    return float(samples) * values * 8 * NPZ_COPIES
+    return (float(samples) * values + float(calls) * per_call) * 8 * NPZ_COPIES
 
 
 def check_trajectory_file(scenario, log_every: int, path: str, key: str = "--out") -> None:

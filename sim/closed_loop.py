@@ -12,6 +12,8 @@ torque request, steering delta and W_s, the samples it saw) once per FSW call.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -25,8 +27,10 @@ from vscmg.control.schedule import runs, ticks
 from vscmg.model.build import Model, model_initial_state
 from vscmg.model.params import Scenario
 
-from vscmg.model.files import check_output_path, write_results
-from .simulator import NonFiniteState, SimResult, energy_dict, progress_bar
+from vscmg.model.files import check_output_path
+
+from .simulator import Block, NonFiniteState, SimResult, energy_dict, progress_bar
+from .stream import Extra, TrajectoryFile
 
 STEPS_PER_CALL = 4000
 """RK4 steps per Python call (a block of FSW periods); keeps the call overhead negligible."""
@@ -63,10 +67,7 @@ class ClosedLoopResult(SimResult):
 
     def command_columns(self) -> tuple[list[str], np.ndarray]:
         """Per logged row, the FSW output held from that row's time (NaN where none is)."""
-        n = self.layout.n
-        names = [f"u_g[{i}]" for i in range(n)] + [f"u_s[{i}]" for i in range(n)] + ["delta"]
-        names += [f"W_s[{i}]" for i in range(n)]
-        table = np.hstack([self.fsw["u"], self.fsw["delta"], self.fsw["W_s"]])
+        names, table = command_names(self.layout.n), command_table(self.fsw)
         rows = np.full((self.row_tick.size, table.shape[1]), np.nan)
         ok = self.row_tick >= 0
         rows[ok] = table[self.row_tick[ok]]
@@ -194,19 +195,50 @@ class ClosedLoop:
         on Basilisk's nanosecond clock."""
         return np.where(k >= 2, self.ctrl.fsw_period, 0.0)
 
-    def run(self, log_every: int = 1, progress=None) -> ClosedLoopResult:
-        """Fly the whole scenario; log every ``log_every``-th hold interval's start (and the end)."""
+    def run(self, log_every: int = 1, progress=None, out: str | os.PathLike | None = None) -> ClosedLoopResult:
+        """Fly the whole scenario; log every ``log_every``-th hold interval's start (and the end).
+
+        ``out``: a .csv or .npz the logged rows (with the commands held from each) and, in a .npz, every
+        FSW call's outputs are streamed to as they are flown (:class:`vscmg.sim.stream.TrajectoryFile`):
+        moved into place when the run is complete, nothing left on a non-finite state, an interrupt or
+        a full disk."""
         n_steps = self.scenario.integrator.steps
         tk, calls = self.plan(n_steps)
-        flown = self._fly(tk, calls, progress)
-        return self._result(tk, flown, n_steps, log_every)
+        rows = _Rows.of(tk, n_steps, log_every)
+        with contextlib.ExitStack() as stack:
+            sink = None
+            if out is not None:
+                sink = stack.enter_context(TrajectoryFile(out, self.model.layout, rows.kept,
+                                                          self._extras(len(tk), rows.kept)))
+                sink.append("fsw_t", self._fsw_t(tk))
+            flown = self._fly(tk, calls, rows, progress, sink)
+            self._final_row(tk, flown, n_steps, sink)
+            if sink is not None:
+                for name in (*LOG_NAMES, "z"):
+                    sink.append(f"fsw_{name}", flown.fsw[name])
+                sink.commit()
+        return self._result(tk, flown, n_steps)
 
-    def _fly(self, tk, calls, progress) -> "_Flown":
-        """Every block of FSW periods called in turn; stops at the first non-finite state."""
-        lay = self.model.layout
+    def _extras(self, n_calls: int, n_rows: int) -> tuple[Extra, ...]:
+        """What a closed loop's trajectory carries beside the states and figures: every FSW call's time
+        and outputs (``fsw_t``, ``fsw_<name>``, .npz only), then the commands held from each row."""
+        n, sizes = self.model.layout.n, log_sizes(self.model.layout.n)
+        names = command_names(n)
+        return (Extra("fsw_t", n_calls), *(Extra(f"fsw_{k}", n_calls, (sizes[k],)) for k in LOG_NAMES),
+                Extra("fsw_z", n_calls, (3,)), Extra("u", n_rows, (2 * n,), tuple(names[:2 * n])),
+                Extra("delta", n_rows, (), ("delta",)), Extra("W_s", n_rows, (n,), tuple(names[2 * n + 1:])))
+
+    def _fsw_t(self, tk) -> np.ndarray:
+        return np.array([tt.k for tt in tk], dtype=float) * self.ctrl.fsw_dt
+
+    def _fly(self, tk, calls, rows: "_Rows", progress, sink: TrajectoryFile | None) -> "_Flown":
+        """Every block of FSW periods called in turn, its logged rows streamed to ``sink``; stops at the
+        first non-finite state."""
+        model, lay = self.model, self.model.layout
         x, x_dev, z = cs.DM(self.x0), cs.DM(self.x0[lay.devices]), cs.DM.zeros(3)
         sizes = log_sizes(lay.n)
-        fl = _Flown(logs={k: [] for k in LOG_NAMES})
+        E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in model["energy"](self.x0, *model.extra_args())])
+        fl = _Flown(logs={k: [] for k in LOG_NAMES}, E_last=E0)
         for first, c, steps in calls:
             k = np.arange(first, first + c)
             t0, c0 = time.perf_counter(), time.process_time()
@@ -214,62 +246,122 @@ class ClosedLoop:
             fl.wall += time.perf_counter() - t0
             fl.cpu += time.process_time() - c0
             X = np.array(out[0], dtype=float)
-            fl.zs.append(np.array(out[2], dtype=float))
-            fl.states.append(np.hstack([np.array(x, dtype=float), X[:, :-1]]))
-            for name, v in zip(LOG_NAMES, out[3:]):
-                fl.logs[name].append(np.array(v, dtype=float).reshape(sizes[name], c))
-            fl.energies.append(np.array(out[-1], dtype=float))
-            x, x_dev, z = out[0][:, -1], out[1][:, -1], out[2][:, -1]
             bad = ~np.all(np.isfinite(X), axis=0)
             if bad.any():
                 j = int(np.argmax(bad))
                 end = tk[k[j]].start + tk[k[j]].steps
                 raise NonFiniteState(end, end * self.dt, X[:, j], lay.state_names())
+            logs = {name: np.array(v, dtype=float).reshape(sizes[name], c).T for name, v in zip(LOG_NAMES, out[3:])}
+            for name, v in logs.items():
+                fl.logs[name].append(v)
+            fl.zs.append(np.array(out[2], dtype=float).T)
+            E_end = np.array(out[-1], dtype=float)  # (8, c): at the end of each call's hold
+            starts = np.hstack([np.array(x, dtype=float), X[:, :-1]])  # (nx, c): at each hold's start
+            E_start = np.hstack([fl.E_last[:, None], E_end[:, :-1]])
+            integrating = [i for i, j in enumerate(k) if int(j) in rows.row_of_tick]
+            if integrating:
+                fl.peak_gammaDot = max(fl.peak_gammaDot, float(np.abs(starts[lay.gammaDot][:, integrating]).max()))
+            fl.add_rows(rows, k, tk, starts, E_start, command_table(logs), self.dt, sink)
+            fl.E_last = E_end[:, -1]
+            x, x_dev, z = out[0][:, -1], out[1][:, -1], out[2][:, -1]
             if progress is not None:
                 progress(c * steps)
         fl.x_final = np.array(x, dtype=float).ravel()
+        fl.fsw = {name: np.vstack(v) for name, v in fl.logs.items()}
+        fl.fsw["z"] = np.vstack(fl.zs)
         return fl
 
-    def _result(self, tk, fl: "_Flown", n_steps: int, log_every: int) -> ClosedLoopResult:
-        """The logged rows: the start of every hold interval that integrates something, then the end,
-        every ``log_every``-th kept; the energy figures of x0, then at the end of each call's hold."""
-        model, lay = self.model, self.model.layout
-        start_states = np.hstack(fl.states)  # (nx, F)
-        fsw = {k: np.hstack(v).T for k, v in fl.logs.items()}
-        fsw["z"] = np.hstack(fl.zs).T
-        keep = [j for j, t in enumerate(tk) if t.steps > 0]
-        rows_t = [tk[j].start for j in keep] + [n_steps]
-        rows_x = [start_states[:, j] for j in keep] + [fl.x_final]
+    def _final_row(self, tk, fl: "_Flown", n_steps: int, sink: TrajectoryFile | None) -> None:
+        """The last row: the final state and figures, with the commands of the call at the end (computed,
+        never integrated) where there is one."""
         final_tick = [j for j, t in enumerate(tk) if t.steps == 0 and t.start == n_steps]
-        row_tick = keep + [final_tick[0] if final_tick else -1]
-        sel = _subsample(len(rows_t), log_every)
-        E_end = np.hstack(fl.energies)  # (8, F)
-        E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in model["energy"](self.x0, *model.extra_args())])
-        E_start = np.hstack([E0[:, None], E_end[:, :-1]])
-        energy = energy_dict(np.hstack([E_start[:, keep], E_end[:, -1:]]).T[sel])
+        j = final_tick[0] if final_tick else -1
+        commands = command_table(fl.fsw)[j] if j >= 0 else np.full(3 * self.model.layout.n + 1, np.nan)
+        fl.emit(Block(np.array([n_steps], dtype=float) * self.dt, fl.x_final[None, :], fl.E_last[None, :]),
+                commands[None, :], [j], sink)
+        fl.peak_gammaDot = max(fl.peak_gammaDot, float(np.abs(fl.x_final[self.model.layout.gammaDot]).max()))
+
+    def _result(self, tk, fl: "_Flown", n_steps: int) -> ClosedLoopResult:
+        """The logged rows (the start of every hold interval that integrates something, then the end,
+        every ``log_every``-th kept) and every FSW call's outputs."""
+        lay = self.model.layout
         s_BR = np.array(guidance()(fl.x_final[lay.sigma_BN], fl.x_final[lay.omega_BN_B], cs.DM(self.ctrl.sigma_RN),
                                    cs.DM.zeros(3), cs.DM.zeros(3))[0], dtype=float).ravel()
-        res = ClosedLoopResult(lay, np.array(rows_t, dtype=float)[sel] * self.dt, np.array(rows_x)[sel], energy,
-                               n_steps, self.dt, fl.wall,
-                               fsw_t=np.array([tt.k for tt in tk], dtype=float) * self.ctrl.fsw_dt,
-                               fsw=fsw, row_tick=np.array(row_tick)[sel], sigma_BR_final=s_BR,
-                               peak_gammaDot=float(np.abs(np.array(rows_x)[:, lay.gammaDot]).max()))
+        res = ClosedLoopResult(lay, np.concatenate(fl.t), np.vstack(fl.x), energy_dict(np.vstack(fl.E)),
+                               n_steps, self.dt, fl.wall, fsw_t=self._fsw_t(tk), fsw=fl.fsw,
+                               row_tick=np.array(fl.row_tick), sigma_BR_final=s_BR, peak_gammaDot=fl.peak_gammaDot)
         res.meta["scenario"] = self.scenario.source
         res.meta["cpu_s"] = fl.cpu  # processor time of the same work as wall_s (a shared machine inflates wall_s)
         return res
 
 
+def command_names(n: int) -> list[str]:
+    """The columns of :func:`command_table`: u_g and u_s per device, the steering's delta, W_s per device."""
+    return [f"u_g[{i}]" for i in range(n)] + [f"u_s[{i}]" for i in range(n)] + ["delta"] + [f"W_s[{i}]" for i in range(n)]
+
+
+def command_table(fsw: dict[str, np.ndarray]) -> np.ndarray:
+    """Per FSW call (rows of ``fsw``'s u, delta, W_s), the outputs held from it: (calls, 3 n + 1)."""
+    return np.hstack([fsw["u"], fsw["delta"], fsw["W_s"]])
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """Which FSW ticks give logged rows: the start of every hold interval that integrates something,
+    then the end (its own row, the last); of those rows every ``log_every``-th and the last are kept."""
+
+    row_of_tick: dict[int, int]  # tick index -> row index, for ticks whose hold integrates something
+    count: int  # rows, the end's included
+    log_every: int
+
+    @classmethod
+    def of(cls, tk, n_steps: int, log_every: int) -> "_Rows":
+        keep = [j for j, t in enumerate(tk) if t.steps > 0]
+        return cls({j: r for r, j in enumerate(keep)}, len(keep) + 1, log_every)
+
+    @property
+    def kept(self) -> int:
+        return len(range(0, self.count - 1, self.log_every)) + 1
+
+    def keeps(self, tick: int) -> bool:
+        r = self.row_of_tick.get(tick)
+        return r is not None and r % self.log_every == 0
+
+
 @dataclass
 class _Flown:
-    """What :meth:`ClosedLoop._fly` collects, per block of FSW calls."""
+    """What :meth:`ClosedLoop._fly` collects: every FSW call's outputs, and the kept rows."""
 
-    logs: dict[str, list[np.ndarray]]  # the FSW outputs of each call
-    states: list[np.ndarray] = field(default_factory=list)  # the state at the start of each tick
-    zs: list[np.ndarray] = field(default_factory=list)  # mrpFeedback's integral after each call
-    energies: list[np.ndarray] = field(default_factory=list)  # the energy figures (8) at the end of each call's hold
+    logs: dict[str, list[np.ndarray]]  # the FSW outputs of each block of calls, (c, size)
+    E_last: np.ndarray  # the energy figures (8) at the end of the last hold flown (x0's before the first)
+    zs: list[np.ndarray] = field(default_factory=list)  # mrpFeedback's integral after each call, (c, 3)
+    fsw: dict[str, np.ndarray] = field(default_factory=dict)  # LOG_NAMES and "z" -> (F, size), once flown
+    t: list[np.ndarray] = field(default_factory=list)  # the kept rows' times, states, figures, ticks
+    x: list[np.ndarray] = field(default_factory=list)
+    E: list[np.ndarray] = field(default_factory=list)
+    row_tick: list[int] = field(default_factory=list)
+    peak_gammaDot: float = 0.0  # over every row, kept or not
     x_final: np.ndarray | None = None
     wall: float = 0.0
     cpu: float = 0.0
+
+    def add_rows(self, rows: _Rows, k: np.ndarray, tk, starts: np.ndarray, E_start: np.ndarray,
+                 commands: np.ndarray, dt: float, sink: TrajectoryFile | None) -> None:
+        """The kept rows of one block of ticks ``k`` (their start states (nx, c), figures (8, c) and
+        commands (c, 3 n + 1)), collected and streamed."""
+        kept = [i for i, j in enumerate(k) if rows.keeps(int(j))]
+        if kept:
+            t = np.array([tk[int(k[i])].start for i in kept], dtype=float) * dt
+            self.emit(Block(t, starts[:, kept].T, E_start[:, kept].T), commands[kept], [int(k[i]) for i in kept], sink)
+
+    def emit(self, blk: Block, commands: np.ndarray, ticks: list[int], sink: TrajectoryFile | None) -> None:
+        self.t.append(blk.t)
+        self.x.append(blk.x)
+        self.E.append(blk.E)
+        self.row_tick.extend(ticks)
+        if sink is not None:
+            n = commands.shape[1] // 3
+            sink.write(blk, {"u": commands[:, :2 * n], "delta": commands[:, 2 * n], "W_s": commands[:, 2 * n + 1:]})
 
 
 def _sources_digest() -> str:
@@ -282,24 +374,12 @@ def _sources_digest() -> str:
     return sources_digest([*Path(vscmg.control.__file__).resolve().parent.glob("*.py"), Path(__file__).resolve()])
 
 
-def _subsample(rows: int, every: int) -> np.ndarray:
-    sel = list(range(0, rows - 1, every)) + [rows - 1]
-    return np.array(sorted(set(sel)))
-
-
-def write_closed_loop(res: ClosedLoopResult, path: str) -> None:
-    """The logged rows with the commands held from each (.csv), or those and every FSW call's outputs
-    (.npz), written to a temporary file and moved into place."""
-    write_results(check_output_path(path), res.columns,
-                  lambda: {"t": res.t, "x": res.x, "state_names": np.array(res.layout.state_names()), **res.energy,
-                           **res.extra_arrays()})
-
-
 def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, progress: bool | None = None,
                          model: Model | None = None, out: str | None = None,
                          notice=None) -> ClosedLoopResult:
     """Fly ``scenario``'s [control] chain (see :func:`vscmg.sim.simulate` for the arguments); ``out``
-    is written once the run is complete (never on a non-finite state). ``model`` None and the compiled
+    is streamed while flying and moved into place once the run is complete (never on a non-finite
+    state). ``model`` None and the compiled
     backend: the chain's periods are generated and compiled with the model inside (``notice`` is called
     before that compile); a model given runs through the CasADi VM on its Functions."""
     from vscmg.codegen import Backend
@@ -307,6 +387,8 @@ def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, p
     from vscmg.codegen import resolve_backend
     from vscmg.model.build import build_model
 
+    if out is not None:
+        check_output_path(out)
     backend = resolve_backend(backend or Backend.AUTO)
     compiled = model is None and backend is Backend.COMPILED
     if model is not None:
@@ -318,10 +400,8 @@ def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, p
     if compiled:
         loop.compile(steps, notice=notice)
     with progress_bar(steps, progress) as bar:
-        res = loop.run(log_every, progress=bar.update)
+        res = loop.run(log_every, progress=bar.update, out=out)
     res.backend = backend
-    if out is not None:
-        write_closed_loop(res, out)
     return res
 
 

@@ -11,6 +11,11 @@ removes the temporary file, so the target is either the whole trajectory or unto
   compressed, as ``np.savez`` writes it). The number of samples is known before the run, so each
   member is a ``.npy`` file whose header is written first and whose rows are appended block by block
   (one temporary file per member, zipped into the target at the end with a bounded copy).
+
+A run may carry more (:class:`Extra`: the closed loop's commands held from each sample, and every FSW
+call's outputs): a member of one row per sample is also columns of the ``.csv``, after the energy
+figures; a member of other rows (one per FSW call) is in the ``.npz`` only. The open and the closed
+loop write through this one class.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import os
 import shutil
 import tempfile
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,16 +36,34 @@ from vscmg.model.layout import Layout
 from .simulator import Block, column_names, table
 
 
-class TrajectoryFile:
-    """Write ``n_samples`` logged samples of a ``layout`` state to ``path`` (.csv or .npz), streamed."""
+@dataclass(frozen=True)
+class Extra:
+    """An array a trajectory carries beside t, x and the energy figures: ``name`` in the .npz, ``rows``
+    rows of shape ``row`` (() for a vector of ``rows`` numbers). ``columns``: its names in the .csv, one
+    per value of a row, when it has one row per sample; empty for a member of the .npz only."""
 
-    def __init__(self, path: str | os.PathLike, layout: Layout, n_samples: int):
+    name: str
+    rows: int
+    row: tuple[int, ...] = ()
+    columns: tuple[str, ...] = ()
+
+
+class TrajectoryFile:
+    """Write ``n_samples`` logged samples of a ``layout`` state to ``path`` (.csv or .npz), streamed;
+    ``extras``: what else it carries, in this order after the energy figures."""
+
+    def __init__(self, path: str | os.PathLike, layout: Layout, n_samples: int, extras: tuple[Extra, ...] = ()):
         self.path = Path(path)
         self.layout, self.n_samples = layout, n_samples
         self.kind = self.path.suffix.lower()
         if self.kind not in (".csv", ".npz"):
             raise ValueError(f"{path}: unknown trajectory format {self.kind!r}")
+        for e in extras:
+            if e.columns and (e.rows != n_samples or len(e.columns) != int(np.prod(e.row))):
+                raise ValueError(f"{path}: extra {e.name!r}: columns need one row per sample and one name per value")
+        self.extras = {e.name: e for e in extras}
         self.written = 0
+        self._rows_written = dict.fromkeys(self.extras, 0)
         self._tmp_dir: Path | None = None
         self._files: dict[str, object] = {}
 
@@ -57,7 +81,8 @@ class TrajectoryFile:
         self._tmp_dir = Path(tempfile.mkdtemp(prefix=".vscmg-out-", suffix=".part", dir=parent))
         if self.kind == ".csv":
             fh = open(self._tmp_dir / "data.csv", "w", newline="")
-            fh.write(",".join(column_names(self.layout)) + "\n")
+            extra = [c for e in self.extras.values() for c in e.columns]
+            fh.write(",".join(column_names(self.layout) + extra) + "\n")
             self._files["csv"] = fh
         else:
             nx = self.layout.nx
@@ -65,6 +90,7 @@ class TrajectoryFile:
             for k in ENERGY_NAMES:
                 c = ENERGY_COLUMNS[k]
                 shapes[k] = (self.n_samples,) if c.stop - c.start == 1 else (self.n_samples, c.stop - c.start)
+            shapes.update({e.name: (e.rows, *e.row) for e in self.extras.values()})
             for k, shape in shapes.items():
                 fh = open(self._tmp_dir / f"{k}.npy", "wb")
                 np.lib.format.write_array_header_1_0(
@@ -94,23 +120,46 @@ class TrajectoryFile:
             raise failed
 
     # -- writing --------------------------------------------------------------------------------
-    def write(self, blk: Block) -> None:
-        """Append one block of samples (a disk that fills: :class:`~vscmg.model.files.WriteFailed`)."""
+    def write(self, blk: Block, columns: dict[str, np.ndarray] | None = None) -> None:
+        """Append one block of samples, with the rows of every extra that has columns (``columns``: name
+        -> its rows for these samples). A disk that fills: :class:`~vscmg.model.files.WriteFailed`."""
         with disk_errors(self.path):
-            self._write(blk)
+            self._write(blk, columns or {})
 
-    def _write(self, blk: Block) -> None:
+    def _write(self, blk: Block, columns: dict[str, np.ndarray]) -> None:
         n = len(blk.t)
         if self.written + n > self.n_samples:
             raise ValueError(f"{self.path}: more than the {self.n_samples} samples announced")
+        per_sample = [e.name for e in self.extras.values() if e.columns]
+        if sorted(columns) != sorted(per_sample):
+            raise ValueError(f"{self.path}: a block carries {sorted(columns)}, the file {sorted(per_sample)}")
         if self.kind == ".csv":
-            np.savetxt(self._files["csv"], table(blk.t, blk.x, blk.energy), delimiter=",", fmt=CSV_FORMAT)
+            cols = [table(blk.t, blk.x, blk.energy)] + [np.reshape(columns[k], (n, -1)) for k in per_sample]
+            np.savetxt(self._files["csv"], np.hstack(cols), delimiter=",", fmt=CSV_FORMAT)
         else:
             self._files["t"].write(np.ascontiguousarray(blk.t, dtype=float).tobytes())
             self._files["x"].write(np.ascontiguousarray(blk.x, dtype=float).tobytes())
             for k in ENERGY_NAMES:
                 self._files[k].write(np.ascontiguousarray(blk.E[:, ENERGY_COLUMNS[k]], dtype=float).tobytes())
+        for k in per_sample:
+            self._append(k, columns[k])
         self.written += n
+
+    def append(self, name: str, rows: np.ndarray) -> None:
+        """Append rows to the extra ``name`` that has no columns (the .npz's only; a .csv ignores it)."""
+        if self.extras[name].columns:
+            raise ValueError(f"{self.path}: {name!r} is written with the samples (write)")
+        with disk_errors(self.path):
+            self._append(name, rows)
+
+    def _append(self, name: str, rows: np.ndarray) -> None:
+        e = self.extras[name]
+        rows = np.ascontiguousarray(rows, dtype=float).reshape(-1, *e.row)
+        if self._rows_written[name] + len(rows) > e.rows:
+            raise ValueError(f"{self.path}: more than the {e.rows} rows of {name!r} announced")
+        if self.kind == ".npz":
+            self._files[name].write(rows.tobytes())
+        self._rows_written[name] += len(rows)
 
     def commit(self) -> None:
         """Move the complete file into place (all announced samples must have been written)."""
@@ -120,6 +169,9 @@ class TrajectoryFile:
     def _commit(self) -> None:
         if self.written != self.n_samples:
             raise ValueError(f"{self.path}: {self.written} samples written, {self.n_samples} announced")
+        for k, e in self.extras.items():
+            if self._rows_written[k] != e.rows:
+                raise ValueError(f"{self.path}: {self._rows_written[k]} rows of {k!r} written, {e.rows} announced")
         self._close()
         assert self._tmp_dir is not None
         if self.kind == ".csv":
@@ -128,7 +180,7 @@ class TrajectoryFile:
             out = self._tmp_dir / "data.npz"
             names = np.array(self.layout.state_names())
             with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
-                for k in ("t", "x", "state_names", *ENERGY_NAMES):
+                for k in ("t", "x", "state_names", *ENERGY_NAMES, *self.extras):
                     with zf.open(f"{k}.npy", "w", force_zip64=True) as dst:
                         if k == "state_names":
                             np.lib.format.write_array(dst, names, allow_pickle=False)

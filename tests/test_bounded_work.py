@@ -56,6 +56,26 @@ def test_the_file_estimate_follows_the_disk(monkeypatch, tmp_path):
     budget.check_trajectory_file(sc, 1000, str(tmp_path / "t.csv"))  # logging fewer samples fits
 
 
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+@pytest.mark.parametrize("log_every", [1, 10])
+def test_the_closed_loop_file_estimate_bounds_the_file(tmp_path, suffix, log_every):
+    """A closed loop's rows are per FSW call, with the commands held from each, and its .npz holds every
+    call's outputs too: the estimate is above the streamed file and within the streaming's two copies
+    and the CSV's 24 characters a value (21 to 23 written) of it."""
+    import dataclasses
+
+    from control_cases import case_path
+    from vscmg.model.scenario import load_scenario
+    from vscmg.sim.closed_loop import simulate_closed_loop
+
+    sc = load_scenario(case_path("pyramid_slew60"))
+    sc = dataclasses.replace(sc, integrator=dataclasses.replace(sc.integrator, duration=1.0))
+    out = tmp_path / f"t{suffix}"
+    simulate_closed_loop(sc, "casadi", log_every, progress=False, out=str(out))
+    size, need = out.stat().st_size, budget.trajectory_bytes(sc, log_every, suffix)
+    assert size < need < (budget.NPZ_COPIES if suffix == ".npz" else 1.3) * size
+
+
 def test_log_every_beyond_the_run_logs_start_and_end(tmp_path):
     out = tmp_path / "t.csv"
     status, _, err = run_main(["simulate", str(SCENARIO), "--backend", "casadi", "--no-progress",

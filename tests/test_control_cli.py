@@ -48,4 +48,4 @@ def test_a_singular_steering_stops_the_run_and_writes_nothing(tmp_path, capsys):
     status = main(["simulate", str(f), "--backend", "casadi", "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 1 and len(err) == 1 and "not finite after step 10" in err[0] and "nothing written" in err[0]
-    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["singular.toml"]  # no output, no temporary folder

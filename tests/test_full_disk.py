@@ -84,6 +84,19 @@ def test_a_trajectory_that_does_not_fit_is_one_line(tmp_path, name):
     assert _ours(tmp_path) == []
 
 
+@pytest.mark.parametrize("name", ["t.csv", "t.npz"])
+def test_a_closed_loop_trajectory_that_does_not_fit_is_one_line(tmp_path, name):
+    """The closed loop streams its --out as the open loop does: the disk fills at its first block of
+    FSW periods (256 rows, more than the limit), the temporary folder goes."""
+    from control_cases import case_path
+
+    traj = tmp_path / name
+    status, out, err = _full(["simulate", str(case_path("pyramid_slew60")), "--backend", "casadi", "--no-progress",
+                              "--out", str(traj)], tmp_path)
+    _assert_one_line(status, out, err, traj)
+    assert _ours(tmp_path) == []
+
+
 def test_generated_code_that_does_not_fit_is_one_line(tmp_path):
     gen = tmp_path / "gen"
     status, out, err = _full(["codegen", str(SCENARIO), "-o", str(gen), "--no-jacobians"], tmp_path)
