@@ -214,8 +214,6 @@ class ClosedLoop:
             flown = self._fly(tk, calls, rows, progress, sink)
             self._final_row(tk, flown, n_steps, sink)
             if sink is not None:
-                for name in (*LOG_NAMES, "z"):
-                    sink.append(f"fsw_{name}", flown.fsw[name])
                 sink.commit()
         return self._result(tk, flown, n_steps)
 
@@ -238,7 +236,7 @@ class ClosedLoop:
         x, x_dev, z = cs.DM(self.x0), cs.DM(self.x0[lay.devices]), cs.DM.zeros(3)
         sizes = log_sizes(lay.n)
         E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in model["energy"](self.x0, *model.extra_args())])
-        fl = _Flown(logs={k: [] for k in LOG_NAMES}, E_last=E0)
+        fl = _Flown(logs={k: [] for k in (*LOG_NAMES, "z")}, E_last=E0)
         for first, c, steps in calls:
             k = np.arange(first, first + c)
             t0, c0 = time.perf_counter(), time.process_time()
@@ -252,9 +250,11 @@ class ClosedLoop:
                 end = tk[k[j]].start + tk[k[j]].steps
                 raise NonFiniteState(end, end * self.dt, X[:, j], lay.state_names())
             logs = {name: np.array(v, dtype=float).reshape(sizes[name], c).T for name, v in zip(LOG_NAMES, out[3:])}
+            logs["z"] = np.array(out[2], dtype=float).T
             for name, v in logs.items():
                 fl.logs[name].append(v)
-            fl.zs.append(np.array(out[2], dtype=float).T)
+                if sink is not None:
+                    sink.append(f"fsw_{name}", v)
             E_end = np.array(out[-1], dtype=float)  # (8, c): at the end of each call's hold
             starts = np.hstack([np.array(x, dtype=float), X[:, :-1]])  # (nx, c): at each hold's start
             E_start = np.hstack([fl.E_last[:, None], E_end[:, :-1]])
@@ -268,7 +268,6 @@ class ClosedLoop:
                 progress(c * steps)
         fl.x_final = np.array(x, dtype=float).ravel()
         fl.fsw = {name: np.vstack(v) for name, v in fl.logs.items()}
-        fl.fsw["z"] = np.vstack(fl.zs)
         return fl
 
     def _final_row(self, tk, fl: "_Flown", n_steps: int, sink: TrajectoryFile | None) -> None:
@@ -297,7 +296,8 @@ class ClosedLoop:
 
 def command_names(n: int) -> list[str]:
     """The columns of :func:`command_table`: u_g and u_s per device, the steering's delta, W_s per device."""
-    return [f"u_g[{i}]" for i in range(n)] + [f"u_s[{i}]" for i in range(n)] + ["delta"] + [f"W_s[{i}]" for i in range(n)]
+    return ([f"u_g[{i}]" for i in range(n)] + [f"u_s[{i}]" for i in range(n)] + ["delta"]
+            + [f"W_s[{i}]" for i in range(n)])
 
 
 def command_table(fsw: dict[str, np.ndarray]) -> np.ndarray:
@@ -332,9 +332,8 @@ class _Rows:
 class _Flown:
     """What :meth:`ClosedLoop._fly` collects: every FSW call's outputs, and the kept rows."""
 
-    logs: dict[str, list[np.ndarray]]  # the FSW outputs of each block of calls, (c, size)
+    logs: dict[str, list[np.ndarray]]  # per block of calls, (c, size): the FSW outputs, mrpFeedback's integral z
     E_last: np.ndarray  # the energy figures (8) at the end of the last hold flown (x0's before the first)
-    zs: list[np.ndarray] = field(default_factory=list)  # mrpFeedback's integral after each call, (c, 3)
     fsw: dict[str, np.ndarray] = field(default_factory=dict)  # LOG_NAMES and "z" -> (F, size), once flown
     t: list[np.ndarray] = field(default_factory=list)  # the kept rows' times, states, figures, ticks
     x: list[np.ndarray] = field(default_factory=list)
