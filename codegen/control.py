@@ -105,10 +105,10 @@ def control_generated(model: Model, scenario: Scenario, name: str, gen: list[Gen
     check_controllable(model)
     ctrl, dt = scenario.control, scenario.integrator.dt
     chain_c, chain = chain_for_c(model, scenario, name)
-    steps = [g.function for g in gen if g.quantity == "rk4_step"]
-    if not steps:
+    step_functions = [g.function for g in gen if g.quantity == "rk4_step"]
+    if not step_functions:
         raise ValueError("the closed loop ([control]) needs rk4_step among the generated functions")
-    step_c = steps[0]
+    step_c = step_functions[0]
     keep = [LOG_NAMES.index(k) for k in CHAIN_OUTPUTS[1:]]
 
     def period_of(step: cs.Function, chain_fn: cs.Function, fname: str) -> cs.Function:

@@ -6,7 +6,7 @@ omega_BN_B), the device sample (gamma, gammaDot, Omega), the integral state z an
 gives the commanded torques u = [u_g (N), u_s (N)] (the model's control layout) and what the FSW
 computed on the way.
 
-:func:`period_function` is one FSW period flown on the model: sample, laws, then ``n_steps`` RK4
+:func:`period_function` is one FSW period flown on the model: sample, laws, then ``hold_steps`` RK4
 steps of the model's ``rk4_step`` (which conditions the held command once per step: saturation,
 deadband, speed cut-off and friction act after the servo, as in Basilisk's effector). Its carried
 state is (x, the device sample the next period will see, z), so periods chain with ``mapaccum``.
@@ -77,15 +77,15 @@ def fsw_chain(sc: Spacecraft, ctrl: ControlConfig, numbers: ChainNumbers, target
     return cs.Function("fsw_chain", ins, [z_next, *log], names, ["z_next", *LOG_NAMES], {"cse": True})
 
 
-def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: float, n_steps: int,
+def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: float, hold_steps: int,
                     name: str = "control_period", with_energy: bool = False) -> cs.Function:
     """One FSW period: (x, x_dev, z, dt_fb) -> (x_next, x_dev_next, z_next, log...).
 
     x is the state at the period's start (the navigation sample); x_dev = [gamma, gammaDot, Omega] is
     the device sample the FSW sees now (Basilisk: one dynamics step stale; ``sampling =
     "synchronous"``: ignored, the devices of x are used); dt_fb is mrpFeedback's dt. The command is
-    held over ``n_steps`` RK4 steps (0 gives the FSW's output alone). x_dev_next is the device part of
-    the state one step before the period's end (of x when n_steps is 0: Basilisk's first sample).
+    held over ``hold_steps`` RK4 steps (0 gives the FSW's output alone). x_dev_next is the device part of
+    the state one step before the period's end (of x when hold_steps is 0: Basilisk's first sample).
     ``with_energy``: one more output, ``E_next``, the model's energy figures at x_next (8 numbers:
     totOrbEnergy, totRotEnergy, totOrbAngMomPntN_N, totRotAngMomPntC_N).
     """
@@ -103,9 +103,9 @@ def period_function(model: Model, chain: cs.Function, ctrl: ControlConfig, dt: f
     extra = model.extra_args()
     step = model["rk4_step"]
     xa = x
-    if n_steps >= 2:
-        xa = step.fold(n_steps - 1)(x, u, dt, *extra)
-    x_next = step(xa, u, dt, *extra) if n_steps >= 1 else x
+    if hold_steps >= 2:
+        xa = step.fold(hold_steps - 1)(x, u, dt, *extra)
+    x_next = step(xa, u, dt, *extra) if hold_steps >= 1 else x
     outs, names = [x_next, xa[dsl], z_next, *log], ["x_next", "x_dev_next", "z_next", *LOG_NAMES]
     if with_energy:
         outs.append(cs.vertcat(*model["energy"](x_next, *extra)))

@@ -24,28 +24,29 @@ from vscmg.model.control_table import ControlConfig, Schedule
 class Tick:
     k: int  # FSW call index (t_k = k fsw_dt)
     start: int  # first step of the hold interval (the navigation sample is the state after `start` steps)
-    steps: int  # RK4 steps the command is held over (0: computed, never integrated)
+    hold_steps: int  # RK4 steps the command is held over (0: computed, never integrated)
 
 
-def ticks(ctrl: ControlConfig, total_steps: int) -> list[Tick]:
+def ticks(ctrl: ControlConfig, n_steps: int) -> list[Tick]:
+    """Every FSW call of a run of ``n_steps`` RK4 steps, with the steps its command is held over."""
     m = ctrl.steps_per_fsw
     out = []
-    for k in range(total_steps // m + 1):
+    for k in range(n_steps // m + 1):
         if ctrl.schedule is Schedule.FSW_FIRST:
-            start, end = max(k * m - 1, 0), min((k + 1) * m - 1, total_steps)
+            start, end = max(k * m - 1, 0), min((k + 1) * m - 1, n_steps)
         else:
-            start, end = k * m, min((k + 1) * m, total_steps)
+            start, end = k * m, min((k + 1) * m, n_steps)
         out.append(Tick(k, start, end - start))
     return out
 
 
 def runs(tk: list[Tick]) -> list[tuple[int, int, int]]:
-    """(first tick index, count, steps) of the maximal runs of consecutive ticks with equal steps."""
+    """(first tick index, count, hold_steps) of the maximal runs of consecutive ticks with equal hold steps."""
     out: list[tuple[int, int, int]] = []
     for j, t in enumerate(tk):
-        if out and out[-1][2] == t.steps:
+        if out and out[-1][2] == t.hold_steps:
             a, c, s = out[-1]
             out[-1] = (a, c + 1, s)
         else:
-            out.append((j, 1, t.steps))
+            out.append((j, 1, t.hold_steps))
     return out

@@ -32,7 +32,7 @@ of the model's shape; on the baked model the numbers are constants.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as cs
 
@@ -52,15 +52,16 @@ class IntervalFunctions:
     ode: cs.Function | None  # (x, u [, p]) -> xdot, the SX Function the others call (None when loaded compiled)
     shared: bool = False  # True: every Function takes the parameter vector p last (ParamMode.VECTOR)
     external: tuple = ()  # jac_F, adj1_F, jac_adj1_F: F's derivatives under casadi.external's names
-    SF: cs.Function | None = None  # (x, u, h [, p]) -> y_sub (nx x (steps - 1)): the states after each RK4
-    #                                step inside the interval, slopes (nx x (steps + 1)): xdot at every step end
+    SF: cs.Function | None = None  # (x, u, h [, p]) -> y_sub (nx x (m - 1)): the states after each of the m
+    #                                RK4 steps inside the interval, slopes (nx x (m + 1)): xdot at every step end
 
     def all(self) -> list[cs.Function]:
         return [self.F, self.JF, self.HF, *self.external, *([self.SF] if self.SF is not None else [])]
 
     @property
     def substeps(self) -> int:
-        """The RK4 step ends strictly inside the interval (steps - 1): where path bounds are held too."""
+        """The RK4 step ends strictly inside the interval (steps per interval - 1): where path bounds are
+        held too."""
         return 0 if self.SF is None else int(self.SF.size2_out(0))
 
 
@@ -165,20 +166,21 @@ def ode_functions(model: Model, name: str, free_time: bool = False,
     return ode, jac, hess
 
 
-def _rk4(ode, X, U, h, steps: int, pin: list = ()):
-    """``steps`` classical RK4 steps of ``ode(x, u [, p])`` over h with u held: the model's RK4 sum
-    (:func:`vscmg.model.build.rk4_sum`) added ``steps`` times."""
-    dt = h / steps
+def _rk4(ode, X, U, h, steps_per_interval: int, pin: list = ()):
+    """``steps_per_interval`` classical RK4 steps of ``ode(x, u [, p])`` over h with u held: the model's
+    RK4 sum (:func:`vscmg.model.build.rk4_sum`) added that many times."""
+    dt = h / steps_per_interval
     y = X
-    for _ in range(steps):
+    for _ in range(steps_per_interval):
         y = y + rk4_sum(ode, y, U, dt, list(pin))
     return y
 
 
-def recovery_function(model: Model, steps: int, states: tuple[int, ...], intervals: int) -> cs.Function:
+def recovery_function(model: Model, steps_per_interval: int, states: tuple[int, ...], intervals: int) -> cs.Function:
     """(x_0 of the states not carried, X (carried, nk x N), U (nu x N), h [s] [, p]) -> the states not
-    carried at nodes 1..N: the full model's interval map (the same ``steps`` RK4 steps) flown from each
-    node, its carried states taken from the NLP's node, the others from the previous interval's end.
+    carried at nodes 1..N: the full model's interval map (the same ``steps_per_interval`` RK4 steps)
+    flown from each node, its carried states taken from the NLP's node, the others from the previous
+    interval's end.
 
     So the full trajectory's shooting gaps are the NLP's on the carried states and 0 (to rounding) on
     the others: the same discretisation, not an interpolation."""
@@ -191,14 +193,74 @@ def recovery_function(model: Model, steps: int, states: tuple[int, ...], interva
     P = [cs.MX.sym("p", model["xdot"].size1_in(2))] if is_shared(model) else []
     pos_d, pos_r = {i: j for j, i in enumerate(drop)}, {i: j for j, i in enumerate(states)}
     X = cs.vertcat(*[xd[pos_d[i]] if i in pos_d else xr[pos_r[i]] for i in range(lay.nx)])
-    y = _rk4(model["xdot"], X, U, h, steps, P)
+    y = _rk4(model["xdot"], X, U, h, steps_per_interval, P)
     one = cs.Function("recover_interval", [xd, xr, U, h, *P], [y[drop]])
     return one.mapaccum("recover", intervals)
 
 
-def interval_functions(model: Model, steps: int, name: str = "slew", free_time: bool = False,
+@dataclass(frozen=True)
+class _Interval:
+    """The symbols of one interval and the three SX Functions its glue calls (the parameter vector, on
+    the shared model, passed on)."""
+
+    name: str
+    steps_per_interval: int  # m
+    nx: int
+    nu: int
+    X: cs.MX
+    U: cs.MX
+    h: cs.MX
+    lam: cs.MX
+    pin: list  # [p] on the shared model, else []
+    pname: list
+    ode0: cs.Function
+    ode_jac0: cs.Function
+    ode_hess0: cs.Function
+    dt: cs.MX = field(init=False)  # h / m, one expression every sweep uses
+    coef: tuple = field(init=False)  # stage input a_i = y + coef_i k_{i-1}
+    weights: tuple = field(init=False)
+
+    def __post_init__(self):
+        dt = self.h / self.steps_per_interval
+        object.__setattr__(self, "dt", dt)
+        object.__setattr__(self, "coef", (0, dt / 2, dt / 2, dt))
+        object.__setattr__(self, "weights", (dt / 6, dt / 3, dt / 3, dt / 6))
+
+    def ode(self, a, v):
+        return self.ode0(a, v, *self.pin)
+
+    def ode_jac(self, a, v):
+        return self.ode_jac0(a, v, *self.pin)
+
+    def ode_hess(self, a, v, m):
+        return self.ode_hess0(a, v, m, *self.pin)
+
+    def inputs(self, *more) -> tuple[list, list]:
+        """(symbols, names) of a Function of (x, u, h, more... [, p])."""
+        return ([self.X, self.U, self.h, *[m for m, _ in more], *self.pin],
+                ["x", "u", "h", *[n for _, n in more], *self.pname])
+
+
+@dataclass
+class _Forward:
+    """The forward sweep through the stages: the interval's end, its sensitivities, and what the
+    reverse sweep and the path bounds read."""
+
+    y: cs.MX  # the state at the interval's end
+    Y: cs.MX  # d y / d(x, u)
+    yh: cs.MX  # d y / d h
+    stages: list  # per step, per stage: (input a, its sensitivity W = d(a, u)/dz, the stage Jacobian J)
+    sub: list  # the states after each step inside the interval, and their sensitivities
+    sub_jac: list
+    slope: list  # xdot at every step end (k1 of each step, then one more at the end), and theirs
+    slope_jac: list
+    J_end: cs.MX = None
+    W_end: cs.MX = None
+
+
+def interval_functions(model: Model, steps_per_interval: int, name: str = "slew", free_time: bool = False,
                        external: bool = False, states: tuple[int, ...] | None = None) -> IntervalFunctions:
-    """F, JF and HF of one interval of ``steps`` RK4 steps of ``model``'s xdot.
+    """F, JF and HF of one interval of ``steps_per_interval`` RK4 steps of ``model``'s xdot.
 
     On the parameter-vector model every Function takes ``p`` last (one build per shape).
     ``free_time``: of the time-normalised ODE with the duration as a last state (:func:`ode_functions`).
@@ -217,52 +279,61 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
     nx, nu = (lay.nx if states is None else len(states)) + int(free_time), lay.nu
     shared = is_shared(model)
     ode0, ode_jac0, ode_hess0 = ode_functions(model, name, free_time, states)
-    if shared:
-        P = cs.MX.sym("p", ode0.size1_in(2))
-        pin, pname = [P], ["p"]
-    else:
-        pin, pname = [], []
+    pin, pname = ([cs.MX.sym("p", ode0.size1_in(2))], ["p"]) if shared else ([], [])
+    iv = _Interval(name, steps_per_interval, nx, nu, cs.MX.sym("x", nx), cs.MX.sym("u", nu), cs.MX.sym("h"),
+                   cs.MX.sym("lam", nx), pin, pname, ode0, ode_jac0, ode_hess0)
+    F, SF = _plain_steps(iv)
+    fw = _forward_sweep(iv)
+    JF = cs.Function(f"{name}_JF", *_named(iv.inputs(),
+                                           [fw.y, fw.Y, cs.horzcat(cs.MX(nx, 0), *fw.sub),
+                                            cs.horzcat(cs.MX(nx, 0), *fw.sub_jac), cs.horzcat(*fw.slope),
+                                            cs.horzcat(*fw.slope_jac)],
+                                           ["x_next", "jac", "y_sub", "jac_sub", "slopes", "jac_slopes"]))
+    # the Hessian of lam' F + sum_j lam_sub_j' y_j + sum_j lam_slope_j' f_j
+    lam_sub = cs.MX.sym("lam_sub", nx, steps_per_interval - 1)
+    lam_slope = cs.MX.sym("lam_slope", nx, steps_per_interval + 1)
+    H = _reverse_sweep(iv, fw, None, None)  # what F's external derivatives use: lam' x_next alone
+    HF = cs.Function(f"{name}_HF", *_named(iv.inputs((iv.lam, "lam"), (lam_sub, "lam_sub"), (lam_slope, "lam_slope")),
+                                           [cs.triu(_reverse_sweep(iv, fw, lam_sub, lam_slope))], ["hess"]))
+    ext = ()
+    if external:
+        if shared:
+            raise ValueError("F's external derivatives are built for the baked model only")
+        ext = _external_derivatives(iv, F.name(), fw, H)
+    return IntervalFunctions(F, JF, HF, ode0, shared, ext, SF)
 
-    def ode(a, v):
-        return ode0(a, v, *pin)
 
-    def ode_jac(a, v):
-        return ode_jac0(a, v, *pin)
+def _named(inputs: tuple[list, list], outs: list, out_names: list) -> tuple:
+    """cs.Function's arguments after its name: inputs, outputs, their names."""
+    return inputs[0], outs, inputs[1], out_names
 
-    def ode_hess(a, v, m):
-        return ode_hess0(a, v, m, *pin)
 
-    X = cs.MX.sym("x", nx)
-    U = cs.MX.sym("u", nu)
-    h = cs.MX.sym("h")
-    lam = cs.MX.sym("lam", nx)
-    dt = h / steps
-    coef = (0, dt / 2, dt / 2, dt)  # stage input a_i = y + coef_i k_{i-1}
-    weights = (dt / 6, dt / 3, dt / 3, dt / 6)
-
-    # F alone: the plain RK4 steps (and SF: the states after each step inside the interval, and xdot at
-    # every step end, the slopes of the path's Hermite interpolant, vscmg.ocp.path)
-    y = X
+def _plain_steps(iv: _Interval) -> tuple[cs.Function, cs.Function]:
+    """F alone: the plain RK4 steps; and SF: the states after each step inside the interval, and xdot at
+    every step end (the slopes of the path's Hermite interpolant, vscmg.ocp.path)."""
+    y = iv.X
     y_sub, slopes = [], []
-    for j in range(steps):
-        slopes.append(ode(y, U))
-        y = y + rk4_sum(ode, y, U, dt, [])
-        if j < steps - 1:
+    for j in range(iv.steps_per_interval):
+        slopes.append(iv.ode(y, iv.U))
+        y = y + rk4_sum(iv.ode, y, iv.U, iv.dt, [])
+        if j < iv.steps_per_interval - 1:
             y_sub.append(y)
-    slopes.append(ode(y, U))
-    F = cs.Function(f"{name}_F", [X, U, h, *pin], [y], ["x", "u", "h", *pname], ["x_next"])
-    SF = cs.Function(f"{name}_SF", [X, U, h, *pin], [cs.horzcat(cs.MX(nx, 0), *y_sub), cs.horzcat(*slopes)],
-                     ["x", "u", "h", *pname], ["y_sub", "slopes"])
+    slopes.append(iv.ode(y, iv.U))
+    F = cs.Function(f"{iv.name}_F", *_named(iv.inputs(), [y], ["x_next"]))
+    SF = cs.Function(f"{iv.name}_SF", *_named(iv.inputs(), [cs.horzcat(cs.MX(iv.nx, 0), *y_sub), cs.horzcat(*slopes)],
+                                             ["y_sub", "slopes"]))
+    return F, SF
 
-    # forward sensitivities, keeping every stage's input, its sensitivity and the stage Jacobian
+
+def _forward_sweep(iv: _Interval) -> _Forward:
+    """Forward sensitivities, keeping every stage's input, its sensitivity and the stage Jacobian."""
+    nx, nu, coef, weights, h, U = iv.nx, iv.nu, iv.coef, iv.weights, iv.h, iv.U
     Eu = cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu))  # d u / d z
-    y = X
+    y = iv.X
     Y = cs.horzcat(cs.MX.eye(nx), cs.MX(nx, nu))  # d y / d z
     yh = cs.MX(nx, 1)  # d y / d h
-    stages = []
-    sub, sub_jac = [], []  # the states after each step inside the interval and their sensitivities
-    slope, slope_jac = [], []  # xdot at every step end (k1 of each step, then one more at the end) and theirs
-    for j in range(steps):
+    fw = _Forward(y, Y, yh, [], [], [], [], [])
+    for j in range(iv.steps_per_interval):
         ks, Ks, khs, step = [], [], [], []
         for i in range(4):
             if i == 0:
@@ -270,7 +341,7 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
             else:
                 a, A = y + coef[i] * ks[-1], Y + coef[i] * Ks[-1]
                 ah = yh + (coef[i] / h) * ks[-1] + coef[i] * khs[-1]
-            k, J = ode_jac(a, U)
+            k, J = iv.ode_jac(a, U)
             W = cs.vertcat(A, Eu)
             ks.append(k)
             Ks.append(cs.mtimes(J, W))
@@ -279,77 +350,70 @@ def interval_functions(model: Model, steps: int, name: str = "slew", free_time: 
         yh = yh + sum((w / h) * k + w * kh for w, k, kh in zip(weights, ks, khs))
         y = y + sum(w * k for w, k in zip(weights, ks))
         Y = Y + sum(w * K for w, K in zip(weights, Ks))
-        stages.append(step)
-        slope.append(ks[0])
-        slope_jac.append(Ks[0])
-        if j < steps - 1:
-            sub.append(y)
-            sub_jac.append(Y)
-    k_end, J_end = ode_jac(y, U)
-    W_end = cs.vertcat(Y, Eu)
-    slope.append(k_end)
-    slope_jac.append(cs.mtimes(J_end, W_end))
-    JF = cs.Function(f"{name}_JF", [X, U, h, *pin],
-                     [y, Y, cs.horzcat(cs.MX(nx, 0), *sub), cs.horzcat(cs.MX(nx, 0), *sub_jac), cs.horzcat(*slope),
-                      cs.horzcat(*slope_jac)], ["x", "u", "h", *pname],
-                     ["x_next", "jac", "y_sub", "jac_sub", "slopes", "jac_slopes"])
+        fw.stages.append(step)
+        fw.slope.append(ks[0])
+        fw.slope_jac.append(Ks[0])
+        if j < iv.steps_per_interval - 1:
+            fw.sub.append(y)
+            fw.sub_jac.append(Y)
+    k_end, fw.J_end = iv.ode_jac(y, U)
+    fw.W_end = cs.vertcat(Y, Eu)
+    fw.slope.append(k_end)
+    fw.slope_jac.append(cs.mtimes(fw.J_end, fw.W_end))
+    fw.y, fw.Y, fw.yh = y, Y, yh
+    return fw
 
-    # reverse sweep: the adjoint of each stage's output, and the Hessian of lam' F (+ sum_j lam_sub_j' y_j
-    # + sum_j lam_slope_j' f_j: a seed on the state after step j joins the adjoint there, a seed on the
-    # slope at step j's start joins its first stage's, the one at the end is one more stage)
-    lam_sub = cs.MX.sym("lam_sub", nx, steps - 1)
-    lam_slope = cs.MX.sym("lam_slope", nx, steps + 1)
 
-    def reverse(seeds_sub, seeds_slope) -> cs.MX:
-        ybar = lam
-        H = cs.MX(nx + nu, nx + nu)
+def _reverse_sweep(iv: _Interval, fw: _Forward, seeds_sub, seeds_slope) -> cs.MX:
+    """The reverse sweep: the adjoint of each stage's output, and the Hessian of lam' F (+ sum_j
+    lam_sub_j' y_j + sum_j lam_slope_j' f_j: a seed on the state after step j joins the adjoint there,
+    a seed on the slope at step j's start joins its first stage's, the one at the end is one more
+    stage)."""
+    nx, nu, coef, weights, U, m = iv.nx, iv.nu, iv.coef, iv.weights, iv.U, iv.steps_per_interval
+    ybar = iv.lam
+    H = cs.MX(nx + nu, nx + nu)
+    if seeds_slope is not None:
+        ybar = ybar + cs.mtimes(fw.J_end[:, :nx].T, seeds_slope[:, m])
+        H = H + cs.mtimes([fw.W_end.T, iv.ode_hess(fw.y, U, seeds_slope[:, m]), fw.W_end])
+    for s in range(m - 1, -1, -1):
+        step = fw.stages[s]
+        kbar = [w * ybar for w in weights]
         if seeds_slope is not None:
-            ybar = ybar + cs.mtimes(J_end[:, :nx].T, seeds_slope[:, steps])
-            H = H + cs.mtimes([W_end.T, ode_hess(y, U, seeds_slope[:, steps]), W_end])
-        for s in range(steps - 1, -1, -1):
-            step = stages[s]
-            kbar = [w * ybar for w in weights]
-            if seeds_slope is not None:
-                kbar[0] = kbar[0] + seeds_slope[:, s]
-            y_adj = ybar
-            for i in (3, 2, 1, 0):
-                a, W, J = step[i]
-                abar = cs.mtimes(J[:, :nx].T, kbar[i])
-                y_adj = y_adj + abar
-                if i > 0:
-                    kbar[i - 1] = kbar[i - 1] + coef[i] * abar
-                H = H + cs.mtimes([W.T, ode_hess(a, U, kbar[i]), W])
-            if seeds_sub is not None and s > 0:
-                y_adj = y_adj + seeds_sub[:, s - 1]
-            ybar = y_adj
-        return H
+            kbar[0] = kbar[0] + seeds_slope[:, s]
+        y_adj = ybar
+        for i in (3, 2, 1, 0):
+            a, W, J = step[i]
+            abar = cs.mtimes(J[:, :nx].T, kbar[i])
+            y_adj = y_adj + abar
+            if i > 0:
+                kbar[i - 1] = kbar[i - 1] + coef[i] * abar
+            H = H + cs.mtimes([W.T, iv.ode_hess(a, U, kbar[i]), W])
+        if seeds_sub is not None and s > 0:
+            y_adj = y_adj + seeds_sub[:, s - 1]
+        ybar = y_adj
+    return H
 
-    H = reverse(None, None)  # what F's external derivatives use: lam' x_next alone
-    HF = cs.Function(f"{name}_HF", [X, U, h, lam, lam_sub, lam_slope, *pin], [cs.triu(reverse(lam_sub, lam_slope))],
-                     ["x", "u", "h", "lam", "lam_sub", "lam_slope", *pname], ["hess"])
-    ext = ()
-    if external:
-        if shared:
-            raise ValueError("F's external derivatives are built for the baked model only")
-        Fn = F.name()
-        out = cs.MX.sym("out_x_next", nx)
-        oa, ou, oh = cs.MX.sym("out_adj_x", nx), cs.MX.sym("out_adj_u", nu), cs.MX.sym("out_adj_h")
-        Yx, Yu = Y[:, :nx], Y[:, nx:]
-        jac = cs.Function(f"jac_{Fn}", [X, U, h, out], [Yx, Yu, yh], ["x", "u", "h", "out_x_next"],
-                          ["jac_x_next_x", "jac_x_next_u", "jac_x_next_h"])
-        adj = cs.Function(f"adj1_{Fn}", [X, U, h, out, lam], [Yx.T @ lam, Yu.T @ lam, yh.T @ lam],
-                          ["x", "u", "h", "out_x_next", "adj_x_next"], ["adj_x", "adj_u", "adj_h"])
-        Hs = 0.5 * (H + H.T)  # H is symmetric; this keeps its full pattern
-        blocks = {"adj_x": [Hs[:nx, :nx], Hs[:nx, nx:], cs.MX(nx, 1), cs.MX(nx, nx), Yx.T],
-                  "adj_u": [Hs[nx:, :nx], Hs[nx:, nx:], cs.MX(nu, 1), cs.MX(nu, nx), Yu.T],
-                  "adj_h": [cs.MX(1, nx), cs.MX(1, nu), cs.MX(1, 1), cs.MX(1, nx), yh.T]}
-        wrt = ["x", "u", "h", "out_x_next", "adj_x_next"]
-        jadj = cs.Function(f"jac_adj1_{Fn}", [X, U, h, out, lam, oa, ou, oh],
-                           [b for o in blocks for b in blocks[o]],
-                           ["x", "u", "h", "out_x_next", "adj_x_next", "out_adj_x", "out_adj_u", "out_adj_h"],
-                           [f"jac_{o}_{i}" for o in blocks for i in wrt])
-        ext = (jac, adj, jadj)
-    return IntervalFunctions(F, JF, HF, ode0, shared, ext, SF)
+
+def _external_derivatives(iv: _Interval, Fn: str, fw: _Forward, H: cs.MX) -> tuple:
+    """jac_<F>, adj1_<F>, jac_adj1_<F>: F's derivatives under casadi.external's names (baked model)."""
+    nx, nu, X, U, h, lam, Y, yh = iv.nx, iv.nu, iv.X, iv.U, iv.h, iv.lam, fw.Y, fw.yh
+    out = cs.MX.sym("out_x_next", nx)
+    oa, ou, oh = cs.MX.sym("out_adj_x", nx), cs.MX.sym("out_adj_u", nu), cs.MX.sym("out_adj_h")
+    Yx, Yu = Y[:, :nx], Y[:, nx:]
+    jac = cs.Function(f"jac_{Fn}", [X, U, h, out], [Yx, Yu, yh], ["x", "u", "h", "out_x_next"],
+                      ["jac_x_next_x", "jac_x_next_u", "jac_x_next_h"])
+    adj = cs.Function(f"adj1_{Fn}", [X, U, h, out, lam], [Yx.T @ lam, Yu.T @ lam, yh.T @ lam],
+                      ["x", "u", "h", "out_x_next", "adj_x_next"], ["adj_x", "adj_u", "adj_h"])
+    Hs = 0.5 * (H + H.T)  # H is symmetric; this keeps its full pattern
+    blocks = {"adj_x": [Hs[:nx, :nx], Hs[:nx, nx:], cs.MX(nx, 1), cs.MX(nx, nx), Yx.T],
+              "adj_u": [Hs[nx:, :nx], Hs[nx:, nx:], cs.MX(nu, 1), cs.MX(nu, nx), Yu.T],
+              "adj_h": [cs.MX(1, nx), cs.MX(1, nu), cs.MX(1, 1), cs.MX(1, nx), yh.T]}
+    wrt = ["x", "u", "h", "out_x_next", "adj_x_next"]
+    jadj = cs.Function(f"jac_adj1_{Fn}", [X, U, h, out, lam, oa, ou, oh],
+                       [b for o in blocks for b in blocks[o]],
+                       ["x", "u", "h", "out_x_next", "adj_x_next", "out_adj_x", "out_adj_u", "out_adj_h"],
+                       [f"jac_{o}_{i}" for o in blocks for i in wrt])
+    return jac, adj, jadj
 
 
 @dataclass(frozen=True)

@@ -83,7 +83,7 @@ class Transcription:
 
     model: Model
     intervals: int
-    steps: int
+    steps_per_interval: int  # RK4 steps inside each interval (the problem's steps_per_interval)
     backend: Backend
     functions: IntervalFunctions
     nodes: NodeFunctions | None
@@ -196,7 +196,7 @@ class Transcription:
         nx = self.layout.nx
         drop = [i for i in range(nx) if i not in self.carried]
         if not self._recover:
-            self._recover.append(recovery_function(self.model, self.steps, self.carried, N))
+            self._recover.append(recovery_function(self.model, self.steps_per_interval, self.carried, N))
         x0 = np.asarray(x0, dtype=float).ravel()
         xd = np.array(self._recover[0](x0[drop], xr[:-1].T, u.T, h, *([] if p is None else [p])))
         x = np.empty((N + 1, nx))
@@ -267,23 +267,23 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
                          "model; use solver = \"ipopt\"")
     t0 = time.perf_counter()
     free = problem.free_duration
-    M = problem.steps_per_interval
+    steps_per_interval = problem.steps_per_interval
     states = _carried(model, problem) if reduce else tuple(range(model.layout.nx))
     reduced = len(states) < model.layout.nx
-    name = (f"slew_{_digest(model.hash, str(M), repr(states) if reduced else '')}" + ("t" if free else "")
-            + ("x" if use_fatrop else ""))
+    name = (f"slew_{_digest(model.hash, str(steps_per_interval), repr(states) if reduced else '')}"
+            + ("t" if free else "") + ("x" if use_fatrop else ""))
     carried = states if reduced else None
 
     def symbolic() -> IntervalFunctions:
-        return interval_functions(model, M, name, free, external=use_fatrop, states=carried)
+        return interval_functions(model, steps_per_interval, name, free, external=use_fatrop, states=carried)
 
     nodes = _node_functions(problem, model.layout.nx, states)  # a node constraint sees the model's states
     compiled = _Compiled()
     if backend is Backend.COMPILED:
         # keyed on what the interval Functions are made from (the model's hash, the steps, the states,
         # the code that builds them), so a cache hit builds none of them: no SX derivatives, no C
-        record = {"model": model.hash, "steps": M, "free": free, "external": use_fatrop, "states": list(states),
-                  "interval_code": _interval_code_digest()}
+        record = {"model": model.hash, "steps": steps_per_interval, "free": free, "external": use_fatrop,
+                  "states": list(states), "interval_code": _interval_code_digest()}
         t_build = time.perf_counter() - t0
         fns, nodes = compiled.load(name, symbolic, record, is_shared(model), nodes, cache_dir, opt, native, notice)
     else:
@@ -297,9 +297,9 @@ def build_transcription(model: Model, problem: SlewProblem, backend: Backend, op
     else:
         problem_nlp, jac_g, hess_lag = nlp.functions()
     t2 = time.perf_counter()
-    return Transcription(model, problem.intervals, M, backend, fns, nodes, problem_nlp, jac_g, hess_lag,
-                         t_build + (t2 - t1), compiled.seconds, compiled.compiles, tuple(compiled.libraries), free,
-                         solver, states if reduced else (), nlp.path)
+    return Transcription(model, problem.intervals, steps_per_interval, backend, fns, nodes, problem_nlp, jac_g,
+                         hess_lag, t_build + (t2 - t1), compiled.seconds, compiled.compiles,
+                         tuple(compiled.libraries), free, solver, states if reduced else (), nlp.path)
 
 
 def _carried(model: Model, problem: SlewProblem) -> tuple[int, ...]:

@@ -139,16 +139,18 @@ class ClosedLoop:
             self._tag_value = h.hexdigest()[:16]
         return self._tag_value
 
-    def period(self, steps: int) -> cs.Function:
-        if steps not in self._periods:
-            self._periods[steps] = period_function(self.model, self.chain, self.ctrl, self.dt, steps,
-                                                   f"cl_{self._tag()}_period_{steps}", with_energy=True)
-        return self._periods[steps]
+    def period(self, hold_steps: int) -> cs.Function:
+        """One FSW period whose command is held over ``hold_steps`` RK4 steps."""
+        if hold_steps not in self._periods:
+            self._periods[hold_steps] = period_function(self.model, self.chain, self.ctrl, self.dt, hold_steps,
+                                                        f"cl_{self._tag()}_period_{hold_steps}", with_energy=True)
+        return self._periods[hold_steps]
 
-    def block(self, steps: int, count: int) -> cs.Function:
-        key = (steps, count)
+    def block(self, hold_steps: int, count: int) -> cs.Function:
+        """``count`` FSW periods of ``hold_steps`` RK4 steps each, in one call."""
+        key = (hold_steps, count)
         if key not in self._blocks:
-            f, name = self.period(steps), f"cl_{self._tag()}_block_{steps}_{count}"
+            f, name = self.period(hold_steps), f"cl_{self._tag()}_block_{hold_steps}_{count}"
             if count == 1:  # mapaccum of one returns the Function itself: name it as a block
                 args = [cs.MX.sym(f.name_in(j), f.sparsity_in(j)) for j in range(f.n_in())]
                 self._blocks[key] = cs.Function(name, args, f(*args), f.name_in(), f.name_out())
@@ -157,14 +159,14 @@ class ClosedLoop:
         return self._blocks[key]
 
     def plan(self, n_steps: int) -> tuple[list, list[tuple[int, int, int]]]:
-        """The FSW calls and the (first call, count, steps) of each Python call."""
+        """The FSW calls and the (first call, count, hold_steps) of each Python call."""
         tk = ticks(self.ctrl, n_steps)
         calls = []
-        for first, count, steps in runs(tk):
-            largest = 1 << max(0, (STEPS_PER_CALL // max(steps, 1)).bit_length() - 1)
+        for first, count, hold_steps in runs(tk):
+            largest = 1 << max(0, (STEPS_PER_CALL // max(hold_steps, 1)).bit_length() - 1)
             done = 0
             for c in _blocks_of(count, largest):
-                calls.append((first + done, c, steps))
+                calls.append((first + done, c, hold_steps))
                 done += c
         return tk, calls
 
@@ -179,15 +181,15 @@ class ClosedLoop:
         from vscmg.codegen import compile_functions
 
         _, calls = self.plan(n_steps)
-        wanted = sorted({(steps, c) for _, c, steps in calls})
+        wanted = sorted({(hold_steps, c) for _, c, hold_steps in calls})
         name = f"cl_{self._tag()}"
-        lib = compile_functions(lambda: [self.block(steps, c) for steps, c in wanted], name, cache_dir,
+        lib = compile_functions(lambda: [self.block(hold_steps, c) for hold_steps, c in wanted], name, cache_dir,
                                 notice=notice, folder="control", what="the closed loop's FSW periods",
                                 depends_on={"kind": "closed-loop blocks", "blocks": wanted,
                                             "sources": _sources_digest()},
-                                names=[f"{name}_block_{steps}_{c}" for steps, c in wanted])
-        for (steps, c) in wanted:
-            self._blocks[steps, c] = lib.functions[f"{name}_block_{steps}_{c}"]
+                                names=[f"{name}_block_{hold_steps}_{c}" for hold_steps, c in wanted])
+        for (hold_steps, c) in wanted:
+            self._blocks[hold_steps, c] = lib.functions[f"{name}_block_{hold_steps}_{c}"]
         self.compile_seconds = lib.seconds
 
     def feedback_dt(self, k: np.ndarray) -> np.ndarray:
@@ -237,17 +239,17 @@ class ClosedLoop:
         sizes = log_sizes(lay.n)
         E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in model["energy"](self.x0, *model.extra_args())])
         fl = _Flown(logs={k: [] for k in (*LOG_NAMES, "z")}, E_last=E0)
-        for first, c, steps in calls:
+        for first, c, hold_steps in calls:
             k = np.arange(first, first + c)
             t0, c0 = time.perf_counter(), time.process_time()
-            out = self.block(steps, c)(x, x_dev, z, cs.DM(self.feedback_dt(k)).T)
+            out = self.block(hold_steps, c)(x, x_dev, z, cs.DM(self.feedback_dt(k)).T)
             fl.wall += time.perf_counter() - t0
             fl.cpu += time.process_time() - c0
             X = np.array(out[0], dtype=float)
             bad = ~np.all(np.isfinite(X), axis=0)
             if bad.any():
                 j = int(np.argmax(bad))
-                end = tk[k[j]].start + tk[k[j]].steps
+                end = tk[k[j]].start + tk[k[j]].hold_steps
                 raise NonFiniteState(end, end * self.dt, X[:, j], lay.state_names())
             logs = {name: np.array(v, dtype=float).reshape(sizes[name], c).T for name, v in zip(LOG_NAMES, out[3:])}
             logs["z"] = np.array(out[2], dtype=float).T
@@ -265,7 +267,7 @@ class ClosedLoop:
             fl.E_last = E_end[:, -1]
             x, x_dev, z = out[0][:, -1], out[1][:, -1], out[2][:, -1]
             if progress is not None:
-                progress(c * steps)
+                progress(c * hold_steps)
         fl.x_final = np.array(x, dtype=float).ravel()
         fl.fsw = {name: np.vstack(v) for name, v in fl.logs.items()}
         return fl
@@ -273,7 +275,7 @@ class ClosedLoop:
     def _final_row(self, tk, fl: "_Flown", n_steps: int, sink: TrajectoryFile | None) -> None:
         """The last row: the final state and figures, with the commands of the call at the end (computed,
         never integrated) where there is one."""
-        final_tick = [j for j, t in enumerate(tk) if t.steps == 0 and t.start == n_steps]
+        final_tick = [j for j, t in enumerate(tk) if t.hold_steps == 0 and t.start == n_steps]
         j = final_tick[0] if final_tick else -1
         commands = command_table(fl.fsw)[j] if j >= 0 else np.full(3 * self.model.layout.n + 1, np.nan)
         fl.emit(Block(np.array([n_steps], dtype=float) * self.dt, fl.x_final[None, :], fl.E_last[None, :]),
@@ -316,7 +318,7 @@ class _Rows:
 
     @classmethod
     def of(cls, tk, n_steps: int, log_every: int) -> "_Rows":
-        keep = [j for j, t in enumerate(tk) if t.steps > 0]
+        keep = [j for j, t in enumerate(tk) if t.hold_steps > 0]
         return cls({j: r for r, j in enumerate(keep)}, len(keep) + 1, log_every)
 
     @property
@@ -394,11 +396,11 @@ def simulate_closed_loop(scenario: Scenario, backend=None, log_every: int = 1, p
         backend = Backend.COMPILED if model.runner is not None else Backend.CASADI
     if model is None:
         model = build_model(scenario.spacecraft)  # symbolic: the closed-loop C is generated from it
-    steps = scenario.integrator.steps
+    n_steps = scenario.integrator.steps
     loop = ClosedLoop(model, scenario, compiled=compiled)
     if compiled:
-        loop.compile(steps, notice=notice)
-    with progress_bar(steps, progress) as bar:
+        loop.compile(n_steps, notice=notice)
+    with progress_bar(n_steps, progress) as bar:
         res = loop.run(log_every, progress=bar.update, out=out)
     res.backend = backend
     return res

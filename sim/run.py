@@ -56,9 +56,9 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     sc = scenario.spacecraft
     x0 = model_initial_state(model, sc)
     u = initial_command(sc)
-    steps, dt = scenario.integrator.steps, scenario.integrator.dt
+    n_steps, dt = scenario.integrator.steps, scenario.integrator.dt
     sim = Simulator(model, log_every=log_every)
-    n_logged = 1 + steps // log_every + (1 if steps % log_every else 0)
+    n_logged = 1 + n_steps // log_every + (1 if n_steps % log_every else 0)
     stride = 1 if keep is None else max(1, -(-n_logged // max(keep, 2)))
     kept: list[Block] = []
     seen = 0
@@ -66,10 +66,10 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
     # at the kept samples, evaluated once at the end (2 of 100001 for the command line's summary)
     every_sample = out is not None or stride == 1
     with contextlib.ExitStack() as stack:
-        bar = stack.enter_context(progress_bar(steps, progress))
+        bar = stack.enter_context(progress_bar(n_steps, progress))
         sink = stack.enter_context(TrajectoryFile(out, model.layout, n_logged)) if out is not None else None
         last = None
-        for blk in sim.blocks(x0, u, dt, steps, progress=bar.update, energy=every_sample):
+        for blk in sim.blocks(x0, u, dt, n_steps, progress=bar.update, energy=every_sample):
             if sink is not None:
                 sink.write(blk)
             idx = np.arange(seen, seen + len(blk.t))
@@ -91,7 +91,7 @@ def simulate(scenario: Scenario, backend: Backend = Backend.AUTO, log_every: int
         E = sim.energy(X)
         wall_s += time.perf_counter() - t0
         check_figures(E, np.concatenate([b.t for b in kept]), dt)
-    res = SimResult(model.layout, np.concatenate([b.t for b in kept]), X, energy_dict(E), steps, dt, wall_s)
+    res = SimResult(model.layout, np.concatenate([b.t for b in kept]), X, energy_dict(E), n_steps, dt, wall_s)
     res.backend = backend
     res.meta["scenario"] = scenario.source
     res.meta["samples_logged"] = seen

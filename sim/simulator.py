@@ -86,7 +86,7 @@ class SimResult:
     t: np.ndarray  # (K,)
     x: np.ndarray  # (K, nx)
     energy: dict[str, np.ndarray]  # name -> (K,) or (K, 3)
-    steps: int
+    steps: int  # RK4 steps of the run (the JSON's "steps")
     dt: float
     wall_s: float  # seconds spent integrating and logging (not building, compiling or writing files)
     backend: Backend = Backend.CASADI
@@ -200,10 +200,10 @@ class Simulator:
         return done
 
     # -- both -----------------------------------------------------------------------------------
-    def blocks(self, x0: np.ndarray, u: np.ndarray, dt: float, steps: int,
+    def blocks(self, x0: np.ndarray, u: np.ndarray, dt: float, n_steps: int,
                progress: Callable[[int], None] | None = None, energy: bool = True) -> Iterator[Block]:
         """The trajectory block by block: the first block starts with the sample at t = 0; then one
-        sample every ``log_every`` steps and, when ``steps`` is not a multiple of it, one at the final
+        sample every ``log_every`` steps and, when ``n_steps`` is not a multiple of it, one at the final
         step. Each block holds at most ``samples_per_call`` samples (plus t = 0 in the first).
 
         Raises :class:`NonFiniteState` at the first step whose state is not finite (the blocks before
@@ -225,7 +225,7 @@ class Simulator:
         E0 = self.energy(x[None, :]) if energy else None
         self.wall_s += time.perf_counter() - t0
         first = (np.zeros(1), x[None, :].copy(), E0)
-        n_samples, rest = divmod(steps, self.log_every)
+        n_samples, rest = divmod(n_steps, self.log_every)
         # the blocks' (samples, steps per sample), made as they are run: a list of them held 5e6 tuples
         # (400 MB) for a run at the 1e10-step limit before its first step
         plan = itertools.chain(((min(self.samples_per_call, n_samples - k), self.log_every)
@@ -266,14 +266,14 @@ class Simulator:
     def _bad_state(self, x, u, dt) -> np.ndarray:
         return np.array(self.model["rk4_step"](x, u, dt, *self.model.extra_args()), dtype=float).ravel()
 
-    def run(self, x0: np.ndarray, u: np.ndarray, dt: float, steps: int,
+    def run(self, x0: np.ndarray, u: np.ndarray, dt: float, n_steps: int,
             progress: Callable[[int], None] | None = None) -> SimResult:
-        """Integrate ``steps`` steps of ``dt`` from ``x0`` with commands ``u`` held throughout, every
+        """Integrate ``n_steps`` steps of ``dt`` from ``x0`` with commands ``u`` held throughout, every
         logged sample kept (see :meth:`blocks`)."""
-        blocks = list(self.blocks(x0, u, dt, steps, progress))
+        blocks = list(self.blocks(x0, u, dt, n_steps, progress))
         E = np.vstack([b.E for b in blocks])
         return SimResult(self.model.layout, np.concatenate([b.t for b in blocks]), np.vstack([b.x for b in blocks]),
-                         energy_dict(E), steps, dt, self.wall_s)
+                         energy_dict(E), n_steps, dt, self.wall_s)
 
 
 def _in_chunks(run, nx: int, x, u, dt: float, n: int, every: int, X: np.ndarray, E: np.ndarray | None) -> int:
