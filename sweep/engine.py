@@ -271,74 +271,105 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike | None = None, *, client=None
     ``on_row(row)`` is called in this process for each case as it completes.
     """
     out_path = check_results_path(str(out)) if out is not None else None
-    cases = sweep.cases()
-    by_hash: dict[str, list[Case]] = {}
-    for c in cases:
-        by_hash.setdefault(c.hash, []).append(c)
-
-    # what is already done
-    old: dict[str, dict] = {}
-    if out_path is not None:
-        if out_path.exists():
-            for r in read_results(out_path):
-                if "case_hash" in r:
-                    old[r["case_hash"]] = _normalise(r)
-        for r in read_journal(journal_path(out_path)):
-            old[r["case_hash"]] = _normalise(r)
-    dropped = sum(1 for h in old if h not in by_hash)
-    done = {h: r for h, r in old.items() if h in by_hash and (r.get("status") == "ok" or not retry_failed)}
-    todo = [cs[0] for h, cs in by_hash.items() if h not in done]
-    todo.sort(key=lambda c: c.index)
-    skipped = sum(len(by_hash[h]) for h in done)
-
-    results: dict[str, dict] = dict(done)
+    plan = _Plan.of(sweep, out_path, retry_failed)
+    results: dict[str, dict] = dict(plan.done)
     stats: dict = {"backend": resolve_backend(backend, who=None), "shapes": 0, "compile_calls": 0,
                    "compiles": 0, "workers": 0}
     t_start = time.perf_counter()
     wall = 0.0
     journal = Journal(journal_path(out_path)) if out_path is not None else None
     try:
-        if todo:
-            specs, st = prepare_models(sweep, todo, backend, cache_dir)
+        if plan.todo:
+            specs, st = prepare_models(sweep, plan.todo, backend, cache_dir)
             stats.update(st)
             with ExitStack() as stack:
-                if client is None:
-                    from distributed import Client
-
-                    if scheduler:
-                        client = stack.enter_context(Client(scheduler))
-                    else:
-                        cluster = stack.enter_context(local_cluster(workers))
-                        client = stack.enter_context(Client(cluster))
+                client = _connect(stack, client, scheduler, workers)
                 client.register_plugin(SweepModels(specs), name=PLUGIN_NAME)
                 stats["workers"] = len(client.nthreads())
                 t_run = time.perf_counter()
+                submission = _Submission(sweep, plan, stats["backend"], progress, on_row,
+                                         window or max(WINDOW_MIN, TASKS_PER_WORKER * max(stats["workers"], 1)))
                 try:
-                    _run_on(client, sweep, todo, by_hash, results, journal, backend=stats["backend"],
-                            progress=progress, on_row=on_row, n_total=len(cases), n_done=skipped,
-                            window=window or max(WINDOW_MIN, TASKS_PER_WORKER * max(stats["workers"], 1)))
+                    _run_on(client, submission, results, journal)
                 except BaseException as exc:
                     if not isinstance(exc, Exception):  # Ctrl-C, SIGTERM: closing with cases in flight
                         _quiet_shutdown()
                     raise
                 wall = time.perf_counter() - t_run
     finally:
-        rows = []
-        for c in cases:
-            r = results.get(c.hash)
-            if r is None:
-                continue
-            r = dict(r)
-            r["case"], r["draw"] = c.index, c.draw
-            rows.append(r)
+        rows = plan.rows(results)
         if out_path is not None:
             if rows or out_path.exists():
                 write_results(rows, out_path, [k.text for k in sweep.keys], META_COLUMNS)
             journal.close(remove=True)
     failed = sum(1 for r in rows if r.get("status") != "ok")
     stats["total_s"] = time.perf_counter() - t_start
-    return SweepOutcome(rows=rows, n_cases=len(cases), ran=len(todo), skipped=skipped, failed=failed,
-                        wall_s=wall, stats=stats, dropped=dropped)
+    return SweepOutcome(rows=rows, n_cases=len(plan.cases), ran=len(plan.todo), skipped=plan.skipped, failed=failed,
+                        wall_s=wall, stats=stats, dropped=plan.dropped)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """A sweep's cases against what its results file (and journal) already hold."""
+
+    cases: list[Case]
+    by_hash: dict[str, list[Case]]  # the cases of each hash (equal cases run once)
+    done: dict[str, dict]  # hash -> the row found, for the cases not run again
+    todo: list[Case]  # one case per hash still to run, in case order
+    skipped: int  # cases found done
+    dropped: int  # rows found that are no case of this sweep
+
+    @classmethod
+    def of(cls, sweep: Sweep, out_path: Path | None, retry_failed: bool) -> "_Plan":
+        cases = sweep.cases()
+        by_hash: dict[str, list[Case]] = {}
+        for c in cases:
+            by_hash.setdefault(c.hash, []).append(c)
+        old: dict[str, dict] = {}
+        if out_path is not None:
+            if out_path.exists():
+                for r in read_results(out_path):
+                    if "case_hash" in r:
+                        old[r["case_hash"]] = _normalise(r)
+            for r in read_journal(journal_path(out_path)):
+                old[r["case_hash"]] = _normalise(r)
+        done = {h: r for h, r in old.items() if h in by_hash and (r.get("status") == "ok" or not retry_failed)}
+        todo = sorted((cs[0] for h, cs in by_hash.items() if h not in done), key=lambda c: c.index)
+        return cls(cases, by_hash, done, todo, sum(len(by_hash[h]) for h in done),
+                   sum(1 for h in old if h not in by_hash))
+
+    def rows(self, results: dict[str, dict]) -> list[dict]:
+        """One row per case that has a result, in case order, with its own index and draw."""
+        rows = []
+        for c in self.cases:
+            r = results.get(c.hash)
+            if r is not None:
+                rows.append({**r, "case": c.index, "draw": c.draw})
+        return rows
+
+
+@dataclass(frozen=True)
+class _Submission:
+    """What the submission loop needs: the cases to run and how to report them."""
+
+    sweep: Sweep
+    plan: _Plan
+    backend: Backend
+    progress: bool | None
+    on_row: Callable[[dict], None] | None
+    window: int  # cases in flight at the most
+
+
+def _connect(stack: ExitStack, client, scheduler: str | None, workers: int | None):
+    """``client`` as it is; else a Client of ``scheduler``, or of a LocalCluster of ``workers`` started
+    for this sweep (both closed with ``stack``)."""
+    if client is not None:
+        return client
+    from distributed import Client
+
+    if scheduler:
+        return stack.enter_context(Client(scheduler))
+    return stack.enter_context(Client(stack.enter_context(local_cluster(workers))))
 
 
 def _kill_workers(cluster) -> None:
@@ -371,11 +402,11 @@ def _progress_bar(total: int, initial: int, enabled: bool | None):
                 dynamic_ncols=True)
 
 
-def _run_on(client, sweep: Sweep, todo: list[Case], by_hash: dict, results: dict, journal: Journal | None, *,
-            backend: Backend, progress, on_row, n_total: int, n_done: int, window: int) -> None:
+def _run_on(client, sub: _Submission, results: dict, journal: Journal | None) -> None:
+    """Submit ``sub``'s cases, at most ``sub.window`` in flight, recording each result as it comes."""
     from distributed import as_completed
 
-    tasks = iter(todo)
+    tasks = iter(sub.plan.todo)
     pending: dict = {}  # future -> task
     ac = as_completed()
 
@@ -383,17 +414,17 @@ def _run_on(client, sweep: Sweep, todo: list[Case], by_hash: dict, results: dict
         c = next(tasks, None)
         if c is None:
             return False
-        task = make_task(sweep, c, backend)
+        task = make_task(sub.sweep, c, sub.backend)
         fut = client.submit(run_on_worker, task, key=f"vscmg-case-{c.hash}", pure=False, retries=0)
         pending[fut] = task
         ac.add(fut)
         return True
 
-    for _ in range(window):
+    for _ in range(sub.window):
         if not submit_next():
             break
     errors = sum(1 for r in results.values() if r.get("status") != "ok")
-    with _progress_bar(n_total, n_done, progress) as bar:
+    with _progress_bar(len(sub.plan.cases), sub.plan.skipped, sub.progress) as bar:
         for fut in ac:
             task = pending.pop(fut)
             if fut.status == "cancelled":
@@ -412,9 +443,9 @@ def _run_on(client, sweep: Sweep, todo: list[Case], by_hash: dict, results: dict
                     journal.append(row)
             if row.get("status") != "ok":
                 errors += 1
-            bar.update(len(by_hash[task.case_hash]))
+            bar.update(len(sub.plan.by_hash[task.case_hash]))
             if errors:
                 bar.set_postfix(errors=errors, refresh=False)
-            if on_row is not None:
-                on_row(row)
+            if sub.on_row is not None:
+                sub.on_row(row)
             submit_next()
