@@ -44,3 +44,11 @@ def print_json(obj, file=None) -> None:
     file = file or sys.stdout
     file.write(json.dumps(finite(obj), allow_nan=False) + "\n")
     file.flush()
+
+
+def print_outputs(args) -> None:
+    """The summary's last lines: where ``--out`` and ``--plot`` were written (those given)."""
+    if args.out:
+        print(f"  trajectory: {args.out}")
+    if args.plot:
+        print(f"  plot: {args.plot}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from vscmg.cli.args import print_json, whole_number
+from vscmg.cli.args import print_json, print_outputs, whole_number
 
 
 def register(sub) -> None:
@@ -52,10 +52,7 @@ def run(args) -> int:
         print_json(summary)
         return 0
     _print_summary(scenario, res, summary, changes, scales)
-    if args.out:
-        print(f"  trajectory: {args.out}")
-    if args.plot:
-        print(f"  plot: {args.plot}")
+    print_outputs(args)
     return 0
 
 

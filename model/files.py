@@ -198,9 +198,14 @@ def atomic_write(path: Path, write) -> None:
 
 def save_figure(fig, path, **savefig) -> None:
     """``fig.savefig`` to ``path`` atomically (:func:`atomic_write`: whole or not at all), in the format
-    its suffix names."""
+    its suffix names; ``fig`` is closed after, saved or not (every plot of ours is made to be saved once)."""
+    import matplotlib.pyplot as plt
+
     path = Path(path)
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format=path.suffix[1:].lower(), **savefig))
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, format=path.suffix[1:].lower(), **savefig))
+    finally:
+        plt.close(fig)
 
 
 def write_results(path: Path, table: Callable[[], tuple[list[str], np.ndarray]],

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from vscmg.cli.args import print_json, whole_number
+from vscmg.cli.args import print_json, print_outputs, whole_number
 
 from .solution import SINGULAR_THRESHOLD
 
@@ -343,7 +343,4 @@ def _print_summary(problem, sol, flown, args, fine, parts) -> None:
                   f"(feedforward peak {s['feedforward_peak']:.3e}, RMS {s['feedforward_rms']:.3e}; {share})")
         k, v = r.largest_bound_excess()
         print(f"    largest bound excess        {100 * v:.2f} % ({k})")
-    if args.out:
-        print(f"  trajectory: {args.out}")
-    if args.plot:
-        print(f"  plot: {args.plot}")
+    print_outputs(args)

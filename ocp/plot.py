@@ -98,13 +98,8 @@ def plot_slew(sol: SlewSolution, path: str, replayed: ReplayResult | None = None
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     fig = slew_figure(sol, replayed, title, threshold, fine)
-    try:
-        save_figure(fig, path, dpi=110)  # whole or not at all
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=110)  # whole or not at all; closes fig
 
 
 def _attitude_panel(ax, sol: SlewSolution, replayed: ReplayResult | None) -> None:

@@ -64,10 +64,7 @@ def plot_simulation(res: SimResult, path: str, title: str = "",
         ax.set_xlabel("time [s]")
     fig.suptitle(title or f"{res.meta.get('scenario', '')}: {res.steps} RK4 steps of {res.dt:g} s")
     fig.tight_layout(h_pad=0.5)
-    try:
-        save_figure(fig, path, dpi=110)  # whole or not at all
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=110)  # whole or not at all; closes fig
 
 
 def energy_labels(not_conserved: dict[str, str | None] | None,

@@ -53,7 +53,4 @@ def plot_closed_loop(res: ClosedLoopResult, path: str, title: str = "",
         ax.set_xlabel("time [s]")
     fig.suptitle(title or f"{res.meta.get('scenario', '')}: closed loop, {res.steps} RK4 steps of {res.dt:g} s")
     fig.tight_layout()
-    try:
-        save_figure(fig, path, dpi=100)  # whole or not at all
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=100)  # whole or not at all; closes fig

@@ -220,10 +220,7 @@ def plot_sweep(sweep: Sweep, rows: list[dict], path: str) -> None:
         fig = _plot_trade(plt, sweep, rows)
     else:
         fig = _plot_scatter(plt, sweep, ok)
-    try:
-        save_figure(fig, path, dpi=110)  # whole or not at all
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=110)  # whole or not at all; closes fig
 
 
 def _first_random_key(sweep: Sweep, prefer: str) -> str | None:
