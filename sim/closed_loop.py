@@ -206,7 +206,7 @@ class ClosedLoop:
         a full disk."""
         n_steps = self.scenario.integrator.steps
         tk, calls = self.plan(n_steps)
-        rows = _Rows.of(tk, n_steps, log_every)
+        rows = _Rows.of(tk, log_every)
         with contextlib.ExitStack() as stack:
             sink = None
             if out is not None:
@@ -317,7 +317,7 @@ class _Rows:
     log_every: int
 
     @classmethod
-    def of(cls, tk, n_steps: int, log_every: int) -> "_Rows":
+    def of(cls, tk, log_every: int) -> "_Rows":
         keep = [j for j, t in enumerate(tk) if t.hold_steps > 0]
         return cls({j: r for r, j in enumerate(keep)}, len(keep) + 1, log_every)
 
@@ -361,7 +361,7 @@ class _Flown:
         self.E.append(blk.E)
         self.row_tick.extend(ticks)
         if sink is not None:
-            n = commands.shape[1] // 3
+            n = commands.shape[1] // 3  # the columns of command_table: 3 n + 1
             sink.write(blk, {"u": commands[:, :2 * n], "delta": commands[:, 2 * n], "W_s": commands[:, 2 * n + 1:]})
 
 
