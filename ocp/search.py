@@ -46,10 +46,18 @@ from .problem import SlewProblem
 from .solution import SlewSolution, StartReport
 
 PROFILE_ORDER = ("cubic", "quintic", "sine")
-NULL_GAINS = (0.0, -2.0, 2.0, -1.0, 1.0, -0.5, 0.5, -3.0, 3.0, -4.0, 4.0, -1.5, 1.5, -6.0, 6.0)
-"""Null-motion gains of the steered starts, in the order they are screened: both senses (< 0 towards
-singular arrays, > 0 away from them) at each magnitude (:func:`vscmg.ocp.guess.steered_guess`)."""
+NULL_GAINS = (0.0, -2.0, -1.5, -3.0, -1.0, -0.5, -4.0, -6.0, 2.0, 1.0, 0.5, 3.0, 1.5, 4.0, 6.0)
+"""Null-motion gains of the steered starts, in the order they are screened (:func:`vscmg.ocp.guess.steered_guess`):
+none, then towards singular arrays (< 0), then away from them (> 0). A minimum-torque slew uses singular
+arrays freely, and the lowest optima found on the problems tried came from gains -1.5 to -3 (the
+reference slew: -2 and -3; 45 deg about b3 in 12 s: -1.5), so those are screened first; the gains away
+from singular arrays mostly reached the same few higher optima (docs/slew.md)."""
 DISTINCT_RTOL = 1e-6  # two optima whose objectives agree to this (relative) are counted as one
+SCREEN_RTOL = 1e-4
+"""Two screened optima whose objectives agree to this (relative) are counted as one: the screen stops
+short of full convergence on a coarse grid, and on the 45 deg about b3 slew the same optimum screened
+from different starts came out 1.5e-6 apart, which kept the stopping rule going and refined one optimum
+twice."""
 
 
 @dataclass(frozen=True)
@@ -58,9 +66,9 @@ class SearchSettings:
 
     coarse: int = 4  # the screen's grid has intervals / coarse intervals (at least COARSE_MIN)
     screen_iter: int = 150  # IPOPT iterations per screened start
-    screen_min: int = 12  # starts screened before the stopping rule may stop
+    screen_min: int = 8  # starts screened before the stopping rule may stop
     screen_max: int = 48  # starts screened at most
-    patience: int = 12  # stop when the refine best screened optima are unchanged over this many starts
+    patience: int = 8  # stop when the refine best screened optima are unchanged over this many starts
     refine: int = 4  # distinct screened optima refined on the full grid
     refine_iter: int = 500  # IPOPT iterations per refinement
     durations: int = 3  # free duration: each start at this many durations (geometric in the bounds)
@@ -134,13 +142,14 @@ def search_starts(problem: SlewProblem, settings: SearchSettings) -> list[Search
     ``duration_max`` down, geometric in the bounds (D = duration_max (duration_min / duration_max)^(j/k),
     j = 0 .. k - 1: the longest allowed, where an objective without time weight has its optimum, and
     never the shortest, which the limits rarely allow)."""
-    specs = [StartSpec("eigen-axis quintic (documented)", "eigen-axis", "quintic"),
-             StartSpec("eigen-axis cubic", "eigen-axis", "cubic"),
-             StartSpec("eigen-axis sine", "eigen-axis", "sine")]
+    specs = []
     for gain in NULL_GAINS:
         for shape in PROFILE_ORDER:
             name = f"steered {shape}" + (f", null motion gain {gain:+g}" if gain else "")
             specs.append(StartSpec(name, "steered", shape, gain))
+    specs += [StartSpec("eigen-axis quintic (documented)", "eigen-axis", "quintic"),
+              StartSpec("eigen-axis cubic", "eigen-axis", "cubic"),
+              StartSpec("eigen-axis sine", "eigen-axis", "sine")]
     if not problem.free_duration:
         return [SearchStart(s, None) for s in specs][:settings.screen_max]
     lo, hi = problem.duration_min, problem.duration_max
@@ -176,12 +185,12 @@ def coarse_intervals(problem: SlewProblem, settings: SearchSettings, duration: f
     return min(problem.intervals, max(COARSE_MIN, math.ceil(n)))
 
 
-def _distinct(items: list[tuple[str, SlewSolution]]) -> tuple[Optimum, ...]:
-    """Group (start name, solution) by objective to DISTINCT_RTOL, best first."""
+def _distinct(items: list[tuple[str, SlewSolution]], rtol: float = DISTINCT_RTOL) -> tuple[Optimum, ...]:
+    """Group (start name, solution) by objective to ``rtol`` (relative), best first."""
     groups: list[list] = []
     for name, s in sorted(items, key=lambda r: r[1].objective):
         f = s.objective
-        if groups and abs(f - groups[-1][0]) <= DISTINCT_RTOL * max(1.0, abs(groups[-1][0])):
+        if groups and abs(f - groups[-1][0]) <= rtol * max(1.0, abs(groups[-1][0])):
             groups[-1][3].append(name)
         else:
             groups.append([f, s.duration, s.torque_cost(), [name]])
@@ -309,7 +318,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                 screened.append((start, sol))
                 line.done(sol)
                 now = tuple(o.objective for o in _distinct(
-                    [(st.name, s) for st, s in screened if s.success])[:settings.refine])
+                    [(st.name, s) for st, s in screened if s.success], SCREEN_RTOL)[:settings.refine])
                 if now != top:
                     top, last_change = now, len(screened)
                 k = len(screened)
@@ -326,13 +335,11 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
         if not done and len(screened) >= settings.screen_max:
             stop = f"the most starts screened ({settings.screen_max})"
         solved = [(st, s) for st, s in screened if s.success]
-        screen_optima = _distinct([(st.name, s) for st, s in solved])
+        screen_optima = _distinct([(st.name, s) for st, s in solved], SCREEN_RTOL)
         if not solved:
             return _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, cpu0, wall0,
                              construction)
-        picks = []
-        for o in screen_optima[:settings.refine]:
-            picks.append(next((st, s) for st, s in solved if st.name == o.starts[0]))
+        picks = _picks(solved, screen_optima, settings.refine, fixed_screens)
 
         def refine(item, slot: int) -> SlewSolution:
             st, s = item
@@ -345,6 +352,21 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
         line.close()
     return _result(problem, picks, refined, screened, screen_optima, stop, coarse.intervals, construction,
                    cpu0, wall0)
+
+
+def _picks(solved: list, screen_optima: tuple[Optimum, ...], count: int, by_duration: bool) -> list:
+    """The screened (start, solution) pairs refined: the first start of each of the ``count`` best distinct
+    screened optima. ``by_duration`` (a free duration screened at fixed durations): the best at each
+    screened duration first, longest first, then the others by objective. The screens at different
+    durations are on different grids and rank badly across them: with no time weight the longest
+    slew is the cheapest, yet its screen ranked below a shorter one's on the reference slew."""
+    first = [next((st, s) for st, s in solved if st.name == o.starts[0]) for o in screen_optima]
+    if by_duration:
+        lead = []
+        for d in sorted({st.duration for st, _ in first}, reverse=True):
+            lead.append(next(k for k, (st, _) in enumerate(first) if st.duration == d))
+        first = [first[k] for k in lead] + [it for k, it in enumerate(first) if k not in lead]
+    return first[:count]
 
 
 def _result(problem, picks, refined, screened, screen_optima, stop, screen_intervals, construction, cpu0, wall0,
