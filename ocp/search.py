@@ -8,14 +8,17 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
 1. **screens** many starts on a coarse grid (the same slew on ``intervals / SearchSettings.coarse``
    intervals with the same RK4 steps per interval: the same compiled interval library, a quarter of
    the variables; each solve capped at ``screen_iter`` iterations). The starts
-   (:func:`search_starts`) are the documented guess, the eigen-axis profiles and the steered guesses of
-   every profile with null motions of both senses (towards and away from singular arrays) and growing
-   gain; with a free duration each is also started at several durations. The long way round is left
-   out: it never converged on the problems tried (300 deg in 20 s) and took 55 to 80 s a start;
+   (:func:`search_starts`) are the steered guesses of every profile with null motions of both senses
+   (towards singular arrays first, then away from them), then the documented guess and the eigen-axis
+   profiles (which never gave the best optimum and seldom solve on the coarse path-bounded grid); with
+   a free duration each is also started at several durations. The long way round is left out: it never
+   converged on the problems tried (300 deg in 20 s) and took 55 to 80 s a start;
 2. **stops** screening when the ``refine`` best distinct screened optima have not changed over the last
    ``patience`` screened starts (or when ``screen_max`` starts are screened);
 3. **refines** the ``refine`` best distinct screened optima on the full grid, each from its coarse
    solution interpolated onto the full grid (states linear between the coarse nodes, torques held);
+   with a free duration screened at fixed durations, the best screen of each duration is among them,
+   and the best refined slew is refined again from its stretch to each other screened duration;
 4. returns the best refined optimum, with a :class:`SearchReport`: the distinct optima found (full
    grid and screen), how many starts reached each, and why the screening stopped.
 
@@ -40,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .continuation import stretched
 from .guess import StartSpec, Trajectory, eigen_axis_guess, steered_guess
 from .nlp import SIGMA_BOUND, SolveRequest
 from .problem import SlewProblem
@@ -136,9 +140,9 @@ class SearchReport:
 
 
 def search_starts(problem: SlewProblem, settings: SearchSettings) -> list[SearchStart]:
-    """The search's starts in the order they are screened (the same every run): the documented guess,
-    the eigen-axis cubic and sine profiles, then the steered profiles with the null gains of
-    :data:`NULL_GAINS` in turn; with a free duration, each at ``settings.durations`` durations from
+    """The search's starts in the order they are screened (the same every run): the steered profiles
+    with the null gains of :data:`NULL_GAINS` in turn, then the documented guess and the eigen-axis
+    cubic and sine profiles; with a free duration, each at ``settings.durations`` durations from
     ``duration_max`` down, geometric in the bounds (D = duration_max (duration_min / duration_max)^(j/k),
     j = 0 .. k - 1: the longest allowed, where an objective without time weight has its optimum, and
     never the shortest, which the limits rarely allow)."""
@@ -343,10 +347,18 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
 
         def refine(item, slot: int) -> SlewSolution:
             st, s = item
+            if st.spec.kind == "given":  # a refined slew stretched to the start's duration (_stretches)
+                return solver.run(_at(problem, st.duration), stretched(s, st.duration), st.name,
+                                  settings.refine_iter, slot)
             p = _at(problem, s.duration)
             return solver.run(p, resample(s.trajectory, problem.intervals), st.name, settings.refine_iter, slot)
 
         refined = pool.map(refine, picks)
+        if fixed_screens:  # the best refined slew stretched to the other screened durations, refined again
+            more = _stretches(refined, plan)
+            if more:
+                picks += more
+                refined += pool.map(refine, more)
     finally:
         pool.close()
         line.close()
@@ -367,6 +379,25 @@ def _picks(solved: list, screen_optima: tuple[Optimum, ...], count: int, by_dura
             lead.append(next(k for k, (st, _) in enumerate(first) if st.duration == d))
         first = [first[k] for k in lead] + [it for k, it in enumerate(first) if k not in lead]
     return first[:count]
+
+
+def _stretches(refined: list, plan: list) -> list:
+    """(start, solution) pairs that start the free refinement from the best refined slew stretched
+    (:func:`vscmg.ocp.continuation.stretched`) to each screened duration more than 5 % from its own.
+    The fixed-duration screens do not rank well across durations, and a slew refined from a long
+    screen can land well above the longer slews a good shorter one stretches to: on the reference
+    slew with no time weight over [4, 40] s the refinement from a 40 s screen reached 7.05 where
+    the best refined slew (25.8 s, 6.256) stretched to 40 s costs less (docs/slew.md)."""
+    ok = [k for k, r in enumerate(refined) if r.success]
+    if not ok:
+        return []
+    best = refined[min(ok, key=lambda k: refined[k].objective)]
+    out = []
+    for d in sorted({st.duration for st in plan if st.duration is not None}, reverse=True):
+        if abs(d - best.duration) > 0.05 * d:
+            spec = StartSpec(f"the best refined slew stretched to {d:.4g} s", "given", "stretched")
+            out.append((SearchStart(spec, d), best))
+    return out
 
 
 def _result(problem, picks, refined, screened, screen_optima, stop, screen_intervals, construction, cpu0, wall0,
@@ -413,8 +444,6 @@ def minimum_time(method, problem: SlewProblem, shortest: float | None = None, se
 
 def _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, cpu0, wall0, construction):
     """No screened start solved: solve the minimum time; below it, say so; above it, solve from it."""
-    from .continuation import stretched
-
     pool.close()
     fastest = None if problem.free_duration else minimum_time(method, problem)
     picks = [(st, s) for st, s in screened[:1]]

@@ -91,6 +91,10 @@ def test_the_starts_cover_both_senses_and_every_profile():
     assert {s.shape for s in steered} == {"cubic", "quintic", "sine"}
     assert any(s.null_gain > 0 for s in steered) and any(s.null_gain < 0 for s in steered)
     assert not any(s.spec.long_way for s in starts)  # the long way round never converged: left out
+    kinds = [s.spec.kind for s in starts]
+    assert kinds.index("eigen-axis") > max(k for k, kind in enumerate(kinds) if kind == "steered")  # last
+    first_away = next(k for k, s in enumerate(starts) if s.spec.null_gain > 0)
+    assert all(s.spec.null_gain <= 0 for s in starts[:first_away]) and first_away > 3  # towards singular first
     free = p.replace(duration="free", duration_min=4.0, duration_max=40.0)
     ds = sorted({s.duration for s in search_starts(free, SearchSettings())})
     assert len(ds) == 3 and ds[-1] == 40.0 and ds[0] > 4.0  # the longest allowed, never the shortest
@@ -103,6 +107,53 @@ def test_resample_keeps_the_ends_and_holds_the_torques():
     assert r.x.shape == (9, 2) and r.u.shape == (8, 1)
     assert np.allclose(r.x[[0, -1]], x[[0, -1]]) and np.allclose(r.x[:, 1], np.linspace(0, 2, 9))
     assert np.array_equal(r.u[:, 0], np.repeat(u[:, 0], 2))
+
+
+class _Screened:
+    """What _picks and _stretches read of a screened or refined solution."""
+
+    def __init__(self, objective, duration, success=True):
+        self.objective, self.duration, self.success = objective, duration, success
+
+    def torque_cost(self):
+        return self.objective
+
+
+def _free_plan():
+    p = load_problem(PROBLEM).replace(duration="free", duration_min=4.0, duration_max=40.0, time_weight=0.0)
+    return search_starts(p, SearchSettings())
+
+
+def test_a_free_duration_refines_the_best_screen_of_every_duration():
+    """Screens at different durations rank badly across them: each duration's best is refined."""
+    from vscmg.ocp.search import _distinct, _picks
+
+    plan = _free_plan()
+    ds = sorted({st.duration for st in plan}, reverse=True)
+    # the shortest duration's screens rank best, as the reference slew's did
+    values = {ds[0]: 9.0, ds[1]: 7.0, ds[2]: 5.0}
+    solved = [(st, _Screened(values[st.duration] + 0.01 * k, st.duration)) for k, st in enumerate(plan[:12])]
+    optima = _distinct([(st.name, s) for st, s in solved], 1e-4)
+    picks = _picks(solved, optima, 4, True)
+    assert [st.duration for st, _ in picks[:3]] == ds  # one of each duration, the longest first
+    assert all(s.objective == min(t.objective for u, t in solved if u.duration == st.duration)
+               for st, s in picks[:3])
+    assert len(picks) == 4 and picks[3][1].objective == sorted(s.objective for _, s in solved)[1]
+    assert [st.duration for st, _ in _picks(solved, optima, 4, False)] == [ds[2]] * 4  # fixed: by objective
+
+
+def test_the_best_refined_slew_is_stretched_to_the_other_durations():
+    from vscmg.ocp.search import _stretches
+
+    plan = _free_plan()
+    ds = sorted({st.duration for st in plan}, reverse=True)
+    refined = [_Screened(7.0, 40.0), _Screened(6.2, 25.8), _Screened(1.0, 9.0, success=False)]
+    more = _stretches(refined, plan)
+    assert [st.duration for st, _ in more] == ds and all(s is refined[1] for _, s in more)
+    assert all(st.spec.kind == "given" for st, _ in more)
+    near = [_Screened(6.2, ds[1] * 1.01)]  # within 5 % of a screened duration: not stretched to it
+    assert [st.duration for st, _ in _stretches(near, plan)] == [ds[0], ds[2]]
+    assert _stretches([_Screened(1.0, 9.0, success=False)], plan) == []
 
 
 def test_settings_are_checked():
