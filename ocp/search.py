@@ -13,8 +13,8 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
    profiles (which never gave the best optimum and seldom solve on the coarse path-bounded grid); with
    a free duration each is also started at several durations. The long way round is left out: it never
    converged on the problems tried (300 deg in 20 s) and took 55 to 80 s a start;
-2. **stops** screening when the ``refine`` best distinct screened optima have not changed over the last
-   ``patience`` screened starts (or when ``screen_max`` starts are screened);
+2. **stops** screening when the ``watch`` best distinct screened optima (the best one, by default) have
+   not changed over the last ``patience`` screened starts (or when ``screen_max`` starts are screened);
 3. **refines** the ``refine`` best distinct screened optima on the full grid, each from its coarse
    solution interpolated onto the full grid (states linear between the coarse nodes, torques held);
    with a free duration screened at fixed durations, the best screen of each duration is among them,
@@ -50,12 +50,11 @@ from .problem import SlewProblem
 from .solution import SlewSolution, StartReport
 
 PROFILE_ORDER = ("cubic", "quintic", "sine")
-NULL_GAINS = (0.0, -2.0, -1.5, -3.0, -1.0, -0.5, -4.0, -6.0, 2.0, 1.0, 0.5, 3.0, 1.5, 4.0, 6.0)
+NULL_GAINS = (0.0, -2.0, 2.0, -1.5, 1.0, -3.0, -1.0, 0.5, 3.0, -0.5, 1.5, -4.0, 4.0, -6.0, 6.0)
 """Null-motion gains of the steered starts, in the order they are screened (:func:`vscmg.ocp.guess.steered_guess`):
-none, then towards singular arrays (< 0), then away from them (> 0). A minimum-torque slew uses singular
-arrays freely, and the lowest optima found on the problems tried came from gains -1.5 to -3 (the
-reference slew: -2 and -3; 45 deg about b3 in 12 s: -1.5), so those are screened first; the gains away
-from singular arrays mostly reached the same few higher optima (docs/slew.md)."""
+both senses in turn (< 0 towards singular arrays, > 0 away from them), the gains that found the best
+optima on the problems tried first: -2 and -3 on the reference slew, -1.5 on 45 deg about b3 in 12 s,
++1 and +2 on 75 deg about (0.3, -0.5, 0.8) (docs/slew.md)."""
 DISTINCT_RTOL = 1e-6  # two optima whose objectives agree to this (relative) are counted as one
 SCREEN_RTOL = 1e-4
 """Two screened optima whose objectives agree to this (relative) are counted as one: the screen stops
@@ -70,17 +69,18 @@ class SearchSettings:
 
     coarse: int = 4  # the screen's grid has intervals / coarse intervals (at least COARSE_MIN)
     screen_iter: int = 150  # IPOPT iterations per screened start
-    screen_min: int = 8  # starts screened before the stopping rule may stop
+    screen_min: int = 10  # starts screened before the stopping rule may stop
     screen_max: int = 48  # starts screened at most
-    patience: int = 8  # stop when the refine best screened optima are unchanged over this many starts
+    patience: int = 10  # stop when the watch best screened optima are unchanged over this many starts
+    watch: int = 1  # distinct screened optima (the best first) the stopping rule watches
     refine: int = 4  # distinct screened optima refined on the full grid
     refine_iter: int = 500  # IPOPT iterations per refinement
     durations: int = 3  # free duration: each start at this many durations (geometric in the bounds)
     free_screen: bool = False  # free duration: screen in the free NLP from each duration, not at fixed ones
 
     def __post_init__(self):
-        for name in ("coarse", "screen_iter", "screen_min", "screen_max", "patience", "refine", "refine_iter",
-                     "durations"):
+        for name in ("coarse", "screen_iter", "screen_min", "screen_max", "patience", "watch", "refine",
+                     "refine_iter", "durations"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"SearchSettings.{name} must be a whole number >= 1, got {v!r}")
@@ -322,7 +322,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                 screened.append((start, sol))
                 line.done(sol)
                 now = tuple(o.objective for o in _distinct(
-                    [(st.name, s) for st, s in screened if s.success], SCREEN_RTOL)[:settings.refine])
+                    [(st.name, s) for st, s in screened if s.success], SCREEN_RTOL)[:settings.watch])
                 if now != top:
                     top, last_change = now, len(screened)
                 k = len(screened)
@@ -331,8 +331,8 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                     done = True
                     break
                 if k >= settings.screen_min and k - last_change >= settings.patience:
-                    stop = (f"the {len(top)} best screened optima unchanged over the last "
-                            f"{k - last_change} screened starts")
+                    what = "the best screened optimum" if len(top) == 1 else f"the {len(top)} best screened optima"
+                    stop = f"{what} unchanged over the last {k - last_change} screened starts"
                     done = True
                     break
             pos += len(batch)
@@ -424,7 +424,8 @@ def _result(problem, picks, refined, screened, screen_optima, stop, screen_inter
 
 
 MIN_TIME_SPAN = 40.0  # a fixed duration's minimum-time search spans durations up to this many times it
-MIN_TIME_SETTINGS = SearchSettings(screen_min=6, patience=6, screen_max=24, refine=2, durations=1, free_screen=True)
+MIN_TIME_SETTINGS = SearchSettings(screen_min=6, patience=6, watch=2, screen_max=24, refine=2, durations=1,
+                                   free_screen=True)
 """The minimum-time search of a fixed-duration problem (:func:`minimum_time`): few starts (the
 fastest slew is far less sensitive to the start than the torque optimum), screened in the free NLP
 from the geometric mean of the bounds, the duration asked (screened at fixed durations, or from the
