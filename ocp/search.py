@@ -291,6 +291,8 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     fixed_screens = problem.free_duration and not settings.free_screen
     for d in sorted({st.duration for st in plan if st.duration is not None and fixed_screens}):  # not in the threads
         method.transcribe(problem.fixed(d).replace(intervals=coarse_intervals(problem, settings, d)))
+    if fixed_screens:  # the stretches' fixed-duration solves (_stretches)
+        method.transcribe(problem.fixed(problem.duration))
     construction = time.perf_counter() - t0
     n_workers = max(1, min(len(plan), workers or (os.cpu_count() or 1)))
     pool = _Pool(n_workers, solver.stop)
@@ -347,9 +349,18 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
 
         def refine(item, slot: int) -> SlewSolution:
             st, s = item
-            if st.spec.kind == "given":  # a refined slew stretched to the start's duration (_stretches)
-                return solver.run(_at(problem, st.duration), stretched(s, st.duration), st.name,
-                                  settings.refine_iter, slot)
+            if st.spec.kind == "given":  # a refined slew stretched to the start's duration (_stretches):
+                # solved at that duration, then in the free NLP from there; the better of the two (a slew
+                # at a duration within the bounds is a slew of the free problem: on the reference slew the
+                # free solve from the 40 s optimum slid to an interior stationary duration, at a higher cost)
+                at = solver.run(problem.fixed(st.duration), stretched(s, st.duration), st.name,
+                                settings.refine_iter, slot)
+                free = solver.run(_at(problem, st.duration), at.trajectory if at.success else
+                                  stretched(s, st.duration), st.name, settings.refine_iter, slot)
+                f_at = at.objective + w * st.duration
+                if at.success and (not free.success or f_at < free.objective):
+                    return dataclasses.replace(at, requested=problem, objective=f_at)
+                return free
             p = _at(problem, s.duration)
             return solver.run(p, resample(s.trajectory, problem.intervals), st.name, settings.refine_iter, slot)
 
