@@ -18,7 +18,8 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
 3. **refines** the ``refine`` best distinct screened optima on the full grid, each from its coarse
    solution interpolated onto the full grid (states linear between the coarse nodes, torques held);
    with a free duration screened at fixed durations, the best screen of each duration is among them,
-   and the best refined slew is refined again from its stretch to each other screened duration;
+   and the best refined slew is stretched to each other screened duration, solved at it, then in the
+   free NLP from there, the better of the two kept;
 4. returns the best refined optimum, with a :class:`SearchReport`: the distinct optima found (full
    grid and screen), how many starts reached each, and why the screening stopped.
 
@@ -393,12 +394,13 @@ def _picks(solved: list, screen_optima: tuple[Optimum, ...], count: int, by_dura
 
 
 def _stretches(refined: list, plan: list) -> list:
-    """(start, solution) pairs that start the free refinement from the best refined slew stretched
-    (:func:`vscmg.ocp.continuation.stretched`) to each screened duration more than 5 % from its own.
+    """(start, solution) pairs that refine the best refined slew stretched
+    (:func:`vscmg.ocp.continuation.stretched`) to each screened duration more than 5 % from its own
+    (solved at that duration, then in the free NLP from there: ``refine`` in :func:`global_search`).
     The fixed-duration screens do not rank well across durations, and a slew refined from a long
     screen can land well above the longer slews a good shorter one stretches to: on the reference
-    slew with no time weight over [4, 40] s the refinement from a 40 s screen reached 7.05 where
-    the best refined slew (25.8 s, 6.256) stretched to 40 s costs less (docs/slew.md)."""
+    slew with no time weight over [4, 40] s the refinements from the 40 s screens reached 7.05 and
+    7.11, the best refined slew (6.07) stretched to 40 s and solved there 5.41 (docs/slew.md)."""
     ok = [k for k, r in enumerate(refined) if r.success]
     if not ok:
         return []
