@@ -177,6 +177,7 @@ class Scenario:
     source: str = "<memory>"
     name: str = field(default="scenario")
     control: "ControlConfig | None" = None  # noqa: F821  the [control] table (model/control_table.py)
+    mpc: "MpcConfig | None" = None  # noqa: F821  the [mpc] table (model/mpc_table.py)
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -337,7 +337,7 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
                                   hint="a file is read with load_scenario(path)" if isinstance(data, str) else None)
     if not isinstance(source, str):
         raise validate.wrong_type("scenario_from_dict", "source", "a str (the name used in messages)", source)
-    sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "integrator", "control"})
+    sc = parse_spacecraft(source, data, {"hub", "vscmg", "gravity", "integrator", "control", "mpc"})
     if "integrator" not in data:
         raise InputError(source, "integrator", "missing")
     integ = parse_integrator(source, data["integrator"])
@@ -347,4 +347,13 @@ def scenario_from_dict(data: dict, source: str = "<dict>") -> Scenario:
 
         control = parse_control(source, data["control"], sc.n, integ.dt)
         check_nominal_momentum(source, sc, control)
-    return Scenario(spacecraft=sc, integrator=integ, source=source, name=Path(source).stem, control=control)
+    mpc = None
+    if "mpc" in data:  # closed loop through the onboard MPC (docs/mpc.md)
+        from .mpc_table import parse_mpc
+
+        if control is not None:
+            raise InputError(source, "mpc", "a scenario is flown by [control] (Basilisk's FSW chain) or by [mpc], "
+                                            "not both")
+        mpc = parse_mpc(source, data["mpc"], sc, integ.dt)
+    return Scenario(spacecraft=sc, integrator=integ, source=source, name=Path(source).stem, control=control,
+                    mpc=mpc)

@@ -1,0 +1,1 @@
+"""Onboard nonlinear MPC of VSCMG slews (docs/mpc.md)."""

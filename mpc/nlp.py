@@ -1,0 +1,284 @@
+"""The MPC's optimal-control problem on the model, and one real-time SQP step of it (docs/mpc.md).
+
+The prediction is the balanced model of the spacecraft (``vscmg.model``; its xdot from
+``vscmg.ocp.interval.ode_functions``, the states the slew carries), discretised as the slew is:
+``steps_per_interval`` RK4 steps per interval, the torques u = [u_g; u_s] held over each interval.
+Multiple shooting over w = (X, U): X the states at the N + 1 nodes (columns), U the torques.
+
+Stage k (interval length h_k, data of the call, so one Function serves every call):
+
+* cost h_k |r(x_k, u_k)|^2, with r = [u_g; sqrt(w) u_s] (shrinking: the slew's torque integral) or
+  r = [sqrt(Q_sigma) sigma_BR; sqrt(Q_omega) omega_BN_B; sqrt(R_g) u_g; sqrt(R_s) u_s] (receding);
+* terminal cost |r_N(x_N)|^2: shrinking, sqrt(terminal_weight) [sigma_BR; omega_BN_B; gammaDot] (the
+  slew's end conditions as a stiff penalty); receding, [sqrt(Q_sigma_N) sigma_BR; sqrt(Q_omega_N) omega];
+* bounds, as ``vscmg slew`` states them: |u_g| <= u_g_max, |u_s| <= u_s_max, |gammaDot| <= gammaDot_max and
+  Omega_min <= Omega <= Omega_max at the nodes x_1..x_N and at every RK4 step end inside each interval,
+  det(A A^T) >= manipulability_min there too when it is given.
+
+sigma_BR is the MRP of the attitude relative to the target (``vscmg.control.laws.sub_mrp``).
+
+The shrinking horizon keeps N intervals: at call k the first max(N - k, min_intervals) have the period's
+length and the rest none (h = 0: the state is carried unchanged, the torques cost nothing and are held at
+zero by a small regularisation), so the slew's end time stays fixed until only ``min_intervals`` remain,
+and from then the end conditions are held ``min_intervals`` periods ahead.
+
+A step (:meth:`MpcFunctions.step`) linearises every stage at the warm start (the previous plan, shifted),
+solves the QP with :mod:`vscmg.mpc.qp` and takes the full step (real-time iteration). Its status:
+0 converged, 1 the QP's iteration cap reached with a usable (finite, feasible) step, 2 failed. On 2
+the torque applied is the previous plan's for this period and the next warm start is that plan shifted:
+the fallback, counted by the caller; never a NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as cs
+import numpy as np
+
+from vscmg.control.laws import sub_mrp
+from vscmg.model.build import Model, build_model, rk4_sum
+from vscmg.model.layout import Layout
+from vscmg.model.mpc_table import Form, Hessian, MpcConfig
+from vscmg.model.params import Mode, Spacecraft
+from vscmg.ocp.interval import carried_states, embed, ode_functions
+from vscmg.ocp.problem import manipulability
+
+from .qp import MU_STOP, QPShape, RiccatiIPM
+
+BIG = 1e9
+"""Stand-in for an absent bound (the start node's state bounds: the measured state is what it is)."""
+TORQUE_REGULARISATION = 1e-9
+"""[1/(N^2 m^2 s)] added to the torque block of every stage's Hessian (times 2): keeps the QP strictly
+convex in the torques of intervals of zero length and where the cost leaves them free."""
+CONVERGED_MU = 100 * MU_STOP
+"""The QP's mean complementarity at or below which its solution counts as converged (status 0)."""
+USABLE_INFEASIBILITY = 1e-3
+"""Largest violation of a linearised bound (in its units: N m, rad/s, -) of a QP solution still applied;
+the step's own nonlinearity moves the bounds by more."""
+STATUS = ("converged", "iteration cap", "fallback")
+
+
+def prediction_spacecraft(sc: Spacecraft) -> Spacecraft:
+    """The spacecraft the MPC predicts with: every device balanced (the imbalance turns at wheel speed,
+    far faster than the MPC's period)."""
+    return sc.with_devices(mode=Mode.BALANCED)
+
+
+@dataclass(frozen=True)
+class Sizes:
+    nx: int  # prediction states (the carried ones)
+    nu: int
+    n: int  # devices
+    N: int  # intervals
+    m: int  # constraint rows per stage
+    mN: int  # terminal constraint rows
+
+
+class MpcFunctions:
+    """The MPC of one scenario: its stage Functions, the QP solver and the step, as CasADi Functions."""
+
+    def __init__(self, sc: Spacecraft, cfg: MpcConfig, name: str = "mpc"):
+        self.cfg, self.name = cfg, name
+        self.spacecraft = prediction_spacecraft(sc)
+        self.model: Model = build_model(self.spacecraft)
+        self.layout: Layout = self.model.layout
+        self.states = carried_states(self.model)
+        lay = self.layout
+        self.pos = {i: j for j, i in enumerate(self.states)}
+        nx, nu, n = len(self.states), lay.nu, lay.n
+        self._ode = ode_functions(self.model, f"{name}_pred", states=self.states)[0]
+        self._build_stages(nx, nu, n)
+        self.sizes = Sizes(nx, nu, n, cfg.intervals, self.stage.size1_out(6), self.terminal.size1_out(3))
+        pt = self.patterns
+        shape = QPShape(nx, nu, cfg.intervals, pt["H"], pt["C"], pt["HN"], pt["CN"])
+        self.qp = RiccatiIPM(shape, cfg.qp_iterations, f"{name}_qp").function()
+        self.lo, self.up, self.loN, self.upN = self._bounds()
+
+    # ------------------------------------------------------------------ layout of the prediction state
+
+    def index(self, group: slice) -> list[int]:
+        """Positions in the prediction state of a group of the balanced model's layout (a Layout slice)."""
+        return [self.pos[i] for i in range(self.layout.nx)[group]]
+
+    def prediction_state(self, x_model: np.ndarray) -> np.ndarray:
+        """The prediction state from a state in the balanced model's full layout."""
+        return np.asarray(x_model, dtype=float).ravel()[list(self.states)]
+
+    # ------------------------------------------------------------------ stages (SX)
+
+    def _build_stages(self, nx: int, nu: int, n: int) -> None:
+        cfg, lay = self.cfg, self.layout
+        x, u, xb, h = cs.SX.sym("x", nx), cs.SX.sym("u", nu), cs.SX.sym("x_next", nx), cs.SX.sym("h")
+        sigma_R = cs.DM(cfg.sigma_RN)
+        M = cfg.steps_per_interval
+        y, ys = x, []
+        for j in range(M):
+            y = y + rk4_sum(self._ode, y, u, h / M, [])
+            if j < M - 1:
+                ys.append(y)
+        z = cs.vertcat(x, u)
+        J = cs.jacobian(y, z)
+        sig, om = self.index(lay.sigma_BN), self.index(lay.omega_BN_B)
+        gd, Om = self.index(lay.gammaDot), self.index(lay.Omega)
+        self.slices = {"sigma_BN": sig, "omega_BN_B": om, "gamma": self.index(lay.gamma), "gammaDot": gd, "Omega": Om}
+
+        def rows(v):
+            out = [v[gd], v[Om]]
+            if cfg.manipulability_min is not None:
+                out.append(manipulability(embed(v, self.states, lay.nx), self.spacecraft))
+            return out
+
+        cons = cs.vertcat(u, *rows(x), *[r for yj in ys for r in rows(yj)])
+        C = cs.jacobian(cons, z)
+        sigma_BR = sub_mrp(x[sig], sigma_R)
+        if cfg.form is Form.SHRINKING:
+            r = cs.vertcat(u[:n], math.sqrt(cfg.wheel_torque_weight) * u[n:])
+        else:
+            r = cs.vertcat(math.sqrt(cfg.Q_sigma) * sigma_BR, math.sqrt(cfg.Q_omega) * x[om],
+                           math.sqrt(cfg.R_g) * u[:n], math.sqrt(cfg.R_s) * u[n:])
+        Jr = cs.jacobian(r, z)
+        reg = cs.diag(cs.vertcat(cs.DM.zeros(nx), cs.DM.ones(nu))) * TORQUE_REGULARISATION
+        H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * reg
+        H = cs.triu(H) + cs.tril(H, False)  # (structurally symmetric)
+        g = 2 * h * cs.mtimes(Jr.T, r) + 2 * cs.mtimes(reg, z)
+        cost = h * cs.sumsqr(r)
+        self.patterns = {"H": H.sparsity(), "C": C.sparsity()}
+        self.stage = cs.Function(f"{self.name}_stage", [x, u, xb, h],
+                                 [_nonzeros(H), g, cs.vec(J[:, :nx]), cs.vec(J[:, nx:]), y - xb, _nonzeros(C), cons,
+                                  cost],
+                                 ["x", "u", "x_next", "h"], ["H", "g", "A", "B", "c", "C", "cons", "cost"],
+                                 {"cse": True})
+        xN = cs.SX.sym("x", nx)
+        sigma_BRN = sub_mrp(xN[sig], sigma_R)
+        if cfg.form is Form.SHRINKING:
+            rN = math.sqrt(cfg.terminal_weight) * cs.vertcat(sigma_BRN, xN[om], xN[gd])
+        else:
+            rN = cs.vertcat(math.sqrt(cfg.terminal_sigma) * sigma_BRN, math.sqrt(cfg.terminal_omega) * xN[om])
+        JN = cs.jacobian(rN, xN)
+        consN = cs.vertcat(*rows(xN))
+        HN, CN = 2 * cs.mtimes(JN.T, JN), cs.jacobian(consN, xN)
+        self.patterns.update({"HN": HN.sparsity(), "CN": CN.sparsity()})
+        self.terminal = cs.Function(f"{self.name}_terminal", [xN],
+                                    [_nonzeros(HN), 2 * cs.mtimes(JN.T, rN), _nonzeros(CN), consN, cs.sumsqr(rN)],
+                                    ["x"], ["HN", "gN", "CN", "cons", "cost"], {"cse": True})
+
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Lower and upper bounds of every stage's rows (m x N) and of the terminal rows."""
+        cfg, s = self.cfg, self
+        n, N = self.layout.n, cfg.intervals
+        node_lo = [-cfg.gammaDot_max] * n + [cfg.Omega_min] * n
+        node_up = [cfg.gammaDot_max] * n + [cfg.Omega_max] * n
+        if cfg.manipulability_min is not None:
+            node_lo, node_up = node_lo + [cfg.manipulability_min], node_up + [BIG]
+        u_up = [cfg.u_g_max] * n + [cfg.u_s_max] * n
+        u_lo = [-v for v in u_up]
+        sub = cfg.steps_per_interval - 1
+        lo = np.array(u_lo + node_lo + node_lo * sub, dtype=float)
+        up = np.array(u_up + node_up + node_up * sub, dtype=float)
+        LO, UP = np.tile(lo[:, None], (1, N)), np.tile(up[:, None], (1, N))
+        k = len(node_lo)
+        LO[2 * n:2 * n + k, 0], UP[2 * n:2 * n + k, 0] = -BIG, BIG  # x_0 is measured, not chosen
+        del s
+        return LO, UP, np.array(node_lo, dtype=float), np.array(node_up, dtype=float)
+
+    # ------------------------------------------------------------------ the step (MX)
+
+    def lengths(self, k) -> cs.MX:
+        """The interval lengths of call ``k`` (1 x N): all the period (receding); the shrinking horizon's
+        first max(N - k, min_intervals) the period, the rest 0."""
+        cfg, N = self.cfg, self.cfg.intervals
+        if cfg.form is Form.RECEDING:
+            return cs.DM.ones(1, N) * cfg.period
+        active = cs.fmax(N - k, cfg.min_intervals)
+        return cfg.period * (cs.DM(np.arange(N)).T < active)
+
+    def sqp_update(self) -> cs.Function:
+        """One SQP iteration: (x, X, U, k) -> (X_new, U_new, status, mu, infeasibility, cost) at call ``k``."""
+        sz, N = self.sizes, self.cfg.intervals
+        x0 = cs.MX.sym("x", sz.nx)
+        X = cs.MX.sym("X", sz.nx, N + 1)
+        U = cs.MX.sym("U", sz.nu, N)
+        k = cs.MX.sym("k")
+        h = self.lengths(k)
+        H, g, A, B, c, C, cons, cost = self.stage.map(N)(X[:, :N], U, X[:, 1:], h)
+        HN, gN, CN, consN, costN = self.terminal(X[:, N])
+        sol = self.qp(H=H, g=g, A=A, B=B, c=c, C=C, lo=self.lo - cons, up=self.up - cons, HN=HN, gN=gN, CN=CN,
+                      loN=self.loN - consN, upN=self.upN - consN, e0=x0 - X[:, 0])
+        dZ, dxN = sol["z"], sol["xN"]
+        Xn = X + cs.horzcat(dZ[:sz.nx, :], dxN)
+        Un = U + dZ[sz.nx:, :]
+        mu, infeas = sol["mu"], sol["infeasibility"]
+        total = cs.sum1(cs.vec(Xn)) + cs.sum1(cs.vec(Un)) + mu
+        finite = (total - total) == 0  # false for a NaN or an infinity anywhere (no fast-math in the C)
+        usable = cs.logic_and(finite, infeas <= USABLE_INFEASIBILITY)
+        status = cs.if_else(usable, cs.if_else(mu <= CONVERGED_MU, 0, 1), 2)
+        keep = status < 2
+        Xn = cs.if_else(keep, Xn, X)
+        Un = cs.if_else(keep, Un, U)
+        return cs.Function(f"{self.name}_sqp", [x0, X, U, k], [Xn, Un, status, mu, infeas, cs.sum2(cost) + costN],
+                           ["x", "X", "U", "k"], ["X_new", "U_new", "status", "mu", "infeasibility", "cost"])
+
+    def step(self) -> cs.Function:
+        """One MPC call: (x, X, U, k) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan).
+
+        x: the sampled prediction state; (X, U): the warm start (the last call's X_next, U_next); k: the
+        call's index (0 at the first). u: the torques to hold over the period, within their bounds;
+        (X_next, U_next): the plan shifted by one interval, the next call's warm start; (X_plan, U_plan):
+        this call's plan. ``sqp_iterations`` SQP iterations (the status and numbers of the last)."""
+        cfg, sz, N = self.cfg, self.sizes, self.cfg.intervals
+        x0 = cs.MX.sym("x", sz.nx)
+        X = cs.MX.sym("X", sz.nx, N + 1)
+        U = cs.MX.sym("U", sz.nu, N)
+        k = cs.MX.sym("k")
+        upd = self.sqp_update()
+        Xi, Ui = cs.horzcat(x0, X[:, 1:]), U
+        worst = cs.MX(0)
+        for _ in range(cfg.sqp_iterations):
+            Xi, Ui, status, mu, infeas, cost = upd(x0, Xi, Ui, k)
+            worst = cs.fmax(worst, status)
+        status = cs.if_else(worst >= 2, 2, status)
+        fell_back = status >= 2
+        u = cs.if_else(fell_back, U[:, 0], Ui[:, 0])
+        n = sz.n
+        umax = cs.DM([cfg.u_g_max] * n + [cfg.u_s_max] * n)
+        u = cs.fmin(cs.fmax(u, -umax), umax)
+        Xs = cs.horzcat(Xi[:, 1:], Xi[:, N])
+        Us = cs.horzcat(Ui[:, 1:], cs.DM.zeros(sz.nu, 1))
+        return cs.Function(f"{self.name}_step", [x0, X, U, k], [u, Xs, Us, status, mu, infeas, cost, Xi, Ui],
+                           ["x", "X", "U", "k"],
+                           ["u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan"])
+
+    def warm_up(self) -> cs.Function:
+        """The first call's start: (x) -> (X, U), ``warmup_iterations`` SQP iterations at k = 0 from the
+        constant guess (every node at x, no torque). Its last plan is the first call's warm start."""
+        cfg, sz, N = self.cfg, self.sizes, self.cfg.intervals
+        x0 = cs.MX.sym("x", sz.nx)
+        X = cs.repmat(x0, 1, N + 1)
+        U = cs.MX.zeros(sz.nu, N)
+        if cfg.warmup_iterations > 0:
+            upd = self.sqp_update()
+            body = cs.Function("warm", [w := cs.MX.sym("w", sz.nx * (N + 1) + sz.nu * N), x0],
+                               [self._pack(*upd(x0, self._unpack(w)[0], self._unpack(w)[1], 0)[:2])])
+            w = body.fold(cfg.warmup_iterations)(self._pack(X, U), x0) if cfg.warmup_iterations > 1 else \
+                body(self._pack(X, U), x0)
+            X, U = self._unpack(w)
+        return cs.Function(f"{self.name}_warm_up", [x0], [X, U], ["x"], ["X_plan", "U_plan"])
+
+    def _pack(self, X, U):
+        return cs.vertcat(cs.vec(X), cs.vec(U))
+
+    def _unpack(self, w):
+        sz, N = self.sizes, self.cfg.intervals
+        k = sz.nx * (N + 1)
+        return cs.reshape(w[:k], sz.nx, N + 1), cs.reshape(w[k:], sz.nu, N)
+
+
+def _nonzeros(M: cs.SX) -> cs.SX:
+    """The structural nonzeros of M, column by column (the QP solver's stage input)."""
+    return cs.vertcat(*M.nonzeros()) if M.nnz() else cs.SX(0, 1)
+
+
+def hessian_supported(cfg: MpcConfig) -> bool:
+    return cfg.hessian is Hessian.GAUSS_NEWTON

@@ -1,0 +1,341 @@
+"""A structure-exploiting QP solver for the MPC: a primal-dual interior-point method whose Newton systems
+are solved by a Riccati recursion over the stages, with a fixed number of iterations (docs/mpc.md).
+
+The QP, in the SQP's step d = (dx_0, du_0, ..., dx_N):
+
+    min  sum_k 1/2 z_k' H_k z_k + g_k' z_k  +  1/2 x_N' H_N x_N + g_N' x_N,    z_k = [x_k; u_k]
+    s.t. x_{k+1} = A_k x_k + B_k u_k + c_k,   x_0 = e_0,
+         lo_k <= C_k z_k <= up_k,   lo_N <= C_N x_N <= up_N.
+
+Each iteration is Mehrotra's predictor-corrector: the barrier-modified stage Hessians
+H_k + C_k' W_k C_k (W = lambda / s of both sides) are factored once by the backward recursion
+(P_k, the gain K_k and the Cholesky factor of G_k = R + B' P B), and two vector passes (predictor, corrector) reuse the
+factors. So an iteration costs O(N (nx^3 + nx^2 nu)) and the solve a fixed number of them: the time per
+QP is bounded, which a flight computer needs, and the whole solver is CasADi Functions (SX stages,
+mapaccum over the stages, fold over the iterations) that generate C without a heap.
+
+Its sizes and sparsity patterns are fixed when it is built (:class:`QPShape`); every number is an input.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as cs
+
+STEP_TO_BOUNDARY = 0.995
+"""Fraction of the step to the boundary of s > 0 and lambda > 0 taken (the usual interior-point tau)."""
+
+
+@dataclass(frozen=True)
+class QPShape:
+    """Sizes and sparsity of a stage-structured QP (the stage blocks are the same at every stage)."""
+
+    nx: int
+    nu: int
+    N: int
+    H: cs.Sparsity  # stage Hessian, nz x nz
+    C: cs.Sparsity  # stage constraints, m x nz
+    HN: cs.Sparsity  # terminal Hessian, nx x nx
+    CN: cs.Sparsity  # terminal constraints, mN x nx
+
+    @property
+    def nz(self) -> int:
+        return self.nx + self.nu
+
+    @property
+    def m(self) -> int:
+        return self.C.size1()
+
+    @property
+    def mN(self) -> int:
+        return self.CN.size1()
+
+
+def _sym(name: str, sp: cs.Sparsity) -> tuple[cs.SX, cs.SX]:
+    """A column of nonzeros and the SX matrix with pattern ``sp`` made of them."""
+    v = cs.SX.sym(name, sp.nnz())
+    return v, cs.SX(sp, v)
+
+
+def cholesky(G: cs.SX) -> cs.SX:
+    """The lower Cholesky factor L of the symmetric positive definite G (L L' = G), written out
+    (CasADi's symbolic inverse expands minors, which loses every digit on an ill-conditioned G)."""
+    n = G.size1()
+    L = [[cs.SX(0)] * n for _ in range(n)]
+    for j in range(n):
+        d = G[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), cs.SX(0))
+        L[j][j] = cs.sqrt(d)
+        for i in range(j + 1, n):
+            L[i][j] = (G[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), cs.SX(0))) / L[j][j]
+    return cs.vertcat(*[cs.horzcat(*row) for row in L])
+
+
+def forward_substitution(L: cs.SX, B: cs.SX) -> cs.SX:
+    """L^-1 B for a lower-triangular L."""
+    n = L.size1()
+    rows = []
+    for i in range(n):
+        acc = B[i, :]
+        for k in range(i):
+            acc = acc - L[i, k] * rows[k]
+        rows.append(acc / L[i, i])
+    return cs.vertcat(*rows)
+
+
+def back_substitution(L: cs.SX, B: cs.SX) -> cs.SX:
+    """L'^-1 B for a lower-triangular L."""
+    n = L.size1()
+    rows: list = [None] * n
+    for i in range(n - 1, -1, -1):
+        acc = B[i, :]
+        for k in range(i + 1, n):
+            acc = acc - L[k, i] * rows[k]
+        rows[i] = acc / L[i, i]
+    return cs.vertcat(*rows)
+
+
+def _mat(name: str, rows: int, cols: int) -> tuple[cs.SX, cs.SX]:
+    v = cs.SX.sym(name, rows * cols)
+    return v, cs.reshape(v, rows, cols)
+
+
+class RiccatiIPM:
+    """The solver's Functions for one :class:`QPShape`; :meth:`function` is the whole solve."""
+
+    def __init__(self, shape: QPShape, iterations: int, name: str = "mpc_qp"):
+        self.s, self.iterations, self.name = shape, int(iterations), name
+        nx, nu, nz = shape.nx, shape.nu, shape.nz
+        self.Hfull = cs.Sparsity.dense(nz, nz)
+        self._stage_functions(nx, nu, nz)
+
+    # ------------------------------------------------------------------ stage Functions (SX)
+
+    def _stage_functions(self, nx: int, nu: int, nz: int) -> None:
+        s = self.s
+        # barrier-modified Hessian and gradient of a stage: H + C' diag(w) C, g + C' v
+        hv, H = _sym("H", s.H)
+        cv, C = _sym("C", s.C)
+        w, v = cs.SX.sym("w", s.m), cs.SX.sym("v", s.m)
+        g = cs.SX.sym("g", nz)
+        Hm = cs.densify(H + cs.mtimes(C.T, cs.mtimes(cs.diag(w), C)))
+        self.modify = cs.Function("qp_modify", [hv, cv, w, g, v], [cs.vec(Hm), g + cs.mtimes(C.T, v)],
+                                  ["H", "C", "w", "g", "v"], ["Hm", "gm"], {"cse": True})
+        hNv, HN = _sym("HN", s.HN)
+        cNv, CN = _sym("CN", s.CN)
+        wN, vN, gN = cs.SX.sym("w", s.mN), cs.SX.sym("v", s.mN), cs.SX.sym("g", nx)
+        HNm = cs.densify(HN + cs.mtimes(CN.T, cs.mtimes(cs.diag(wN), CN)))
+        self.modify_N = cs.Function("qp_modify_N", [hNv, cNv, wN, gN, vN], [cs.vec(HNm), gN + cs.mtimes(CN.T, vN)],
+                                    ["HN", "CN", "w", "g", "v"], ["Hm", "gm"], {"cse": True})
+        # one backward step of the factorisation: P_{k+1} -> P_k, K_k, G_k^-1
+        Pv, P = _mat("P", nx, nx)
+        Hmv, Hm_ = _mat("Hm", nz, nz)
+        Av, A = _mat("A", nx, nx)
+        Bv, B = _mat("B", nx, nu)
+        Q, S, R = Hm_[:nx, :nx], Hm_[nx:, :nx], Hm_[nx:, nx:]
+        PA, PB = cs.mtimes(P, A), cs.mtimes(P, B)
+        G = R + cs.mtimes(B.T, PB)
+        M = S + cs.mtimes(B.T, PA)
+        L = cholesky(G)
+        Y = forward_substitution(L, M)  # L^-1 M
+        K = -back_substitution(L, Y)  # -G^-1 M
+        Pk = Q + cs.mtimes(A.T, PA) - cs.mtimes(Y.T, Y)
+        Pk = (Pk + Pk.T) / 2
+        self.factor_step = cs.Function("qp_factor", [Pv, Hmv, Av, Bv], [cs.vec(Pk), cs.vec(K), cs.vec(L)],
+                                       ["P_next", "Hm", "A", "B"], ["P", "K", "L"], {"cse": True})
+        # one backward step of the vector pass: p_{k+1} -> p_k, kff_k
+        pv = cs.SX.sym("p", nx)
+        gmv = cs.SX.sym("gm", nz)
+        cvec = cs.SX.sym("c", nx)
+        Kv, Km = _mat("K", nu, nx)
+        Lv, Lm = _mat("L", nu, nu)
+        q, r = gmv[:nx], gmv[nx:]
+        Pcp = cs.mtimes(P, cvec) + pv
+        hh = r + cs.mtimes(B.T, Pcp)
+        kff = -back_substitution(Lm, forward_substitution(Lm, hh))
+        pk = q + cs.mtimes(A.T, Pcp) + cs.mtimes(Km.T, hh)
+        self.vector_step = cs.Function("qp_vector", [pv, Pv, gmv, Av, Bv, cvec, Kv, Lv], [pk, kff],
+                                       ["p_next", "P_next", "gm", "A", "B", "c", "K", "L"], ["p", "kff"],
+                                       {"cse": True})
+        # one forward step of the rollout
+        xv = cs.SX.sym("x", nx)
+        kf = cs.SX.sym("kff", nu)
+        u = cs.mtimes(Km, xv) + kf
+        xn = cs.mtimes(A, xv) + cs.mtimes(B, u) + cvec
+        self.forward_step = cs.Function("qp_forward", [xv, Kv, kf, Av, Bv, cvec], [xn, cs.vertcat(xv, u)],
+                                        ["x", "K", "kff", "A", "B", "c"], ["x_next", "z"], {"cse": True})
+        # the stage constraint values C z (for the slacks' steps)
+        zv = cs.SX.sym("z", nz)
+        self.cons = cs.Function("qp_cons", [cv, zv], [cs.mtimes(C, zv)], ["C", "z"], ["Cz"], {"cse": True})
+        xNv = cs.SX.sym("x", nx)
+        self.cons_N = cs.Function("qp_cons_N", [cNv, xNv], [cs.mtimes(CN, xNv)], ["CN", "x"], ["Cz"], {"cse": True})
+
+    # ------------------------------------------------------------------ the solve (MX)
+
+    def _inputs(self):
+        s = self.s
+        N, nx, nu, nz = s.N, s.nx, s.nu, s.nz
+        return {
+            "H": cs.MX.sym("H", s.H.nnz(), N), "g": cs.MX.sym("g", nz, N),
+            "A": cs.MX.sym("A", nx * nx, N), "B": cs.MX.sym("B", nx * nu, N), "c": cs.MX.sym("c", nx, N),
+            "C": cs.MX.sym("C", s.C.nnz(), N), "lo": cs.MX.sym("lo", s.m, N), "up": cs.MX.sym("up", s.m, N),
+            "HN": cs.MX.sym("HN", s.HN.nnz()), "gN": cs.MX.sym("gN", nx), "CN": cs.MX.sym("CN", s.CN.nnz()),
+            "loN": cs.MX.sym("loN", s.mN), "upN": cs.MX.sym("upN", s.mN), "e0": cs.MX.sym("e0", nx),
+        }
+
+    def _solve_eq(self, d, Hm, HNm, gm, gNm, factors):
+        """The equality-constrained QP with the modified Hessians (factored) and gradients: z, x_N."""
+        s = self.s
+        N = s.N
+        rev = list(range(N - 1, -1, -1))
+        Pn, Ks, Ls, Pnext = factors
+        p_acc = self.vector_step.mapaccum("qp_vector_pass", N)
+        # mapaccum carries p: inputs reversed in stage order
+        ps, kffs = p_acc(gNm, Pnext[:, rev], gm[:, rev], d["A"][:, rev], d["B"][:, rev], d["c"][:, rev],
+                         Ks[:, rev], Ls[:, rev])
+        kff = kffs[:, rev]
+        fwd = self.forward_step.mapaccum("qp_forward_pass", N)
+        xs, zs = fwd(d["e0"], Ks, kff, d["A"], d["B"], d["c"])
+        return zs, xs[:, N - 1]
+
+    def _factor(self, d, Hm, HNm):
+        s = self.s
+        N = s.N
+        rev = list(range(N - 1, -1, -1))
+        fac = self.factor_step.mapaccum("qp_factor_pass", N)
+        Ps, Ks, Ls = fac(HNm, Hm[:, rev], d["A"][:, rev], d["B"][:, rev])
+        Ps, Ks, Ls = Ps[:, rev], Ks[:, rev], Ls[:, rev]  # P_k, K_k, chol(G_k) in stage order
+        Pnext = cs.horzcat(Ps[:, 1:], HNm)  # P_{k+1}
+        return Ps, Ks, Ls, Pnext
+
+    def function(self) -> cs.Function:
+        """(the QP data) -> (z (nz x N), x_N, lam (2 m x N), lamN (2 mN), mu, infeasibility)."""
+        s = self.s
+        N, m, mN = s.N, s.m, s.mN
+        d = self._inputs()
+        # one-sided rows: C z <= up and -C z <= -lo; slacks and multipliers of both, stage by stage
+        it_in = [cs.MX.sym("z", s.nz, N), cs.MX.sym("xN", s.nx), cs.MX.sym("s", 2 * m, N), cs.MX.sym("lam", 2 * m, N),
+                 cs.MX.sym("sN", 2 * mN), cs.MX.sym("lamN", 2 * mN)]
+        z, xN, sl, lam, sN, lamN = it_in
+        modify, modify_N = self.modify.map(N), self.modify_N
+        cons = self.cons.map(N)
+        e = cs.vertcat(d["up"], -d["lo"])
+        eN = cs.vertcat(d["upN"], -d["loN"])
+
+        def split(v, k):
+            return v[:k, :], v[k:, :]
+
+        su, sl_ = split(sl, m)
+        lu, ll = split(lam, m)
+        suN, slN = sN[:mN], sN[mN:]
+        luN, llN = lamN[:mN], lamN[mN:]
+        W = lu / su + ll / sl_
+        WN = luN / suN + llN / slN
+        count = 2 * m * N + 2 * mN
+        mu = (cs.dot(cs.vec(sl), cs.vec(lam)) + cs.dot(sN, lamN)) / count
+
+        def gradients(rho, rhoN):
+            # g + C' (W (s - e) - rho / s) on both sides: the up rows with +C, the lo rows with -C
+            vu = lu / su * (su - e[:m, :]) - rho[:m, :] / su
+            vl = ll / sl_ * (sl_ - e[m:, :]) - rho[m:, :] / sl_
+            vuN = luN / suN * (suN - eN[:mN]) - rhoN[:mN] / suN
+            vlN = llN / slN * (slN - eN[mN:]) - rhoN[mN:] / slN
+            _, gm = modify(d["H"], d["C"], W, d["g"], vu - vl)
+            _, gNm = modify_N(d["HN"], d["CN"], WN, d["gN"], vuN - vlN)
+            return gm, gNm
+
+        Hm, _ = modify(d["H"], d["C"], W, d["g"], cs.MX.zeros(m, N))
+        HNm, _ = modify_N(d["HN"], d["CN"], WN, d["gN"], cs.MX.zeros(mN))
+        factors = self._factor(d, Hm, HNm)
+
+        def direction(rho, rhoN):
+            gm, gNm = gradients(rho, rhoN)
+            zp, xNp = self._solve_eq(d, Hm, HNm, gm, gNm, factors)
+            Cz = cons(d["C"], zp)
+            CzN = self.cons_N(d["CN"], xNp)
+            Dz, DzN = cs.vertcat(Cz, -Cz), cs.vertcat(CzN, -CzN)
+            ds = e - Dz - sl
+            dsN = eN - DzN - sN
+            dl = cs.vertcat(lu / su, ll / sl_) * (Dz + sl - e) - lam - rho / sl
+            dlN = cs.vertcat(luN / suN, llN / slN) * (DzN + sN - eN) - lamN - rhoN / sN
+            return zp, xNp, ds, dl, dsN, dlN
+
+        def max_step(v, dv):
+            """The largest step keeping v + step dv >= 0 (1e300 when dv >= 0 everywhere)."""
+            return cs.mmin(cs.if_else(dv < 0, -v / dv, 1e300))
+
+        zero, zeroN = cs.MX.zeros(2 * m, N), cs.MX.zeros(2 * mN)
+        _, _, ds_a, dl_a, dsN_a, dlN_a = direction(zero, zeroN)
+        # one step length for the primal and the dual iterates: a QP's dual residual H z + g + C' lam couples
+        # them (separate lengths, as in linear programming, stall it)
+        a = cs.fmin(1.0, cs.fmin(cs.fmin(max_step(cs.vec(sl), cs.vec(ds_a)), max_step(sN, dsN_a)),
+                                 cs.fmin(max_step(cs.vec(lam), cs.vec(dl_a)), max_step(lamN, dlN_a))))
+        mu_aff = (cs.dot(cs.vec(sl + a * ds_a), cs.vec(lam + a * dl_a)) + cs.dot(sN + a * dsN_a, lamN + a * dlN_a)) / count
+        sigma = cs.fmin(1.0, (mu_aff / mu) ** 3)
+        zp, xNp, ds, dl, dsN, dlN = direction(ds_a * dl_a - sigma * mu, dsN_a * dlN_a - sigma * mu)
+        a = cs.fmin(1.0, STEP_TO_BOUNDARY * cs.fmin(cs.fmin(max_step(cs.vec(sl), cs.vec(ds)), max_step(sN, dsN)),
+                                                    cs.fmin(max_step(cs.vec(lam), cs.vec(dl)), max_step(lamN, dlN))))
+        # converged (complementarity and the slacks' residual C z + s - e small): no more steps (beyond
+        # it the Riccati factors of the huge barrier weights lose digits)
+        Cz_now = cons(d["C"], z)
+        CzN_now = self.cons_N(d["CN"], xN)
+        residual = cs.fmax(cs.mmax(cs.fabs(cs.vertcat(Cz_now, -Cz_now) + sl - e)),
+                           cs.mmax(cs.fabs(cs.vertcat(CzN_now, -CzN_now) + sN - eN)))
+        a = cs.if_else(cs.logic_or(mu > MU_STOP, residual > RESIDUAL_STOP), a, 0.0)
+        out = [z + a * (zp - z), xN + a * (xNp - xN), sl + a * ds, lam + a * dl, sN + a * dsN, lamN + a * dlN]
+        data = list(d.values())
+        step = cs.Function(f"{self.name}_iteration", [cs.vertcat(*[cs.vec(v) for v in it_in]), *data],
+                           [cs.vertcat(*[cs.vec(v) for v in out]), a, sigma, mu])
+        self.iteration = step
+        return self._solve_function(step, d)
+
+    def _solve_function(self, step: cs.Function, d: dict) -> cs.Function:
+        """Start point, ``iterations`` steps (fold), unpacked results and the status numbers."""
+        s = self.s
+        N, m, mN, nz, nx = s.N, s.m, s.mN, s.nz, s.nx
+        data = [cs.MX.sym(k, v.sparsity()) for k, v in d.items()]
+        dd = dict(zip(d.keys(), data))
+        # start: the QP without its bounds (so every iterate keeps the dynamics: a convex combination of
+        # points that do), the slacks it leaves clipped away from 0, multipliers mu0 / s
+        m_all = self.modify.map(N)
+        Hm0, gm0 = m_all(dd["H"], dd["C"], cs.MX.zeros(m, N), dd["g"], cs.MX.zeros(m, N))
+        HNm0, gNm0 = self.modify_N(dd["HN"], dd["CN"], cs.MX.zeros(mN), dd["gN"], cs.MX.zeros(mN))
+        z0, xN0 = self._solve_eq(dd, Hm0, HNm0, gm0, gNm0, self._factor(dd, Hm0, HNm0))
+        e = cs.vertcat(dd["up"], -dd["lo"])
+        eN = cs.vertcat(dd["upN"], -dd["loN"])
+        Cz0, CzN0 = self.cons.map(N)(dd["C"], z0), self.cons_N(dd["CN"], xN0)
+        s0 = cs.fmax(e - cs.vertcat(Cz0, -Cz0), SLACK_MIN)
+        sN0 = cs.fmax(eN - cs.vertcat(CzN0, -CzN0), SLACK_MIN)
+        lam0 = MU_START / s0
+        lamN0 = MU_START / sN0
+        start = cs.vertcat(cs.vec(z0), xN0, cs.vec(s0), cs.vec(lam0), sN0, lamN0)
+        self.start = cs.Function("start", data, [start])
+        one = cs.Function(f"{self.name}_step", [it := cs.MX.sym("it", step.size1_in(0)), *data], [step(it, *data)[0]])
+        final = one.fold(self.iterations)(start, *data) if self.iterations > 1 else one(start, *data)
+        sizes = [nz * N, nx, 2 * m * N, 2 * m * N, 2 * mN, 2 * mN]
+        parts, o = [], 0
+        for k in sizes:
+            parts.append(final[o:o + k])
+            o += k
+        z, xN, sl, lam, sN, lamN = parts
+        # the last iterate as it is: its states keep the dynamics to rounding at every stage (a roll-out of
+        # the torques through the linearised dynamics would amplify that rounding over the horizon)
+        Z = cs.reshape(z, nz, N)
+        Cz = self.cons.map(N)(dd["C"], Z)
+        CzN = self.cons_N(dd["CN"], xN)
+        viol = cs.fmax(cs.mmax(cs.vertcat(cs.vec(Cz - dd["up"]), cs.vec(dd["lo"] - Cz), CzN - dd["upN"],
+                                          dd["loN"] - CzN)), 0)
+        mu = (cs.dot(sl, lam) + cs.dot(sN, lamN)) / (2 * m * N + 2 * mN)
+        names = list(d.keys())
+        return cs.Function(self.name, data, [Z, xN, cs.reshape(lam, 2 * m, N), lamN, mu, viol], names,
+                           ["z", "xN", "lam", "lamN", "mu", "infeasibility"])
+
+
+SLACK_MIN = 1.0
+"""Smallest starting slack: a warm start that violates a linearised bound starts just inside it."""
+MU_START = 10.0
+"""Starting complementarity s lambda of every row."""
+RESIDUAL_STOP = 1e-9
+"""Largest |C z + s - e| (the bounds' units) below which, with MU_STOP, the iterations stop moving."""
+MU_STOP = 1e-8
+"""Mean complementarity below which the iterations stop moving (converged)."""
