@@ -109,9 +109,37 @@ class MpcFunctions:
     # ------------------------------------------------------------------ stages (SX)
 
     def _build_stages(self, nx: int, nu: int, n: int) -> None:
+        """The stage and terminal Functions: MX graphs of calls to small SX Functions (the ODE and its
+        Jacobian, the cost residual, the bound rows), so the generated C holds each of them once and the
+        RK4 steps and the chain rule as loops, not the unrolled expression of every stage."""
         cfg, lay = self.cfg, self.layout
-        x, u, xb, h = cs.SX.sym("x", nx), cs.SX.sym("u", nu), cs.SX.sym("x_next", nx), cs.SX.sym("h")
+        sig, om = self.index(lay.sigma_BN), self.index(lay.omega_BN_B)
+        gd, Om = self.index(lay.gammaDot), self.index(lay.Omega)
+        self.slices = {"sigma_BN": sig, "omega_BN_B": om, "gamma": self.index(lay.gamma), "gammaDot": gd, "Omega": Om}
         sigma_R = cs.DM(cfg.sigma_RN)
+        # SX pieces
+        xs, us = cs.SX.sym("x", nx), cs.SX.sym("u", nu)
+        node_rows = [xs[gd], xs[Om]]
+        if cfg.manipulability_min is not None:
+            node_rows.append(manipulability(embed(xs, self.states, lay.nx), self.spacecraft))
+        rows = cs.vertcat(*node_rows)
+        self.bound_rows = cs.Function(f"{self.name}_bound_rows", [xs], [rows, cs.jacobian(rows, xs)], ["x"],
+                                      ["rows", "jac"], {"cse": True})
+        sigma_BR = sub_mrp(xs[sig], sigma_R)
+        if cfg.form is Form.SHRINKING:
+            r = cs.vertcat(us[:n], math.sqrt(cfg.wheel_torque_weight) * us[n:])
+            rN = math.sqrt(cfg.terminal_weight) * cs.vertcat(sigma_BR, xs[om], xs[gd])
+        else:
+            r = cs.vertcat(math.sqrt(cfg.Q_sigma) * sigma_BR, math.sqrt(cfg.Q_omega) * xs[om],
+                           math.sqrt(cfg.R_g) * us[:n], math.sqrt(cfg.R_s) * us[n:])
+            rN = cs.vertcat(math.sqrt(cfg.terminal_sigma) * sigma_BR, math.sqrt(cfg.terminal_omega) * xs[om])
+        zs = cs.vertcat(xs, us)
+        self.residual = cs.Function(f"{self.name}_residual", [xs, us], [r, cs.jacobian(r, zs)], ["x", "u"],
+                                    ["r", "jac"], {"cse": True})
+        self.residual_N = cs.Function(f"{self.name}_residual_N", [xs], [rN, cs.jacobian(rN, xs)], ["x"],
+                                      ["r", "jac"], {"cse": True})
+        # the interval: steps_per_interval RK4 steps of the ODE (called, not inlined) and its Jacobian
+        x, u, xb, h = cs.MX.sym("x", nx), cs.MX.sym("u", nu), cs.MX.sym("x_next", nx), cs.MX.sym("h")
         M = cfg.steps_per_interval
         y, ys = x, []
         for j in range(M):
@@ -120,49 +148,31 @@ class MpcFunctions:
                 ys.append(y)
         z = cs.vertcat(x, u)
         J = cs.jacobian(y, z)
-        sig, om = self.index(lay.sigma_BN), self.index(lay.omega_BN_B)
-        gd, Om = self.index(lay.gammaDot), self.index(lay.Omega)
-        self.slices = {"sigma_BN": sig, "omega_BN_B": om, "gamma": self.index(lay.gamma), "gammaDot": gd, "Omega": Om}
-
-        def rows(v):
-            out = [v[gd], v[Om]]
-            if cfg.manipulability_min is not None:
-                out.append(manipulability(embed(v, self.states, lay.nx), self.spacecraft))
-            return out
-
-        cons = cs.vertcat(u, *rows(x), *[r for yj in ys for r in rows(yj)])
-        C = cs.jacobian(cons, z)
-        sigma_BR = sub_mrp(x[sig], sigma_R)
-        if cfg.form is Form.SHRINKING:
-            r = cs.vertcat(u[:n], math.sqrt(cfg.wheel_torque_weight) * u[n:])
-        else:
-            r = cs.vertcat(math.sqrt(cfg.Q_sigma) * sigma_BR, math.sqrt(cfg.Q_omega) * x[om],
-                           math.sqrt(cfg.R_g) * u[:n], math.sqrt(cfg.R_s) * u[n:])
-        Jr = cs.jacobian(r, z)
-        reg = cs.diag(cs.vertcat(cs.DM.zeros(nx), cs.DM.ones(nu))) * TORQUE_REGULARISATION
-        H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * reg
-        H = cs.triu(H) + cs.tril(H, False)  # (structurally symmetric)
-        g = 2 * h * cs.mtimes(Jr.T, r) + 2 * cs.mtimes(reg, z)
-        cost = h * cs.sumsqr(r)
+        row_vals, row_jacs = [], []
+        for v in [x, *ys]:
+            rv, rj = self.bound_rows(v)
+            row_vals.append(rv)
+            row_jacs.append(cs.mtimes(rj, cs.jacobian(v, z)) if v is not x else cs.horzcat(rj, cs.MX(rj.size1(), nu)))
+        cons = cs.vertcat(u, *row_vals)
+        C = cs.vertcat(cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu)), *row_jacs)
+        rr, Jr = self.residual(x, u)
+        reg = cs.DM(np.concatenate([np.zeros(nx), np.ones(nu)])) * TORQUE_REGULARISATION
+        H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * cs.diag(reg)
+        g = 2 * h * cs.mtimes(Jr.T, rr) + 2 * reg * z
+        cost = h * cs.sumsqr(rr)
         self.patterns = {"H": H.sparsity(), "C": C.sparsity()}
         self.stage = cs.Function(f"{self.name}_stage", [x, u, xb, h],
-                                 [_nonzeros(H), g, cs.vec(J[:, :nx]), cs.vec(J[:, nx:]), y - xb, _nonzeros(C), cons,
-                                  cost],
-                                 ["x", "u", "x_next", "h"], ["H", "g", "A", "B", "c", "C", "cons", "cost"],
-                                 {"cse": True})
-        xN = cs.SX.sym("x", nx)
-        sigma_BRN = sub_mrp(xN[sig], sigma_R)
-        if cfg.form is Form.SHRINKING:
-            rN = math.sqrt(cfg.terminal_weight) * cs.vertcat(sigma_BRN, xN[om], xN[gd])
-        else:
-            rN = cs.vertcat(math.sqrt(cfg.terminal_sigma) * sigma_BRN, math.sqrt(cfg.terminal_omega) * xN[om])
-        JN = cs.jacobian(rN, xN)
-        consN = cs.vertcat(*rows(xN))
-        HN, CN = 2 * cs.mtimes(JN.T, JN), cs.jacobian(consN, xN)
+                                 [_nonzeros(H), g, cs.vec(cs.densify(J[:, :nx])), cs.vec(cs.densify(J[:, nx:])),
+                                  y - xb, _nonzeros(C), cons, cost],
+                                 ["x", "u", "x_next", "h"], ["H", "g", "A", "B", "c", "C", "cons", "cost"])
+        xN = cs.MX.sym("x", nx)
+        rNv, JN = self.residual_N(xN)
+        consN, CN = self.bound_rows(xN)
+        HN = 2 * cs.mtimes(JN.T, JN)
         self.patterns.update({"HN": HN.sparsity(), "CN": CN.sparsity()})
         self.terminal = cs.Function(f"{self.name}_terminal", [xN],
-                                    [_nonzeros(HN), 2 * cs.mtimes(JN.T, rN), _nonzeros(CN), consN, cs.sumsqr(rN)],
-                                    ["x"], ["HN", "gN", "CN", "cons", "cost"], {"cse": True})
+                                    [_nonzeros(HN), 2 * cs.mtimes(JN.T, rNv), _nonzeros(CN), consN, cs.sumsqr(rNv)],
+                                    ["x"], ["HN", "gN", "CN", "cons", "cost"])
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Lower and upper bounds of every stage's rows (m x N) and of the terminal rows."""
@@ -275,9 +285,11 @@ class MpcFunctions:
         return cs.reshape(w[:k], sz.nx, N + 1), cs.reshape(w[k:], sz.nu, N)
 
 
-def _nonzeros(M: cs.SX) -> cs.SX:
+def _nonzeros(M):
     """The structural nonzeros of M, column by column (the QP solver's stage input)."""
-    return cs.vertcat(*M.nonzeros()) if M.nnz() else cs.SX(0, 1)
+    if M.nnz() == 0:
+        return type(M)(0, 1)
+    return M.nz[:] if isinstance(M, cs.MX) else cs.vertcat(*M.nonzeros())
 
 
 def hessian_supported(cfg: MpcConfig) -> bool:

@@ -119,14 +119,18 @@ class RiccatiIPM:
         w, v = cs.SX.sym("w", s.m), cs.SX.sym("v", s.m)
         g = cs.SX.sym("g", nz)
         Hm = cs.densify(H + cs.mtimes(C.T, cs.mtimes(cs.diag(w), C)))
-        self.modify = cs.Function("qp_modify", [hv, cv, w, g, v], [cs.vec(Hm), g + cs.mtimes(C.T, v)],
-                                  ["H", "C", "w", "g", "v"], ["Hm", "gm"], {"cse": True})
+        self.modify_hess = cs.Function("qp_modify_hess", [hv, cv, w], [cs.vec(Hm)], ["H", "C", "w"], ["Hm"],
+                                       {"cse": True})
+        self.modify_grad = cs.Function("qp_modify_grad", [cv, g, v], [g + cs.mtimes(C.T, v)], ["C", "g", "v"], ["gm"],
+                                       {"cse": True})
         hNv, HN = _sym("HN", s.HN)
         cNv, CN = _sym("CN", s.CN)
         wN, vN, gN = cs.SX.sym("w", s.mN), cs.SX.sym("v", s.mN), cs.SX.sym("g", nx)
         HNm = cs.densify(HN + cs.mtimes(CN.T, cs.mtimes(cs.diag(wN), CN)))
-        self.modify_N = cs.Function("qp_modify_N", [hNv, cNv, wN, gN, vN], [cs.vec(HNm), gN + cs.mtimes(CN.T, vN)],
-                                    ["HN", "CN", "w", "g", "v"], ["Hm", "gm"], {"cse": True})
+        self.modify_hess_N = cs.Function("qp_modify_hess_N", [hNv, cNv, wN], [cs.vec(HNm)], ["HN", "CN", "w"], ["Hm"],
+                                         {"cse": True})
+        self.modify_grad_N = cs.Function("qp_modify_grad_N", [cNv, gN, vN], [gN + cs.mtimes(CN.T, vN)],
+                                         ["CN", "g", "v"], ["gm"], {"cse": True})
         # one backward step of the factorisation: P_{k+1} -> P_k, K_k, G_k^-1
         Pv, P = _mat("P", nx, nx)
         Hmv, Hm_ = _mat("Hm", nz, nz)
@@ -217,7 +221,7 @@ class RiccatiIPM:
         it_in = [cs.MX.sym("z", s.nz, N), cs.MX.sym("xN", s.nx), cs.MX.sym("s", 2 * m, N), cs.MX.sym("lam", 2 * m, N),
                  cs.MX.sym("sN", 2 * mN), cs.MX.sym("lamN", 2 * mN)]
         z, xN, sl, lam, sN, lamN = it_in
-        modify, modify_N = self.modify.map(N), self.modify_N
+        hess, grad = self.modify_hess.map(N), self.modify_grad.map(N)
         cons = self.cons.map(N)
         e = cs.vertcat(d["up"], -d["lo"])
         eN = cs.vertcat(d["upN"], -d["loN"])
@@ -240,12 +244,10 @@ class RiccatiIPM:
             vl = ll / sl_ * (sl_ - e[m:, :]) - rho[m:, :] / sl_
             vuN = luN / suN * (suN - eN[:mN]) - rhoN[:mN] / suN
             vlN = llN / slN * (slN - eN[mN:]) - rhoN[mN:] / slN
-            _, gm = modify(d["H"], d["C"], W, d["g"], vu - vl)
-            _, gNm = modify_N(d["HN"], d["CN"], WN, d["gN"], vuN - vlN)
-            return gm, gNm
+            return grad(d["C"], d["g"], vu - vl), self.modify_grad_N(d["CN"], d["gN"], vuN - vlN)
 
-        Hm, _ = modify(d["H"], d["C"], W, d["g"], cs.MX.zeros(m, N))
-        HNm, _ = modify_N(d["HN"], d["CN"], WN, d["gN"], cs.MX.zeros(mN))
+        Hm = hess(d["H"], d["C"], W)
+        HNm = self.modify_hess_N(d["HN"], d["CN"], WN)
         factors = self._factor(d, Hm, HNm)
 
         def direction(rho, rhoN):
@@ -297,9 +299,9 @@ class RiccatiIPM:
         dd = dict(zip(d.keys(), data))
         # start: the QP without its bounds (so every iterate keeps the dynamics: a convex combination of
         # points that do), the slacks it leaves clipped away from 0, multipliers mu0 / s
-        m_all = self.modify.map(N)
-        Hm0, gm0 = m_all(dd["H"], dd["C"], cs.MX.zeros(m, N), dd["g"], cs.MX.zeros(m, N))
-        HNm0, gNm0 = self.modify_N(dd["HN"], dd["CN"], cs.MX.zeros(mN), dd["gN"], cs.MX.zeros(mN))
+        Hm0 = self.modify_hess.map(N)(dd["H"], dd["C"], cs.MX.zeros(m, N))
+        HNm0 = self.modify_hess_N(dd["HN"], dd["CN"], cs.MX.zeros(mN))
+        gm0, gNm0 = dd["g"], dd["gN"]
         z0, xN0 = self._solve_eq(dd, Hm0, HNm0, gm0, gNm0, self._factor(dd, Hm0, HNm0))
         e = cs.vertcat(dd["up"], -dd["lo"])
         eN = cs.vertcat(dd["upN"], -dd["loN"])
