@@ -1,0 +1,261 @@
+"""The closed loop through the onboard MPC: the scenario's model flown with the MPC in the loop.
+
+Every MPC period (``[mpc] period``, a whole number of integrator steps) the MPC samples the state with
+the FSW chain's rules (``vscmg.control.schedule``: which steps each command is held over, both
+schedules; the devices one dynamics step stale unless ``sampling = "synchronous"``), makes one call
+(:meth:`vscmg.mpc.nlp.MpcFunctions.step`) and the torques it returns are held over the RK4 steps of
+the model's ``rk4_step`` until the next call (the model conditions them once per step, as Basilisk's
+effector does). The first call starts from the warm-up plan (``warmup_iterations`` SQP iterations from
+the sampled start). The plant is the scenario's model in its own modes; the MPC predicts with the
+balanced one.
+
+Every figure of the result is computed from the flown fine-step trajectory (every RK4 step), not from
+the MPC's nodes: the attitude error, the time to 0.01 deg, the peak gimbal rate, the wheel speed band,
+the smallest manipulability and each bound's excess.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+
+from vscmg.codegen import Backend, compile_functions, resolve_backend
+from vscmg.codegen.cache import sources_digest
+from vscmg.control.schedule import ticks
+from vscmg.model.build import Model, build_model, model_initial_state
+from vscmg.model.control_table import Sampling
+from vscmg.model.params import Scenario
+from vscmg.ocp.problem import manipulability_along
+from vscmg.sim.closed_loop import attitude_error_deg
+from vscmg.sim.simulator import NonFiniteState, SimResult, energy_dict
+
+from .nlp import STATUS, MpcFunctions
+
+SETTLED_DEG = 0.01
+"""[deg] the attitude error the result's settling time is measured to."""
+
+
+@dataclass
+class MpcResult(SimResult):
+    """A run through the MPC: the logged states (SimResult, at the start of every hold and the end) and,
+    per MPC call, its time, torques, status and numbers; the figures of the flown fine-step trajectory."""
+
+    mpc_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) call times
+    mpc: dict[str, np.ndarray] = field(default_factory=dict)  # u (K, nu), status, mu, infeasibility, cost, cpu_s
+    flown: dict[str, float] = field(default_factory=dict)  # figures of the fine-step trajectory
+    sigma_BR_final: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def summary(self) -> dict:
+        out = super().summary()
+        st = self.mpc["status"].astype(int)
+        out["sigma_BR"] = self.sigma_BR_final.tolist()
+        out["mpc"] = {
+            "calls": int(st.size), **{name: int(np.sum(st == i)) for i, name in enumerate(STATUS)},
+            "cpu_ms_median": float(1e3 * np.median(self.mpc["cpu_s"])) if st.size else 0.0,
+            "cpu_ms_max": float(1e3 * np.max(self.mpc["cpu_s"])) if st.size else 0.0,
+        }
+        out.update(self.flown)
+        return out
+
+    def columns(self) -> tuple[list[str], np.ndarray]:
+        names, table = super().columns()
+        n = self.layout.n
+        cn = [f"u_g[{i}]" for i in range(n)] + [f"u_s[{i}]" for i in range(n)] + ["mpc_status"]
+        rows = np.full((table.shape[0], len(cn)), np.nan)
+        k = np.searchsorted(self.mpc_t, self.t + 1e-12, side="right") - 1  # the call held from each row
+        ok = (k >= 0) & (np.arange(table.shape[0]) < table.shape[0] - 1)
+        rows[ok, :2 * n] = self.mpc["u"][k[ok]]
+        rows[ok, 2 * n] = self.mpc["status"][k[ok]]
+        return names + cn, np.hstack([table, rows])
+
+    def extra_arrays(self) -> dict[str, np.ndarray]:
+        return {"mpc_t": self.mpc_t, **{f"mpc_{k}": v for k, v in self.mpc.items()}}
+
+
+class MpcLoop:
+    """Flies a scenario's ``[mpc]`` on its model. ``compiled``: the MPC's step and warm-up are generated
+    as C and compiled (cached), and the plant is the compiled model; otherwise both run on the CasADi VM."""
+
+    def __init__(self, scenario: Scenario, compiled: bool = False, notice=None, cache_dir=None):
+        if scenario.mpc is None:
+            raise ValueError(f"{scenario.source} has no [mpc] table")
+        self.scenario, self.cfg = scenario, scenario.mpc
+        self.functions = MpcFunctions(scenario.spacecraft, self.cfg)
+        plant = build_model(scenario.spacecraft)
+        if compiled:
+            from vscmg.codegen import compile_model
+
+            plant = compile_model(plant, jacobians=False, notice=notice)
+        self.plant: Model = plant
+        self.dt = scenario.integrator.dt
+        self.compile_seconds = 0.0
+        self._step, self._warm = self.functions.step(), self.functions.warm_up()
+        if compiled:
+            self._compile(notice, cache_dir)
+        self._holds: dict[int, cs.Function] = {}
+
+    def _compile(self, notice, cache_dir) -> None:
+        f = self.functions
+        name = f"mpc_{self.tag()}"
+        step, warm = self._step, self._warm
+        lib = compile_functions(lambda: [cs.Function(f"{name}_step", step.mx_in(), step.call(step.mx_in()),
+                                                     step.name_in(), step.name_out()),
+                                         cs.Function(f"{name}_warm", warm.mx_in(), warm.call(warm.mx_in()),
+                                                     warm.name_in(), warm.name_out())],
+                                name, cache_dir, notice=notice, folder="mpc", what="the MPC's step and warm-up",
+                                depends_on={"kind": "mpc", "config": repr(self.cfg),
+                                            "spacecraft": repr(f.spacecraft), "sources": _sources_digest()},
+                                names=[f"{name}_step", f"{name}_warm"])
+        self._step, self._warm = lib.functions[f"{name}_step"], lib.functions[f"{name}_warm"]
+        self.compile_seconds = lib.seconds
+
+    def tag(self) -> str:
+        """A name unique to this MPC (its configuration and prediction spacecraft)."""
+        h = hashlib.sha256(repr((self.cfg, self.functions.spacecraft)).encode())
+        return h.hexdigest()[:16]
+
+    def hold(self, steps: int) -> cs.Function:
+        """(x, u) -> (the states after each of ``steps`` RK4 steps (nx x steps), the energy figures at
+        the end)."""
+        if steps not in self._holds:
+            x, u = cs.MX.sym("x", self.plant.layout.nx), cs.MX.sym("u", self.plant.layout.nu)
+            extra = self.plant.extra_args()
+            one = cs.Function("mpc_plant_step", [x, u], [self.plant["rk4_step"](x, u, self.dt, *extra)])
+            X = one.mapaccum("mpc_plant_hold", steps)(x, u)
+            E = cs.vertcat(*self.plant["energy"](X[:, -1], *extra))
+            self._holds[steps] = cs.Function(f"mpc_hold_{steps}", [x, u], [X, E])
+        return self._holds[steps]
+
+    def measure(self, x: np.ndarray, x_dev: np.ndarray) -> np.ndarray:
+        """The MPC's sample: the hub of ``x`` and the devices of ``x_dev`` (``sampling = "synchronous"``:
+        of ``x``), as the prediction state."""
+        lay = self.plant.layout
+        dev = x[lay.devices] if self.cfg.sampling is Sampling.SYNCHRONOUS else x_dev
+        full = np.concatenate([x[:lay.devices.start], dev])  # the balanced layout: hub, then the devices
+        return self.functions.prediction_state(full)
+
+    def run(self, log_every: int = 1, progress=None) -> MpcResult:
+        sc, lay, cfg = self.scenario, self.plant.layout, self.cfg
+        n_steps = sc.integrator.steps
+        tk = ticks(cfg, n_steps)
+        x = model_initial_state(self.plant, sc.spacecraft)
+        x_dev = x[lay.devices].copy()
+        log = {k: [] for k in ("u", "status", "mu", "infeasibility", "cost", "cpu_s")}
+        rows_t, rows_x, energies, fine = [0], [x.copy()], [], [x[None, :]]
+        E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in self.plant["energy"](x, *self.plant.extra_args())])
+        energies.append(E0)
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        X = U = None
+        for call, t in enumerate(tk):
+            xm = self.measure(x, x_dev)
+            c0 = time.process_time()
+            if X is None:
+                X, U = self._warm(xm)
+            out = self._step(xm, X, U, call)
+            log["cpu_s"].append(time.process_time() - c0)
+            u = np.array(out[0], dtype=float).ravel()
+            X, U = out[1], out[2]
+            for key, v in zip(("status", "mu", "infeasibility", "cost"), out[3:7]):
+                log[key].append(float(v))
+            log["u"].append(u)
+            if t.steps == 0:
+                continue
+            Xs, E = self.hold(t.steps)(x, u)
+            Xs = np.array(Xs, dtype=float)
+            bad = ~np.all(np.isfinite(Xs), axis=0)
+            if bad.any():
+                j = int(np.argmax(bad))
+                raise NonFiniteState(t.start + j + 1, (t.start + j + 1) * self.dt, Xs[:, j], lay.state_names())
+            x_dev = (Xs[:, -2] if t.steps >= 2 else x)[lay.devices].copy()
+            x = Xs[:, -1].copy()
+            fine.append(Xs.T)
+            rows_t.append(t.start + t.steps)
+            rows_x.append(x.copy())
+            energies.append(np.ravel(np.array(E, dtype=float)))
+            if progress is not None:
+                progress(t.steps)
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+        sel = _subsample(len(rows_t), log_every)
+        res = MpcResult(lay, np.array(rows_t, dtype=float)[sel] * self.dt, np.array(rows_x)[sel],
+                        energy_dict(np.array(energies)[sel]), n_steps, self.dt, wall,
+                        mpc_t=np.array([t.start for t in tk], dtype=float) * self.dt,
+                        mpc={k: np.array(v, dtype=float) for k, v in log.items()})
+        res.sigma_BR_final = _sigma_BR(x[lay.sigma_BN], cfg.sigma_RN)
+        res.flown = flown_figures(np.vstack(fine), self.dt, lay, cfg, sc.spacecraft, res.mpc, res.mpc_t, tk)
+        res.meta["scenario"] = sc.source
+        res.meta["cpu_s"] = cpu
+        return res
+
+
+def _sigma_BR(sigma_BN, sigma_RN) -> np.ndarray:
+    from vscmg.control.laws import sub_mrp
+
+    return np.array(cs.evalf(sub_mrp(cs.DM(np.asarray(sigma_BN, dtype=float)), cs.DM(sigma_RN))), dtype=float).ravel()
+
+
+def flown_figures(X: np.ndarray, dt: float, lay, cfg, sc, mpc: dict, mpc_t: np.ndarray, tk) -> dict:
+    """The figures users compare, from every RK4 step of the flight (rows of X, from t = 0)."""
+    from vscmg.control.laws import sub_mrp
+
+    s = cs.SX.sym("s", 3)
+    err_f = cs.Function("err", [s], [sub_mrp(s, cs.DM(cfg.sigma_RN))]).map(X.shape[0])
+    err = attitude_error_deg(np.array(err_f(X[:, lay.sigma_BN].T), dtype=float).T)
+    above = np.nonzero(err > SETTLED_DEG)[0]
+    settled = 0.0 if above.size == 0 else (None if above[-1] == X.shape[0] - 1 else float((above[-1] + 1) * dt))
+    gd = np.abs(X[:, lay.gammaDot]).max()
+    Om = X[:, lay.Omega]
+    u = mpc["u"]
+    n = lay.n
+    held = np.array([t.steps for t in tk], dtype=float) * dt
+    torque = float(np.sum(held * np.sum(u ** 2, axis=1)))
+    excess = {
+        "gammaDot": max(0.0, gd / cfg.gammaDot_max - 1),
+        "Omega_min": max(0.0, (cfg.Omega_min - Om.min()) / abs(cfg.Omega_min)) if cfg.Omega_min else 0.0,
+        "Omega_max": max(0.0, (Om.max() - cfg.Omega_max) / abs(cfg.Omega_max)),
+        "u_g": max(0.0, np.abs(u[:, :n]).max() / cfg.u_g_max - 1),
+        "u_s": max(0.0, np.abs(u[:, n:]).max() / cfg.u_s_max - 1),
+    }
+    out = {"attitude_error_deg": {"final": float(err[-1]), "peak": float(err.max())},
+           "settled_s": settled, "torque_integral": torque, "peak_gammaDot": float(gd),
+           "Omega_range": [float(Om.min()), float(Om.max())],
+           "manipulability_min": float(manipulability_along(X, _balanced(sc)).min()),
+           "bound_excess": excess}
+    if cfg.manipulability_min is not None:
+        excess["manipulability"] = max(0.0, 1 - out["manipulability_min"] / cfg.manipulability_min)
+    return out
+
+
+def _balanced(sc):
+    from .nlp import prediction_spacecraft
+
+    return prediction_spacecraft(sc)
+
+
+def _subsample(rows: int, every: int) -> np.ndarray:
+    sel = list(range(0, rows - 1, every)) + [rows - 1]
+    return np.array(sorted(set(sel)))
+
+
+def _sources_digest() -> str:
+    """Digest of the sources that write the MPC's Functions (this package's, the prediction's ODE and
+    the control laws)."""
+    import vscmg.control
+    import vscmg.ocp.interval
+
+    here = Path(__file__).resolve().parent
+    return sources_digest([*here.glob("*.py"), Path(vscmg.ocp.interval.__file__).resolve(),
+                           *Path(vscmg.control.__file__).resolve().parent.glob("*.py")])
+
+
+def simulate_mpc(scenario: Scenario, backend=None, log_every: int = 1, notice=None, progress=None) -> MpcResult:
+    """Fly ``scenario``'s ``[mpc]``: on compiled C (the default when a compiler is found) or the VM."""
+    backend = resolve_backend(backend or Backend.AUTO)
+    loop = MpcLoop(scenario, compiled=backend is Backend.COMPILED, notice=notice)
+    res = loop.run(log_every, progress)
+    res.backend = backend
+    return res
