@@ -35,6 +35,10 @@ def run(args) -> int:
 
     scenario = load_scenario(args.scenario)
     log_every = min(args.log_every, max(scenario.integrator.steps, 1))
+    if scenario.mpc is not None:
+        from vscmg.mpc.cli import run_scenario
+
+        return run_scenario(args, scenario, log_every, _notice(args))
     _check_before_the_run(args, scenario, log_every)
     try:
         res = simulate(scenario, args.backend, log_every=log_every, progress=False if args.no_progress else None,

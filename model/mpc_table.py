@@ -9,7 +9,7 @@ Two forms (``form``):
 
 * ``"shrinking"``: the minimum-torque slew to the target at the fixed end time ``intervals * period``
   (the ``vscmg slew`` problem, re-solved from where the spacecraft is), its horizon shrinking by one
-  interval per call down to ``min_intervals``, where it stays: a hold at the target.
+  interval per call; from the end time on, a hold at the target ``hold_intervals`` periods ahead.
 * ``"receding"``: ``intervals`` intervals ahead every call, a tracking cost on the attitude error, the
   body rates and the torques, and a terminal cost: arrivals without a fixed time, and holding.
 
@@ -67,7 +67,7 @@ class MpcConfig:
     manipulability_min: float | None = None  # [-] det(A A^T) floor (off when None)
     wheel_torque_weight: float = 1.0  # [-] shrinking: integral of |u_g|^2 + weight |u_s|^2
     terminal_weight: float = 1e6  # [N^2 m^2 s] shrinking: penalty on the end conditions
-    min_intervals: int = 10  # shrinking: the horizon shrinks down to this many intervals
+    hold_intervals: int = 10  # shrinking: after the end time, the hold's horizon (intervals)
     Q_sigma: float = 1e4  # [N^2 m^2] receding: attitude error (|sigma_BR|^2)
     Q_omega: float = 1e3  # [N^2 m^2 s^2] receding: body rates
     R_g: float = 2.0  # [-] receding: gimbal torques
@@ -101,10 +101,10 @@ class MpcConfig:
 
 
 REQUIRED = ("form", "sigma_RN", "period", "intervals", "steps_per_interval", *BOUND_KEYS)
-OPTIONAL = ("manipulability_min", "wheel_torque_weight", "terminal_weight", "min_intervals", "Q_sigma", "Q_omega",
+OPTIONAL = ("manipulability_min", "wheel_torque_weight", "terminal_weight", "hold_intervals", "Q_sigma", "Q_omega",
             "R_g", "R_s", "Q_sigma_N", "Q_omega_N", "hessian", "sqp_iterations", "qp_iterations",
             "warmup_iterations", "schedule", "sampling")
-ONLY = {"shrinking": ("wheel_torque_weight", "terminal_weight", "min_intervals"),
+ONLY = {"shrinking": ("wheel_torque_weight", "terminal_weight", "hold_intervals"),
         "receding": ("Q_sigma", "Q_omega", "R_g", "R_s", "Q_sigma_N", "Q_omega_N")}
 
 
@@ -146,7 +146,7 @@ def parse_mpc(source: str, table: Any, sc, dt: float) -> MpcConfig:
     for k in ("R_g", "R_s"):
         if k in t and not vals[k] > 0:
             raise r.err(k, "must be > 0: the torques' weight keeps the QP strictly convex in them")
-    caps = {"min_intervals": (1, vals["intervals"]), "sqp_iterations": (1, MAX_ITERATIONS),
+    caps = {"hold_intervals": (1, vals["intervals"]), "sqp_iterations": (1, MAX_ITERATIONS),
             "qp_iterations": (1, MAX_ITERATIONS), "warmup_iterations": (0, MAX_ITERATIONS)}
     for k, (lo, hi) in caps.items():
         if k in t:
@@ -156,6 +156,8 @@ def parse_mpc(source: str, table: Any, sc, dt: float) -> MpcConfig:
             vals[key] = validate.member(source, r.full_key(key), enum_cls, r.get(key, "str"))
     if vals.get("sampling") is Sampling.SYNCHRONOUS and vals.get("schedule") is Schedule.FSW_FIRST:
         raise r.err("sampling", "'synchronous' sampling has no fsw_first variant (leave schedule out)")
+    if vals.get("hessian") is Hessian.EXACT:
+        raise r.err("hessian", '"exact" is not offered yet: the MPC uses the Gauss-Newton Hessian (docs/mpc.md)')
     cfg = MpcConfig(**vals)
     _check_start(source, sc, cfg)
     return cfg

@@ -146,7 +146,9 @@ class MpcLoop:
         x = model_initial_state(self.plant, sc.spacecraft)
         x_dev = x[lay.devices].copy()
         log = {k: [] for k in ("u", "status", "mu", "infeasibility", "cost", "cpu_s")}
-        rows_t, rows_x, energies, fine = [0], [x.copy()], [], [x[None, :]]
+        rows_t, rows_x, energies = [0], [x.copy()], []
+        figures = FlownFigures(lay, cfg, sc.spacecraft, self.dt)
+        figures.add(x[None, :], 0)
         E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in self.plant["energy"](x, *self.plant.extra_args())])
         energies.append(E0)
         wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -173,7 +175,8 @@ class MpcLoop:
                 raise NonFiniteState(t.start + j + 1, (t.start + j + 1) * self.dt, Xs[:, j], lay.state_names())
             x_dev = (Xs[:, -2] if t.steps >= 2 else x)[lay.devices].copy()
             x = Xs[:, -1].copy()
-            fine.append(Xs.T)
+            figures.add(Xs.T, t.start + 1)
+            figures.hold(u, t.steps)
             rows_t.append(t.start + t.steps)
             rows_x.append(x.copy())
             energies.append(np.ravel(np.array(E, dtype=float)))
@@ -186,7 +189,7 @@ class MpcLoop:
                         mpc_t=np.array([t.start for t in tk], dtype=float) * self.dt,
                         mpc={k: np.array(v, dtype=float) for k, v in log.items()})
         res.sigma_BR_final = _sigma_BR(x[lay.sigma_BN], cfg.sigma_RN)
-        res.flown = flown_figures(np.vstack(fine), self.dt, lay, cfg, sc.spacecraft, res.mpc, res.mpc_t, tk)
+        res.flown = figures.result(n_steps)
         res.meta["scenario"] = sc.source
         res.meta["cpu_s"] = cpu
         return res
@@ -198,36 +201,58 @@ def _sigma_BR(sigma_BN, sigma_RN) -> np.ndarray:
     return np.array(cs.evalf(sub_mrp(cs.DM(np.asarray(sigma_BN, dtype=float)), cs.DM(sigma_RN))), dtype=float).ravel()
 
 
-def flown_figures(X: np.ndarray, dt: float, lay, cfg, sc, mpc: dict, mpc_t: np.ndarray, tk) -> dict:
-    """The figures users compare, from every RK4 step of the flight (rows of X, from t = 0)."""
-    from vscmg.control.laws import sub_mrp
+class FlownFigures:
+    """The figures users compare, accumulated over every RK4 step of the flight (memory bounded by one
+    hold): the attitude error and when it last exceeded :data:`SETTLED_DEG`, the peak gimbal rate, the
+    wheel speed range, the smallest manipulability, the torque integral and each bound's excess."""
 
-    s = cs.SX.sym("s", 3)
-    err_f = cs.Function("err", [s], [sub_mrp(s, cs.DM(cfg.sigma_RN))]).map(X.shape[0])
-    err = attitude_error_deg(np.array(err_f(X[:, lay.sigma_BN].T), dtype=float).T)
-    above = np.nonzero(err > SETTLED_DEG)[0]
-    settled = 0.0 if above.size == 0 else (None if above[-1] == X.shape[0] - 1 else float((above[-1] + 1) * dt))
-    gd = np.abs(X[:, lay.gammaDot]).max()
-    Om = X[:, lay.Omega]
-    u = mpc["u"]
-    n = lay.n
-    held = np.array([t.steps for t in tk], dtype=float) * dt
-    torque = float(np.sum(held * np.sum(u ** 2, axis=1)))
-    excess = {
-        "gammaDot": max(0.0, gd / cfg.gammaDot_max - 1),
-        "Omega_min": max(0.0, (cfg.Omega_min - Om.min()) / abs(cfg.Omega_min)) if cfg.Omega_min else 0.0,
-        "Omega_max": max(0.0, (Om.max() - cfg.Omega_max) / abs(cfg.Omega_max)),
-        "u_g": max(0.0, np.abs(u[:, :n]).max() / cfg.u_g_max - 1),
-        "u_s": max(0.0, np.abs(u[:, n:]).max() / cfg.u_s_max - 1),
-    }
-    out = {"attitude_error_deg": {"final": float(err[-1]), "peak": float(err.max())},
-           "settled_s": settled, "torque_integral": torque, "peak_gammaDot": float(gd),
-           "Omega_range": [float(Om.min()), float(Om.max())],
-           "manipulability_min": float(manipulability_along(X, _balanced(sc)).min()),
-           "bound_excess": excess}
-    if cfg.manipulability_min is not None:
-        excess["manipulability"] = max(0.0, 1 - out["manipulability_min"] / cfg.manipulability_min)
-    return out
+    def __init__(self, lay, cfg, sc, dt: float):
+        from vscmg.control.laws import sub_mrp
+
+        self.lay, self.cfg, self.dt = lay, cfg, dt
+        self.sc = _balanced(sc)
+        s = cs.SX.sym("s", 3)
+        self._err = cs.Function("attitude_error", [s], [sub_mrp(s, cs.DM(cfg.sigma_RN))])
+        self.last_above, self.err_peak, self.err_final = -1, 0.0, 0.0
+        self.gd_peak, self.Om_lo, self.Om_hi, self.manip_min = 0.0, np.inf, -np.inf, np.inf
+        self.torque, self.u_g_peak, self.u_s_peak = 0.0, 0.0, 0.0
+
+    def add(self, X: np.ndarray, first_step: int) -> None:
+        """The states after the steps first_step, first_step + 1, ... (rows of X)."""
+        lay = self.lay
+        err = attitude_error_deg(np.array(self._err.map(X.shape[0])(X[:, lay.sigma_BN].T), dtype=float).T)
+        above = np.nonzero(err > SETTLED_DEG)[0]
+        if above.size:
+            self.last_above = first_step + int(above[-1])
+        self.err_peak, self.err_final = max(self.err_peak, float(err.max())), float(err[-1])
+        self.gd_peak = max(self.gd_peak, float(np.abs(X[:, lay.gammaDot]).max()))
+        Om = X[:, lay.Omega]
+        self.Om_lo, self.Om_hi = min(self.Om_lo, float(Om.min())), max(self.Om_hi, float(Om.max()))
+        self.manip_min = min(self.manip_min, float(manipulability_along(X, self.sc).min()))
+
+    def hold(self, u: np.ndarray, steps: int) -> None:
+        n = self.lay.n
+        self.torque += steps * self.dt * float(np.sum(u ** 2))
+        self.u_g_peak = max(self.u_g_peak, float(np.abs(u[:n]).max()))
+        self.u_s_peak = max(self.u_s_peak, float(np.abs(u[n:]).max()))
+
+    def result(self, n_steps: int) -> dict:
+        cfg = self.cfg
+        settled = (0.0 if self.last_above < 0 else
+                   None if self.last_above >= n_steps else float((self.last_above + 1) * self.dt))
+        excess = {
+            "gammaDot": max(0.0, self.gd_peak / cfg.gammaDot_max - 1),
+            "Omega_min": max(0.0, (cfg.Omega_min - self.Om_lo) / abs(cfg.Omega_min)) if cfg.Omega_min else 0.0,
+            "Omega_max": max(0.0, (self.Om_hi - cfg.Omega_max) / abs(cfg.Omega_max)),
+            "u_g": max(0.0, self.u_g_peak / cfg.u_g_max - 1),
+            "u_s": max(0.0, self.u_s_peak / cfg.u_s_max - 1),
+        }
+        if cfg.manipulability_min is not None:
+            excess["manipulability"] = max(0.0, 1 - self.manip_min / cfg.manipulability_min)
+        return {"attitude_error_deg": {"final": self.err_final, "peak": self.err_peak},
+                "settled_s": settled, "torque_integral": self.torque, "peak_gammaDot": self.gd_peak,
+                "Omega_range": [self.Om_lo, self.Om_hi], "manipulability_min": self.manip_min,
+                "bound_excess": excess}
 
 
 def _balanced(sc):

@@ -17,10 +17,10 @@ Stage k (interval length h_k, data of the call, so one Function serves every cal
 
 sigma_BR is the MRP of the attitude relative to the target (``vscmg.control.laws.sub_mrp``).
 
-The shrinking horizon keeps N intervals: at call k the first max(N - k, min_intervals) have the period's
-length and the rest none (h = 0: the state is carried unchanged, the torques cost nothing and are held at
-zero by a small regularisation), so the slew's end time stays fixed until only ``min_intervals`` remain,
-and from then the end conditions are held ``min_intervals`` periods ahead.
+The shrinking horizon keeps N intervals: at call k < N the first N - k have the period's length and the
+rest none (h = 0: the state is carried unchanged, the torques cost nothing and are held at zero by a
+small regularisation), so the slew's end time stays fixed to the last period; from the end time on, the
+end conditions are held ``hold_intervals`` periods ahead (a receding hold at the target).
 
 A step (:meth:`MpcFunctions.step`) linearises every stage at the warm start (the previous plan, shifted),
 solves the QP with :mod:`vscmg.mpc.qp` and takes the full step (real-time iteration). Its status:
@@ -197,11 +197,11 @@ class MpcFunctions:
 
     def lengths(self, k) -> cs.MX:
         """The interval lengths of call ``k`` (1 x N): all the period (receding); the shrinking horizon's
-        first max(N - k, min_intervals) the period, the rest 0."""
+        first N - k the period and the rest 0 while k < N, then the first ``hold_intervals``."""
         cfg, N = self.cfg, self.cfg.intervals
         if cfg.form is Form.RECEDING:
             return cs.DM.ones(1, N) * cfg.period
-        active = cs.fmax(N - k, cfg.min_intervals)
+        active = cs.if_else(k < N, N - k, cfg.hold_intervals)
         return cfg.period * (cs.DM(np.arange(N)).T < active)
 
     def sqp_update(self) -> cs.Function:

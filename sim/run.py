@@ -111,6 +111,9 @@ def check_simulate_args(scenario, backend, log_every, model, out, keep) -> Backe
         hint = ("give the Scenario it belongs to (load_scenario(path))" if isinstance(scenario, Spacecraft)
                 else None)
         raise wrong_type("simulate", "scenario", "a Scenario", scenario, loader="load_scenario(path)", hint=hint)
+    if scenario.mpc is not None:
+        raise ValueError(f"simulate: {scenario.source} is flown by its [mpc] table: use vscmg.mpc.simulate_mpc "
+                         "(or vscmg simulate on the command line)")
     backend = member("simulate", "backend", Backend, backend)
     integer("simulate", "log_every", log_every, 1)
     if keep is not None:

@@ -29,7 +29,8 @@ LAYERS = {
     "control": 1,  # the flight software's laws as CasADi Functions of the model's quantities
     "codegen": 2,  # generated C, the one build cache, backends
     "sim": 3, "ocp": 3, "verify": 3,  # consumers of the model (compiled or not)
-    "sweep": 4, "cli": 4,  # many runs; the command line
+    "mpc": 4,  # the onboard MPC: the slew's problem (ocp) flown in the loop (sim)
+    "sweep": 5, "cli": 5,  # many runs; the command line
 }
 ORACLE = "oracle"
 ORACLE_MAY_IMPORT = {"vscmg", "model", "control"}  # Basilisk's side of the comparison; never imported by the toolkit
