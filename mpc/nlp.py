@@ -43,6 +43,7 @@ from vscmg.model.layout import Layout
 from vscmg.model.mpc_table import Form, Hessian, MpcConfig
 from vscmg.model.params import Mode, Spacecraft
 from vscmg.ocp.interval import carried_states, embed, ode_functions
+from vscmg.ocp.path import HERMITE_SAMPLES, RATE_SAMPLES, hermite, sample_points
 from vscmg.ocp.problem import manipulability
 
 from .qp import MU_STOP, QPShape, RiccatiIPM
@@ -141,20 +142,28 @@ class MpcFunctions:
         # the interval: steps_per_interval RK4 steps of the ODE (called, not inlined) and its Jacobian
         x, u, xb, h = cs.MX.sym("x", nx), cs.MX.sym("u", nu), cs.MX.sym("x_next", nx), cs.MX.sym("h")
         M = cfg.steps_per_interval
-        y, ys = x, []
-        for j in range(M):
-            y = y + rk4_sum(self._ode, y, u, h / M, [])
-            if j < M - 1:
-                ys.append(y)
+        ends = [x]
+        for _ in range(M):
+            ends.append(ends[-1] + rk4_sum(self._ode, ends[-1], u, h / M, []))
+        y = ends[-1]
         z = cs.vertcat(x, u)
         J = cs.jacobian(y, z)
+        # the bounds where vscmg slew holds them (vscmg.ocp.path): the node, the step ends inside the
+        # interval and the points of each step's cubic Hermite interpolant
+        nrows = self.bound_rows.size1_out(0)
+        lin = nrows - (1 if cfg.manipulability_min is not None else 0)
+        slopes = [self._ode(e, u) for e in ends]
         row_vals, row_jacs = [], []
-        for v in [x, *ys]:
+        rv0, rj0 = self.bound_rows(x)
+        row_vals.append(rv0)
+        row_jacs.append(cs.horzcat(rj0, cs.MX(nrows, nu)))
+        for v, which in _path_samples(ends, slopes, h / M, M, nrows, lin):
             rv, rj = self.bound_rows(v)
-            row_vals.append(rv)
-            row_jacs.append(cs.mtimes(rj, cs.jacobian(v, z)) if v is not x else cs.horzcat(rj, cs.MX(rj.size1(), nu)))
+            row_vals.append(rv[which])
+            row_jacs.append(cs.mtimes(rj[which, :], cs.jacobian(v, z)))
         cons = cs.vertcat(u, *row_vals)
         C = cs.vertcat(cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu)), *row_jacs)
+        self._row_kinds = [which for _, which in _path_samples(ends, slopes, h / M, M, nrows, lin)]
         rr, Jr = self.residual(x, u)
         reg = cs.DM(np.concatenate([np.zeros(nx), np.ones(nu)])) * TORQUE_REGULARISATION
         H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * cs.diag(reg)
@@ -184,9 +193,11 @@ class MpcFunctions:
             node_lo, node_up = node_lo + [cfg.manipulability_min], node_up + [BIG]
         u_up = [cfg.u_g_max] * n + [cfg.u_s_max] * n
         u_lo = [-v for v in u_up]
-        sub = cfg.steps_per_interval - 1
-        lo = np.array(u_lo + node_lo + node_lo * sub, dtype=float)
-        up = np.array(u_up + node_up + node_up * sub, dtype=float)
+        lo, up = list(u_lo) + list(node_lo), list(u_up) + list(node_up)
+        for which in self._row_kinds:
+            lo += [node_lo[i] for i in which]
+            up += [node_up[i] for i in which]
+        lo, up = np.array(lo, dtype=float), np.array(up, dtype=float)
         LO, UP = np.tile(lo[:, None], (1, N)), np.tile(up[:, None], (1, N))
         k = len(node_lo)
         LO[2 * n:2 * n + k, 0], UP[2 * n:2 * n + k, 0] = -BIG, BIG  # x_0 is measured, not chosen
@@ -250,7 +261,9 @@ class MpcFunctions:
             worst = cs.fmax(worst, status)
         status = cs.if_else(worst >= 2, 2, status)
         fell_back = status >= 2
-        u = cs.if_else(fell_back, U[:, 0], Ui[:, 0])
+        previous = U[:, 0]
+        previous = cs.if_else(cs.sum1(previous) - cs.sum1(previous) == 0, previous, 0)  # a NaN plan: no torque
+        u = cs.if_else(fell_back, previous, Ui[:, 0])
         n = sz.n
         umax = cs.DM([cfg.u_g_max] * n + [cfg.u_s_max] * n)
         u = cs.fmin(cs.fmax(u, -umax), umax)
@@ -283,6 +296,26 @@ class MpcFunctions:
         sz, N = self.sizes, self.cfg.intervals
         k = sz.nx * (N + 1)
         return cs.reshape(w[:k], sz.nx, N + 1), cs.reshape(w[k:], sz.nu, N)
+
+
+def _path_samples(ends: list, slopes: list, dt, M: int, nrows: int, lin: int) -> list:
+    """(the state at a path sample, which bound rows hold there), where ``vscmg slew`` holds them
+    (:mod:`vscmg.ocp.path`): the gimbal-rate and wheel-speed rows (the first ``lin``) at the step ends
+    inside the interval and at the inner points of every RK4 step's cubic Hermite interpolant
+    (``RATE_SAMPLES``), the manipulability floor (the last row, when there) the same way at
+    ``HERMITE_SAMPLES``."""
+    out = []
+    groups = [(RATE_SAMPLES, list(range(lin)))]
+    if nrows > lin:
+        groups.append((HERMITE_SAMPLES, list(range(lin, nrows))))
+    for q, rows in groups:
+        for theta, j in sample_points(M, q):
+            if theta == 0.0:
+                out.append((ends[j], rows))
+                continue
+            h00, h10, h01, h11 = hermite(theta)
+            out.append((h00 * ends[j] + h10 * dt * slopes[j] + h01 * ends[j + 1] + h11 * dt * slopes[j + 1], rows))
+    return out
 
 
 def _nonzeros(M):

@@ -48,12 +48,12 @@ RATE_SAMPLES = 3
 are also held (the reference slew: every 0.033 s)."""
 
 
-def _hermite(theta: float) -> tuple[float, float, float, float]:
+def hermite(theta: float) -> tuple[float, float, float, float]:
     t = theta
     return 2 * t ** 3 - 3 * t ** 2 + 1, t ** 3 - 2 * t ** 2 + t, -2 * t ** 3 + 3 * t ** 2, t ** 3 - t ** 2
 
 
-def _samples(m: int, q: int) -> list[tuple[float, int]]:
+def sample_points(m: int, q: int) -> list[tuple[float, int]]:
     """(theta within step j, j): the step ends inside the interval (theta 0, j = 1 .. m - 1), then the
     q - 1 inner points of every step."""
     return [(0.0, j) for j in range(1, m)] + [(i / q, j) for j in range(m) for i in range(1, q)]
@@ -77,8 +77,8 @@ class SubstepBounds:
         self.nc = nodes.size if nodes is not None else 0
         self.E = cs.DM(cs.Sparsity.triplet(len(self.rows), nx, list(range(len(self.rows))), self.rows),
                        np.ones(len(self.rows)))
-        self.lin_samples = _samples(self.m, RATE_SAMPLES)
-        self.samples = _samples(self.m, HERMITE_SAMPLES) if nodes is not None else []
+        self.lin_samples = sample_points(self.m, RATE_SAMPLES)
+        self.samples = sample_points(self.m, HERMITE_SAMPLES) if nodes is not None else []
         self.n_lin = len(self.rows) * len(self.lin_samples)
         self.size = self.n_lin + self.nc * len(self.samples)  # constraints per interval
 
@@ -99,7 +99,7 @@ class SubstepBounds:
             if theta == 0.0:
                 out.append(({j: 1.0}, {}))
                 continue
-            h00, h10, h01, h11 = _hermite(theta)
+            h00, h10, h01, h11 = hermite(theta)
             out.append(({j: h00, j + 1: h01}, {j: dt * h10, j + 1: dt * h11}))
         return out
 
