@@ -13,7 +13,10 @@ Two forms (``form``):
 * ``"receding"``: ``intervals`` intervals ahead every call, a tracking cost on the attitude error, the
   body rates and the torques, and a terminal cost: arrivals without a fixed time, and holding.
 
-The bounds are those of a slew problem's ``[slew]`` table, with the same keys and meaning.
+The bounds are those of a slew problem's ``[slew]`` table, with the same keys and meaning. The flight
+holds them; the prediction holds the state bounds (gimbal rate, wheel band, manipulability floor)
+``bound_margin`` inside them, the margin that absorbs what one real-time iteration leaves of the
+nonlinearity between two calls (docs/mpc.md measures it).
 """
 
 from __future__ import annotations
@@ -66,7 +69,7 @@ class MpcConfig:
     Omega_max: float  # [rad/s]
     manipulability_min: float | None = None  # [-] det(A A^T) floor (off when None)
     wheel_torque_weight: float = 1.0  # [-] shrinking: integral of |u_g|^2 + weight |u_s|^2
-    terminal_weight: float = 1e6  # [N^2 m^2 s] shrinking: penalty on the end conditions
+    terminal_weight: float = 1e8  # [N^2 m^2 s] shrinking: penalty on the end conditions
     hold_intervals: int = 10  # shrinking: after the end time, the hold's horizon (intervals)
     Q_sigma: float = 1e4  # [N^2 m^2] receding: attitude error (|sigma_BR|^2)
     Q_omega: float = 1e3  # [N^2 m^2 s^2] receding: body rates
@@ -74,6 +77,7 @@ class MpcConfig:
     R_s: float = 2.0  # [-] receding: wheel torques
     Q_sigma_N: float | None = None  # [N^2 m^2 s] receding terminal: attitude (None: Q_sigma)
     Q_omega_N: float | None = None  # [N^2 m^2 s^3] receding terminal: rates (None: Q_omega)
+    bound_margin: float = 0.02  # [-] the prediction holds the state bounds this fraction inside them
     hessian: Hessian = Hessian.GAUSS_NEWTON
     sqp_iterations: int = 1  # SQP iterations per call (1: real-time iteration)
     qp_iterations: int = 15  # interior-point iterations per QP (fixed)
@@ -101,7 +105,7 @@ class MpcConfig:
 
 
 REQUIRED = ("form", "sigma_RN", "period", "intervals", "steps_per_interval", *BOUND_KEYS)
-OPTIONAL = ("manipulability_min", "wheel_torque_weight", "terminal_weight", "hold_intervals", "Q_sigma", "Q_omega",
+OPTIONAL = ("manipulability_min", "bound_margin", "wheel_torque_weight", "terminal_weight", "hold_intervals", "Q_sigma", "Q_omega",
             "R_g", "R_s", "Q_sigma_N", "Q_omega_N", "hessian", "sqp_iterations", "qp_iterations",
             "warmup_iterations", "schedule", "sampling")
 ONLY = {"shrinking": ("wheel_torque_weight", "terminal_weight", "hold_intervals"),
@@ -140,6 +144,10 @@ def parse_mpc(source: str, table: Any, sc, dt: float) -> MpcConfig:
     for k in ("wheel_torque_weight", "Q_sigma", "Q_omega", "R_g", "R_s", "Q_sigma_N", "Q_omega_N"):
         if k in t:
             vals[k] = r.get(k, "scalar", nonnegative=True)
+    if "bound_margin" in t:
+        vals["bound_margin"] = r.get("bound_margin", "scalar", nonnegative=True)
+        if not vals["bound_margin"] < 0.5:
+            raise r.err("bound_margin", f"{vals['bound_margin']} leaves less than half of every bound: at most 0.5")
     for k in ("terminal_weight",):
         if k in t:
             vals[k] = r.get(k, "scalar", positive=True)

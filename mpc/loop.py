@@ -103,10 +103,7 @@ class MpcLoop:
         f = self.functions
         name = f"mpc_{self.tag()}"
         step, warm = self._step, self._warm
-        lib = compile_functions(lambda: [cs.Function(f"{name}_step", step.mx_in(), step.call(step.mx_in()),
-                                                     step.name_in(), step.name_out()),
-                                         cs.Function(f"{name}_warm", warm.mx_in(), warm.call(warm.mx_in()),
-                                                     warm.name_in(), warm.name_out())],
+        lib = compile_functions(lambda: [_renamed(step, f"{name}_step"), _renamed(warm, f"{name}_warm")],
                                 name, cache_dir, notice=notice, folder="mpc", what="the MPC's step and warm-up",
                                 depends_on={"kind": "mpc", "config": repr(self.cfg),
                                             "spacecraft": repr(f.spacecraft), "sources": _sources_digest()},
@@ -193,6 +190,12 @@ class MpcLoop:
         res.meta["scenario"] = sc.source
         res.meta["cpu_s"] = cpu
         return res
+
+
+def _renamed(f: cs.Function, name: str) -> cs.Function:
+    """``f`` under another name (the library's symbols are unique to the MPC)."""
+    ins = f.mx_in()
+    return cs.Function(name, ins, f.call(ins), f.name_in(), f.name_out())
 
 
 def _sigma_BR(sigma_BN, sigma_RN) -> np.ndarray:

@@ -12,8 +12,10 @@ Stage k (interval length h_k, data of the call, so one Function serves every cal
 * terminal cost |r_N(x_N)|^2: shrinking, sqrt(terminal_weight) [sigma_BR; omega_BN_B; gammaDot] (the
   slew's end conditions as a stiff penalty); receding, [sqrt(Q_sigma_N) sigma_BR; sqrt(Q_omega_N) omega];
 * bounds, as ``vscmg slew`` states them: |u_g| <= u_g_max, |u_s| <= u_s_max, |gammaDot| <= gammaDot_max and
-  Omega_min <= Omega <= Omega_max at the nodes x_1..x_N and at every RK4 step end inside each interval,
-  det(A A^T) >= manipulability_min there too when it is given.
+  Omega_min <= Omega <= Omega_max at the nodes x_1..x_N, at the RK4 step ends inside each interval and on
+  each step's Hermite interpolant (:mod:`vscmg.ocp.path`'s samples), det(A A^T) >= manipulability_min
+  there too when it is given; the state bounds tightened by ``bound_margin`` (m): |gammaDot| <=
+  (1 - m) gammaDot_max, the band narrowed by m of its width, the floor raised to (1 + m) times.
 
 sigma_BR is the MRP of the attitude relative to the target (``vscmg.control.laws.sub_mrp``).
 
@@ -96,6 +98,7 @@ class MpcFunctions:
         shape = QPShape(nx, nu, cfg.intervals, pt["H"], pt["C"], pt["HN"], pt["CN"])
         self.qp = RiccatiIPM(shape, cfg.qp_iterations, f"{name}_qp").function()
         self.lo, self.up, self.loN, self.upN = self._bounds()
+        self._sqp: cs.Function | None = None
 
     # ------------------------------------------------------------------ layout of the prediction state
 
@@ -186,11 +189,13 @@ class MpcFunctions:
     def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Lower and upper bounds of every stage's rows (m x N) and of the terminal rows."""
         cfg, s = self.cfg, self
-        n, N = self.layout.n, cfg.intervals
-        node_lo = [-cfg.gammaDot_max] * n + [cfg.Omega_min] * n
-        node_up = [cfg.gammaDot_max] * n + [cfg.Omega_max] * n
+        n, N, m = self.layout.n, cfg.intervals, cfg.bound_margin
+        gd = (1 - m) * cfg.gammaDot_max
+        band = cfg.Omega_max - cfg.Omega_min
+        node_lo = [-gd] * n + [cfg.Omega_min + m * band / 2] * n
+        node_up = [gd] * n + [cfg.Omega_max - m * band / 2] * n
         if cfg.manipulability_min is not None:
-            node_lo, node_up = node_lo + [cfg.manipulability_min], node_up + [BIG]
+            node_lo, node_up = node_lo + [(1 + m) * cfg.manipulability_min], node_up + [BIG]
         u_up = [cfg.u_g_max] * n + [cfg.u_s_max] * n
         u_lo = [-v for v in u_up]
         lo, up = list(u_lo) + list(node_lo), list(u_up) + list(node_up)
@@ -216,7 +221,13 @@ class MpcFunctions:
         return cfg.period * (cs.DM(np.arange(N)).T < active)
 
     def sqp_update(self) -> cs.Function:
-        """One SQP iteration: (x, X, U, k) -> (X_new, U_new, status, mu, infeasibility, cost) at call ``k``."""
+        """One SQP iteration: (x, X, U, k) -> (X_new, U_new, status, mu, infeasibility, cost) at call ``k``
+        (one Function, built once: the step and the warm-up call the same, so its C is written once)."""
+        if self._sqp is None:
+            self._sqp = self._sqp_update()
+        return self._sqp
+
+    def _sqp_update(self) -> cs.Function:
         sz, N = self.sizes, self.cfg.intervals
         x0 = cs.MX.sym("x", sz.nx)
         X = cs.MX.sym("X", sz.nx, N + 1)

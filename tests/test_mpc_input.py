@@ -35,6 +35,8 @@ CASES = {
     "shrinking_key_in_receding": bad(RECEDING, "mpc.terminal_weight", "1.0", "shrinking"),
     "zero_torque_weight": bad(RECEDING, "mpc.R_g", "0.0", "> 0"),
     "negative_weight": bad(RECEDING, "mpc.Q_omega", "-1.0", "negative"),
+    "negative_margin": bad(SHRINKING, "mpc.bound_margin", "-0.1", "negative"),
+    "margin_too_large": bad(SHRINKING, "mpc.bound_margin", "0.5", "at most 0.5"),
     "qp_iterations_zero": bad(SHRINKING, "mpc.qp_iterations", "0", "qp_iterations"),
     "hold_longer_than_horizon": bad(SHRINKING, "mpc.hold_intervals", "101", "hold_intervals"),
     "unknown_hessian": bad(SHRINKING, "mpc.hessian", '"bfgs"', "unknown hessian"),

@@ -23,9 +23,11 @@ SHRINKING = ROOT / "examples" / "mpc" / "pyramid_slew60_shrinking.toml"
 
 def small_shrinking(**mpc) -> "Scenario":  # noqa: F821
     """The reference pyramid, 10 deg about b1 in 10 s: 20 intervals of 0.5 s, 2 RK4 steps each (its
-    gimbal-rate bound is active, so the path samples matter)."""
+    gimbal-rate bound is active, so the path samples matter), without a bound margin: vscmg slew's
+    problem."""
     src, data = read_toml(SHRINKING)
     data["mpc"].update({"intervals": 20, "period": 0.5, "steps_per_interval": 2, "terminal_weight": 1e10,
+                        "bound_margin": 0.0,
                         "sigma_RN": [math.tan(math.radians(10) / 4), 0.0, 0.0], **mpc})
     data["integrator"]["duration"] = 12.0
     return scenario_from_dict(data, src)
