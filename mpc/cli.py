@@ -7,7 +7,7 @@ import sys
 
 
 def run_scenario(args, scenario, log_every: int, notice) -> int:
-    from vscmg.cli.args import print_json
+    from vscmg.cli.args import print_json, print_outputs
     from vscmg.model.energy import N_ENERGY
     from vscmg.model.files import check_output_path, check_plot, write_results
     from vscmg.model.layout import Layout
@@ -39,10 +39,7 @@ def run_scenario(args, scenario, log_every: int, notice) -> int:
         print_json(summary)
         return 0
     _print_summary(scenario, res, summary)
-    if args.out:
-        print(f"  trajectory: {args.out}")
-    if args.plot:
-        print(f"  plot: {args.plot}")
+    print_outputs(args)
     return 0
 
 

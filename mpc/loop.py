@@ -162,23 +162,23 @@ class MpcLoop:
             for key, v in zip(("status", "mu", "infeasibility", "cost"), out[3:7]):
                 log[key].append(float(v))
             log["u"].append(u)
-            if t.steps == 0:
+            if t.hold_steps == 0:
                 continue
-            Xs, E = self.hold(t.steps)(x, u)
+            Xs, E = self.hold(t.hold_steps)(x, u)
             Xs = np.array(Xs, dtype=float)
             bad = ~np.all(np.isfinite(Xs), axis=0)
             if bad.any():
                 j = int(np.argmax(bad))
                 raise NonFiniteState(t.start + j + 1, (t.start + j + 1) * self.dt, Xs[:, j], lay.state_names())
-            x_dev = (Xs[:, -2] if t.steps >= 2 else x)[lay.devices].copy()
+            x_dev = (Xs[:, -2] if t.hold_steps >= 2 else x)[lay.devices].copy()
             x = Xs[:, -1].copy()
             figures.add(Xs.T, t.start + 1)
-            figures.hold(u, t.steps)
-            rows_t.append(t.start + t.steps)
+            figures.hold(u, t.hold_steps)
+            rows_t.append(t.start + t.hold_steps)
             rows_x.append(x.copy())
             energies.append(np.ravel(np.array(E, dtype=float)))
             if progress is not None:
-                progress(t.steps)
+                progress(t.hold_steps)
         wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         sel = _subsample(len(rows_t), log_every)
         res = MpcResult(lay, np.array(rows_t, dtype=float)[sel] * self.dt, np.array(rows_x)[sel],

@@ -74,7 +74,4 @@ def plot_mpc(res: MpcResult, path: str, scenario, title: str = "") -> None:
         a.set_xlabel("time [s]")
     fig.suptitle(title or f"{res.meta.get('scenario', '')}: MPC, {res.steps} RK4 steps of {res.dt:g} s")
     fig.tight_layout()
-    try:
-        save_figure(fig, path, dpi=100)
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=100)
