@@ -158,7 +158,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     out: dict = {}
     shr = _scenario(ROOT / "examples" / "mpc" / "pyramid_slew60_shrinking.toml")
-    ctl = _scenario(ROOT / "examples" / "control" / "pyramid_slew60.toml", duration=30.0)
+    ctl = _scenario(ROOT / "examples" / "control" / "pyramid_slew60.toml")  # 60 s: the chain settles late
     problem = ROOT / "examples" / "problems" / "slew_pyramid.toml"
     for label, coupled, error in (("balanced plant", False, False),
                                   ("fully coupled plant, 1 deg and 1e-3 rad/s initial error", True, True)):

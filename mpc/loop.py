@@ -105,15 +105,16 @@ class MpcLoop:
         step, warm = self._step, self._warm
         lib = compile_functions(lambda: [_renamed(step, f"{name}_step"), _renamed(warm, f"{name}_warm")],
                                 name, cache_dir, notice=notice, folder="mpc", what="the MPC's step and warm-up",
-                                depends_on={"kind": "mpc", "config": repr(self.cfg),
-                                            "spacecraft": repr(f.spacecraft), "sources": _sources_digest()},
+                                depends_on={"kind": "mpc", "config": repr(self.cfg), "prediction": f.model.hash,
+                                            "sources": _sources_digest()},
                                 names=[f"{name}_step", f"{name}_warm"])
         self._step, self._warm = lib.functions[f"{name}_step"], lib.functions[f"{name}_warm"]
         self.compile_seconds = lib.seconds
 
     def tag(self) -> str:
-        """A name unique to this MPC (its configuration and prediction spacecraft)."""
-        h = hashlib.sha256(repr((self.cfg, self.functions.spacecraft)).encode())
+        """A name unique to this MPC: its configuration and its prediction model (whose Functions do not
+        depend on the initial state, so a new start reuses the compiled MPC)."""
+        h = hashlib.sha256(repr((self.cfg, self.functions.model.hash)).encode())
         return h.hexdigest()[:16]
 
     def hold(self, steps: int) -> cs.Function:
