@@ -271,14 +271,16 @@ def _subsample(rows: int, every: int) -> np.ndarray:
 
 
 def _sources_digest() -> str:
-    """Digest of the sources that write the MPC's Functions (this package's, the prediction's ODE and
-    the control laws)."""
-    import vscmg.control
+    """Digest of the sources that write the MPC's Functions: its problem and QP solver, the prediction's
+    ODE and path samples, and the attitude error (the model's own Functions are in its hash)."""
+    import vscmg.control.laws
     import vscmg.ocp.interval
+    import vscmg.ocp.path
 
-    here = Path(__file__).resolve().parent
-    return sources_digest([*here.glob("*.py"), Path(vscmg.ocp.interval.__file__).resolve(),
-                           *Path(vscmg.control.__file__).resolve().parent.glob("*.py")])
+    from . import nlp, qp
+
+    return sources_digest([Path(m.__file__).resolve() for m in (nlp, qp, vscmg.ocp.interval, vscmg.ocp.path,
+                                                                vscmg.control.laws)])
 
 
 def simulate_mpc(scenario: Scenario, backend=None, log_every: int = 1, notice=None, progress=None) -> MpcResult:
