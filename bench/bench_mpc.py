@@ -11,7 +11,8 @@
    values drive the free gimbals at tens of rad/s at wheel speed, beyond any gimbal controller.
 2. The receding-horizon NMPC of 40 intervals of 0.25 s (3 RK4 steps each) against acados (SQP-RTI,
    HPIPM, Gauss-Newton; bench/acados_peer.py, in a virtual environment of its own): CPU per call, and
-   the closed loop on the same plant (the model at dt = 0.01 s).
+   the closed loop on the same plant (the model at dt = 0.01 s, sampled as the peer's loop samples it:
+   the whole state at the sample, ``sampling = "synchronous"``).
 
 Every figure comes from the flown trajectory: the torque integral (sum of u_g^2 + u_s^2 over time), the
 time after which the attitude error stays below 0.01 deg, the smallest manipulability det(A A^T), the
@@ -154,14 +155,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--no-acados", action="store_true", help="leave the peer out")
     ap.add_argument("--no-optimum", action="store_true", help="leave the open-loop optimum out (its search: ~1 min)")
+    ap.add_argument("--no-reference", action="store_true", help="only the receding-horizon comparison")
     ap.add_argument("--json", metavar="FILE")
     a = ap.parse_args(argv)
     out: dict = {}
     shr = _scenario(ROOT / "examples" / "mpc" / "pyramid_slew60_shrinking.toml")
     ctl = _scenario(ROOT / "examples" / "control" / "pyramid_slew60.toml")  # 60 s: the chain settles late
     problem = ROOT / "examples" / "problems" / "slew_pyramid.toml"
-    for label, coupled, error in (("balanced plant", False, False),
-                                  ("fully coupled plant, 1 deg and 1e-3 rad/s initial error", True, True)):
+    cases = () if a.no_reference else (("balanced plant", False, False),
+                                       ("fully coupled plant, 1 deg and 1e-3 rad/s initial error", True, True))
+    for label, coupled, error in cases:
         rows = {"MPC, shrinking horizon": ours(_perturbed(shr, coupled, error)),
                 "Basilisk's FSW chain": chain(_perturbed(ctl, coupled, error), shr.mpc)}
         if not a.no_optimum:
@@ -171,6 +174,10 @@ def main(argv=None) -> int:
         for name, r in rows.items():
             print(_row(name, r))
     rec = _scenario(ROOT / "examples" / "mpc" / "pyramid_slew60_receding.toml", dt=0.01)
+    # as the peer's loop: the MPC sees the plant's state at the sample (no stale device sample)
+    from vscmg.model.control_table import Sampling
+
+    rec = dataclasses.replace(rec, mpc=dataclasses.replace(rec.mpc, sampling=Sampling.SYNCHRONOUS))
     rows = {"vscmg MPC (Riccati IPM, generated C)": ours(rec)}
     if not a.no_acados:
         import acados_peer

@@ -52,3 +52,11 @@ def print_outputs(args) -> None:
         print(f"  trajectory: {args.out}")
     if args.plot:
         print(f"  plot: {args.plot}")
+
+
+def print_final_state(summary: dict) -> None:
+    """The summary's state lines: every hub and device group of the final state, full precision."""
+    from vscmg.model.layout import DEVICE_GROUPS, HUB_GROUPS
+
+    for k in HUB_GROUPS + DEVICE_GROUPS:
+        print(f"  {k:<11} = " + ", ".join(f"{v:.15g}" for v in summary[k]))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from vscmg.cli.args import print_json, print_outputs, whole_number
+from vscmg.cli.args import print_final_state, print_json, print_outputs, whole_number
 
 
 def register(sub) -> None:
@@ -94,13 +94,11 @@ def _print_summary(scenario, res, summary: dict, changes: dict, scales: dict) ->
     """The text summary: the run, the final state, each figure's drift or change against its scale,
     and the closed loop's figures."""
     from vscmg.model.energy import SCALE_MEANING
-    from vscmg.model.layout import DEVICE_GROUPS, HUB_GROUPS
     from vscmg.sim.conserved import drift
 
     print(f"{scenario.source}: {res.steps} steps of {res.dt:g} s on {res.backend.label} in {res.wall_s:.3f} s "
           f"({1e6 * res.wall_s / max(res.steps, 1):.2f} us/step)")
-    for k in HUB_GROUPS + DEVICE_GROUPS:
-        print(f"  {k:<11} = " + ", ".join(f"{v:.15g}" for v in summary[k]))
+    print_final_state(summary)
     for k, e in res.energy.items():
         why = changes.get(k)
         of = f"of {scales[k]:.4g} ({SCALE_MEANING[k]})"

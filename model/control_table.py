@@ -108,20 +108,35 @@ def parse_control(source: str, table: Any, n_devices: int, dt: float) -> Control
         vals["controlLawType"] = validate.integer(r.source, r.full_key("controlLawType"), t["controlLawType"], 0, 1)
     if "knownTorquePntB_B" in t:
         vals["knownTorquePntB_B"] = r.get("knownTorquePntB_B", "vec3")
-    for key, enum_cls in (("schedule", Schedule), ("sampling", Sampling), ("h_bar", NominalMomentum)):
-        if key in t:
+    if "h_bar" in t:
+        vals["h_bar"] = validate.member(r.source, r.full_key("h_bar"), NominalMomentum, r.get("h_bar", "str"))
+    vals.update(read_schedule(r))
+    vals["steps_per_fsw"] = whole_steps(r, "fsw_dt", vals["fsw_dt"], dt)
+    return ControlConfig(**vals)
+
+
+def read_schedule(r: Reader) -> dict:
+    """The optional ``schedule`` and ``sampling`` keys of a table that runs on the FSW task ([control],
+    [mpc]): the members given, checked together."""
+    vals = {}
+    for key, enum_cls in (("schedule", Schedule), ("sampling", Sampling)):
+        if key in r.table:
             vals[key] = validate.member(r.source, r.full_key(key), enum_cls, r.get(key, "str"))
     if vals.get("sampling") is Sampling.SYNCHRONOUS and vals.get("schedule") is Schedule.FSW_FIRST:
         raise r.err("sampling", "'synchronous' sampling has no fsw_first variant (leave schedule out)")
-    ratio = vals["fsw_dt"] / dt
+    return vals
+
+
+def whole_steps(r: Reader, key: str, period: float, dt: float) -> int:
+    """``period`` (the value of ``key``) as a whole number of integrator steps ``dt``."""
+    ratio = period / dt
     if not ratio <= MAX_STEPS:  # (also inf: 1e300 / 1e-9 overflows)
-        raise r.err("fsw_dt", f"{vals['fsw_dt']:g} s is {ratio:.3g} steps of integrator.dt = {dt:g} s: more "
-                              f"than the {MAX_STEPS:.0e} RK4 steps one run takes")
+        raise r.err(key, f"{period:g} s is {ratio:.3g} steps of integrator.dt = {dt:g} s: more "
+                         f"than the {MAX_STEPS:.0e} RK4 steps one run takes")
     m = round(ratio)
     if m < 1 or abs(ratio - m) > 1e-9 * max(1.0, ratio):
-        raise r.err("fsw_dt", f"must be a whole multiple of integrator.dt = {dt} (got {ratio:.9g} steps)")
-    vals["steps_per_fsw"] = int(m)
-    return ControlConfig(**vals)
+        raise r.err(key, f"must be a whole multiple of integrator.dt = {dt} (got {ratio:.9g} steps)")
+    return int(m)
 
 
 def _weights(r, key: str, value, n: int) -> tuple[float, ...]:

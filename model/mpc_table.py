@@ -27,8 +27,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from . import validate
-from .control_table import Sampling, Schedule
-from .validate import MAX_STEPS, InputError, Reader
+from .control_table import Sampling, Schedule, read_schedule, whole_steps
+from .validate import InputError, Reader
 
 Vec3 = tuple[float, float, float]
 
@@ -128,7 +128,7 @@ def parse_mpc(source: str, table: Any, sc, dt: float) -> MpcConfig:
                     raise r.err(k, f"is a {other}-horizon key; form = {form.value!r}")
     vals: dict[str, Any] = {"form": form, "sigma_RN": r.get("sigma_RN", "vec3")}
     vals["period"] = r.get("period", "scalar", positive=True)
-    vals["steps_per_period"] = _whole_steps(r, vals["period"], dt)
+    vals["steps_per_period"] = whole_steps(r, "period", vals["period"], dt)
     vals["intervals"] = validate.integer(source, r.full_key("intervals"), t["intervals"], 1, MAX_INTERVALS)
     vals["steps_per_interval"] = validate.integer(source, r.full_key("steps_per_interval"), t["steps_per_interval"],
                                                   1, 1000)
@@ -159,27 +159,14 @@ def parse_mpc(source: str, table: Any, sc, dt: float) -> MpcConfig:
     for k, (lo, hi) in caps.items():
         if k in t:
             vals[k] = validate.integer(source, r.full_key(k), t[k], lo, hi)
-    for key, enum_cls in (("schedule", Schedule), ("sampling", Sampling), ("hessian", Hessian)):
-        if key in t:
-            vals[key] = validate.member(source, r.full_key(key), enum_cls, r.get(key, "str"))
-    if vals.get("sampling") is Sampling.SYNCHRONOUS and vals.get("schedule") is Schedule.FSW_FIRST:
-        raise r.err("sampling", "'synchronous' sampling has no fsw_first variant (leave schedule out)")
+    if "hessian" in t:
+        vals["hessian"] = validate.member(source, r.full_key("hessian"), Hessian, r.get("hessian", "str"))
+    vals.update(read_schedule(r))
     if vals.get("hessian") is Hessian.EXACT:
         raise r.err("hessian", '"exact" is not offered yet: the MPC uses the Gauss-Newton Hessian (docs/mpc.md)')
     cfg = MpcConfig(**vals)
     _check_start(source, sc, cfg)
     return cfg
-
-
-def _whole_steps(r: Reader, period: float, dt: float) -> int:
-    ratio = period / dt
-    if not ratio <= MAX_STEPS:
-        raise r.err("period", f"{period:g} s is {ratio:.3g} steps of integrator.dt = {dt:g} s: more than the "
-                              f"{MAX_STEPS:.0e} RK4 steps one run takes")
-    m = round(ratio)
-    if m < 1 or abs(ratio - m) > 1e-9 * max(1.0, ratio):
-        raise r.err("period", f"must be a whole multiple of integrator.dt = {dt} (got {ratio:.9g} steps)")
-    return int(m)
 
 
 def _check_start(source: str, sc, cfg: MpcConfig) -> None:

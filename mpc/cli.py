@@ -44,13 +44,12 @@ def run_scenario(args, scenario, log_every: int, notice) -> int:
 
 
 def _print_summary(scenario, res, s: dict) -> None:
-    from vscmg.model.layout import DEVICE_GROUPS, HUB_GROUPS
+    from vscmg.cli.args import print_final_state
 
     cfg = scenario.mpc
     print(f"{scenario.source}: {res.steps} steps of {res.dt:g} s, MPC ({cfg.form.value} horizon, {cfg.intervals} "
           f"intervals of {cfg.period:g} s) on {res.backend.label} in {res.wall_s:.3f} s")
-    for k in HUB_GROUPS + DEVICE_GROUPS:
-        print(f"  {k:<11} = " + ", ".join(f"{v:.15g}" for v in s[k]))
+    print_final_state(s)
     m = s["mpc"]
     print(f"  MPC calls: {m['calls']} ({m['converged']} converged, {m['iteration cap']} at the QP's iteration cap, "
           f"{m['fallback']} fallbacks); CPU per call median {m['cpu_ms_median']:.3g} ms, max {m['cpu_ms_max']:.3g} ms")

@@ -227,12 +227,14 @@ class MpcFunctions:
             self._sqp = self._sqp_update()
         return self._sqp
 
+    def _inputs(self) -> tuple[cs.MX, cs.MX, cs.MX, cs.MX]:
+        """The symbols of a call: the sample x, the plan (X, U), the call's index k."""
+        sz, N = self.sizes, self.cfg.intervals
+        return cs.MX.sym("x", sz.nx), cs.MX.sym("X", sz.nx, N + 1), cs.MX.sym("U", sz.nu, N), cs.MX.sym("k")
+
     def _sqp_update(self) -> cs.Function:
         sz, N = self.sizes, self.cfg.intervals
-        x0 = cs.MX.sym("x", sz.nx)
-        X = cs.MX.sym("X", sz.nx, N + 1)
-        U = cs.MX.sym("U", sz.nu, N)
-        k = cs.MX.sym("k")
+        x0, X, U, k = self._inputs()
         h = self.lengths(k)
         H, g, A, B, c, C, cons, cost = self.stage.map(N)(X[:, :N], U, X[:, 1:], h)
         HN, gN, CN, consN, costN = self.terminal(X[:, N])
@@ -260,10 +262,7 @@ class MpcFunctions:
         (X_next, U_next): the plan shifted by one interval, the next call's warm start; (X_plan, U_plan):
         this call's plan. ``sqp_iterations`` SQP iterations (the status and numbers of the last)."""
         cfg, sz, N = self.cfg, self.sizes, self.cfg.intervals
-        x0 = cs.MX.sym("x", sz.nx)
-        X = cs.MX.sym("X", sz.nx, N + 1)
-        U = cs.MX.sym("U", sz.nu, N)
-        k = cs.MX.sym("k")
+        x0, X, U, k = self._inputs()
         upd = self.sqp_update()
         Xi, Ui = cs.horzcat(x0, X[:, 1:]), U
         worst = cs.MX(0)
