@@ -356,7 +356,9 @@ def check_base(source: str, base_source: str, base: dict, kind: str) -> None:
     """Validate the base file as a file of its own (a bad base would fail every case)."""
     try:
         if kind == "scenario":
-            scenario_from_dict(base, base_source)
+            if scenario_from_dict(base, base_source).mpc is not None:
+                raise InputError(base_source, "mpc", "a sweep flies scenarios open loop or through [control]; "
+                                                      "an [mpc] scenario is flown by vscmg simulate (docs/mpc.md)")
         else:
             from vscmg.ocp.problem import problem_from_dict
 

@@ -167,3 +167,13 @@ def test_missing_base_file(tmp_path):
     p = write(tmp_path, 'scenario = "nope.toml"\n[sweep.grid]\n"hub.mHub" = [1.0]\n')
     with pytest.raises(InputError, match="file not found"):
         load_sweep(p)
+
+
+def test_an_mpc_base_scenario_is_refused(tmp_path):
+    """A sweep flies its cases open loop or through [control]; an [mpc] base is refused up front, naming
+    the base file and the table, not flown open loop."""
+    base = ROOT / "examples" / "mpc" / "pyramid_slew60_receding.toml"
+    p = write(tmp_path, f'scenario = "{base}"\n[sweep.grid]\n"hub.mHub" = [700.0, 750.0]\n')
+    with pytest.raises(InputError, match=r"\[mpc\]") as e:
+        load_sweep(p)
+    assert e.value.key == "mpc" and str(base) in str(e.value)
