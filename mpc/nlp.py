@@ -42,7 +42,7 @@ import numpy as np
 from vscmg.control.laws import sub_mrp
 from vscmg.model.build import Model, build_model, rk4_sum
 from vscmg.model.layout import Layout
-from vscmg.model.mpc_table import Form, Hessian, MpcConfig
+from vscmg.model.mpc_table import Form, MpcConfig
 from vscmg.model.params import Mode, Spacecraft
 from vscmg.ocp.interval import carried_states, embed, ode_functions
 from vscmg.ocp.path import HERMITE_SAMPLES, RATE_SAMPLES, hermite, sample_points
@@ -292,8 +292,9 @@ class MpcFunctions:
         U = cs.MX.zeros(sz.nu, N)
         if cfg.warmup_iterations > 0:
             upd = self.sqp_update()
-            body = cs.Function("warm", [w := cs.MX.sym("w", sz.nx * (N + 1) + sz.nu * N), x0],
-                               [self._pack(*upd(x0, self._unpack(w)[0], self._unpack(w)[1], 0)[:2])])
+            w = cs.MX.sym("w", sz.nx * (N + 1) + sz.nu * N)
+            Xw, Uw = self._unpack(w)
+            body = cs.Function("warm", [w, x0], [self._pack(*upd(x0, Xw, Uw, 0)[:2])])
             w = body.fold(cfg.warmup_iterations)(self._pack(X, U), x0) if cfg.warmup_iterations > 1 else \
                 body(self._pack(X, U), x0)
             X, U = self._unpack(w)
@@ -333,7 +334,3 @@ def _nonzeros(M):
     if M.nnz() == 0:
         return type(M)(0, 1)
     return M.nz[:] if isinstance(M, cs.MX) else cs.vertcat(*M.nonzeros())
-
-
-def hessian_supported(cfg: MpcConfig) -> bool:
-    return cfg.hessian is Hessian.GAUSS_NEWTON

@@ -64,8 +64,8 @@ def plot_mpc(res: MpcResult, path: str, scenario, title: str = "") -> None:
     for i, name in enumerate(STATUS):
         sel = st == i
         if sel.any():
-            ax.plot(tm[sel], 1e3 * res.mpc["cpu_s"][sel], ".", ms=3, label=name)
-    ax.set_ylabel("CPU per MPC call [ms]")
+            ax.semilogy(tm[sel], 1e3 * res.mpc["cpu_s"][sel], ".", ms=3, label=name)
+    ax.set_ylabel(f"CPU per MPC call [ms] ({res.backend.label})")
     for a in axs.flat:
         a.grid(True, which="both", alpha=0.3)
         if a.get_legend_handles_labels()[0]:

@@ -287,8 +287,7 @@ class RiccatiIPM:
         out = [z + a * (zp - z), xN + a * (xNp - xN), sl + a * ds, lam + a * dl, sN + a * dsN, lamN + a * dlN]
         data = list(d.values())
         step = cs.Function(f"{self.name}_iteration", [cs.vertcat(*[cs.vec(v) for v in it_in]), *data],
-                           [cs.vertcat(*[cs.vec(v) for v in out]), a, sigma, mu])
-        self.iteration = step
+                           [cs.vertcat(*[cs.vec(v) for v in out])])
         return self._solve_function(step, d)
 
     def _solve_function(self, step: cs.Function, d: dict) -> cs.Function:
@@ -311,9 +310,7 @@ class RiccatiIPM:
         lam0 = MU_START / s0
         lamN0 = MU_START / sN0
         start = cs.vertcat(cs.vec(z0), xN0, cs.vec(s0), cs.vec(lam0), sN0, lamN0)
-        self.start = cs.Function("start", data, [start])
-        one = cs.Function(f"{self.name}_step", [it := cs.MX.sym("it", step.size1_in(0)), *data], [step(it, *data)[0]])
-        final = one.fold(self.iterations)(start, *data) if self.iterations > 1 else one(start, *data)
+        final = step.fold(self.iterations)(start, *data) if self.iterations > 1 else step(start, *data)
         sizes = [nz * N, nx, 2 * m * N, 2 * m * N, 2 * mN, 2 * mN]
         parts, o = [], 0
         for k in sizes:
