@@ -155,6 +155,8 @@ RESERVED_NAMES = {"main": "the example program's own file (main.c, main.o)",
                   "example": "the example program's own file",
                   "control_main": "the closed-loop example's own file (control_main.c, control_main.o)",
                   "control_example": "the closed-loop example's own file",
+                  "mpc_main": "the MPC example's own file (mpc_main.c, mpc_main.o)",
+                  "mpc_example": "the MPC example's own file",
                   "vscmg_example_util": "the examples' shared header (vscmg_example_util.h)"}
 """Names that collide with the example build's files."""
 STANDARD_HEADERS = frozenset((

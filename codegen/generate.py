@@ -83,17 +83,19 @@ class Options:
 
 def generate(model: Model, out_dir, name: str = "vscmg", float_: bool = False, *, jacobians: bool = True,
              avoid_stack: bool = False, functions=None, scenario: Scenario | None = None,
-             check_space: Callable[[int], None] | None = None) -> dict:
+             check_space: Callable[[int], None] | None = None, mpc=None) -> dict:
     """Write ``<name>.c``, ``<name>.h``, ``<name>_manifest.json`` and the C API to ``out_dir``.
 
     ``functions`` (optional): generate only these quantities (e.g. ``["rk4_step", "xdot_jac"]``) and
     what the C API needs (``rk4_increment``, ``energy``). ``scenario`` (optional) adds its initial
     state, commands, step size and step count (and, for a vector build, its parameter vector) to the
     header, for the example program. ``check_space(bytes)`` (optional) is called with the size of all
-    the files before any is written (to refuse what the disk cannot take). Returns the manifest.
+    the files before any is written (to refuse what the disk cannot take). ``mpc`` (optional, a
+    :class:`vscmg.codegen.mpc.MpcCode`): an onboard MPC's step and warm-up, written as their own unit
+    ``<name>_mpc.[ch]`` with the C API ``vscmg_api_mpc.[ch]``. Returns the manifest.
     """
     only = tuple(functions) if functions is not None else None
-    files = render(model, Options(name, float_, jacobians, avoid_stack, only), scenario)
+    files = render(model, Options(name, float_, jacobians, avoid_stack, only), scenario, mpc=mpc)
     if check_space is not None:
         check_space(sum(len(text.encode()) for text in files.values()))
     out = Path(out_dir)
@@ -104,9 +106,10 @@ def generate(model: Model, out_dir, name: str = "vscmg", float_: bool = False, *
 
 
 def render(model: Model, opts: Options, scenario: Scenario | None = None,
-           extra: tuple[Generated, ...] = ()) -> dict[str, str]:
+           extra: tuple[Generated, ...] = (), mpc=None) -> dict[str, str]:
     """File name -> text of everything :func:`generate` writes; ``extra``: more functions in the same
-    unit (the FMU's target-attitude chain, codegen/fmu.py)."""
+    unit (the FMU's target-attitude chain, codegen/fmu.py); ``mpc``: an MPC's unit beside it
+    (:mod:`vscmg.codegen.mpc`)."""
     gen = generated_functions(model, opts.name, opts.jacobians, opts.functions)
     closed_loop = scenario is not None and scenario.control is not None
     if closed_loop:  # the scenario's FSW chain and one FSW period in the same unit (codegen/control.py)
@@ -131,6 +134,12 @@ def render(model: Model, opts: Options, scenario: Scenario | None = None,
         from .control import add_control_files
 
         add_control_files(files, model, scenario, opts, work, manifest, lambda v: _c_number(v, opts.float_))
+    if mpc is not None:
+        from .mpc import mpc_files
+
+        mfiles, manifest["mpc"] = mpc_files(mpc, opts.name, model.layout.nx, lambda v: _c_number(v, opts.float_),
+                                            to_single_precision if opts.float_ else None)
+        files.update(mfiles)
     manifest["files"] = sorted(files)
     files[f"{opts.name}_manifest.json"] = json.dumps(manifest, indent=1) + "\n"
     return files

@@ -401,3 +401,125 @@ def _rel_by_group(x: np.ndarray, ref: np.ndarray, groups: dict[str, slice]) -> d
         err = float(np.linalg.norm(x[sl] - ref[sl]))
         out[g] = err / den if den > 0 else err
     return out
+
+
+# --------------------------------------------------------------------------------------------------
+# The onboard MPC (a scenario with an [mpc] table: <name>_mpc.c and vscmg_api_mpc.c)
+
+MPC_HARNESS = "vscmg_harness_mpc.c"
+MPC_CALLS = 3
+"""MPC calls measured in the emulator (each after the period's plant steps of the one before)."""
+POINTER_BYTES = 4  # the Cortex-M's
+
+
+def _header_int(header: str, macro: str) -> int:
+    import re
+
+    m = re.search(rf"^#define {macro} (\d+)", header, re.MULTILINE)
+    if m is None:
+        raise ValueError(f"the generated header defines no {macro}")
+    return int(m.group(1))
+
+
+def build_mpc(gen_dir: Path, name: str, target: Target, work: Path) -> dict:
+    """Compile the generated folder's model, MPC and both APIs (objects, for their sizes) and link the
+    MPC harness for an emulated ``target`` in ``work``."""
+    if not target.emulated:
+        raise TargetUnavailable(f"the MPC is measured on an emulated core, not on {target.name}")
+    gen_dir = Path(gen_dir).resolve()
+    header = (gen_dir / f"{name}.h").read_text()
+    real = "float" if "#define casadi_real float" in header else "double"
+    cc = _compiler(target)
+    flags = _flags(target, real)
+    defs = [f"-DMODEL={name}", f"-DMODEL_UC={name.upper()}", f"-DVSCMG_API_REAL={real}", f"-I{gen_dir}"]
+    shutil.copy(C_DIR / MPC_HARNESS, work / MPC_HARNESS)
+    objs = {}
+    for stem, extra in ((name, ["-Wno-unused-parameter"]), ("vscmg_api", []),
+                        (f"{name}_mpc", ["-Wno-unused-parameter"]), ("vscmg_api_mpc", [])):
+        obj = work / f"{stem}.o"
+        run_compiler([*cc, *flags, *extra, *defs, "-c", str(gen_dir / f"{stem}.c"), "-o", str(obj)], work)
+        objs[stem] = obj
+    image = work / "harness_mpc.elf"
+    run_compiler([*cc, *flags, *defs, "-static", MPC_HARNESS, *(str(o) for o in objs.values()), "-o", str(image),
+                  "-lm"], work)
+    return {"real": real, "flags": flags, "objects": objs, "image": image}
+
+
+def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls: int = MPC_CALLS) -> dict:
+    """The MPC of a generated folder on ``target`` (emulated): its flash, the static memory its plan and
+    work take, and for ``calls`` calls of the closed loop (the plant between them), the instructions
+    and the stack of each ``vscmg_api_mpc_step``, with the emulated results against the same
+    Functions in CasADi's virtual machine (``step``, ``warm_up``: the Functions the C was generated
+    from), each call from the state and plan the emulated one had."""
+    gen_dir = Path(gen_dir)
+    h = (gen_dir / f"{name}_mpc.h").read_text()
+    NAME = name.upper()
+    nx, nu, N = (_header_int(h, f"{NAME}_MPC_{k}") for k in ("NX", "NU", "N"))
+    mem = _header_int(h, f"{NAME}_MPC_MEM")
+    wk = {k: _header_int(h, f"{NAME}_MPC_WORK_{k}") for k in ("ARG", "RES", "IW", "W")}
+    with tempfile.TemporaryDirectory(prefix="vscmg-target-mpc-") as tmp:
+        b = build_mpc(gen_dir, name, target, Path(tmp))
+        real = b["real"]
+        size = 4 if real == "float" else 8
+        sizes = {k: flash_bytes(read_elf(o)) for k, o in b["objects"].items()}
+        emu = Emulator(b["image"], target)
+
+        def check(r: dict, what: str) -> dict:
+            if _signed(r["r0"]) != 0:
+                raise RuntimeError(f"the MPC harness failed in the emulator at {what} (code {_signed(r['r0'])})")
+            return r
+
+        nX, nU = nx * (N + 1), nu * N
+        check(emu.call("harness_mpc_init"), "the warm-up")
+        x0 = emu.read("harness_mpc_x", nx, real)
+        plan = emu.read("harness_mpc_reals", nX + nU, real)
+        X_vm, U_vm = (np.array(v) for v in warm_up(x0))
+        diffs = {"warm_up_plan": _rel(plan, np.concatenate([X_vm.ravel(order="F"), U_vm.ravel(order="F")]))}
+        per_call, worst_u, worst_plan, status = [], 0.0, 0.0, []
+        for k in range(calls):
+            X_in = plan[:nX].reshape((nx, N + 1), order="F")
+            U_in = plan[nX:].reshape((nu, N), order="F")
+            r = check(emu.call("harness_mpc_call", count=True, watch=("vscmg_api_mpc_step",)), f"call {k}")
+            x = emu.read("harness_mpc_x", nx, real)
+            u = emu.read("harness_mpc_u", nu, real)
+            info = emu.read("harness_mpc_info", 6, real)
+            plan = emu.read("harness_mpc_reals", nX + nU, real)
+            out = [np.array(v) for v in step(x, X_in, U_in, float(k))]
+            worst_u = max(worst_u, _rel(u, out[0].ravel()))
+            worst_plan = max(worst_plan, _rel(plan, np.concatenate([out[1].ravel(order="F"), out[2].ravel(order="F")])))
+            status.append(int(info[0]))
+            per_call.append({"instructions": r["instructions"],
+                             "stack_bytes": r["sp_at"]["vscmg_api_mpc_step"] - r["lowest"],
+                             "status": int(info[0]), "status_casadi": int(round(float(out[3]))),
+                             "mu": float(info[1]), "cost": float(info[3])})
+            if k < calls - 1:
+                check(emu.call("harness_mpc_hold"), f"the plant after call {k}")
+        diffs.update(u=worst_u, plan=worst_plan)
+        instr = [c["instructions"] for c in per_call]
+        typical = instr[1:] if len(instr) > 1 else instr
+        ram = (mem + wk["W"]) * size + wk["IW"] * 8 + (wk["ARG"] + wk["RES"]) * POINTER_BYTES
+        return {
+            "target": target.name, "part": target.part, "precision": real, "flags": b["flags"],
+            "sizes": {"nx": nx, "nu": nu, "N": N},
+            "flash_bytes": {"mpc": sum(sizes[f"{name}_mpc"].values()), "api": sum(sizes["vscmg_api_mpc"].values()),
+                            "image": sum(flash_bytes(read_elf(b["image"])).values())},
+            "flash_detail": {k: v for k, v in sizes.items() if k in (f"{name}_mpc", "vscmg_api_mpc")},
+            "ram_bytes": {"plan": mem * size, "work": ram - mem * size, "total": ram},
+            "calls": per_call,
+            "instructions_first_call": instr[0],
+            "instructions_per_call": int(round(np.mean(typical))),
+            "instructions_per_call_max": int(max(instr)),
+            "ms_per_call_at_clock": float(np.mean(typical)) / target.clock_mhz / 1000.0,
+            "ms_first_call_at_clock": instr[0] / target.clock_mhz / 1000.0,
+            "clock_mhz": target.clock_mhz,
+            "stack_call_bytes": max(c["stack_bytes"] for c in per_call),
+            "rel_diff_vs_casadi": diffs,
+        }
+
+
+def _rel(x: np.ndarray, ref: np.ndarray) -> float:
+    """max |x - ref| / max |ref| (absolute where ref is 0)."""
+    x, ref = np.asarray(x, dtype=float).ravel(), np.asarray(ref, dtype=float).ravel()
+    den = float(np.abs(ref).max()) if ref.size else 0.0
+    err = float(np.abs(x - ref).max()) if ref.size else 0.0
+    return err / den if den > 0 else err

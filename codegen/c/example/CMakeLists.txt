@@ -69,3 +69,11 @@ vscmg_example(example main.c)
 if(EXISTS "${GEN}/vscmg_api_control.c")
   vscmg_example(control_example control_main.c "${GEN}/vscmg_api_control.c")
 endif()
+
+# The onboard MPC (a scenario with an [mpc] table: vscmg codegen writes NAME_mpc.[ch] and vscmg_api_mpc.[ch]).
+if(EXISTS "${GEN}/vscmg_api_mpc.c")
+  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    set_source_files_properties("${GEN}/${NAME}_mpc.c" PROPERTIES COMPILE_OPTIONS -Wno-unused-parameter)
+  endif()
+  vscmg_example(mpc_example mpc_main.c "${GEN}/${NAME}_mpc.c" "${GEN}/vscmg_api_mpc.c")
+endif()

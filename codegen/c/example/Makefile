@@ -51,6 +51,7 @@ $(BUILD)/example: $(BUILD)/main.o $(BUILD)/$(NAME).o $(BUILD)/vscmg_api.o
 clean:
 	rm -f '$(BUILD)/example' '$(BUILD)/main.o' '$(BUILD)/$(NAME).o' '$(BUILD)/vscmg_api.o'
 	rm -f '$(BUILD)/control_example' '$(BUILD)/control_main.o' '$(BUILD)/vscmg_api_control.o'
+	rm -f '$(BUILD)/mpc_example' '$(BUILD)/mpc_main.o' '$(BUILD)/$(NAME)_mpc.o' '$(BUILD)/vscmg_api_mpc.o'
 
 # The closed loop (a scenario with a [control] table): `make control`, then BUILD/control_example.
 .PHONY: control
@@ -63,4 +64,21 @@ $(BUILD)/control_main.o: $(SRCDIR)control_main.c $(GEN)/$(NAME).h $(GEN)/vscmg_a
 	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -DMODEL=$(NAME) -DMODEL_UC=$(NAME_UC) -c '$(SRCDIR)control_main.c' -o '$@'
 
 $(BUILD)/control_example: $(BUILD)/control_main.o $(BUILD)/$(NAME).o $(BUILD)/vscmg_api.o $(BUILD)/vscmg_api_control.o
+	$(CC) -o '$@' $^ -lm
+
+# The onboard MPC (a scenario with an [mpc] table): `make mpc`, then BUILD/mpc_example. The MPC's unit
+# is large (seconds to minutes to compile): OPT=-O1 compiles it faster.
+.PHONY: mpc
+mpc: $(BUILD)/mpc_example
+
+$(BUILD)/$(NAME)_mpc.o: $(GEN)/$(NAME)_mpc.c $(GEN)/$(NAME)_mpc.h | $(BUILD)
+	$(CC) $(GENWARN) $(OPT) $(CPPFLAGS) -c '$(GEN)/$(NAME)_mpc.c' -o '$@'
+
+$(BUILD)/vscmg_api_mpc.o: $(GEN)/vscmg_api_mpc.c $(GEN)/vscmg_api_mpc.h $(GEN)/vscmg_api.h | $(BUILD)
+	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -c '$(GEN)/vscmg_api_mpc.c' -o '$@'
+
+$(BUILD)/mpc_main.o: $(SRCDIR)mpc_main.c $(GEN)/$(NAME).h $(GEN)/$(NAME)_mpc.h $(GEN)/vscmg_api_mpc.h $(GEN)/vscmg_example_util.h | $(BUILD)
+	$(CC) $(WARN) $(OPT) $(CPPFLAGS) -DMODEL=$(NAME) -DMODEL_UC=$(NAME_UC) -c '$(SRCDIR)mpc_main.c' -o '$@'
+
+$(BUILD)/mpc_example: $(BUILD)/mpc_main.o $(BUILD)/$(NAME).o $(BUILD)/vscmg_api.o $(BUILD)/$(NAME)_mpc.o $(BUILD)/vscmg_api_mpc.o
 	$(CC) -o '$@' $^ -lm
