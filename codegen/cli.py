@@ -31,7 +31,8 @@ def register(subparsers) -> None:
         description="Write <NAME>.c, <NAME>.h, <NAME>_manifest.json, the C API (vscmg_api.[ch]) and the "
                     "examples' header (vscmg_example_util.h) for the spacecraft of SCENARIO.toml. <NAME>.h "
                     "also holds the scenario's initial state, commands and step, for the example program "
-                    "(docs/embedding.md). With --fmu, an FMI 2.0 FMU (Model Exchange and Co-Simulation; "
+                    "(docs/embedding.md). A scenario with an [mpc] table also gets its onboard MPC: <NAME>_mpc.c, "
+                    "<NAME>_mpc.h and the MPC's C API vscmg_api_mpc.[ch] (docs/mpc.md, \"Flight C\"). With --fmu, an FMI 2.0 FMU (Model Exchange and Co-Simulation; "
                     "Co-Simulation with the FSW chain inside for a [control] scenario) of the same C "
                     "(docs/fmu.md); -o and --fmu may be given together.")
     p.add_argument("scenario", metavar="SCENARIO.toml")
@@ -61,7 +62,8 @@ def register(subparsers) -> None:
     p.add_argument("--target", choices=sorted(TARGETS),
                    help="also cross-compile the code with the C API for this core and measure it there "
                         "(ARM cores in an emulator; needs the 'embedded' extra): flash, stack of one step, "
-                        "instructions per RK4 step, the scenario's final state against the host's. "
+                        "instructions per RK4 step, the scenario's final state against the host's; for an [mpc] "
+                        "scenario also the MPC's instructions per call, stack, flash and memory. "
                         "cortex-m4f implies --float (its FPU is single precision)")
     p.set_defaults(func=run)
 

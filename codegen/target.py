@@ -490,7 +490,7 @@ def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls:
             status.append(int(info[0]))
             per_call.append({"instructions": r["instructions"],
                              "stack_bytes": r["sp_at"]["vscmg_api_mpc_step"] - r["lowest"],
-                             "status": int(info[0]), "status_casadi": int(round(float(out[3]))),
+                             "status": int(info[0]), "status_casadi": int(round(out[3].item())),
                              "mu": float(info[1]), "cost": float(info[3])})
             if k < calls - 1:
                 check(emu.call("harness_mpc_hold"), f"the plant after call {k}")

@@ -37,6 +37,8 @@
 #ifndef VSCMG_API_MPC_H_INCLUDED
 #define VSCMG_API_MPC_H_INCLUDED
 
+#include <stddef.h> /* NULL, in VSCMG_API_MPC_WORK */
+
 #include "vscmg_api.h"
 
 #ifdef __cplusplus

@@ -1,0 +1,185 @@
+"""The onboard MPC's generated C, compiled: it equals CasADi's evaluation of the same Functions call for
+call through the C API, the API refuses bad calls and keeps no hidden state, its objects allocate
+nothing and hold no writable data, and the example flies the closed loop.
+
+One build (``make mpc`` of the example at -O1, a small MPC: tests/mpc_codegen_support.py) serves every
+test; the harness tests/c/mpc_harness.c links its objects.
+
+Tolerance of the C against CasADi's virtual machine: 1e-12 of the largest entry of each output. Both
+perform the same IEEE double operations in the same order (-std=c99: no fused multiply-adds; the same
+glibc libm); the bound leaves room for nothing but the last bits.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from vscmg.cli.main import main
+from vscmg.codegen.build import find_compiler
+from vscmg.model.scenario import load_scenario
+
+from codegen_support import EXAMPLE_DIR, ROOT, STRICT, run_checked
+from mpc_codegen_support import small_scenario
+
+TOL = 1e-12
+CALLS = 4
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """(scenario path, generated folder, its manifest, the example's output, the harness's output)."""
+    base = tmp_path_factory.mktemp("mpc-c")
+    scn = small_scenario(base, duration=2.0)
+    gen = base / "gen"
+    assert main(["codegen", str(scn), "-o", str(gen), "--no-jacobians"]) == 0
+    build = gen / "build"
+    run_checked(["make", "-s", "-j2", "-C", str(EXAMPLE_DIR), "mpc", f"GEN={gen}", f"BUILD={build}", "OPT=-O1",
+                 f"CC={find_compiler()}"])
+    example = json.loads(run_checked([str(build / "mpc_example")]).stdout)
+    harness = base / "mpc_harness"
+    run_checked([find_compiler(), *STRICT, "-O1", f"-I{gen}", f"-DCALLS={CALLS}", str(ROOT / "tests" / "c" / "mpc_harness.c"),
+                 *(str(build / f"{o}.o") for o in ("vscmg", "vscmg_api", "vscmg_mpc", "vscmg_api_mpc")), "-o",
+                 str(harness), "-lm"])
+    res = subprocess.run([str(harness)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    manifest = json.loads((gen / "vscmg_manifest.json").read_text())
+    return scn, gen, manifest, example, res.stdout
+
+
+def _parse(text: str) -> dict[str, np.ndarray]:
+    out = {}
+    for line in text.splitlines():
+        key, sep, vals = line.partition(" = ")
+        if sep:
+            out[key] = np.array([float(v) for v in vals.split()])
+    return out
+
+
+def _close(got, want, what):
+    want = np.asarray(want, dtype=float).ravel(order="F")
+    got = np.asarray(got, dtype=float).ravel()
+    scale = max(float(np.abs(want).max()), 1e-300)
+    err = float(np.abs(got - want).max())
+    assert err <= TOL * scale, f"{what}: {err:.3e} of {scale:.3e}"
+
+
+@pytest.fixture(scope="module")
+def functions(built):
+    from vscmg.codegen.cli import mpc_code
+    from vscmg.model.build import build_model
+
+    scn = load_scenario(built[0])
+    return mpc_code(scn, build_model(scn.spacecraft), "vscmg")
+
+
+def test_the_api_checks_its_calls(built):
+    text = built[4]
+    for check in ("step before init", "short work", "short plan", "null", "non-finite x0", "non-finite x",
+                  "plan unchanged", "interleaved"):
+        assert f"{check}: ok" in text, text
+
+
+def test_compiled_calls_equal_casadi_call_for_call(built, functions):
+    """The warm-up, then CALLS calls of the closed loop (the generated model as the plant between them),
+    each redone in CasADi's VM from the state the C sampled and the plan CasADi carried: torques, plan,
+    status and the QP's numbers."""
+    got = _parse(built[4])
+    code = functions
+    nx, nu, N = code.nx, code.nu, code.N
+    nX = nx * (N + 1)
+    x0 = got["x 0"]
+    X, U = (np.array(v) for v in code.warm_up(x0))
+    _close(got["plan0"][:nX], X, "warm-up X")
+    _close(got["plan0"][nX:], U, "warm-up U")
+    statuses = []
+    for k in range(CALLS):
+        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k))]
+        u, X, U, status, mu, infeasibility, cost = out[:7]
+        _close(got[f"u {k}"], u, f"call {k}: u")
+        _close(got[f"plan {k}"][:nX], X, f"call {k}: X_next")
+        _close(got[f"plan {k}"][nX:], U, f"call {k}: U_next")
+        info = got[f"info {k}"]
+        assert info[0] == status.item() and info[4] == k + 1
+        _close(info[1:4], [mu.item(), infeasibility.item(), cost.item()], f"call {k}: mu, infeasibility, cost")
+        statuses.append(int(info[0]))
+    assert statuses and all(s in (0, 1) for s in statuses)  # no fallback on the reference start
+
+
+def test_the_example_flies_the_slew_within_the_bounds(built):
+    """The example's closed loop (2 s of the 60 deg slew): every period one call, the torques within
+    their bounds, no fallback, the attitude error falling from 60 deg and the spacecraft turning
+    about b1 (the slew's axis)."""
+    scn = load_scenario(built[0])
+    cfg, ex = scn.mpc, built[3]
+    steps = scn.integrator.steps
+    assert ex["steps"] == steps and ex["mpc_calls"] == -(-steps // cfg.steps_per_period)
+    assert ex["fallbacks"] == 0 and ex["converged"] + ex["iteration_cap"] == ex["mpc_calls"]
+    assert ex["peak_gimbal_torque"] <= cfg.u_g_max and ex["peak_wheel_torque"] <= cfg.u_s_max
+    assert ex["attitude_error_deg"]["peak"] == pytest.approx(60.0, abs=1e-9)
+    assert ex["attitude_error_deg"]["final"] < 59.0
+    w = np.array(ex["omega_BN_B"])
+    assert w[0] > 0 and np.abs(w[1:]).max() < 1e-2 * w[0]
+    assert ex["torque_integral"] > 0
+
+
+def test_the_example_equals_the_python_closed_loop(built, functions):
+    """The same closed loop in Python (CasADi's VM: the MPC's Functions and the model's rk4_step):
+    the example's final state and torque integral to 1e-9 relative (the plant's compensated sum in C
+    against plain addition, over 2000 steps and 8 MPC calls)."""
+    from vscmg.model.build import build_model, model_initial_state
+
+    scn = load_scenario(built[0])
+    model = build_model(scn.spacecraft)
+    lay, code, ex = model.layout, functions, built[3]
+    x = model_initial_state(model, scn.spacecraft)
+    idx = list(code.state_index)
+    X, U = (np.array(v) for v in code.warm_up(x[idx]))
+    steps, spp, dt = scn.integrator.steps, code.steps_per_period, scn.integrator.dt
+    integral, done, k = 0.0, 0, 0
+    rk4 = model["rk4_step"]
+    while done < steps:
+        out = code.step(x[idx], X, U, float(k))
+        u, X, U = (np.array(v) for v in out[:3])
+        n = min(spp, steps - done)
+        integral += float(np.sum(u ** 2)) * n * dt
+        for _ in range(n):
+            x = np.array(rk4(x, u, dt)).ravel()
+        done, k = done + n, k + 1
+    for g in ("sigma_BN", "omega_BN_B", "gammaDot", "Omega"):
+        want = x[getattr(lay, g)]
+        assert np.abs(np.array(ex[g]) - want).max() <= 1e-9 * np.abs(want).max(), g
+    assert ex["torque_integral"] == pytest.approx(integral, rel=1e-9)
+
+
+@pytest.mark.parametrize("obj", ["vscmg_mpc", "vscmg_api_mpc"])
+def test_objects_allocate_nothing_and_hold_no_writable_data(built, obj):
+    """The checks of the model's objects (tests/test_codegen_generate.py) on the MPC's: no allocation
+    function referred to, no writable symbol, .data and .bss empty."""
+    from test_codegen_generate import ALLOCATION, _symbols
+
+    path = built[1] / "build" / f"{obj}.o"
+    syms = _symbols(path)
+    assert not {n for n, k in syms if k == "U"} & (ALLOCATION | {"printf", "fprintf", "puts", "fopen", "fwrite"})
+    assert [(n, k) for n, k in syms if k in "DdBbCGgSsVv"] == []
+    sections = subprocess.run(["size", "-A", str(path)], capture_output=True, text=True, check=True).stdout
+    sizes = {p[0]: int(p[1]) for p in (ln.split() for ln in sections.splitlines()) if len(p) >= 2 and p[1].isdigit()}
+    assert sizes.get(".data", 0) == 0 and sizes.get(".bss", 0) == 0
+
+
+def test_api_compiles_with_the_strictest_flags(built, tmp_path):
+    run_checked([find_compiler(), *STRICT, "-Wconversion", "-Wshadow", "-Wstrict-prototypes", "-Wmissing-prototypes",
+                 "-O1", "-c", "vscmg_api_mpc.c", "-o", str(tmp_path / "m.o")], built[1])
+
+
+def test_a_writable_static_is_caught(tmp_path):
+    """The symbol check fails on an object with a writable static (what it must catch)."""
+    from test_codegen_generate import _symbols
+
+    src = tmp_path / "s.c"
+    src.write_text("static double memo[4];\ndouble f(double x) { memo[0] += x; return memo[0]; }\n")
+    run_checked([find_compiler(), "-std=c99", "-O1", "-c", str(src), "-o", str(tmp_path / "s.o")])
+    assert [k for _, k in _symbols(tmp_path / "s.o") if k in "DdBbCGgSsVv"]
