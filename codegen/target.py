@@ -231,10 +231,13 @@ class Emulator:
     def symbol(self, name: str) -> int:
         return self.elf.symbols[name][0] & ~1
 
-    def call(self, function: str, *args: int, count: bool = False, watch: tuple[str, ...] = ()) -> dict:
+    def call(self, function: str, *args: int, count: bool = False, watch: tuple[str, ...] = (),
+             count_blocks: bool = False) -> dict:
         """Call ``function`` (Thumb, integer arguments in r0-r3) on a freshly filled stack; returns r0,
-        the instructions executed (``count``), the calls of each function entry in ``watch``, the stack
-        pointer at the first entry of each watched function and the lowest stack byte written."""
+        the instructions executed (``count``: a hook on every instruction; ``count_blocks``: a hook on
+        every translated block, which adds the block's instructions, :meth:`block_instructions`: the
+        same count, far faster for long calls), the calls of each function entry in ``watch``, the
+        stack pointer at the first entry of each watched function and the lowest stack byte written."""
         uc, arm = self.uc, self._arm
         unicorn = self._uc_mod
         uc.mem_write(self.STACK, bytes([self.FILL]) * self.STACK_SIZE)
@@ -242,7 +245,7 @@ class Emulator:
         uc.reg_write(arm.UC_ARM_REG_LR, self.RETURN | 1)
         for reg, a in zip((arm.UC_ARM_REG_R0, arm.UC_ARM_REG_R1, arm.UC_ARM_REG_R2, arm.UC_ARM_REG_R3), args):
             uc.reg_write(reg, a)
-        n = [0]
+        n, nb = [0], [0]
         calls = {w: 0 for w in watch}
         callers: dict[tuple[str, int], int] = {}  # (watched function, return address) -> entries
         sp_at = {}
@@ -251,6 +254,15 @@ class Emulator:
             def every(_uc, _addr, _size, _ud):
                 n[0] += 1
             hooks.append(uc.hook_add(unicorn.UC_HOOK_CODE, every))
+        if count_blocks:
+            sizes: dict[tuple[int, int], int] = {}
+
+            def block(_uc, addr, size, _ud):
+                key = (addr, size)
+                if key not in sizes:
+                    sizes[key] = self.block_instructions(bytes(_uc.mem_read(addr, size)))
+                nb[0] += sizes[key]
+            hooks.append(uc.hook_add(unicorn.UC_HOOK_BLOCK, block))
         def entry_of(name: str):
             def entry(_uc, _addr, _size, _ud):
                 calls[name] += 1
@@ -272,8 +284,20 @@ class Emulator:
             uc.ctl_flush_tb()
         stack = bytes(uc.mem_read(self.STACK, self.STACK_SIZE))
         lowest = next((i for i, v in enumerate(stack) if v != self.FILL), self.STACK_SIZE)
-        return {"r0": uc.reg_read(arm.UC_ARM_REG_R0), "instructions": n[0], "calls": calls, "sp_at": sp_at,
+        return {"r0": uc.reg_read(arm.UC_ARM_REG_R0), "instructions": n[0] if count else nb[0],
+                "instructions_by_block": nb[0], "calls": calls, "sp_at": sp_at,
                 "lowest": self.STACK + lowest, "callers": callers}
+
+    @staticmethod
+    def block_instructions(code: bytes) -> int:
+        """Thumb-2 instructions in a block of code: a halfword whose top five bits are 11101, 11110 or
+        11111 starts a 32-bit instruction, any other a 16-bit one."""
+        i, n = 0, 0
+        while i + 1 < len(code):
+            hw = code[i] | (code[i + 1] << 8)
+            i += 4 if (hw >> 11) in (0b11101, 0b11110, 0b11111) else 2
+            n += 1
+        return n
 
     def function_at(self, addr: int) -> str | None:
         """The function (FUNC symbol) whose code holds ``addr``."""
@@ -445,12 +469,15 @@ def build_mpc(gen_dir: Path, name: str, target: Target, work: Path) -> dict:
     return {"real": real, "flags": flags, "objects": objs, "image": image}
 
 
-def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls: int = MPC_CALLS) -> dict:
+def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls: int = MPC_CALLS,
+                       count_each: bool = False) -> dict:
     """The MPC of a generated folder on ``target`` (emulated): its flash, the static memory its plan and
     work take, and for ``calls`` calls of the closed loop (the plant between them), the instructions
     and the stack of each ``vscmg_api_mpc_step``, with the emulated results against the same
     Functions in CasADi's virtual machine (``step``, ``warm_up``: the Functions the C was generated
-    from), each call from the state and plan the emulated one had."""
+    from), each call from the state and plan the emulated one had. The instructions are counted per
+    translated block (``count_each``: also per instruction, as the model's step is, ``instructions_each``
+    of each call: the same number, tens of times slower)."""
     gen_dir = Path(gen_dir)
     h = (gen_dir / f"{name}_mpc.h").read_text()
     NAME = name.upper()
@@ -479,7 +506,8 @@ def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls:
         for k in range(calls):
             X_in = plan[:nX].reshape((nx, N + 1), order="F")
             U_in = plan[nX:].reshape((nu, N), order="F")
-            r = check(emu.call("harness_mpc_call", count=True, watch=("vscmg_api_mpc_step",)), f"call {k}")
+            r = check(emu.call("harness_mpc_call", count_blocks=True, count=count_each,
+                                watch=("vscmg_api_mpc_step",)), f"call {k}")
             x = emu.read("harness_mpc_x", nx, real)
             u = emu.read("harness_mpc_u", nu, real)
             info = emu.read("harness_mpc_info", 6, real)
@@ -488,7 +516,8 @@ def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls:
             worst_u = max(worst_u, _rel(u, out[0].ravel()))
             worst_plan = max(worst_plan, _rel(plan, np.concatenate([out[1].ravel(order="F"), out[2].ravel(order="F")])))
             status.append(int(info[0]))
-            per_call.append({"instructions": r["instructions"],
+            per_call.append({"instructions": r["instructions_by_block"],
+                             **({"instructions_each": r["instructions"]} if count_each else {}),
                              "stack_bytes": r["sp_at"]["vscmg_api_mpc_step"] - r["lowest"],
                              "status": int(info[0]), "status_casadi": int(round(out[3].item())),
                              "mu": float(info[1]), "cost": float(info[3])})

@@ -89,8 +89,7 @@ def test_compiled_calls_equal_casadi_call_for_call(built, functions):
     status and the QP's numbers."""
     got = _parse(built[4])
     code = functions
-    nx, nu, N = code.nx, code.nu, code.N
-    nX = nx * (N + 1)
+    nX = code.nx * (code.N + 1)
     x0 = got["x 0"]
     X, U = (np.array(v) for v in code.warm_up(x0))
     _close(got["plan0"][:nX], X, "warm-up X")
@@ -183,3 +182,20 @@ def test_a_writable_static_is_caught(tmp_path):
     src.write_text("static double memo[4];\ndouble f(double x) { memo[0] += x; return memo[0]; }\n")
     run_checked([find_compiler(), "-std=c99", "-O1", "-c", str(src), "-o", str(tmp_path / "s.o")])
     assert [k for _, k in _symbols(tmp_path / "s.o") if k in "DdBbCGgSsVv"]
+
+
+def test_the_comparison_catches_another_mpc(built):
+    """The same comparison against an MPC with another attitude weight (Q_sigma doubled) fails by far:
+    the first call's torques differ by more than 1e-6 of their size."""
+    import dataclasses
+
+    from vscmg.codegen.cli import mpc_code
+    from vscmg.model.build import build_model
+
+    scn = load_scenario(built[0])
+    other = dataclasses.replace(scn, mpc=dataclasses.replace(scn.mpc, Q_sigma=2 * scn.mpc.Q_sigma))
+    code = mpc_code(other, build_model(other.spacecraft), "vscmg")
+    got = _parse(built[4])
+    X, U = (np.array(v) for v in code.warm_up(got["x 0"]))
+    u = np.array(code.step(got["x 0"], X, U, 0.0)[0]).ravel()
+    assert np.abs(got["u 0"] - u).max() > 1e-6 * np.abs(u).max()
