@@ -324,7 +324,7 @@ def _measure_mpc_target(code, out: Path, args, target) -> dict:
     from .target import measure_mpc_target
 
     print(f"vscmg codegen: measuring the MPC on {target.name} (its C cross-compiled, the closed loop emulated, "
-          "every instruction of a call counted: minutes for a large MPC)", file=sys.stderr)
+          "the instructions of its calls counted: minutes for a large MPC)", file=sys.stderr)
     try:
         return measure_mpc_target(out, args.name, target, code.step, code.warm_up)
     except TargetUnavailable as exc:
