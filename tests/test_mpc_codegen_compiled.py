@@ -199,3 +199,16 @@ def test_the_comparison_catches_another_mpc(built):
     X, U = (np.array(v) for v in code.warm_up(got["x 0"]))
     u = np.array(code.step(got["x 0"], X, U, 0.0)[0]).ravel()
     assert np.abs(got["u 0"] - u).max() > 1e-6 * np.abs(u).max()
+
+
+def test_cmake_builds_the_mpc_example_as_make_does(built, tmp_path):
+    """CMake's mpc_example (its default flags, no optimisation) prints what the Makefile's (-O1) does,
+    bit for bit but the time per call: the same IEEE operations at any optimisation level of C99."""
+    gen = built[1]
+    run_checked(["cmake", "-S", str(EXAMPLE_DIR), "-B", str(tmp_path / "cb"), f"-DGEN={gen}",
+                 f"-DCMAKE_C_COMPILER={find_compiler()}"])
+    run_checked(["cmake", "--build", str(tmp_path / "cb"), "-j2", "--target", "mpc_example"])
+    a = json.loads(run_checked([str(tmp_path / "cb" / "mpc_example")]).stdout)
+    b = dict(built[3])
+    a.pop("ms_per_call"), b.pop("ms_per_call")
+    assert a == b
