@@ -12,7 +12,7 @@ H_k + C_k' W_k C_k (W = lambda / s of both sides) are factored once by the backw
 (P_k, the gain K_k and the Cholesky factor of G_k = R + B' P B), and two vector passes (predictor, corrector) reuse the
 factors. So an iteration costs O(N (nx^3 + nx^2 nu)) and the solve a fixed number of them: the time per
 QP is bounded, which a flight computer needs, and the whole solver is CasADi Functions (SX stages,
-mapaccum over the stages, fold over the iterations) that generate C without a heap.
+mapaccum over the stages, one iteration Function called per iteration) that generate C without a heap.
 
 Its sizes and sparsity patterns are fixed when it is built (:class:`QPShape`); every number is an input.
 """
@@ -291,7 +291,7 @@ class RiccatiIPM:
         return self._solve_function(step, d)
 
     def _solve_function(self, step: cs.Function, d: dict) -> cs.Function:
-        """Start point, ``iterations`` steps (fold), unpacked results and the status numbers."""
+        """Start point, ``iterations`` steps, unpacked results and the status numbers."""
         s = self.s
         N, m, mN, nz, nx = s.N, s.m, s.mN, s.nz, s.nx
         data = [cs.MX.sym(k, v.sparsity()) for k, v in d.items()]
@@ -310,7 +310,11 @@ class RiccatiIPM:
         lam0 = MU_START / s0
         lamN0 = MU_START / sN0
         start = cs.vertcat(cs.vec(z0), xN0, cs.vec(s0), cs.vec(lam0), sN0, lamN0)
-        final = step.fold(self.iterations)(start, *data) if self.iterations > 1 else step(start, *data)
+        # the iterations as calls of one Function (its C written once): a fold would copy every input it
+        # does not carry once per iteration into the work array (13.5 MB of RAM for the reference MPC)
+        final = start
+        for _ in range(self.iterations):
+            final = step(final, *data)
         sizes = [nz * N, nx, 2 * m * N, 2 * m * N, 2 * mN, 2 * mN]
         parts, o = [], 0
         for k in sizes:
