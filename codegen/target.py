@@ -167,15 +167,21 @@ def _compiler(target: Target) -> list[str]:
     return [cc]
 
 
-def build(gen_dir: Path, name: str, target: Target, work: Path) -> dict:
-    """Compile the generated folder's model and API (objects, for their sizes) and link the harness
-    (an ELF for an ARM target, a host program otherwise) in ``work``."""
+def _toolchain_for(gen_dir: Path, name: str, target: Target) -> tuple[Path, str, list[str], list[str], list[str]]:
+    """(the generated folder, its real type, the compiler, its flags, the harness's defines) of a build of
+    the generated C for ``target``."""
     gen_dir = Path(gen_dir).resolve()
     header = (gen_dir / f"{name}.h").read_text()
     real = "float" if "#define casadi_real float" in header else "double"
-    cc = _compiler(target)
     flags = _flags(target, real)
     defs = [f"-DMODEL={name}", f"-DMODEL_UC={name.upper()}", f"-DVSCMG_API_REAL={real}", f"-I{gen_dir}"]
+    return gen_dir, real, _compiler(target), flags, defs
+
+
+def build(gen_dir: Path, name: str, target: Target, work: Path) -> dict:
+    """Compile the generated folder's model and API (objects, for their sizes) and link the harness
+    (an ELF for an ARM target, a host program otherwise) in ``work``."""
+    gen_dir, real, cc, flags, defs = _toolchain_for(gen_dir, name, target)
     shutil.copy(C_DIR / HARNESS, work / HARNESS)
     objs = {}
     for stem, extra in ((name, ["-Wno-unused-parameter"]), ("vscmg_api", [])):
@@ -450,12 +456,7 @@ def build_mpc(gen_dir: Path, name: str, target: Target, work: Path) -> dict:
     MPC harness for an emulated ``target`` in ``work``."""
     if not target.emulated:
         raise TargetUnavailable(f"the MPC is measured on an emulated core, not on {target.name}")
-    gen_dir = Path(gen_dir).resolve()
-    header = (gen_dir / f"{name}.h").read_text()
-    real = "float" if "#define casadi_real float" in header else "double"
-    cc = _compiler(target)
-    flags = _flags(target, real)
-    defs = [f"-DMODEL={name}", f"-DMODEL_UC={name.upper()}", f"-DVSCMG_API_REAL={real}", f"-I{gen_dir}"]
+    gen_dir, real, cc, flags, defs = _toolchain_for(gen_dir, name, target)
     shutil.copy(C_DIR / MPC_HARNESS, work / MPC_HARNESS)
     objs = {}
     for stem, extra in ((name, ["-Wno-unused-parameter"]), ("vscmg_api", []),
