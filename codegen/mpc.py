@@ -4,7 +4,7 @@ For a scenario with an ``[mpc]`` table, ``vscmg codegen`` writes beside the mode
 
 * ``<name>_mpc.c``: CasADi's C99 of the two Functions the caller gives (:class:`MpcCode`):
   ``<name>_mpc_warm_up`` (x) -> (X_plan, U_plan) and ``<name>_mpc_step`` (x, X, U, k) -> (u, X_next,
-  U_next, status, mu, infeasibility, cost, X_plan, U_plan), and the table ``<name>_mpc_state_index``
+  U_next, status, mu, infeasibility, cost, X_plan, U_plan, qp_iterations), and the table ``<name>_mpc_state_index``
   (where each prediction state sits in the model's state);
 * ``<name>_mpc.h``: their prototypes, the prediction state's layout, the sizes, the work arrays of
   one call (``<NAME>_MPC_WORK_*``, the larger of the two functions', fixed when the C is generated)
@@ -33,7 +33,7 @@ from .functions import C_DIR
 
 MPC_API_FILES = ("vscmg_api_mpc.h", "vscmg_api_mpc.c")
 STEP_INPUTS = ("x", "X", "U", "k")
-STEP_OUTPUTS = ("u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan")
+STEP_OUTPUTS = ("u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan", "qp_iterations")
 WARM_UP_INPUTS = ("x",)
 WARM_UP_OUTPUTS = ("X_plan", "U_plan")
 SUFFIX = "mpc"
@@ -179,7 +179,8 @@ def _doc(code: MpcCode, name: str, work: dict, float_: bool) -> str:
           f" * {name}_mpc_warm_up: (x) -> (X_plan, U_plan): the first call's plan",
           f" * {name}_mpc_step: (x, X, U, k) -> (u [{nu}], X_next, U_next (the new plan shifted by one interval:",
           " *   the next call's warm start), status (0 converged, 1 QP iteration cap, 2 fallback: u and the plan",
-          " *   are the previous plan's), mu, infeasibility, cost, X_plan, U_plan (the new plan unshifted));",
+          " *   are the previous plan's), mu, infeasibility, cost, X_plan, U_plan (the new plan unshifted),",
+          " *   qp_iterations (the QP iterations the call took);",
           " *   k: the call's index (0 first)"]
     if code.bounds:
         L += [" *", " * BOUNDS kept: " + ", ".join(f"{k} = {v:g}" for k, v in code.bounds)]

@@ -52,7 +52,8 @@ def _print_summary(scenario, res, s: dict) -> None:
     print_final_state(s)
     m = s["mpc"]
     print(f"  MPC calls: {m['calls']} ({m['converged']} converged, {m['iteration cap']} at the QP's iteration cap, "
-          f"{m['fallback']} fallbacks); CPU per call median {m['cpu_ms_median']:.3g} ms, max {m['cpu_ms_max']:.3g} ms")
+          f"{m['fallback']} fallbacks); CPU per call median {m['cpu_ms_median']:.3g} ms, max {m['cpu_ms_max']:.3g} ms; "
+          f"QP iterations per call median {m['qp_iterations_median']:.3g}, max {m['qp_iterations_max']}")
     err = s["attitude_error_deg"]
     settled = "never" if s["settled_s"] is None else f"{s['settled_s']:.6g} s"
     print(f"  attitude error {err['final']:.6g} deg (peak {err['peak']:.6g}); below 0.01 deg from {settled}")

@@ -46,7 +46,8 @@ class MpcResult(SimResult):
     per MPC call, its time, torques, status and numbers; the figures of the flown fine-step trajectory."""
 
     mpc_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) call times
-    mpc: dict[str, np.ndarray] = field(default_factory=dict)  # u (K, nu), status, mu, infeasibility, cost, cpu_s
+    mpc: dict[str, np.ndarray] = field(default_factory=dict)  # u (K, nu), status, mu, infeasibility, cost,
+    # qp_iterations, cpu_s
     flown: dict[str, float] = field(default_factory=dict)  # figures of the fine-step trajectory
     sigma_BR_final: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
@@ -58,6 +59,8 @@ class MpcResult(SimResult):
             "calls": int(st.size), **{name: int(np.sum(st == i)) for i, name in enumerate(STATUS)},
             "cpu_ms_median": float(1e3 * np.median(self.mpc["cpu_s"])) if st.size else 0.0,
             "cpu_ms_max": float(1e3 * np.max(self.mpc["cpu_s"])) if st.size else 0.0,
+            "qp_iterations_median": float(np.median(self.mpc["qp_iterations"])) if st.size else 0.0,
+            "qp_iterations_max": int(np.max(self.mpc["qp_iterations"])) if st.size else 0,
         }
         out.update(self.flown)
         return out
@@ -143,7 +146,7 @@ class MpcLoop:
         tk = ticks(cfg, n_steps)
         x = model_initial_state(self.plant, sc.spacecraft)
         x_dev = x[lay.devices].copy()
-        log = {k: [] for k in ("u", "status", "mu", "infeasibility", "cost", "cpu_s")}
+        log = {k: [] for k in ("u", "status", "mu", "infeasibility", "cost", "qp_iterations", "cpu_s")}
         rows_t, rows_x, energies = [0], [x.copy()], []
         figures = FlownFigures(lay, cfg, sc.spacecraft, self.dt)
         figures.add(x[None, :], 0)
@@ -162,6 +165,7 @@ class MpcLoop:
             X, U = out[1], out[2]
             for key, v in zip(("status", "mu", "infeasibility", "cost"), out[3:7]):
                 log[key].append(float(v))
+            log["qp_iterations"].append(float(out[9]))
             log["u"].append(u)
             if t.hold_steps == 0:
                 continue

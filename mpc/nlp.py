@@ -40,7 +40,7 @@ import casadi as cs
 import numpy as np
 
 from vscmg.control.laws import sub_mrp
-from vscmg.model.build import Model, build_model, rk4_sum
+from vscmg.model.build import Model, build_model
 from vscmg.model.layout import Layout
 from vscmg.model.mpc_table import Form, MpcConfig
 from vscmg.model.params import Mode, Spacecraft
@@ -91,7 +91,7 @@ class MpcFunctions:
         lay = self.layout
         self.pos = {i: j for j, i in enumerate(self.states)}
         nx, nu, n = len(self.states), lay.nu, lay.n
-        self._ode = ode_functions(self.model, f"{name}_pred", states=self.states)[0]
+        self._ode, self._ode_jac = ode_functions(self.model, f"{name}_pred", states=self.states)[:2]
         self._build_stages(nx, nu, n)
         self.sizes = Sizes(nx, nu, n, cfg.intervals, self.stage.size1_out(6), self.terminal.size1_out(3))
         pt = self.patterns
@@ -142,31 +142,42 @@ class MpcFunctions:
                                     ["r", "jac"], {"cse": True})
         self.residual_N = cs.Function(f"{self.name}_residual_N", [xs], [rN, cs.jacobian(rN, xs)], ["x"],
                                       ["r", "jac"], {"cse": True})
-        # the interval: steps_per_interval RK4 steps of the ODE (called, not inlined) and its Jacobian
+        # the interval: steps_per_interval RK4 steps of the ODE with their forward sensitivities (one SX
+        # Function per step, called, not inlined), and the bound rows at vscmg slew's path samples
+        # (vscmg.ocp.path): the node, the step ends inside the interval and the points of each step's cubic
+        # Hermite interpolant, their Jacobians from the same sensitivities
         x, u, xb, h = cs.MX.sym("x", nx), cs.MX.sym("u", nu), cs.MX.sym("x_next", nx), cs.MX.sym("h")
         M = cfg.steps_per_interval
-        ends = [x]
+        step, slope = self._sensitivity_functions(nx, nu)
+        S0 = cs.DM(cs.Sparsity.diag(nx, nx + nu), 1.0)  # d x / d (x, u) at the start of the interval
+        ends, sens, slopes, dslopes = [x], [cs.MX(S0)], [], []
         for _ in range(M):
-            ends.append(ends[-1] + rk4_sum(self._ode, ends[-1], u, h / M, []))
-        y = ends[-1]
+            xn, Sn, k1, K1 = step(ends[-1], sens[-1], u, h / M)
+            slopes.append(k1)
+            dslopes.append(K1)
+            ends.append(xn)
+            sens.append(Sn)
+        fM, KM = slope(ends[-1], sens[-1], u)
+        slopes.append(fM)
+        dslopes.append(KM)
+        y, J = ends[-1], cs.densify(sens[-1])
         z = cs.vertcat(x, u)
-        J = cs.jacobian(y, z)
-        # the bounds where vscmg slew holds them (vscmg.ocp.path): the node, the step ends inside the
-        # interval and the points of each step's cubic Hermite interpolant
         nrows = self.bound_rows.size1_out(0)
         lin = nrows - (1 if cfg.manipulability_min is not None else 0)
-        slopes = [self._ode(e, u) for e in ends]
+        rows_lin = gd + Om
         row_vals, row_jacs = [], []
-        rv0, rj0 = self.bound_rows(x)
-        row_vals.append(rv0)
-        row_jacs.append(cs.horzcat(rj0, cs.MX(nrows, nu)))
-        for v, which in _path_samples(ends, slopes, h / M, M, nrows, lin):
+        samples = [((x, cs.MX(S0)), list(range(nrows)))]
+        samples += _path_samples(list(zip(ends, sens)), list(zip(slopes, dslopes)), h / M, M, nrows, lin)
+        for (v, dv), which in samples:
             rv, rj = self.bound_rows(v)
             row_vals.append(rv[which])
-            row_jacs.append(cs.mtimes(rj[which, :], cs.jacobian(v, z)))
+            parts = [dv[[rows_lin[i] for i in which if i < lin], :]]
+            if which[-1] >= lin:
+                parts.append(cs.mtimes(rj[lin:, :], dv))
+            row_jacs.append(cs.vertcat(*parts))
         cons = cs.vertcat(u, *row_vals)
         C = cs.vertcat(cs.horzcat(cs.MX(nu, nx), cs.MX.eye(nu)), *row_jacs)
-        self._row_kinds = [which for _, which in _path_samples(ends, slopes, h / M, M, nrows, lin)]
+        self._row_kinds = [which for _, which in samples[1:]]
         rr, Jr = self.residual(x, u)
         reg = cs.DM(np.concatenate([np.zeros(nx), np.ones(nu)])) * TORQUE_REGULARISATION
         H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * cs.diag(reg)
@@ -185,6 +196,44 @@ class MpcFunctions:
         self.terminal = cs.Function(f"{self.name}_terminal", [xN],
                                     [_nonzeros(HN), 2 * cs.mtimes(JN.T, rNv), _nonzeros(CN), consN, cs.sumsqr(rNv)],
                                     ["x"], ["HN", "gN", "CN", "cons", "cost"])
+
+    def _sensitivity_functions(self, nx: int, nu: int) -> tuple[cs.Function, cs.Function]:
+        """One RK4 step with its forward sensitivities, (x, S, u, dt) -> (x_next, S_next, k1, K1), and the
+        rates with theirs, (x, S, u) -> (xdot, d xdot / d (x, u)), as SX Functions: S = d x / d (x_0, u)
+        (nx x (nx + nu)), K = J_x S + [0, J_u] the sensitivity of a rate, J the ODE's Jacobian. S keeps the
+        structural pattern it has after any number of steps (the fixed point of S -> S + J_x S + [0, J_u]:
+        no attitude enters the dynamics, so most rows have no sigma column)."""
+        jac = self._ode_jac
+        Jp = jac.sparsity_out(1)
+        Jx, Ju = cs.DM(Jp, 1.0)[:, :nx], cs.DM(Jp, 1.0)[:, nx:]
+        Ju_full = cs.horzcat(cs.DM(nx, nx), Ju)
+        P = cs.DM(cs.Sparsity.diag(nx, nx + nu), 1.0)
+        while True:
+            Pn = P + cs.mtimes(Jx, P) + Ju_full
+            Pn = cs.DM(Pn.sparsity(), 1.0)
+            if Pn.nnz() == P.nnz():
+                break
+            P = Pn
+        P = P.sparsity()
+        xs, us, dt = cs.SX.sym("x", nx), cs.SX.sym("u", nu), cs.SX.sym("dt")
+        S = cs.SX.sym("S", P)
+
+        def rate(xv, Sv):
+            fv, Jv = jac(xv, us)
+            return fv, cs.project(cs.mtimes(Jv[:, :nx], Sv) + cs.horzcat(cs.SX(nx, nx), Jv[:, nx:]), P)
+
+        k1, K1 = rate(xs, S)
+        k2, K2 = rate(xs + dt / 2 * k1, S + dt / 2 * K1)
+        k3, K3 = rate(xs + dt / 2 * k2, S + dt / 2 * K2)
+        k4, K4 = rate(xs + dt * k3, S + dt * K3)
+        xn = xs + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        Sn = cs.project(S + dt / 6 * (K1 + 2 * K2 + 2 * K3 + K4), P)
+        opts = {"cse": True}
+        step = cs.Function(f"{self.name}_rk4_sens", [xs, S, us, dt], [xn, Sn, k1, K1], ["x", "S", "u", "dt"],
+                           ["x_next", "S_next", "k1", "K1"], opts)
+        slope = cs.Function(f"{self.name}_rate_sens", [xs, S, us], list(rate(xs, S)), ["x", "S", "u"],
+                            ["xdot", "K"], opts)
+        return step, slope
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Lower and upper bounds of every stage's rows (m x N) and of the terminal rows."""
@@ -243,7 +292,7 @@ class MpcFunctions:
         dZ, dxN = sol["z"], sol["xN"]
         Xn = X + cs.horzcat(dZ[:sz.nx, :], dxN)
         Un = U + dZ[sz.nx:, :]
-        mu, infeas = sol["mu"], sol["infeasibility"]
+        mu, infeas, qp_iterations = sol["mu"], sol["infeasibility"], sol["iterations"]
         total = cs.sum1(cs.vec(Xn)) + cs.sum1(cs.vec(Un)) + mu
         finite = (total - total) == 0  # false for a NaN or an infinity anywhere (no fast-math in the C)
         usable = cs.logic_and(finite, infeas <= USABLE_INFEASIBILITY)
@@ -251,24 +300,29 @@ class MpcFunctions:
         keep = status < 2
         Xn = cs.if_else(keep, Xn, X)
         Un = cs.if_else(keep, Un, U)
-        return cs.Function(f"{self.name}_sqp", [x0, X, U, k], [Xn, Un, status, mu, infeas, cs.sum2(cost) + costN],
-                           ["x", "X", "U", "k"], ["X_new", "U_new", "status", "mu", "infeasibility", "cost"])
+        return cs.Function(f"{self.name}_sqp", [x0, X, U, k],
+                           [Xn, Un, status, mu, infeas, cs.sum2(cost) + costN, qp_iterations], ["x", "X", "U", "k"],
+                           ["X_new", "U_new", "status", "mu", "infeasibility", "cost", "qp_iterations"])
 
     def step(self) -> cs.Function:
-        """One MPC call: (x, X, U, k) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan).
+        """One MPC call: (x, X, U, k) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan,
+        qp_iterations).
 
         x: the sampled prediction state; (X, U): the warm start (the last call's X_next, U_next); k: the
         call's index (0 at the first). u: the torques to hold over the period, within their bounds;
         (X_next, U_next): the plan shifted by one interval, the next call's warm start; (X_plan, U_plan):
-        this call's plan. ``sqp_iterations`` SQP iterations (the status and numbers of the last)."""
+        this call's plan; qp_iterations: the QP iterations the call took (over its SQP iterations; each QP
+        stops at convergence or at ``qp_iterations`` of the table). ``sqp_iterations`` SQP iterations (the
+        status and numbers of the last)."""
         cfg, sz, N = self.cfg, self.sizes, self.cfg.intervals
         x0, X, U, k = self._inputs()
         upd = self.sqp_update()
         Xi, Ui = cs.horzcat(x0, X[:, 1:]), U
-        worst = cs.MX(0)
+        worst, qp_iterations = cs.MX(0), cs.MX(0)
         for _ in range(cfg.sqp_iterations):
-            Xi, Ui, status, mu, infeas, cost = upd(x0, Xi, Ui, k)
+            Xi, Ui, status, mu, infeas, cost, taken = upd(x0, Xi, Ui, k)
             worst = cs.fmax(worst, status)
+            qp_iterations = qp_iterations + taken
         status = cs.if_else(worst >= 2, 2, status)
         fell_back = status >= 2
         previous = U[:, 0]
@@ -279,9 +333,10 @@ class MpcFunctions:
         u = cs.fmin(cs.fmax(u, -umax), umax)
         Xs = cs.horzcat(Xi[:, 1:], Xi[:, N])
         Us = cs.horzcat(Ui[:, 1:], cs.DM.zeros(sz.nu, 1))
-        return cs.Function(f"{self.name}_step", [x0, X, U, k], [u, Xs, Us, status, mu, infeas, cost, Xi, Ui],
-                           ["x", "X", "U", "k"],
-                           ["u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan"])
+        return cs.Function(f"{self.name}_step", [x0, X, U, k],
+                           [u, Xs, Us, status, mu, infeas, cost, Xi, Ui, qp_iterations], ["x", "X", "U", "k"],
+                           ["u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan",
+                            "qp_iterations"])
 
     def warm_up(self) -> cs.Function:
         """The first call's start: (x) -> (X, U), ``warmup_iterations`` SQP iterations at k = 0 from the
@@ -310,11 +365,12 @@ class MpcFunctions:
 
 
 def _path_samples(ends: list, slopes: list, dt, M: int, nrows: int, lin: int) -> list:
-    """(the state at a path sample, which bound rows hold there), where ``vscmg slew`` holds them
-    (:mod:`vscmg.ocp.path`): the gimbal-rate and wheel-speed rows (the first ``lin``) at the step ends
-    inside the interval and at the inner points of every RK4 step's cubic Hermite interpolant
-    (``RATE_SAMPLES``), the manipulability floor (the last row, when there) the same way at
-    ``HERMITE_SAMPLES``."""
+    """((the state at a path sample, its Jacobian in (x, u)), which bound rows hold there), where
+    ``vscmg slew`` holds them (:mod:`vscmg.ocp.path`): the gimbal-rate and wheel-speed rows (the first
+    ``lin``) at the step ends inside the interval and at the inner points of every RK4 step's cubic
+    Hermite interpolant (``RATE_SAMPLES``), the manipulability floor (the last row, when there) the same
+    way at ``HERMITE_SAMPLES``. ``ends`` and ``slopes``: (value, Jacobian) pairs of the step ends and of
+    the ODE's rates there."""
     out = []
     groups = [(RATE_SAMPLES, list(range(lin)))]
     if nrows > lin:
@@ -324,8 +380,10 @@ def _path_samples(ends: list, slopes: list, dt, M: int, nrows: int, lin: int) ->
             if theta == 0.0:
                 out.append((ends[j], rows))
                 continue
-            h00, h10, h01, h11 = hermite(theta)
-            out.append((h00 * ends[j] + h10 * dt * slopes[j] + h01 * ends[j + 1] + h11 * dt * slopes[j + 1], rows))
+            c = hermite(theta)
+            terms = (ends[j], (slopes[j][0] * dt, slopes[j][1] * dt), ends[j + 1],
+                     (slopes[j + 1][0] * dt, slopes[j + 1][1] * dt))
+            out.append((tuple(sum(ci * t[i] for ci, t in zip(c, terms)) for i in range(2)), rows))
     return out
 
 

@@ -95,6 +95,11 @@ def back_substitution(L: cs.SX, B: cs.SX) -> cs.SX:
     return cs.vertcat(*rows)
 
 
+def _gram(C: cs.SX, w: cs.SX) -> cs.SX:
+    """C' diag(w) C, symmetric: its lower triangle computed and mirrored (half the products)."""
+    return cs.tril2symm(cs.tril(cs.mtimes(C.T, cs.mtimes(cs.diag(w), C))))
+
+
 def _mat(name: str, rows: int, cols: int) -> tuple[cs.SX, cs.SX]:
     v = cs.SX.sym(name, rows * cols)
     return v, cs.reshape(v, rows, cols)
@@ -118,7 +123,7 @@ class RiccatiIPM:
         cv, C = _sym("C", s.C)
         w, v = cs.SX.sym("w", s.m), cs.SX.sym("v", s.m)
         g = cs.SX.sym("g", nz)
-        Hm = cs.densify(H + cs.mtimes(C.T, cs.mtimes(cs.diag(w), C)))
+        Hm = cs.densify(H + _gram(C, w))
         self.modify_hess = cs.Function("qp_modify_hess", [hv, cv, w], [cs.vec(Hm)], ["H", "C", "w"], ["Hm"],
                                        {"cse": True})
         self.modify_grad = cs.Function("qp_modify_grad", [cv, g, v], [g + cs.mtimes(C.T, v)], ["C", "g", "v"], ["gm"],
@@ -126,7 +131,7 @@ class RiccatiIPM:
         hNv, HN = _sym("HN", s.HN)
         cNv, CN = _sym("CN", s.CN)
         wN, vN, gN = cs.SX.sym("w", s.mN), cs.SX.sym("v", s.mN), cs.SX.sym("g", nx)
-        HNm = cs.densify(HN + cs.mtimes(CN.T, cs.mtimes(cs.diag(wN), CN)))
+        HNm = cs.densify(HN + _gram(CN, wN))
         self.modify_hess_N = cs.Function("qp_modify_hess_N", [hNv, cNv, wN], [cs.vec(HNm)], ["HN", "CN", "w"], ["Hm"],
                                          {"cse": True})
         self.modify_grad_N = cs.Function("qp_modify_grad_N", [cNv, gN, vN], [gN + cs.mtimes(CN.T, vN)],
@@ -143,8 +148,7 @@ class RiccatiIPM:
         L = cholesky(G)
         Y = forward_substitution(L, M)  # L^-1 M
         K = -back_substitution(L, Y)  # -G^-1 M
-        Pk = Q + cs.mtimes(A.T, PA) - cs.mtimes(Y.T, Y)
-        Pk = (Pk + Pk.T) / 2
+        Pk = cs.tril2symm(cs.tril(Q + cs.mtimes(A.T, PA) - cs.mtimes(Y.T, Y)))  # the lower triangle, mirrored
         self.factor_step = cs.Function("qp_factor", [Pv, Hmv, Av, Bv], [cs.vec(Pk), cs.vec(K), cs.vec(L)],
                                        ["P_next", "Hm", "A", "B"], ["P", "K", "L"], {"cse": True})
         # one backward step of the vector pass: p_{k+1} -> p_k, kff_k
@@ -277,21 +281,36 @@ class RiccatiIPM:
         zp, xNp, ds, dl, dsN, dlN = direction(ds_a * dl_a - sigma * mu, dsN_a * dlN_a - sigma * mu)
         a = cs.fmin(1.0, STEP_TO_BOUNDARY * cs.fmin(cs.fmin(max_step(cs.vec(sl), cs.vec(ds)), max_step(sN, dsN)),
                                                     cs.fmin(max_step(cs.vec(lam), cs.vec(dl)), max_step(lamN, dlN))))
-        # converged (complementarity and the slacks' residual C z + s - e small): no more steps (beyond
-        # it the Riccati factors of the huge barrier weights lose digits)
-        Cz_now = cons(d["C"], z)
-        CzN_now = self.cons_N(d["CN"], xN)
-        residual = cs.fmax(cs.mmax(cs.fabs(cs.vertcat(Cz_now, -Cz_now) + sl - e)),
-                           cs.mmax(cs.fabs(cs.vertcat(CzN_now, -CzN_now) + sN - eN)))
-        a = cs.if_else(cs.logic_or(mu > MU_STOP, residual > RESIDUAL_STOP), a, 0.0)
         out = [z + a * (zp - z), xN + a * (xNp - xN), sl + a * ds, lam + a * dl, sN + a * dsN, lamN + a * dlN]
         data = list(d.values())
-        step = cs.Function(f"{self.name}_iteration", [cs.vertcat(*[cs.vec(v) for v in it_in]), *data],
-                           [cs.vertcat(*[cs.vec(v) for v in out])])
-        return self._solve_function(step, d)
+        it = cs.vertcat(*[cs.vec(v) for v in it_in])
+        new = cs.vertcat(*[cs.vec(v) for v in out])
+        converged = self._converged_function(it_in, d)
+        step = cs.Function(f"{self.name}_iteration", [it, *data], [new, converged(new, *data)])
+        hold = cs.Function(f"{self.name}_hold", [it, *data], [it, 1])
+        return self._solve_function(cs.Function.if_else(f"{self.name}_next", hold, step), converged, d)
 
-    def _solve_function(self, step: cs.Function, d: dict) -> cs.Function:
-        """Start point, ``iterations`` steps, unpacked results and the status numbers."""
+    def _converged_function(self, it_in: list, d: dict) -> cs.Function:
+        """(iterate, data) -> 1 when it has converged (complementarity and the slacks' residual C z + s - e
+        small), else 0. A converged iterate takes no more steps (beyond it the Riccati factors of the
+        huge barrier weights lose digits), so the remaining iterations are skipped."""
+        s = self.s
+        N, m, mN = s.N, s.m, s.mN
+        z, xN, sl, lam, sN, lamN = it_in
+        e = cs.vertcat(d["up"], -d["lo"])
+        eN = cs.vertcat(d["upN"], -d["loN"])
+        mu = (cs.dot(cs.vec(sl), cs.vec(lam)) + cs.dot(sN, lamN)) / (2 * m * N + 2 * mN)
+        Cz = self.cons.map(N)(d["C"], z)
+        CzN = self.cons_N(d["CN"], xN)
+        residual = cs.fmax(cs.mmax(cs.fabs(cs.vertcat(Cz, -Cz) + sl - e)),
+                           cs.mmax(cs.fabs(cs.vertcat(CzN, -CzN) + sN - eN)))
+        it = cs.vertcat(*[cs.vec(v) for v in it_in])
+        return cs.Function(f"{self.name}_converged", [it, *d.values()],
+                           [cs.logic_and(mu <= MU_STOP, residual <= RESIDUAL_STOP)])
+
+    def _solve_function(self, step: cs.Function, converged: cs.Function, d: dict) -> cs.Function:
+        """Start point, at most ``iterations`` steps (``step``: (converged, iterate, data) -> (the next
+        iterate, converged), the iterate kept once converged), unpacked results and the status numbers."""
         s = self.s
         N, m, mN, nz, nx = s.N, s.m, s.mN, s.nz, s.nx
         data = [cs.MX.sym(k, v.sparsity()) for k, v in d.items()]
@@ -312,9 +331,11 @@ class RiccatiIPM:
         start = cs.vertcat(cs.vec(z0), xN0, cs.vec(s0), cs.vec(lam0), sN0, lamN0)
         # the iterations as calls of one Function (its C written once): a fold would copy every input it
         # does not carry once per iteration into the work array (13.5 MB of RAM for the reference MPC)
-        final = start
+        final, done = start, converged(start, *data)
+        taken = cs.MX(0)
         for _ in range(self.iterations):
-            final = step(final, *data)
+            taken = taken + 1 - done
+            final, done = step(done, final, *data)
         sizes = [nz * N, nx, 2 * m * N, 2 * m * N, 2 * mN, 2 * mN]
         parts, o = [], 0
         for k in sizes:
@@ -330,8 +351,8 @@ class RiccatiIPM:
                                           dd["loN"] - CzN)), 0)
         mu = (cs.dot(sl, lam) + cs.dot(sN, lamN)) / (2 * m * N + 2 * mN)
         names = list(d.keys())
-        return cs.Function(self.name, data, [Z, xN, cs.reshape(lam, 2 * m, N), lamN, mu, viol], names,
-                           ["z", "xN", "lam", "lamN", "mu", "infeasibility"])
+        return cs.Function(self.name, data, [Z, xN, cs.reshape(lam, 2 * m, N), lamN, mu, viol, taken], names,
+                           ["z", "xN", "lam", "lamN", "mu", "infeasibility", "iterations"])
 
 
 SLACK_MIN = 1.0

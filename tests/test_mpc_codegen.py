@@ -113,8 +113,8 @@ def test_the_generic_entry_checks_what_it_is_given(out):
     import casadi as cs
 
     x, X, U, k = cs.MX.sym("x", 2), cs.MX.sym("X", 2, 3), cs.MX.sym("U", 1, 2), cs.MX.sym("k")
-    outs = [U[:, 0], X, U, k, k, k, k, X, U]
-    names = ["u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan"]
+    outs = [U[:, 0], X, U, k, k, k, k, X, U, k]
+    names = ["u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan", "qp_iterations"]
     step = cs.Function("t_mpc_step", [x, X, U, k], outs, ["x", "X", "U", "k"], names)
     warm = cs.Function("t_mpc_warm_up", [x], [cs.repmat(x, 1, 3), cs.MX.zeros(1, 2)], ["x"], ["X_plan", "U_plan"])
     good = MpcCode(step, warm, (0, 1), (("sigma_BN", (0, 1)),), 0.1, 10, "receding", "a test")

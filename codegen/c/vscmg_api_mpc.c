@@ -83,7 +83,7 @@ int vscmg_api_mpc_step(vscmg_api_mpc_memory *mem, const vscmg_api_real *x, vscmg
 {
     const vscmg_api_mpc *mpc;
     vscmg_api_work *w;
-    vscmg_api_real k, status, mu, infeasibility, cost;
+    vscmg_api_real k, status, mu, infeasibility, cost, qp_iterations;
     int i, nX, nU, code;
     if (mem == NULL || mem->mpc == NULL || x == NULL || u_out == NULL) {
         return VSCMG_API_ERR_ARGUMENT;
@@ -112,6 +112,7 @@ int vscmg_api_mpc_step(vscmg_api_mpc_memory *mem, const vscmg_api_real *x, vscmg
     w->res[6] = &cost;
     w->res[7] = NULL; /* X_plan, U_plan: the unshifted plan, not kept */
     w->res[8] = NULL;
+    w->res[9] = &qp_iterations;
     if (mpc->step(w->arg, w->res, w->iw, w->w, 0) != 0) {
         return VSCMG_API_ERR_MODEL;
     }
@@ -131,6 +132,7 @@ int vscmg_api_mpc_step(vscmg_api_mpc_memory *mem, const vscmg_api_real *x, vscmg
         info_out->mu = mu;
         info_out->infeasibility = infeasibility;
         info_out->cost = cost;
+        info_out->qp_iterations = (int) qp_iterations;
         info_out->calls = mem->calls;
         info_out->fallbacks = mem->fallbacks;
     }

@@ -5,7 +5,8 @@
  * writes it beside vscmg_api.h, with the generated <name>_mpc.c and <name>_mpc.h). The generated
  * functions are
  *     <name>_mpc_warm_up: (x) -> (X_plan, U_plan)            the first call's start
- *     <name>_mpc_step:    (x, X, U, k) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan)
+ *     <name>_mpc_step:    (x, X, U, k) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan,
+ *                         qp_iterations)
  * with x the prediction state (its layout: <NAME>_MPC_X_* in <name>_mpc.h; vscmg_api_mpc_sample picks
  * it from the model's state), (X, U) the plan (states at the N + 1 nodes, torques of the N intervals,
  * column-major) and k the call's index. This API keeps the plan between calls in the caller's memory:
@@ -48,7 +49,8 @@ extern "C" {
 /* What the API needs to know about one generated MPC: initialise with <NAME>_MPC. */
 typedef struct {
     const char *name;
-    vscmg_api_fn step;      /* (x, X, U, k) -> u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan */
+    vscmg_api_fn step;      /* (x, X, U, k) -> u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan,
+                                qp_iterations */
     vscmg_api_fn warm_up;   /* (x) -> X_plan, U_plan */
     int nx, nu, N;          /* prediction states, torques, intervals of the horizon */
     int model_nx;           /* size of the model's state that state_index refers to */
@@ -83,6 +85,7 @@ typedef struct {
     vscmg_api_real mu;              /* the QP's mean complementarity at its end */
     vscmg_api_real infeasibility;   /* the QP solution's largest violation of a linearised bound */
     vscmg_api_real cost;            /* the predicted cost of the plan the call started from */
+    int qp_iterations;              /* QP iterations the call took (each QP stops once converged) */
     long calls;                     /* calls so far, this one included */
     long fallbacks;                 /* fallbacks so far, this one included */
 } vscmg_api_mpc_info;
