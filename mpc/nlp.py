@@ -61,6 +61,12 @@ USABLE_INFEASIBILITY = 1e-3
 """Largest violation of a linearised bound (in its units: N m, rad/s, -) of a QP solution still applied;
 the step's own nonlinearity moves the bounds by more."""
 STATUS = ("converged", "iteration cap", "fallback")
+WARMUP_STEP = 0.5
+"""Fraction of its step each warm-up SQP iteration after the first takes. The Gauss-Newton SQP's full steps
+overshoot on these slews: measured on the 10 deg test slew, an oscillating mode grows by about -2.2 per
+iteration once the plan is near the optimum (the plan's defects grow from 1e-6 to 0.3 by the 24th
+iteration); half steps turn it into -0.6, and the warm-up converges (torque integral 7.34915, defects
+5e-8 after 40 iterations)."""
 
 
 def prediction_spacecraft(sc: Spacecraft) -> Spacecraft:
@@ -95,7 +101,7 @@ class MpcFunctions:
         self._build_stages(nx, nu, n)
         self.sizes = Sizes(nx, nu, n, cfg.intervals, self.stage.size1_out(6), self.terminal.size1_out(3))
         pt = self.patterns
-        shape = QPShape(nx, nu, cfg.intervals, pt["H"], pt["C"], pt["HN"], pt["CN"])
+        shape = QPShape(nx, nu, cfg.intervals, pt["H"], pt["C"], pt["HN"], pt["CN"], pt["A"])
         self.qp = RiccatiIPM(shape, cfg.qp_iterations, f"{name}_qp").function()
         self.lo, self.up, self.loN, self.upN = self._bounds()
         self._sqp: cs.Function | None = None
@@ -160,14 +166,16 @@ class MpcFunctions:
         fM, KM = slope(ends[-1], sens[-1], u)
         slopes.append(fM)
         dslopes.append(KM)
-        y, J = ends[-1], cs.densify(sens[-1])
+        y, J = ends[-1], sens[-1]
         z = cs.vertcat(x, u)
         nrows = self.bound_rows.size1_out(0)
         lin = nrows - (1 if cfg.manipulability_min is not None else 0)
         rows_lin = gd + Om
         row_vals, row_jacs = [], []
         samples = [((x, cs.MX(S0)), list(range(nrows)))]
-        samples += _path_samples(list(zip(ends, sens)), list(zip(slopes, dslopes)), h / M, M, nrows, lin)
+        rate_rows = list(range(lin)) if self.band_at_samples() else list(range(n))  # gammaDot [and Omega]
+        samples += _path_samples(list(zip(ends, sens)), list(zip(slopes, dslopes)), h / M, M, rate_rows,
+                                 list(range(lin, nrows)))
         for (v, dv), which in samples:
             rv, rj = self.bound_rows(v)
             row_vals.append(rv[which])
@@ -183,9 +191,9 @@ class MpcFunctions:
         H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * cs.diag(reg)
         g = 2 * h * cs.mtimes(Jr.T, rr) + 2 * reg * z
         cost = h * cs.sumsqr(rr)
-        self.patterns = {"H": H.sparsity(), "C": C.sparsity()}
+        self.patterns = {"H": H.sparsity(), "C": C.sparsity(), "A": J[:, :nx].sparsity()}
         self.stage = cs.Function(f"{self.name}_stage", [x, u, xb, h],
-                                 [_nonzeros(H), g, cs.vec(cs.densify(J[:, :nx])), cs.vec(cs.densify(J[:, nx:])),
+                                 [_nonzeros(H), g, _nonzeros(J[:, :nx]), cs.vec(cs.densify(J[:, nx:])),
                                   y - xb, _nonzeros(C), cons, cost],
                                  ["x", "u", "x_next", "h"], ["H", "g", "A", "B", "c", "C", "cons", "cost"])
         xN = cs.MX.sym("x", nx)
@@ -196,6 +204,19 @@ class MpcFunctions:
         self.terminal = cs.Function(f"{self.name}_terminal", [xN],
                                     [_nonzeros(HN), 2 * cs.mtimes(JN.T, rNv), _nonzeros(CN), consN, cs.sumsqr(rNv)],
                                     ["x"], ["HN", "gN", "CN", "cons", "cost"])
+
+    def band_at_samples(self) -> bool:
+        """Whether the wheel-speed band is held at the path samples inside the intervals (as ``vscmg slew``
+        holds it) or at the nodes only. At the nodes only when the prediction's margin, m (Omega_max -
+        Omega_min) / 2, is at least twice the most a wheel's speed can change over one interval at the
+        wheel-torque bound, u_s_max / IW1 period: a speed inside the narrowed band at both ends of an
+        interval then stays inside the band between them (the factor 2 covers the hub's coupling terms,
+        g_s . omegaDot and gammaDot g_t . omega, which the reference slews keep below a fifth of it). The
+        band's rows at every path sample would double the QP's work for nothing."""
+        cfg = self.cfg
+        margin = cfg.bound_margin * (cfg.Omega_max - cfg.Omega_min) / 2
+        reach = max(cfg.u_s_max / v.IW1 for v in self.spacecraft.vscmgs) * cfg.period
+        return margin < 2 * reach
 
     def _sensitivity_functions(self, nx: int, nu: int) -> tuple[cs.Function, cs.Function]:
         """One RK4 step with its forward sensitivities, (x, S, u, dt) -> (x_next, S_next, k1, K1), and the
@@ -340,7 +361,8 @@ class MpcFunctions:
 
     def warm_up(self) -> cs.Function:
         """The first call's start: (x) -> (X, U), ``warmup_iterations`` SQP iterations at k = 0 from the
-        constant guess (every node at x, no torque). Its last plan is the first call's warm start."""
+        constant guess (every node at x, no torque): the first a full step, the others ``WARMUP_STEP`` of
+        theirs. Its last plan is the first call's warm start."""
         cfg, sz, N = self.cfg, self.sizes, self.cfg.intervals
         x0 = cs.MX.sym("x", sz.nx)
         X = cs.repmat(x0, 1, N + 1)
@@ -349,9 +371,11 @@ class MpcFunctions:
             upd = self.sqp_update()
             w = cs.MX.sym("w", sz.nx * (N + 1) + sz.nu * N)
             Xw, Uw = self._unpack(w)
-            body = cs.Function("warm", [w, x0], [self._pack(*upd(x0, Xw, Uw, 0)[:2])])
-            w = body.fold(cfg.warmup_iterations)(self._pack(X, U), x0) if cfg.warmup_iterations > 1 else \
-                body(self._pack(X, U), x0)
+            Xn, Un = upd(x0, Xw, Uw, 0)[:2]
+            damped = cs.Function("warm", [w, x0], [w + WARMUP_STEP * (self._pack(Xn, Un) - w)])
+            w = self._pack(*upd(x0, X, U, 0)[:2])
+            if cfg.warmup_iterations > 1:
+                w = damped.fold(cfg.warmup_iterations - 1)(w, x0)
             X, U = self._unpack(w)
         return cs.Function(f"{self.name}_warm_up", [x0], [X, U], ["x"], ["X_plan", "U_plan"])
 
@@ -364,17 +388,18 @@ class MpcFunctions:
         return cs.reshape(w[:k], sz.nx, N + 1), cs.reshape(w[k:], sz.nu, N)
 
 
-def _path_samples(ends: list, slopes: list, dt, M: int, nrows: int, lin: int) -> list:
+def _path_samples(ends: list, slopes: list, dt, M: int, rate_rows: list, floor_rows: list) -> list:
     """((the state at a path sample, its Jacobian in (x, u)), which bound rows hold there), where
-    ``vscmg slew`` holds them (:mod:`vscmg.ocp.path`): the gimbal-rate and wheel-speed rows (the first
-    ``lin``) at the step ends inside the interval and at the inner points of every RK4 step's cubic
-    Hermite interpolant (``RATE_SAMPLES``), the manipulability floor (the last row, when there) the same
-    way at ``HERMITE_SAMPLES``. ``ends`` and ``slopes``: (value, Jacobian) pairs of the step ends and of
-    the ODE's rates there."""
+    ``vscmg slew`` holds them (:mod:`vscmg.ocp.path`): ``rate_rows`` (the gimbal-rate rows, and the
+    wheel-speed ones unless :meth:`MpcFunctions.band_at_samples` says the nodes suffice) at the step ends
+    inside the interval and at the inner points of every RK4 step's cubic Hermite interpolant
+    (``RATE_SAMPLES``), ``floor_rows`` (the manipulability floor, when there) the same way at
+    ``HERMITE_SAMPLES``. ``ends`` and ``slopes``: (value, Jacobian) pairs of the step ends and of the
+    ODE's rates there."""
     out = []
-    groups = [(RATE_SAMPLES, list(range(lin)))]
-    if nrows > lin:
-        groups.append((HERMITE_SAMPLES, list(range(lin, nrows))))
+    groups = [(RATE_SAMPLES, rate_rows)]
+    if floor_rows:
+        groups.append((HERMITE_SAMPLES, floor_rows))
     for q, rows in groups:
         for theta, j in sample_points(M, q):
             if theta == 0.0:

@@ -38,6 +38,11 @@ class QPShape:
     C: cs.Sparsity  # stage constraints, m x nz
     HN: cs.Sparsity  # terminal Hessian, nx x nx
     CN: cs.Sparsity  # terminal constraints, mN x nx
+    A: cs.Sparsity | None = None  # the dynamics' state Jacobian, nx x nx (None: dense)
+
+    @property
+    def A_pattern(self) -> cs.Sparsity:
+        return cs.Sparsity.dense(self.nx, self.nx) if self.A is None else self.A
 
     @property
     def nz(self) -> int:
@@ -139,7 +144,7 @@ class RiccatiIPM:
         # one backward step of the factorisation: P_{k+1} -> P_k, K_k, G_k^-1
         Pv, P = _mat("P", nx, nx)
         Hmv, Hm_ = _mat("Hm", nz, nz)
-        Av, A = _mat("A", nx, nx)
+        Av, A = _sym("A", s.A_pattern)  # its sparsity kept: the products with it skip its zeros
         Bv, B = _mat("B", nx, nu)
         Q, S, R = Hm_[:nx, :nx], Hm_[nx:, :nx], Hm_[nx:, nx:]
         PA, PB = cs.mtimes(P, A), cs.mtimes(P, B)
@@ -185,7 +190,7 @@ class RiccatiIPM:
         N, nx, nu, nz = s.N, s.nx, s.nu, s.nz
         return {
             "H": cs.MX.sym("H", s.H.nnz(), N), "g": cs.MX.sym("g", nz, N),
-            "A": cs.MX.sym("A", nx * nx, N), "B": cs.MX.sym("B", nx * nu, N), "c": cs.MX.sym("c", nx, N),
+            "A": cs.MX.sym("A", s.A_pattern.nnz(), N), "B": cs.MX.sym("B", nx * nu, N), "c": cs.MX.sym("c", nx, N),
             "C": cs.MX.sym("C", s.C.nnz(), N), "lo": cs.MX.sym("lo", s.m, N), "up": cs.MX.sym("up", s.m, N),
             "HN": cs.MX.sym("HN", s.HN.nnz()), "gN": cs.MX.sym("gN", nx), "CN": cs.MX.sym("CN", s.CN.nnz()),
             "loN": cs.MX.sym("loN", s.mN), "upN": cs.MX.sym("upN", s.mN), "e0": cs.MX.sym("e0", nx),
