@@ -329,14 +329,21 @@ class RiccatiIPM:
         e = cs.vertcat(dd["up"], -dd["lo"])
         eN = cs.vertcat(dd["upN"], -dd["loN"])
         Cz0, CzN0 = self.cons.map(N)(dd["C"], z0), self.cons_N(dd["CN"], xN0)
-        s0 = cs.fmax(e - cs.vertcat(Cz0, -Cz0), SLACK_MIN)
-        sN0 = cs.fmax(eN - cs.vertcat(CzN0, -CzN0), SLACK_MIN)
+        slack, slackN = e - cs.vertcat(Cz0, -Cz0), eN - cs.vertcat(CzN0, -CzN0)
+        s0 = cs.fmax(slack, SLACK_MIN)
+        sN0 = cs.fmax(slackN, SLACK_MIN)
         lam0 = MU_START / s0
         lamN0 = MU_START / sN0
-        start = cs.vertcat(cs.vec(z0), xN0, cs.vec(s0), cs.vec(lam0), sN0, lamN0)
+        # when the unbounded solution keeps every bound, it is the QP's solution (the KKT conditions hold
+        # with no multiplier): returned as it is, no iteration taken (most calls of a slew's later part)
+        inside = cs.logic_and(cs.mmin(cs.vec(slack)) >= 0, cs.mmin(slackN) >= 0)
+        start = cs.if_else(inside,
+                           cs.vertcat(cs.vec(z0), xN0, cs.vec(slack), cs.MX.zeros(2 * m * N), slackN,
+                                      cs.MX.zeros(2 * mN)),
+                           cs.vertcat(cs.vec(z0), xN0, cs.vec(s0), cs.vec(lam0), sN0, lamN0))
         # the iterations as calls of one Function (its C written once): a fold would copy every input it
         # does not carry once per iteration into the work array (13.5 MB of RAM for the reference MPC)
-        final, done = start, converged(start, *data)
+        final, done = start, cs.logic_or(inside, converged(start, *data))
         taken = cs.MX(0)
         for _ in range(self.iterations):
             taken = taken + 1 - done
