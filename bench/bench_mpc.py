@@ -89,6 +89,9 @@ def ours(sc) -> dict:
             "manipulability_min": s["manipulability_min"], "peak_gammaDot": s["peak_gammaDot"],
             "bound_excess": max(s["bound_excess"].values()), "cpu_ms_median": s["mpc"]["cpu_ms_median"],
             "cpu_ms_max": s["mpc"]["cpu_ms_max"], "fallbacks": s["mpc"]["fallback"],
+            "cpu_ms_first": 1e3 * float(res.mpc["cpu_s"][0]),
+            "cpu_ms_max_after_first": 1e3 * float(np.max(res.mpc["cpu_s"][1:], initial=0.0)),
+            "qp_iterations_median": s["mpc"]["qp_iterations_median"], "qp_iterations_max": s["mpc"]["qp_iterations_max"],
             "run_cpu_s": time.process_time() - t0}
 
 
@@ -142,6 +145,8 @@ def optimum_flown(problem_path: Path, coupled: bool) -> dict:
 def _row(name: str, r: dict) -> str:
     st = "never" if r["settled_s"] is None else f"{r['settled_s']:.2f}"
     cpu = f"{r['cpu_ms_median']:.1f} / {r['cpu_ms_max']:.0f}" if "cpu_ms_median" in r else "-"
+    if "cpu_ms_first" in r:  # ours: the largest call after the first, and the first (the warm-up's)
+        cpu = f"{r['cpu_ms_median']:.1f} / {r['cpu_ms_max_after_first']:.1f} (first {r['cpu_ms_first']:.0f})"
     return (f"| {name} | {r['torque_integral']:.4g} | {st} | {r['manipulability_min']:.2g} | "
             f"{r['peak_gammaDot']:.4f} | {100 * r['bound_excess']:.2f} % | {cpu} |")
 

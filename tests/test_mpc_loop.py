@@ -48,7 +48,7 @@ def test_the_bounds_hold_in_flight(flown):
     """On every RK4 step of the flight: the torques within their bounds (they are clamped), the gimbal
     rate within its bound (the prediction holds it 2 % inside, bound_margin's default, at vscmg slew's
     path samples of its linearisation; the flight departs from that by the real-time iteration's
-    nonlinearity: 1.1 % with no margin on this slew, the check below fails without it), the wheel
+    nonlinearity: 1.3 % with no margin on this slew, the check below fails without it), the wheel
     speeds in the band, and no call fell back."""
     sc, res = flown
     cfg, s = sc.mpc, res.summary()

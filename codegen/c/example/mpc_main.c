@@ -79,7 +79,7 @@ int main(void)
     vscmg_api_work mwork = VSCMG_API_MPC_WORK(mpc_arg, mpc_res, mpc_iw, mpc_w);
     vscmg_api_sim sim;
     vscmg_api_mpc_memory mem;
-    vscmg_api_mpc_info info = { 0, 0, 0, 0, 0, 0 };
+    vscmg_api_mpc_info info = { 0, 0, 0, 0, 0, 0, 0 };
     vscmg_api_view v;
     vscmg_api_real x[K(_MPC_NX)], u[K(_MPC_NU)];
     double torque_integral = 0, peak_err = 0, peak_ug = 0, peak_us = 0, peak_gd = 0, err, dt_call, ms_sum = 0,
