@@ -196,30 +196,37 @@ class RiccatiIPM:
             "loN": cs.MX.sym("loN", s.mN), "upN": cs.MX.sym("upN", s.mN), "e0": cs.MX.sym("e0", nx),
         }
 
-    def _solve_eq(self, d, Hm, HNm, gm, gNm, factors):
-        """The equality-constrained QP with the modified Hessians (factored) and gradients: z, x_N."""
+    def _reversed(self, d: dict) -> dict:
+        """The dynamics' data in reversed stage order (the backward passes' order), made once per graph
+        and shared by its passes (each reversal is a copy in the work array)."""
+        rev = list(range(self.s.N - 1, -1, -1))
+        return {k: d[k][:, rev] for k in ("A", "B", "c")}
+
+    def _solve_eq(self, d, rd, gm, gNm, factors):
+        """The equality-constrained QP with the modified Hessians (factored) and gradients: z, x_N.
+        ``rd``: :meth:`_reversed` of ``d``; ``factors``: :meth:`_factor`'s."""
         s = self.s
         N = s.N
         rev = list(range(N - 1, -1, -1))
-        Pn, Ks, Ls, Pnext = factors
+        Ks, Ks_rev, Ls_rev, Pnext_rev = factors
         p_acc = self.vector_step.mapaccum("qp_vector_pass", N)
         # mapaccum carries p: inputs reversed in stage order
-        ps, kffs = p_acc(gNm, Pnext[:, rev], gm[:, rev], d["A"][:, rev], d["B"][:, rev], d["c"][:, rev],
-                         Ks[:, rev], Ls[:, rev])
+        ps, kffs = p_acc(gNm, Pnext_rev, gm[:, rev], rd["A"], rd["B"], rd["c"], Ks_rev, Ls_rev)
         kff = kffs[:, rev]
         fwd = self.forward_step.mapaccum("qp_forward_pass", N)
         xs, zs = fwd(d["e0"], Ks, kff, d["A"], d["B"], d["c"])
         return zs, xs[:, N - 1]
 
-    def _factor(self, d, Hm, HNm):
+    def _factor(self, rd, Hm, HNm):
+        """The backward recursion: (K_k in stage order; K_k, chol(G_k), P_{k+1} in reversed order, as the
+        vector passes take them)."""
         s = self.s
         N = s.N
         rev = list(range(N - 1, -1, -1))
         fac = self.factor_step.mapaccum("qp_factor_pass", N)
-        Ps, Ks, Ls = fac(HNm, Hm[:, rev], d["A"][:, rev], d["B"][:, rev])
-        Ps, Ks, Ls = Ps[:, rev], Ks[:, rev], Ls[:, rev]  # P_k, K_k, chol(G_k) in stage order
-        Pnext = cs.horzcat(Ps[:, 1:], HNm)  # P_{k+1}
-        return Ps, Ks, Ls, Pnext
+        Ps_rev, Ks_rev, Ls_rev = fac(HNm, Hm[:, rev], rd["A"], rd["B"])
+        Pnext_rev = cs.horzcat(HNm, Ps_rev[:, :N - 1])  # P_{k+1}, k = N-1 .. 0
+        return Ks_rev[:, rev], Ks_rev, Ls_rev, Pnext_rev
 
     def function(self) -> cs.Function:
         """(the QP data) -> (z (nz x N), x_N, lam (2 m x N), lamN (2 mN), mu, infeasibility)."""
@@ -257,11 +264,12 @@ class RiccatiIPM:
 
         Hm = hess(d["H"], d["C"], W)
         HNm = self.modify_hess_N(d["HN"], d["CN"], WN)
-        factors = self._factor(d, Hm, HNm)
+        rd = self._reversed(d)
+        factors = self._factor(rd, Hm, HNm)
 
         def direction(rho, rhoN):
             gm, gNm = gradients(rho, rhoN)
-            zp, xNp = self._solve_eq(d, Hm, HNm, gm, gNm, factors)
+            zp, xNp = self._solve_eq(d, rd, gm, gNm, factors)
             Cz = cons(d["C"], zp)
             CzN = self.cons_N(d["CN"], xNp)
             Dz, DzN = cs.vertcat(Cz, -Cz), cs.vertcat(CzN, -CzN)
@@ -325,7 +333,8 @@ class RiccatiIPM:
         Hm0 = self.modify_hess.map(N)(dd["H"], dd["C"], cs.MX.zeros(m, N))
         HNm0 = self.modify_hess_N(dd["HN"], dd["CN"], cs.MX.zeros(mN))
         gm0, gNm0 = dd["g"], dd["gN"]
-        z0, xN0 = self._solve_eq(dd, Hm0, HNm0, gm0, gNm0, self._factor(dd, Hm0, HNm0))
+        rd = self._reversed(dd)
+        z0, xN0 = self._solve_eq(dd, rd, gm0, gNm0, self._factor(rd, Hm0, HNm0))
         e = cs.vertcat(dd["up"], -dd["lo"])
         eN = cs.vertcat(dd["upN"], -dd["loN"])
         Cz0, CzN0 = self.cons.map(N)(dd["C"], z0), self.cons_N(dd["CN"], xN0)
