@@ -1,6 +1,7 @@
 """The onboard MPC against what users fly today, side by side in one run (docs/mpc.md).
 
-    python bench/bench_mpc.py [--quick] [--no-acados] [--json OUT.json]
+    python bench/bench_mpc.py [--no-acados] [--no-optimum] [--no-reference] [--no-seed3 | --only-seed3]
+                              [--json OUT.json]
 
 1. The reference slew (60 deg about b1, 4-VSCMG pyramid), three ways: our MPC (shrinking horizon to the
    slew's 20 s end, examples/mpc/pyramid_slew60_shrinking.toml), Basilisk's FSW chain
@@ -13,6 +14,11 @@
    HPIPM, Gauss-Newton; bench/acados_peer.py, in a virtual environment of its own): CPU per call, and
    the closed loop on the same plant (the model at dt = 0.01 s, sampled as the peer's loop samples it:
    the whole state at the sample, ``sampling = "synchronous"``).
+3. The second closed-loop case of examples/control/, seed3_slew30 (the seed's 3 VSCMGs, 30 deg about
+   (1,1,1)/sqrt(3), 120 s): our MPC shrinking to a 30 s end (examples/mpc/seed3_slew30_shrinking.toml:
+   from its warm-up, and from vscmg slew's optimum of the same problem as its first plan) and receding
+   (examples/mpc/seed3_slew30_receding.toml), Basilisk's FSW chain (examples/control/seed3_slew30.toml)
+   and the optimum of examples/problems/seed3_slew30.toml flown with the servo.
 
 Every figure comes from the flown trajectory: the torque integral (sum of u_g^2 + u_s^2 over time), the
 time after which the attitude error stays below 0.01 deg, the smallest manipulability det(A A^T), the
@@ -79,11 +85,16 @@ def _settled(t: np.ndarray, err_deg: np.ndarray) -> float | None:
     return None if above[-1] == err_deg.size - 1 else float(t[above[-1] + 1])
 
 
-def ours(sc) -> dict:
-    from vscmg.mpc.loop import simulate_mpc
+def ours(sc, first_plan=None) -> dict:
+    """The MPC of ``sc`` flown on compiled C. ``first_plan``: (X, U), the plan the first call starts from
+    in place of the warm-up's (the MPC started from a plan made on the ground)."""
+    from vscmg.mpc.loop import MpcLoop
 
     t0 = time.process_time()
-    res = simulate_mpc(sc, "compiled")
+    loop = MpcLoop(sc, compiled=True)
+    if first_plan is not None:
+        loop._warm = lambda x: first_plan  # the loop calls _warm(x) once, for the first call's warm start
+    res = loop.run()
     s = res.summary()
     return {"torque_integral": s["torque_integral"], "settled_s": s["settled_s"],
             "manipulability_min": s["manipulability_min"], "peak_gammaDot": s["peak_gammaDot"],
@@ -121,10 +132,9 @@ def chain(sc, bounds) -> dict:
             "peak_gammaDot": gd, "bound_excess": float(excess)}
 
 
-def optimum_flown(problem_path: Path, coupled: bool) -> dict:
-    """vscmg slew's default optimum (the global search), flown with the servo (30 s: 20 s of slew, then
-    the servo holding the end state)."""
-    from vscmg.ocp import load_problem, replay
+def optimum(problem_path: Path, coupled: bool = False):
+    """vscmg slew's default optimum (the global search): (problem, solution, search CPU [s])."""
+    from vscmg.ocp import load_problem
     from vscmg.ocp.search import global_search
     from vscmg.ocp.method import MultipleShooting
 
@@ -133,13 +143,49 @@ def optimum_flown(problem_path: Path, coupled: bool) -> dict:
         problem = dataclasses.replace(problem, spacecraft=problem.spacecraft.with_devices(**TABLE3))
     t0 = time.process_time()
     sol = global_search(MultipleShooting(), problem, progress=False)
-    cpu = time.process_time() - t0
+    return problem, sol, time.process_time() - t0
+
+
+def optimum_flown(problem_path: Path | None, coupled: bool, found=None) -> dict:
+    """vscmg slew's default optimum (the global search; ``found``: optimum()'s result), flown with the
+    servo over the slew's duration."""
+    from vscmg.ocp import replay
+
+    problem, sol, cpu = found or optimum(problem_path, coupled)
     rep = replay(problem, sol, coupled=coupled)
     err = np.degrees(rep.attitude_errors())
     return {"torque_integral": float(np.sum(rep.dt * np.sum(rep.u ** 2, axis=1))), "settled_s": _settled(rep.t, err),
             "manipulability_min": float(rep.manipulability().min()),
             "peak_gammaDot": float(np.abs(rep.series("gammaDot")).max()),
             "bound_excess": rep.largest_bound_excess()[1], "objective": sol.objective, "search_cpu_s": cpu}
+
+
+def plan_of(sc, sol):
+    """The optimum ``sol`` of the MPC's own problem (the same grid) as the MPC's plan (X, U)."""
+    from vscmg.mpc.nlp import MpcFunctions
+
+    mf = MpcFunctions(sc.spacecraft, sc.mpc)
+    return np.array(sol.trajectory.x)[:, list(mf.states)].T, np.array(sol.trajectory.u).T
+
+
+def seed3(a) -> dict:
+    """The seed's 3-VSCMG spacecraft, 30 deg about (1,1,1)/sqrt(3) (examples/control/seed3_slew30.toml):
+    the MPC (shrinking to 30 s, and receding) against the chain and the optimum, all on 120 s but the
+    optimum's replay (its 30 s)."""
+    mpc = ROOT / "examples" / "mpc"
+    shr = _scenario(mpc / "seed3_slew30_shrinking.toml")
+    rows = {"MPC, shrinking horizon (to 30 s)": ours(shr)}
+    if not a.no_optimum:
+        found = optimum(ROOT / "examples" / "problems" / "seed3_slew30.toml")
+        rows["MPC, shrinking horizon, first plan = the optimum"] = ours(shr, plan_of(shr, found[1]))
+    rows["MPC, receding horizon (10 s ahead)"] = ours(_scenario(mpc / "seed3_slew30_receding.toml"))
+    rows["Basilisk's FSW chain"] = chain(_scenario(ROOT / "examples" / "control" / "seed3_slew30.toml"), shr.mpc)
+    if not a.no_optimum:
+        rows["vscmg slew optimum + servo (30 s)"] = optimum_flown(None, False, found)
+    print(f"\nseed3_slew30, 30 deg about (1,1,1)/sqrt(3), 3 VSCMGs, plant at dt = 0.001 s, 120 s:\n{HEAD}")
+    for name, r in rows.items():
+        print(_row(name, r))
+    return rows
 
 
 def _row(name: str, r: dict) -> str:
@@ -161,9 +207,17 @@ def main(argv=None) -> int:
     ap.add_argument("--no-acados", action="store_true", help="leave the peer out")
     ap.add_argument("--no-optimum", action="store_true", help="leave the open-loop optimum out (its search: ~1 min)")
     ap.add_argument("--no-reference", action="store_true", help="only the receding-horizon comparison")
+    ap.add_argument("--no-seed3", action="store_true", help="leave the seed3_slew30 comparison out")
+    ap.add_argument("--only-seed3", action="store_true", help="only the seed3_slew30 comparison (about 20 minutes "
+                    "with its two compiles)")
     ap.add_argument("--json", metavar="FILE")
     a = ap.parse_args(argv)
     out: dict = {}
+    if a.only_seed3:
+        out["seed3_slew30"] = seed3(a)
+        if a.json:
+            Path(a.json).write_text(json.dumps(out, indent=1))
+        return 0
     shr = _scenario(ROOT / "examples" / "mpc" / "pyramid_slew60_shrinking.toml")
     ctl = _scenario(ROOT / "examples" / "control" / "pyramid_slew60.toml")  # 60 s: the chain settles late
     problem = ROOT / "examples" / "problems" / "slew_pyramid.toml"
@@ -205,6 +259,8 @@ def main(argv=None) -> int:
     if "acados SQP-RTI + HPIPM" in rows:
         ratio = rows["vscmg MPC (Riccati IPM, generated C)"]["cpu_ms_median"] / rows["acados SQP-RTI + HPIPM"]["cpu_ms_median"]
         print(f"\nCPU per call, ours / acados: {ratio:.2f}")
+    if not a.no_seed3:
+        out["seed3_slew30"] = seed3(a)
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=1))
     return 0
