@@ -18,6 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SHRINKING = (ROOT / "examples" / "mpc" / "pyramid_slew60_shrinking.toml").read_text()
 RECEDING = (ROOT / "examples" / "mpc" / "pyramid_slew60_receding.toml").read_text()
 CONTROL = (ROOT / "examples" / "control" / "pyramid_slew60.toml").read_text()
+SEED3_SHRINKING = (ROOT / "examples" / "mpc" / "seed3_slew30_shrinking.toml").read_text()
+SEED3_RECEDING = (ROOT / "examples" / "mpc" / "seed3_slew30_receding.toml").read_text()
 
 CASES = {
     "unknown_form": bad(SHRINKING, "mpc.form", '"expanding"', "unknown form"),
@@ -47,6 +49,11 @@ CASES = {
     "start_outside_wheel_band": bad(SHRINKING, "vscmg[0].Omega", "50.0", "band"),
     "start_beyond_gimbal_rate": bad(SHRINKING, "vscmg[2].gammaDot", "2.0", "gammaDot_max"),
     "not_a_table": (SHRINKING.replace("[mpc]", "mpc = 1\n[unused]"), "mpc", "table"),
+    # the seed3 examples: one band for wheels turning both ways (the third at -94.2 rad/s)
+    "seed3_wheel_below_band": bad(SEED3_RECEDING, "vscmg[2].Omega", "-120.0", "band"),
+    "seed3_start_beyond_gimbal_rate": bad(SEED3_SHRINKING, "vscmg[0].gammaDot", "0.6", "gammaDot_max"),
+    "seed3_shrinking_key_in_receding": bad(SEED3_RECEDING, "mpc.hold_intervals", "5", "shrinking"),
+    "seed3_hold_longer_than_horizon": bad(SEED3_SHRINKING, "mpc.hold_intervals", "101", "hold_intervals"),
 }
 
 
