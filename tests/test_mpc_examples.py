@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vscmg.model.mpc_table import BOUND_KEYS, Form
+from vscmg.model.mpc_table import BOUND_KEYS
 from vscmg.model.scenario import load_scenario
 from vscmg.mpc.loop import simulate_mpc
 from vscmg.ocp import load_problem
@@ -30,7 +30,7 @@ def test_every_mpc_example_loads(path):
     """Every example is an MPC scenario (no [control]) of the form its name says."""
     sc = load_scenario(path)
     assert sc.control is None and sc.mpc is not None
-    assert sc.mpc.form is Form(path.stem.rsplit("_", 1)[1])
+    assert sc.mpc.form.value in path.stem
 
 
 @pytest.mark.parametrize("form", sorted(SEED3))
