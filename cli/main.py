@@ -9,11 +9,13 @@ ends it quietly.
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import importlib
 import os
 import signal
 import sys
+import time
 
 # the sub-commands, in the order of --help: name, the module that adds it (``register(subparsers)``),
 # and its one-line summary (shown by ``vscmg --help``, which imports none of the modules)
@@ -39,8 +41,38 @@ class Terminated(BaseException):
     """SIGTERM, raised in the main thread so that every ``finally`` (temporary files) runs."""
 
 
-def _terminate(signum, frame):
-    raise Terminated()
+def _on_signal(signum, frame):
+    """SIGINT: KeyboardInterrupt; SIGTERM: :class:`Terminated`; but never inside a callback of CasADi's.
+
+    Building an expression, CasADi's wrapper calls back into its own Python code (``DM_from_csc``,
+    ``size1``: its overload resolution tries each argument type) and discards any exception raised
+    there, a signal's too: the signal was lost (1 run in 20 stopped while its model or MPC was being
+    built ran on to its end). Such a callback is a frame of CasADi's module called by another (through
+    the wrapper's C); there the signal is sent again a moment later (:data:`RESEND_AFTER`, from a thread
+    of its own: sent from here it would find this handler's frame, inside the callback still), until it
+    finds the main thread elsewhere. A signal that finds a deferring handler still running defers too
+    (raised there, it would be discarded with it)."""
+    f = frame
+    while f is not None and f.f_code is not _on_signal.__code__:
+        f = f.f_back
+    if f is not None or (_casadis(frame) and _casadis(frame.f_back)):
+        _thread.start_new_thread(_send_again, (signum,))
+        return
+    raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
+
+
+def _casadis(frame) -> bool:
+    return frame is not None and (frame.f_globals.get("__name__") or "").split(".")[0] == "casadi"
+
+
+RESEND_AFTER = 0.002
+"""[s] the delay before a signal that arrived in a callback of CasADi's is sent again (a callback lasts
+microseconds)."""
+
+
+def _send_again(signum: int) -> None:
+    time.sleep(RESEND_AFTER)
+    os.kill(os.getpid(), signum)
 
 
 def parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
@@ -73,7 +105,11 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:  # e.g. a clone folder named vscmg shadowing the package
         print(f"vscmg: error: {exc}", file=sys.stderr)
         return 2
-    previous = signal.signal(signal.SIGTERM, _terminate) if _main_thread() else None
+    previous = {}
+    if _main_thread():
+        previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, _on_signal)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # (an ignored SIGINT stays ignored)
+            previous[signal.SIGINT] = signal.signal(signal.SIGINT, _on_signal)
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
@@ -99,8 +135,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _main_thread() -> bool:

@@ -38,6 +38,7 @@ import casadi as cs
 import vscmg
 from vscmg.model.build import Model
 
+from .calls import interruptible
 from .cache import Entry, cache_root, cache_root_setting, cached, key_of, sources_digest
 from .generate import FORMAT_VERSION, Options, generate
 
@@ -373,11 +374,17 @@ def compile_model(model: Model, cache_dir=None, opt: str = "-O2", *, jacobians: 
 
 
 def source_of(functions: Sequence[cs.Function], name: str) -> str:
-    """The C text of ``functions`` in one file (nothing is written)."""
-    cg = cs.CodeGenerator(f"{name}.c", {"with_header": False})
-    for fn in functions:
-        cg.add(fn)
-    return cg.dump()
+    """The C text of ``functions`` in one file (nothing is written). Written on a worker thread
+    (:func:`vscmg.codegen.calls.interruptible`): a large library's text takes seconds, and a signal
+    meanwhile acts at once."""
+
+    def dump() -> str:
+        cg = cs.CodeGenerator(f"{name}.c", {"with_header": False})
+        for fn in functions:
+            cg.add(fn)
+        return cg.dump()
+
+    return interruptible(dump)
 
 
 def compile_functions(functions: Sequence[cs.Function] | Callable[[], Sequence[cs.Function]], name: str,

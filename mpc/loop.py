@@ -9,6 +9,10 @@ effector does). The first call starts from the warm-up plan (``warmup_iterations
 the sampled start). The plant is the scenario's model in its own modes; the MPC predicts with the
 balanced one.
 
+Every call of the MPC and every hold runs on a worker thread that the loop waits for
+(:mod:`vscmg.codegen.calls`): SIGINT and SIGTERM stop the run at once, mid-call (the warm-up takes
+seconds), and each call's CPU time is its own thread's.
+
 Every figure of the result is computed from the flown fine-step trajectory (every RK4 step), not from
 the MPC's nodes: the attitude error, the time to 0.01 deg, the peak gimbal rate, the wheel speed band,
 the smallest manipulability and each bound's excess.
@@ -25,6 +29,7 @@ import casadi as cs
 import numpy as np
 
 from vscmg.codegen import Backend, compile_functions, resolve_backend
+from vscmg.codegen.calls import interruptible, timed_call
 from vscmg.codegen.cache import sources_digest
 from vscmg.control.schedule import ticks
 from vscmg.model.build import Model, build_model, model_initial_state
@@ -156,11 +161,11 @@ class MpcLoop:
         X = U = None
         for call, t in enumerate(tk):
             xm = self.measure(x, x_dev)
-            c0 = time.process_time()
+            cpu = 0.0
             if X is None:
-                X, U = self._warm(xm)
-            out = self._step(xm, X, U, call)
-            log["cpu_s"].append(time.process_time() - c0)
+                (X, U), cpu = timed_call(self._warm, xm)
+            out, c = timed_call(self._step, xm, X, U, call)
+            log["cpu_s"].append(cpu + c)
             u = np.array(out[0], dtype=float).ravel()
             X, U = out[1], out[2]
             for key, v in zip(("status", "mu", "infeasibility", "cost"), out[3:7]):
@@ -169,7 +174,7 @@ class MpcLoop:
             log["u"].append(u)
             if t.hold_steps == 0:
                 continue
-            Xs, E = self.hold(t.hold_steps)(x, u)
+            Xs, E = interruptible(self.hold(t.hold_steps), x, u)
             Xs = np.array(Xs, dtype=float)
             bad = ~np.all(np.isfinite(Xs), axis=0)
             if bad.any():
