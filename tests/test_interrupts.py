@@ -192,3 +192,52 @@ def test_a_signal_while_a_sample_is_a_billion_steps_away_stops_the_run_at_once(t
     status, err, took = _interrupt(p, signal.SIGINT)
     _assert_stopped(status, err, signal.SIGINT, "simulate")
     assert took < 2.0, took
+
+
+# A signal handled inside a callback of CasADi's wrapper: its overload resolution calls back into
+# casadi's own Python code (``size1``, ``shape``, ``DM_from_csc``) and discards any exception raised there.
+# The callback here is SX.shape, replaced by one that raises SIGINT in itself (its code is given
+# casadi's module as its globals, as the wrapper's own callbacks have).
+IN_A_CALLBACK = """
+import signal, sys, time
+import casadi as cs, casadi.casadi as cc
+calls = [0]
+src = '''
+def _shape(self):
+    _calls[0] += 1
+    if _calls[0] == 1:
+        _signal.raise_signal(_signal.SIGINT)  # handled at the next bytecodes: in this frame
+        _x = 0
+        _x = _x + 1
+    return _shape0.fget(self)
+'''
+g = cc.__dict__
+g.update(_calls=calls, _shape0=cc.SX.shape, _signal=signal)
+exec(compile(src, cc.__file__, "exec"), g)
+a, b = cs.SX.sym("a"), cs.SX.sym("b")
+cc.SX.shape = property(g["_shape"])
+if sys.argv[1] == "cli":
+    from vscmg.cli.main import _on_signal
+    signal.signal(signal.SIGINT, _on_signal)
+t0 = time.monotonic()
+try:
+    y = a * b  # the wrapper calls shape on its arguments
+    while time.monotonic() < t0 + 2.0:  # building goes on
+        y = y * a + b
+    print("lost")
+except KeyboardInterrupt:
+    print(f"raised after {time.monotonic() - t0:.3f} s")
+"""
+
+
+def test_a_signal_inside_a_callback_of_casadis_wrapper_is_not_lost():
+    """With Python's own SIGINT handler the KeyboardInterrupt raised in the callback is discarded and the
+    expression building runs on (1 run in 20 stopped while its model or MPC was built went on to its end);
+    the command line's handler sends the signal again until it lands outside the callback: raised within
+    a second (measured 0.01-0.1 s)."""
+    runs = {how: subprocess.run([sys.executable, "-c", IN_A_CALLBACK, how], capture_output=True, text=True,
+                                timeout=60) for how in ("python", "cli")}
+    assert runs["python"].stdout.strip() == "lost", runs["python"]
+    out = runs["cli"].stdout.strip()
+    assert out.startswith("raised after"), runs["cli"]
+    assert float(out.split()[-2]) < 1.0, out
