@@ -15,6 +15,14 @@ Tolerances, and why:
   perturbation of the start moves their end by less than 1e-11, docs/verification.md), so 1000 steps
   stay within 1e-13.
 * the C API example: 1e-13 for the same reason (the API adds its increment with a compensated sum).
+* the MPC's closed loop (its step and warm-up compiled and the plant compiled, against both on the VM):
+  1e-11 of each quantity's largest entry, the torques of every call and every logged state group. One
+  call of the compiled MPC equals the VM's to 1e-12 from the same inputs (tests/test_mpc_codegen_compiled.py:
+  the same IEEE operations in the same order, room for the last bits), the plant's steps to 1e-13
+  (above); the closed loop feeds each difference back through the next sample, and on this flight it
+  amplifies a perturbation of its state by less than 10 (a 1e-13 rad/s change of the start rate moves
+  the torques by 4e-12 of their size over its 9 calls: checked below), so 1e-11. (Measured: bit for
+  bit, gcc on x86-64.)
 
 Reference values: the seed's truth for the final position and attitude (1e-7 relative, the seed's
 tolerance), so that the paths do not merely agree with one another on a wrong answer.
@@ -268,3 +276,67 @@ def test_the_c_api_example_gives_the_simulator_answer(tmp_path, reference):
     got = {g: out[g] for g in ref if g in out}
     assert set(got) >= {"r_BN_N", "v_BN_N", "sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega"}
     _assert_close(got, {g: ref[g] for g in got}, BACKEND_TOL, "the C API example")
+
+
+MPC_TOL = 1e-11
+MPC_GROUPS = ("sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega")
+
+
+@pytest.fixture(scope="module")
+def mpc_flights(tmp_path_factory):
+    """The small MPC of the MPC's codegen tests (the reference pyramid tracking 60 deg with a 5-interval
+    horizon, tests/mpc_codegen_support.py) flown for 2 s (9 calls, 2000 RK4 steps) on both backends."""
+    from vscmg.mpc.loop import simulate_mpc
+
+    from mpc_codegen_support import small_scenario
+
+    sc = load_scenario(small_scenario(tmp_path_factory.mktemp("mpc"), duration=2.0))
+    return sc, {b: simulate_mpc(sc, b) for b in (Backend.COMPILED, Backend.CASADI)}
+
+
+def _mpc_differences(a, b) -> dict[str, float]:
+    """Per quantity: the largest difference of ``a`` from ``b`` over the flight, relative to b's largest
+    entry (the torques of every call; each state group at every logged row)."""
+    def rel(x, ref):
+        return float(np.abs(np.asarray(x) - ref).max() / max(np.abs(ref).max(), 1e-300))
+
+    out = {"u": rel(a.mpc["u"], b.mpc["u"])}
+    for g in MPC_GROUPS:
+        out[g] = rel(a.x[:, getattr(b.layout, g)], b.x[:, getattr(b.layout, g)])
+    return out
+
+
+def test_the_mpc_closed_loop_on_both_backends(mpc_flights):
+    """The compiled MPC flying the compiled plant, and the VM flying the VM: the same calls at the same
+    times with the same status and QP iterations, the torques of every call and the flown states within
+    MPC_TOL; and the closed loop's amplification of a perturbation, the tolerance's premise, small."""
+    import dataclasses
+
+    from vscmg.mpc.loop import simulate_mpc
+
+    sc, runs = mpc_flights
+    c, v = runs[Backend.COMPILED], runs[Backend.CASADI]
+    assert c.steps == v.steps == 2000 and len(v.mpc_t) == 9
+    np.testing.assert_array_equal(c.mpc_t, v.mpc_t)
+    np.testing.assert_array_equal(c.t, v.t)
+    for k in ("status", "qp_iterations"):
+        np.testing.assert_array_equal(c.mpc[k], v.mpc[k], err_msg=k)
+    assert v.summary()["mpc"]["fallback"] == 0 and np.abs(v.mpc["u"]).max() > 0
+    for k, d in _mpc_differences(c, v).items():
+        assert d <= MPC_TOL, f"the MPC's closed loop, compiled C against the VM: {k} differs by {d:.3e} of its size"
+    hub = dataclasses.replace(sc.spacecraft.hub, omega_BN_BInit=(1e-13, 0.0, 0.0))
+    moved = simulate_mpc(dataclasses.replace(sc, spacecraft=dataclasses.replace(sc.spacecraft, hub=hub)), "casadi")
+    amplified = _mpc_differences(moved, v)
+    assert 0 < amplified["u"] <= MPC_TOL, amplified
+
+
+def test_the_mpc_comparison_catches_another_mpc(mpc_flights):
+    """The same comparison against the VM flying another MPC (Q_sigma doubled) fails by far."""
+    import dataclasses
+
+    from vscmg.mpc.loop import simulate_mpc
+
+    sc, runs = mpc_flights
+    other = dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, Q_sigma=2 * sc.mpc.Q_sigma))
+    d = _mpc_differences(simulate_mpc(other, "casadi"), runs[Backend.COMPILED])
+    assert d["u"] > 1e6 * MPC_TOL and d["sigma_BN"] > 1e3 * MPC_TOL, d
