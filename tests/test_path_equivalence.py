@@ -331,12 +331,15 @@ def test_the_mpc_closed_loop_on_both_backends(mpc_flights):
 
 
 def test_the_mpc_comparison_catches_another_mpc(mpc_flights):
-    """The same comparison against the VM flying another MPC (Q_sigma doubled) fails by far."""
+    """The same comparison against the VM flying another MPC (its attitude weight Q_sigma 1 % larger, a
+    flight without fallbacks like the first) fails by far."""
     import dataclasses
 
     from vscmg.mpc.loop import simulate_mpc
 
     sc, runs = mpc_flights
-    other = dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, Q_sigma=2 * sc.mpc.Q_sigma))
-    d = _mpc_differences(simulate_mpc(other, "casadi"), runs[Backend.COMPILED])
-    assert d["u"] > 1e6 * MPC_TOL and d["sigma_BN"] > 1e3 * MPC_TOL, d
+    other = dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, Q_sigma=1.01 * sc.mpc.Q_sigma))
+    res = simulate_mpc(other, "casadi")
+    assert res.summary()["mpc"]["fallback"] == 0
+    d = _mpc_differences(res, runs[Backend.COMPILED])
+    assert d["u"] > 1e6 * MPC_TOL and d["sigma_BN"] > 1e5 * MPC_TOL, d
