@@ -44,25 +44,34 @@ class Terminated(BaseException):
 def _on_signal(signum, frame):
     """SIGINT: KeyboardInterrupt; SIGTERM: :class:`Terminated`; but never inside a callback of CasADi's.
 
-    Building an expression, CasADi's wrapper calls back into its own Python code (``DM_from_csc``,
-    ``size1``: its overload resolution tries each argument type) and discards any exception raised
-    there, a signal's too: the signal was lost (1 run in 20 stopped while its model or MPC was being
-    built ran on to its end). Such a callback is a frame of CasADi's module called by another (through
-    the wrapper's C); there the signal is sent again a moment later (:data:`RESEND_AFTER`, from a thread
-    of its own: sent from here it would find this handler's frame, inside the callback still), until it
-    finds the main thread elsewhere. A signal that finds a deferring handler still running defers too
-    (raised there, it would be discarded with it)."""
+    Building an expression, CasADi's wrapper calls back into its own Python code from C while it
+    resolves an overload (:data:`CASADI_CALLBACKS`: it tries each argument type) and discards any
+    exception raised there, a signal's too: the signal was lost (1 run in 20 stopped while its model or
+    MPC was being built ran on to its end). There the signal is sent again a moment later
+    (:data:`RESEND_AFTER`, from a thread of its own: sent from here it would find this handler's frame,
+    inside the callback still), until it finds the main thread elsewhere. A signal that finds a
+    deferring handler still running defers too (raised there, it would be discarded with it)."""
     f = frame
     while f is not None and f.f_code is not _on_signal.__code__:
         f = f.f_back
-    if f is not None or (_casadis(frame) and _casadis(frame.f_back)):
+    if f is not None or _in_a_casadi_callback(frame):
         _thread.start_new_thread(_send_again, (signum,))
         return
     raise KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
 
 
-def _casadis(frame) -> bool:
-    return frame is not None and (frame.f_globals.get("__name__") or "").split(".")[0] == "casadi"
+CASADI_CALLBACKS = frozenset({"shape", "DM_from_array", "IM_from_array", "SX_from_array", "DM_from_csc", "toarray"})
+"""The functions of CasADi's Python module its wrapper calls from C to resolve an overload (a profile of
+the model's and the MPC's build and runs; ``shape`` calls ``size1`` and ``size2`` in Python)."""
+
+
+def _in_a_casadi_callback(frame) -> bool:
+    """Whether ``frame`` runs in one of :data:`CASADI_CALLBACKS` (or what it calls in CasADi's module)."""
+    while frame is not None and (frame.f_globals.get("__name__") or "").split(".")[0] == "casadi":
+        if frame.f_code.co_name in CASADI_CALLBACKS:
+            return True
+        frame = frame.f_back
+    return False
 
 
 RESEND_AFTER = 0.002

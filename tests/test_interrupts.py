@@ -197,13 +197,13 @@ def test_a_signal_while_a_sample_is_a_billion_steps_away_stops_the_run_at_once(t
 # A signal handled inside a callback of CasADi's wrapper: its overload resolution calls back into
 # casadi's own Python code (``size1``, ``shape``, ``DM_from_csc``) and discards any exception raised there.
 # The callback here is SX.shape, replaced by one that raises SIGINT in itself (its code is given
-# casadi's module as its globals, as the wrapper's own callbacks have).
+# casadi's module as its globals, as the wrapper's own callbacks have, and shape's name).
 IN_A_CALLBACK = """
 import signal, sys, time
 import casadi as cs, casadi.casadi as cc
 calls = [0]
 src = '''
-def _shape(self):
+def shape(self):
     _calls[0] += 1
     if _calls[0] == 1:
         _signal.raise_signal(_signal.SIGINT)  # handled at the next bytecodes: in this frame
@@ -211,11 +211,11 @@ def _shape(self):
         _x = _x + 1
     return _shape0.fget(self)
 '''
-g = cc.__dict__
+g, made = cc.__dict__, {}
 g.update(_calls=calls, _shape0=cc.SX.shape, _signal=signal)
-exec(compile(src, cc.__file__, "exec"), g)
+exec(compile(src, cc.__file__, "exec"), g, made)
 a, b = cs.SX.sym("a"), cs.SX.sym("b")
-cc.SX.shape = property(g["_shape"])
+cc.SX.shape = property(made["shape"])
 if sys.argv[1] == "cli":
     from vscmg.cli.main import _on_signal
     signal.signal(signal.SIGINT, _on_signal)
