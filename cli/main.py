@@ -46,8 +46,8 @@ def _on_signal(signum, frame):
 
     Building an expression, CasADi's wrapper calls back into its own Python code from C while it
     resolves an overload (:data:`CASADI_CALLBACKS`: it tries each argument type) and discards any
-    exception raised there, a signal's too: the signal was lost (1 run in 20 stopped while its model or
-    MPC was being built ran on to its end). There the signal is sent again a moment later
+    exception raised there, a signal's too: the signal was lost (about 1 run in 10 stopped while its
+    model or MPC was being built ran on to its end). There the signal is sent again a moment later
     (:data:`RESEND_AFTER`, from a thread of its own: sent from here it would find this handler's frame,
     inside the callback still), until it finds the main thread elsewhere. A signal that finds a
     deferring handler still running defers too (raised there, it would be discarded with it)."""

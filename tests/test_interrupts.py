@@ -232,9 +232,9 @@ except KeyboardInterrupt:
 
 def test_a_signal_inside_a_callback_of_casadis_wrapper_is_not_lost():
     """With Python's own SIGINT handler the KeyboardInterrupt raised in the callback is discarded and the
-    expression building runs on (1 run in 20 stopped while its model or MPC was built went on to its end);
-    the command line's handler sends the signal again until it lands outside the callback: raised within
-    a second (measured 0.01-0.1 s)."""
+    expression building runs on (about 1 run in 10 stopped while its model or MPC was built went on to
+    its end); the command line's handler sends the signal again until it lands outside the callback:
+    raised within a second (measured 0.01-0.1 s)."""
     runs = {how: subprocess.run([sys.executable, "-c", IN_A_CALLBACK, how], capture_output=True, text=True,
                                 timeout=60) for how in ("python", "cli")}
     assert runs["python"].stdout.strip() == "lost", runs["python"]
