@@ -12,9 +12,11 @@ through the command line's own ``main`` with one line on stderr when the phase n
 from __future__ import annotations
 
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -71,21 +73,35 @@ def _start(tmp_path: Path, scenario: Path, backend: str, cache: Path) -> tuple[s
     return p, tmpdir, outs
 
 
-def _wait_for_line(p: subprocess.Popen, line: str, timeout: float = 240.0) -> list[str]:
-    """The announcements read until ``line`` (the child killed, the test failed, after ``timeout``)."""
+def _wait_for_line(p: subprocess.Popen, line: str, timeout: float = 240.0) -> None:
+    """Read the command's stderr until ``line`` (the rest is left for ``communicate``); the child killed
+    and the test failed if it ends first or ``timeout`` passes (read on a thread: a hung child writes
+    nothing)."""
+    lines: queue.Queue = queue.Queue()
+
+    def read() -> None:
+        for got in p.stderr:
+            lines.put(got)
+            if got.strip() == line:
+                return
+        lines.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
     seen: list[str] = []
     deadline = time.monotonic() + timeout
     while True:
-        got = p.stderr.readline()
-        if not got:
+        try:
+            got = lines.get(timeout=max(deadline - time.monotonic(), 0.0))
+        except queue.Empty:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+            pytest.fail(f"no '{line}' within {timeout} s\n" + "".join(seen))
+        if got is None:
             p.wait()
             pytest.fail(f"the command ended before '{line}': exit {p.returncode}\n" + "".join(seen))
         seen.append(got)
         if got.strip() == line:
-            return seen
-        if time.monotonic() > deadline:
-            os.killpg(p.pid, signal.SIGKILL)
-            pytest.fail(f"no '{line}' within {timeout} s")
+            return
 
 
 def _check(p, sig, tmpdir: Path, outs: list[Path]) -> None:
