@@ -80,7 +80,7 @@ class MpcConfig:
     bound_margin: float = 0.02  # [-] the prediction holds the state bounds this fraction inside them
     hessian: Hessian = Hessian.GAUSS_NEWTON
     sqp_iterations: int = 1  # SQP iterations per call (1: real-time iteration)
-    qp_iterations: int = 15  # interior-point iterations per QP (fixed)
+    qp_iterations: int = 15  # cap on the interior-point iterations per QP (it stops once converged)
     warmup_iterations: int = 20  # SQP iterations of the first call, from the constant guess
     schedule: Schedule = Schedule.DYN_FIRST
     sampling: Sampling = Sampling.BASILISK

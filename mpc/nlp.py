@@ -14,7 +14,8 @@ Stage k (interval length h_k, data of the call, so one Function serves every cal
 * bounds, as ``vscmg slew`` states them: |u_g| <= u_g_max, |u_s| <= u_s_max, |gammaDot| <= gammaDot_max and
   Omega_min <= Omega <= Omega_max at the nodes x_1..x_N, at the RK4 step ends inside each interval and on
   each step's Hermite interpolant (:mod:`vscmg.ocp.path`'s samples), det(A A^T) >= manipulability_min
-  there too when it is given; the state bounds tightened by ``bound_margin`` (m): |gammaDot| <=
+  there too when it is given (the band at the nodes only where :meth:`MpcFunctions.band_at_samples`
+  shows the samples cannot matter); the state bounds tightened by ``bound_margin`` (m): |gammaDot| <=
   (1 - m) gammaDot_max, the band narrowed by m of its width, the floor raised to (1 + m) times.
 
 sigma_BR is the MRP of the attitude relative to the target (``vscmg.control.laws.sub_mrp``).
@@ -210,9 +211,11 @@ class MpcFunctions:
         holds it) or at the nodes only. At the nodes only when the prediction's margin, m (Omega_max -
         Omega_min) / 2, is at least twice the most a wheel's speed can change over one interval at the
         wheel-torque bound, u_s_max / IW1 period: a speed inside the narrowed band at both ends of an
-        interval then stays inside the band between them (the factor 2 covers the hub's coupling terms,
-        g_s . omegaDot and gammaDot g_t . omega, which the reference slews keep below a fifth of it). The
-        band's rows at every path sample would double the QP's work for nothing."""
+        interval then stays inside the band between them. The factor 2 covers the hub's coupling terms,
+        g_s . omegaDot and gammaDot g_t . omega: on the reference spacecraft at most about 0.4 rad/s^2 (the
+        wheels' gyroscopic torque at the gimbal-rate bound over the hub's smallest inertia, and
+        gammaDot_max |omega|) against u_s_max / IW1 = 3.1 rad/s^2. The band's rows at every path sample
+        would cost 40 % of the QP's work for nothing."""
         cfg = self.cfg
         margin = cfg.bound_margin * (cfg.Omega_max - cfg.Omega_min) / 2
         reach = max(cfg.u_s_max / v.IW1 for v in self.spacecraft.vscmgs) * cfg.period

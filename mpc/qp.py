@@ -1,5 +1,5 @@
 """A structure-exploiting QP solver for the MPC: a primal-dual interior-point method whose Newton systems
-are solved by a Riccati recursion over the stages, with a fixed number of iterations (docs/mpc.md).
+are solved by a Riccati recursion over the stages, with a fixed cap on its iterations (docs/mpc.md).
 
 The QP, in the SQP's step d = (dx_0, du_0, ..., dx_N):
 
@@ -10,9 +10,11 @@ The QP, in the SQP's step d = (dx_0, du_0, ..., dx_N):
 Each iteration is Mehrotra's predictor-corrector: the barrier-modified stage Hessians
 H_k + C_k' W_k C_k (W = lambda / s of both sides) are factored once by the backward recursion
 (P_k, the gain K_k and the Cholesky factor of G_k = R + B' P B), and two vector passes (predictor, corrector) reuse the
-factors. So an iteration costs O(N (nx^3 + nx^2 nu)) and the solve a fixed number of them: the time per
-QP is bounded, which a flight computer needs, and the whole solver is CasADi Functions (SX stages,
-mapaccum over the stages, one iteration Function called per iteration) that generate C without a heap.
+factors. So an iteration costs O(N (nx^3 + nx^2 nu)) and the solve at most ``iterations`` of them (it
+stops once converged, and takes none when the unbounded solution keeps every bound): the time per QP is
+bounded, which a flight computer needs, and the whole solver is CasADi Functions (SX stages, mapaccum
+over the stages, one iteration Function called per iteration through a Switch) that generate C without
+a heap.
 
 Its sizes and sparsity patterns are fixed when it is built (:class:`QPShape`); every number is an input.
 """
