@@ -272,8 +272,10 @@ def _print_search(s, free: bool = False) -> None:
     """The global search's lines: what it screened and refined, why it stopped, the optima it found
     (``free``: with their durations and torque costs)."""
     grid = "at fixed durations on coarse grids" if free else f"on {s.screen_intervals} intervals"
-    print(f"  search                        {s.screened} starts screened {grid} "
-          f"({s.screen_failed} not solved), {s.refined} refined on {s.intervals}; {s.cpu_s:.1f} s CPU")
+    nodes = " with the bounds at the nodes" if s.relaxed else ""
+    polished = f", {s.polished} polished with the bounds along the path" if s.relaxed else ""
+    print(f"  search                        {s.screened} starts screened {grid}{nodes} "
+          f"({s.screen_failed} not solved), {s.refined} refined on {s.intervals}{polished}; {s.cpu_s:.1f} s CPU")
     print(f"  stopped                       {s.stop}")
 
     def line(o) -> str:
@@ -281,7 +283,8 @@ def _print_search(s, free: bool = False) -> None:
         value = f"T = {o.duration:.7g} s, torque cost {o.torque_cost:.7g}" if free else f"{o.objective:.10g}"
         return f"{value} reached {o.count}x (first: {o.starts[0]}{more})"
 
-    for label, optima in (("optima (full grid)", s.optima), ("optima (screen)", s.screen_optima[:6])):
+    rows = (("optima (full grid)", s.optima),) + ((("optima (bounds at nodes)", s.relaxed_optima),) if s.relaxed else ())
+    for label, optima in rows + (("optima (screen)", s.screen_optima[:6]),):
         for k, o in enumerate(optima):
             print(f"  {label if k == 0 else '':<30}{line(o)}")
     if len(s.screen_optima) > 6:

@@ -103,11 +103,26 @@ class MultipleShooting:
         self._transcriptions: dict[tuple, Transcription] = {}
         self._models: dict = {}
         self.compiles = 0  # libraries compiled by this method's builds (cache hits not counted)
+        self._node_bounded: MultipleShooting | None = None  # node_bounded(), made on first use
         single_threaded_blas()  # IPOPT's numbers independent of the cores and the environment (ocp/blas.py)
 
     @property
     def shared(self) -> bool:
         return self.param_mode is ParamMode.VECTOR
+
+    def node_bounded(self) -> MultipleShooting:
+        """This method with the path bounds held at the nodes only (``substep_bounds=False``; itself when
+        they already are), made once and kept: the same interval library (the bounds inside the intervals
+        are glue of the NLP, not of the library), so it compiles nothing of its own. The global search
+        screens on it (:mod:`vscmg.ocp.search`)."""
+        if not self.substep_bounds:
+            return self
+        if self._node_bounded is None:
+            self._node_bounded = MultipleShooting(self.backend, self.opt, self.cache_dir, self.threads, self.ipopt,
+                                                  self.notice, self.param_mode, self.native, self.solver,
+                                                  self.reduce, substep_bounds=False)
+            self._node_bounded._models = self._models  # one model per spacecraft for both
+        return self._node_bounded
 
     def model_of(self, problem: SlewProblem) -> Model:
         """The model the NLP is built on: the spacecraft's baked model, or its shape's parameter-vector

@@ -78,10 +78,12 @@ class SearchSettings:
     refine_iter: int = 500  # IPOPT iterations per refinement
     durations: int = 3  # free duration: each start at this many durations (geometric in the bounds)
     free_screen: bool = False  # free duration: screen in the free NLP from each duration, not at fixed ones
+    relaxed: bool = True  # path-bounded NLP: screen and refine on the relaxed NLP (bounds at the nodes), then polish
+    polish: int = 2  # relaxed: distinct refined optima solved on the path-bounded NLP (more when none solves)
 
     def __post_init__(self):
         for name in ("coarse", "screen_iter", "screen_min", "screen_max", "patience", "watch", "refine",
-                     "refine_iter", "durations"):
+                     "refine_iter", "durations", "polish"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"SearchSettings.{name} must be a whole number >= 1, got {v!r}")
@@ -132,12 +134,17 @@ class SearchReport:
     cpu_s: float  # process CPU seconds of the search (every thread)
     wall_s: float
     minimum_time: float | None = None  # [s] the minimum time found, when it was solved (diagnosis)
+    relaxed: bool = False  # screened and refined on the relaxed NLP (path bounds at the nodes only), then polished
+    polished: int = 0  # relaxed: the refined optima solved on the path-bounded NLP
+    relaxed_optima: tuple[Optimum, ...] = ()  # relaxed: the distinct refined optima of the relaxed NLP, best first
 
     def as_dict(self) -> dict:
         return {"screened": self.screened, "screen_intervals": self.screen_intervals, "refined": self.refined,
                 "intervals": self.intervals, "stop": self.stop, "optima": [o.as_dict() for o in self.optima],
                 "screen_optima": [o.as_dict() for o in self.screen_optima], "screen_failed": self.screen_failed,
-                "cpu_s": self.cpu_s, "wall_s": self.wall_s, "minimum_time": self.minimum_time}
+                "cpu_s": self.cpu_s, "wall_s": self.wall_s, "minimum_time": self.minimum_time,
+                "relaxed": self.relaxed, "polished": self.polished,
+                "relaxed_optima": [o.as_dict() for o in self.relaxed_optima]}
 
 
 def search_starts(problem: SlewProblem, settings: SearchSettings) -> list[SearchStart]:
@@ -240,7 +247,7 @@ class _Pool:
 class _Solver:
     """The pieces every solve of the search shares: the method, the start state, the path."""
 
-    def __init__(self, method, problem: SlewProblem):
+    def __init__(self, method, problem: SlewProblem, stop: threading.Event | None = None):
         self.method = method
         self.bound = SIGMA_BOUND
         x0 = method.start_state(problem)
@@ -248,7 +255,7 @@ class _Solver:
         x0[problem.layout.sigma_BN] = self.path.sigma_start
         self.x0 = x0
         self._arr = None
-        self.stop = threading.Event()  # set by the pool on an exception: every running solve stops
+        self.stop = stop or threading.Event()  # set by the pool on an exception: every running solve stops
 
     def guess(self, problem: SlewProblem, start: SearchStart) -> Trajectory:
         spec, p = start.spec, problem
@@ -284,7 +291,12 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     settings = settings or SearchSettings()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     t0 = time.perf_counter()
-    solver = _Solver(method, problem)
+    relaxed = settings.relaxed and method.substep_bounds
+    final = _Solver(method, problem)  # the problem's own NLP: the result is its optimum
+    method.transcribe(problem)  # first: a compile is counted on the method itself
+    if relaxed:  # screened and refined on the relaxed NLP, polished on the path-bounded one
+        method = method.node_bounded()
+    solver = _Solver(method, problem, final.stop) if relaxed else final
     coarse = problem.replace(intervals=coarse_intervals(problem, settings))
     plan = search_starts(problem, settings)
     method.transcribe(coarse)
@@ -344,7 +356,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
         solved = [(st, s) for st, s in screened if s.success]
         screen_optima = _distinct([(st.name, s) for st, s in solved], SCREEN_RTOL)
         if not solved:
-            return _diagnose(method, solver, problem, coarse, screened, stop, settings, pool, cpu0, wall0,
+            return _diagnose(final.method, final, problem, coarse, screened, stop, settings, pool, cpu0, wall0,
                              construction)
         picks = _picks(solved, screen_optima, settings.refine, fixed_screens)
 
@@ -371,6 +383,24 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
             if more:
                 picks += more
                 refined += pool.map(refine, more)
+        if relaxed:
+            relaxed_optima = _distinct([(picks[k][0].name, r) for k, r in enumerate(refined) if r.success])
+            todo = [next((picks[k][0], r) for k, r in enumerate(refined) if r.success and r.objective == o.objective)
+                    for o in relaxed_optima]
+
+            def polish(item, slot: int) -> SlewSolution:
+                st, s = item
+                return final.run(_at(problem, s.duration), s.trajectory, st.name, settings.refine_iter, slot)
+
+            done_picks, polished = [], []
+            while todo and not any(r.success for r in polished):  # the best few; more while none solves
+                batch, todo = todo[:settings.polish], todo[settings.polish:]
+                done_picks += batch
+                polished += pool.map(polish, batch)
+            if polished:
+                return _result(problem, done_picks, polished, screened, screen_optima, stop, coarse.intervals,
+                               construction, cpu0, wall0, refined_count=len(refined),
+                               relaxed_optima=relaxed_optima, label="relaxed")
     finally:
         pool.close()
         line.close()
@@ -414,23 +444,30 @@ def _stretches(refined: list, plan: list) -> list:
 
 
 def _result(problem, picks, refined, screened, screen_optima, stop, screen_intervals, construction, cpu0, wall0,
-            minimum_time=None, diagnosis=None) -> SlewSolution:
+            minimum_time=None, diagnosis=None, refined_count=None, relaxed_optima=None,
+            label="screened") -> SlewSolution:
+    """The best of ``refined`` (solved from ``picks``, (start, solution) pairs) with the search's report;
+    ``relaxed_optima`` (with ``refined_count`` refinements): ``refined`` are the polished optima of the
+    relaxed NLP's, ``label`` names what each start's figure in brackets is."""
     ok = [k for k, r in enumerate(refined) if r.success]
     pool = ok or list(range(len(refined)))
     best_k = min(pool, key=lambda k: (refined[k].objective if ok else refined[k].max_violation()[1], k))
     best = refined[best_k]
     f_best = best.objective
-    names = [f"{st.name} (screened {s.objective:.8g})" for st, s in picks]
+    names = [f"{st.name} ({label} {s.objective:.8g})" for st, s in picks]
     reports = tuple(StartReport(name=names[k], status=r.status, success=r.success, objective=r.objective,
                                 iterations=r.iterations, solve_s=r.solve_s,
                                 reached_best=bool(r.success and best.success and
                                                   abs(r.objective - f_best) <= DISTINCT_RTOL * max(1.0, abs(f_best))),
                                 best=k == best_k) for k, r in enumerate(refined))
+    relaxed = relaxed_optima is not None
     report = SearchReport(
-        screened=len(screened), screen_intervals=screen_intervals, refined=len(refined), intervals=problem.intervals,
+        screened=len(screened), screen_intervals=screen_intervals,
+        refined=len(refined) if refined_count is None else refined_count, intervals=problem.intervals,
         stop=stop, optima=_distinct([(picks[k][0].name, r) for k, r in enumerate(refined) if r.success]),
         screen_optima=screen_optima, screen_failed=sum(not s.success for _, s in screened),
-        cpu_s=time.process_time() - cpu0, wall_s=time.perf_counter() - wall0, minimum_time=minimum_time)
+        cpu_s=time.process_time() - cpu0, wall_s=time.perf_counter() - wall0, minimum_time=minimum_time,
+        relaxed=relaxed, polished=len(refined) if relaxed else 0, relaxed_optima=relaxed_optima or ())
     return dataclasses.replace(best, starts=reports, search=report, construction_s=construction,
                                solve_s=time.perf_counter() - wall0 - construction, diagnosis=diagnosis,
                                guess=picks[best_k][0].name if picks else best.guess)
