@@ -51,7 +51,7 @@ from .problem import SlewProblem
 from .solution import SlewSolution, StartReport
 
 PROFILE_ORDER = ("cubic", "quintic", "sine")
-NULL_GAINS = (0.0, -2.0, 2.0, -1.5, 1.0, -3.0, -1.0, 0.5, 3.0, -0.5, 1.5, -4.0, 4.0, -6.0, 6.0)
+NULL_GAINS = (0.0, -2.0, 2.0, -4.0, 4.0, -1.0, 1.0, -3.0, 3.0, -6.0, 6.0, -0.5, 0.5, -1.5, 1.5)
 """Null-motion gains of the steered starts, in the order they are screened (:func:`vscmg.ocp.guess.steered_guess`):
 both senses in turn (< 0 towards singular arrays, > 0 away from them), the gains that found the best
 optima on the problems tried first: -2 and -3 on the reference slew, -1.5 on 45 deg about b3 in 12 s,
@@ -70,6 +70,7 @@ class SearchSettings:
 
     coarse: int = 4  # the screen's grid has intervals / coarse intervals (at least COARSE_MIN)
     screen_iter: int = 150  # IPOPT iterations per screened start
+    relaxed_iter: int = 300  # the same on the relaxed NLP (cheaper iterations)
     screen_min: int = 10  # starts screened before the stopping rule may stop
     screen_max: int = 48  # starts screened at most
     patience: int = 10  # stop when the watch best screened optima are unchanged over this many starts
@@ -82,7 +83,7 @@ class SearchSettings:
     polish: int = 2  # relaxed: distinct refined optima solved on the path-bounded NLP (more when none solves)
 
     def __post_init__(self):
-        for name in ("coarse", "screen_iter", "screen_min", "screen_max", "patience", "watch", "refine",
+        for name in ("coarse", "screen_iter", "relaxed_iter", "screen_min", "screen_max", "patience", "watch", "refine",
                      "refine_iter", "durations", "polish"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -299,9 +300,9 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     solver = _Solver(method, problem, final.stop) if relaxed else final
     coarse = problem.replace(intervals=coarse_intervals(problem, settings))
     plan = search_starts(problem, settings)
+    fixed_screens = problem.free_duration and not settings.free_screen
     method.transcribe(coarse)
     method.transcribe(problem)
-    fixed_screens = problem.free_duration and not settings.free_screen
     for d in sorted({st.duration for st in plan if st.duration is not None and fixed_screens}):  # not in the threads
         method.transcribe(problem.fixed(d).replace(intervals=coarse_intervals(problem, settings, d)))
     if fixed_screens:  # the stretches' fixed-duration solves (_stretches)
@@ -315,16 +316,18 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     try:
         w = problem.effective_time_weight
 
+        iterations = settings.relaxed_iter if relaxed else settings.screen_iter
+
         def screen(start: SearchStart, slot: int) -> SlewSolution:
             if start.duration is None or not fixed_screens:
                 p = _at(coarse, start.duration)
-                return solver.run(p, solver.guess(p, start), start.name, settings.screen_iter, slot)
+                return solver.run(p, solver.guess(p, start), start.name, iterations, slot)
             # a free duration is screened at fixed durations (the coarse fixed-time NLP, which IPOPT
             # solves far more often than the free one from these guesses), valued by the free problem's
             # objective, torque cost + time weight x duration
             p = problem.fixed(start.duration)
             p = p.replace(intervals=coarse_intervals(problem, settings, start.duration))
-            sol = solver.run(p, solver.guess(p, start), start.name, settings.screen_iter, slot)
+            sol = solver.run(p, solver.guess(p, start), start.name, iterations, slot)
             return dataclasses.replace(sol, objective=sol.objective + w * start.duration)
 
         last_change = 0
@@ -388,7 +391,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
             todo = [next((picks[k][0], r) for k, r in enumerate(refined) if r.success and r.objective == o.objective)
                     for o in relaxed_optima]
 
-            def polish(item, slot: int) -> SlewSolution:
+            def polish(item, slot: int) -> SlewSolution:  # from the relaxed NLP's optimum
                 st, s = item
                 return final.run(_at(problem, s.duration), s.trajectory, st.name, settings.refine_iter, slot)
 
@@ -400,7 +403,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
             if polished:
                 return _result(problem, done_picks, polished, screened, screen_optima, stop, coarse.intervals,
                                construction, cpu0, wall0, refined_count=len(refined),
-                               relaxed_optima=relaxed_optima, label="relaxed")
+                               relaxed_optima=relaxed_optima, label="bounds at the nodes")
     finally:
         pool.close()
         line.close()
@@ -448,7 +451,7 @@ def _result(problem, picks, refined, screened, screen_optima, stop, screen_inter
             label="screened") -> SlewSolution:
     """The best of ``refined`` (solved from ``picks``, (start, solution) pairs) with the search's report;
     ``relaxed_optima`` (with ``refined_count`` refinements): ``refined`` are the polished optima of the
-    relaxed NLP's, ``label`` names what each start's figure in brackets is."""
+    relaxed NLP's; ``label`` names what each start's figure in brackets is."""
     ok = [k for k, r in enumerate(refined) if r.success]
     pool = ok or list(range(len(refined)))
     best_k = min(pool, key=lambda k: (refined[k].objective if ok else refined[k].max_violation()[1], k))
