@@ -7,11 +7,11 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
 
 1. **screens** many starts on a coarse grid (the same slew on ``intervals / SearchSettings.coarse``
    intervals with the same RK4 steps per interval: the same compiled interval library, a quarter of
-   the variables; each solve capped at ``screen_iter`` iterations). The starts
-   (:func:`search_starts`) are the steered guesses of every profile with null motions of both senses
-   (towards singular arrays first, then away from them), then the documented guess and the eigen-axis
-   profiles (which never gave the best optimum and seldom solve on the coarse path-bounded grid); with
-   a free duration each is also started at several durations. The long way round is left out: it never
+   the variables; each solve capped at ``screen_iter`` iterations, ``relaxed_iter`` on the relaxed
+   NLP, below). The starts (:func:`search_starts`) are the steered guesses of every profile with null
+   motions of both senses (:data:`NULL_GAINS`), then the documented guess and the eigen-axis profiles
+   (which never gave the best optimum and seldom solve on the coarse path-bounded grid); with a free
+   duration each is also started at several durations. The long way round is left out: it never
    converged on the problems tried (300 deg in 20 s) and took 55 to 80 s a start;
 2. **stops** screening when the ``watch`` best distinct screened optima (the best one, by default) have
    not changed over the last ``patience`` screened starts (or when ``screen_max`` starts are screened);
@@ -20,11 +20,38 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
    with a free duration screened at fixed durations, the best screen of each duration is among them,
    and the best refined slew is stretched to each other screened duration, solved at it, then in the
    free NLP from there, the better of the two kept;
-4. returns the best refined optimum, with a :class:`SearchReport`: the distinct optima found (full
-   grid and screen), how many starts reached each, and why the screening stopped.
+4. on the path-bounded NLP (``MultipleShooting(substep_bounds=True)``, the default), **polishes**: steps
+   1 to 3 run on its relaxation, the same NLP with the path bounds held at the nodes only
+   (:meth:`vscmg.ocp.method.MultipleShooting.node_bounded`: the same compiled library), and the
+   ``polish`` best distinct refined optima of the relaxation are solved on the full path-bounded grid,
+   each from its relaxed optimum (the next ``polish`` when none of them solves);
+5. returns the best refined (or polished) optimum, with a :class:`SearchReport`: the distinct optima
+   found (full grid, relaxed full grid and screen), how many starts reached each, and why the screening
+   stopped.
 
 The coarse grid's optima are not the full grid's, but neighbours of them: ranked on the coarse grid
-and refined, the best few hold the full grid's best (docs/slew.md measures this).
+and refined, the best few hold the full grid's best (docs/slew.md measures this). That held for the
+relaxed NLP, not for the path-bounded one, whose coarse screen misranks (measured on the reference
+slew, 60 deg about b1 in 20 s, and on 45 deg about b3 in 12 s, the reference spacecraft and limits):
+
+* screened on the coarse path-bounded NLP and refined on it (the former rule), the reference slew's
+  search stopped at 6.86570 (13 starts screened, 4 refined, 22 s of CPU) and the b3 slew at 41.875,
+  2.1 % and 3.9 % above the best known (6.72696: the steered cubic and sine starts with null gain -3
+  solved directly on the full grid; 40.310: the steered quintic with null gain +6, the same). Every
+  one of the 48 starts screened on the coarse path-bounded grid: the reference's best screen (the
+  steered sine with null gain -3, 7.919) refines from its coarse solution to 7.311, although the
+  start itself solved on the full grid reaches 6.72696;
+* the relaxed screen is cheaper (the reference's 48 starts at 150 iterations: 0.3 to 1.6 s of CPU a
+  start, median 0.7, against 0.5 to 3.6 s, median 1.4) and its refined optima polish onto the best
+  known ones: the reference's best relaxed optimum, 6.54558 (the
+  steered sine with null gain -2), polishes to 6.72696, the b3 slew's, 39.998 (steered quintic, +4), to
+  40.310; on 75 deg about (0.3, -0.5, 0.8) in 20 s both rules give 9.30233. Polishing from the relaxed
+  *full-grid* optimum, not from the relaxed coarse screen, is what ranks: from the coarse screens
+  directly the reference's best two relaxed screens polish to 7.362 and 7.313 (one middling screen,
+  the steered quintic with null gain +1, to 6.57436, the lowest known; nothing ranks it first);
+* relaxed screens get 300 iterations (``relaxed_iter``), not 150: at 150 the b3 slew's steered
+  quintic starts with null gains +4 and +6 stopped unsolved, at 300 they solve (in about 195
+  iterations) to 42.134, its best screen by far (the next, 49.46).
 
 A fixed duration no screened start can meet is diagnosed, not left to IPOPT's iteration limit: the
 minimum time under the limits is solved (:func:`minimum_time`) and, when it exceeds the duration, the
@@ -53,9 +80,11 @@ from .solution import SlewSolution, StartReport
 PROFILE_ORDER = ("cubic", "quintic", "sine")
 NULL_GAINS = (0.0, -2.0, 2.0, -4.0, 4.0, -1.0, 1.0, -3.0, 3.0, -6.0, 6.0, -0.5, 0.5, -1.5, 1.5)
 """Null-motion gains of the steered starts, in the order they are screened (:func:`vscmg.ocp.guess.steered_guess`):
-both senses in turn (< 0 towards singular arrays, > 0 away from them), the gains that found the best
-optima on the problems tried first: -2 and -3 on the reference slew, -1.5 on 45 deg about b3 in 12 s,
-+1 and +2 on 75 deg about (0.3, -0.5, 0.8) (docs/slew.md)."""
+both senses in turn (< 0 towards singular arrays, > 0 away from them), coarse to fine over the range
+(2, 4, then 1, 3, 6, then 0.5, 1.5), so that a search stopped early has tried weak and strong null
+motions of both senses. The former order (0, -2, +2, -1.5, +1, -3, -1, +0.5, +3, -0.5, +1.5, -4, +4,
+-6, +6: the gains of the best optima first) put the strong gains last: the 45 deg about b3 slew's best
+screen (null gain +4) was the 38th start, and the search stopped after 15."""
 DISTINCT_RTOL = 1e-6  # two optima whose objectives agree to this (relative) are counted as one
 SCREEN_RTOL = 1e-4
 """Two screened optima whose objectives agree to this (relative) are counted as one: the screen stops

@@ -10,6 +10,10 @@ Reference values (none is this search's own output):
 * a problem not in the repository (75 deg about (0.3, -0.5, 0.8) in 20 s, the reference spacecraft and
   limits): 9.0983041 N^2 m^2 s, the best of an exhaustive run, every one of the search's 48 starts
   solved directly on the full grid (500 iterations each; 7 of them reach it).
+* the reference problem with the path bounds held inside the intervals too (the default NLP):
+  6.7269571430 N^2 m^2 s, the steered cubic and sine starts with null-motion gain -3 solved directly on
+  the full grid (500 iterations; docs/slew.md). The search screens and refines on the NLP bounded at the
+  nodes and polishes on this one; it may find a lower optimum, never a higher one.
 * minimum time: the reaction-wheel problem's bang-bang time sqrt(4 theta I / tau_max) (closed form,
   tests/test_ocp_free_time.py), and for the reference slew the issue's fixed 6.55 s slew that solves
   (so the minimum is at most 6.55 s, below the weighted objective's 6.5686 s).
@@ -35,6 +39,8 @@ needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler: t
 
 BEST_KNOWN = 6.5596806087  # [N^2 m^2 s] issue 20: 32 starts on the full grid
 OTHER_BEST = 9.0983041  # [N^2 m^2 s] the exhaustive run's best of the problem not in the repository
+PATH_BEST = 6.7269571430  # [N^2 m^2 s] the path-bounded NLP: two starts solved directly on the full grid
+PATH_RTOL = 1e-7  # relative: IPOPT's tolerance is 1e-8, and the tests' -O1 build may land a few ulps apart
 RW = ROOT / "examples" / "problems" / "reaction_wheel_mintime.toml"
 T_BANG = math.sqrt(4 * math.radians(30.0) * 20.1 / 0.1)  # [s] tests/test_ocp_free_time.py
 RK4_TOL = 1e-6  # relative, as in tests/test_ocp_free_time.py
@@ -80,6 +86,49 @@ def test_a_problem_not_in_the_repository(method):
     p = p.replace(sigma_BN_final=tuple(math.tan(math.radians(75.0) / 4) * axis))
     sol = global_search(method, p, progress=False)
     assert sol.success and sol.objective <= OTHER_BEST * (1 + 1e-7)
+
+
+@pytest.fixture(scope="module")
+def path_found():
+    return global_search(MultipleShooting(Backend.COMPILED, opt=TEST_OPT), load_problem(PROBLEM), progress=False)
+
+
+@needs_cc
+def test_the_path_bounded_search_reaches_the_best_known_optimum(path_found):
+    """The default NLP (bounds inside the intervals too): screened and refined on its relaxation, polished."""
+    sol = path_found
+    assert sol.success and sol.objective <= PATH_BEST * (1 + PATH_RTOL)
+    assert max(sol.end_condition_errors().values()) <= 1e-8 and sol.gap <= 1e-8
+    assert max(sol.bound_excess().values()) <= 1e-8 and sol.substep_excess <= 1e-8
+
+
+@needs_cc
+def test_the_path_bounded_report_names_the_relaxed_and_the_polished_optima(path_found):
+    s = path_found.search
+    assert s.relaxed and s.polished == len(path_found.starts) >= SearchSettings().polish
+    assert s.optima[0].objective == path_found.objective
+    assert sum(o.count for o in s.optima) == sum(r.success for r in path_found.starts)
+    assert 1 <= len(s.relaxed_optima) <= s.refined <= SearchSettings().refine
+    assert [o.objective for o in s.relaxed_optima] == sorted(o.objective for o in s.relaxed_optima)
+    assert sum(o.count for o in s.screen_optima) + s.screen_failed == s.screened
+    assert path_found.guess in s.optima[0].starts
+    d = path_found.summary()["search"]
+    assert d["relaxed"] is True and d["polished"] == s.polished and len(d["relaxed_optima"]) == len(s.relaxed_optima)
+    assert json.dumps(d)
+
+
+@needs_cc
+def test_the_relaxed_method_shares_the_library():
+    """node_bounded(): the same method with the bounds at the nodes only, made once, compiling nothing more."""
+    m = MultipleShooting(Backend.COMPILED, opt=TEST_OPT)
+    p = load_problem(PROBLEM).replace(intervals=12)
+    tr, _ = m.transcribe(p)
+    relaxed = m.node_bounded()
+    assert relaxed is m.node_bounded() and not relaxed.substep_bounds and relaxed.node_bounded() is relaxed
+    before = m.compiles + relaxed.compiles
+    tr_relaxed, _ = relaxed.transcribe(p)
+    assert m.compiles + relaxed.compiles == before
+    assert tr.path is not None and tr_relaxed.path is None and tr_relaxed.ng < tr.ng
 
 
 def test_the_starts_cover_both_senses_and_every_profile():
