@@ -99,7 +99,7 @@ class SearchSettings:
 
     coarse: int = 4  # the screen's grid has intervals / coarse intervals (at least COARSE_MIN)
     screen_iter: int = 150  # IPOPT iterations per screened start
-    relaxed_iter: int = 300  # the same on the relaxed NLP (cheaper iterations)
+    relaxed_iter: int = 300  # the same on the NLP bounded at the nodes (the relaxed one; cheaper iterations)
     screen_min: int = 10  # starts screened before the stopping rule may stop
     screen_max: int = 48  # starts screened at most
     patience: int = 10  # stop when the watch best screened optima are unchanged over this many starts
@@ -345,7 +345,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     try:
         w = problem.effective_time_weight
 
-        iterations = settings.relaxed_iter if relaxed else settings.screen_iter
+        iterations = settings.screen_iter if method.substep_bounds else settings.relaxed_iter  # the screens' NLP
 
         def screen(start: SearchStart, slot: int) -> SlewSolution:
             if start.duration is None or not fixed_screens:
