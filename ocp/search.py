@@ -24,7 +24,8 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
    1 to 3 run on its relaxation, the same NLP with the path bounds held at the nodes only
    (:meth:`vscmg.ocp.method.MultipleShooting.node_bounded`: the same compiled library), and the
    ``polish`` best distinct refined optima of the relaxation are solved on the full path-bounded grid,
-   each from its relaxed optimum (the next ``polish`` when none of them solves);
+   each from its relaxed optimum (the next ``polish`` when none of them solves; the screens refined,
+   interpolated, when no refinement solved);
 5. returns the best refined (or polished) optimum, with a :class:`SearchReport`: the distinct optima
    found (full grid, relaxed full grid and screen), how many starts reached each, and why the screening
    stopped.
@@ -419,10 +420,14 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
             relaxed_optima = _distinct([(picks[k][0].name, r) for k, r in enumerate(refined) if r.success])
             todo = [next((picks[k][0], r) for k, r in enumerate(refined) if r.success and r.objective == o.objective)
                     for o in relaxed_optima]
+            if not todo:  # no refinement solved: from the screens refined
+                todo = [(st, sc) for st, sc in picks if st.spec.kind != "given"]
 
             def polish(item, slot: int) -> SlewSolution:  # from the relaxed NLP's optimum
                 st, s = item
-                return final.run(_at(problem, s.duration), s.trajectory, st.name, settings.refine_iter, slot)
+                traj = s.trajectory if s.trajectory.u.shape[0] == problem.intervals else resample(s.trajectory,
+                                                                                                  problem.intervals)
+                return final.run(_at(problem, s.duration), traj, st.name, settings.refine_iter, slot)
 
             done_picks, polished = [], []
             while todo and not any(r.success for r in polished):  # the best few; more while none solves
