@@ -11,7 +11,8 @@ Problems (the reference spacecraft and limits of examples/problems/slew_pyramid.
 * ``free``: the reference slew with a free duration over [4, 40] s and no time weight.
 
 Each is solved by ``vscmg.ocp.search.global_search`` with its defaults (``vscmg slew``'s), on the
-path-bounded NLP (``vscmg slew``'s default), on the NLP bounded at the nodes only, or both. The table
+path-bounded NLP (``vscmg slew``'s default: screened and refined on the NLP bounded at the nodes,
+polished on the path-bounded one), on the NLP bounded at the nodes only, or both. The table
 prints the objective (and the duration found), the starts screened, why the screening stopped, and the
 CPU seconds of the process over the search (every thread: on a shared machine the wall clock waits for
 other jobs, the CPU seconds are the work) beside the wall seconds. The NLPs are built (and their
@@ -67,9 +68,10 @@ def main() -> None:
         method = MultipleShooting(Backend.COMPILED, opt=args.opt, substep_bounds=kind == "path")
         for name in names:
             p = problem(name)
-            method.transcribe(p)
-            if not p.free_duration:
-                method.transcribe(p.replace(intervals=coarse_intervals(p, SearchSettings())))
+            for m in (method, method.node_bounded()):  # the path-bounded search screens on the relaxed NLP
+                m.transcribe(p)
+                if not p.free_duration:
+                    m.transcribe(p.replace(intervals=coarse_intervals(p, SearchSettings())))
             c0, w0 = time.process_time(), time.perf_counter()
             sol = global_search(method, p, progress=False)
             cpu, wall = time.process_time() - c0, time.perf_counter() - w0
