@@ -25,7 +25,8 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
    (:meth:`vscmg.ocp.method.MultipleShooting.node_bounded`: the same compiled library), and the
    ``polish`` best distinct refined optima of the relaxation are solved on the full path-bounded grid,
    each from its relaxed optimum (the next ``polish`` when none of them solves; the screens refined,
-   interpolated, when no refinement solved);
+   interpolated, when no refinement solved); with a free duration each is solved at its relaxed
+   optimum's duration, then in the free NLP from there, the better of the two kept;
 5. returns the best refined (or polished) optimum, with a :class:`SearchReport`: the distinct optima
    found (full grid, relaxed full grid and screen), how many starts reached each, and why the screening
    stopped.
@@ -325,6 +326,8 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     relaxed = settings.relaxed and method.substep_bounds
     final = _Solver(method, problem)  # the problem's own NLP: the result is its optimum
     method.transcribe(problem)  # first: a compile is counted on the method itself
+    if relaxed and problem.free_duration:  # the polish's fixed-duration solves
+        method.transcribe(problem.fixed(problem.duration))
     if relaxed:  # screened and refined on the relaxed NLP, polished on the path-bounded one
         method = method.node_bounded()
     solver = _Solver(method, problem, final.stop) if relaxed else final
@@ -427,7 +430,18 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                 st, s = item
                 traj = s.trajectory if s.trajectory.u.shape[0] == problem.intervals else resample(s.trajectory,
                                                                                                   problem.intervals)
-                return final.run(_at(problem, s.duration), traj, st.name, settings.refine_iter, slot)
+                if not problem.free_duration:
+                    return final.run(problem, traj, st.name, settings.refine_iter, slot)
+                # a free duration: at the relaxed optimum's duration, then in the free NLP from there, the better
+                # of the two (as a stretched slew is refined: the free solve alone slid from the relaxed 40 s
+                # optimum of the reference slew with no time weight to an interior 31 s, at a higher cost)
+                at = final.run(problem.fixed(s.duration), traj, st.name, settings.refine_iter, slot)
+                free = final.run(_at(problem, s.duration), at.trajectory if at.success else traj, st.name,
+                                 settings.refine_iter, slot)
+                f_at = at.objective + w * s.duration
+                if at.success and (not free.success or f_at < free.objective):
+                    return dataclasses.replace(at, requested=problem, objective=f_at)
+                return free
 
             done_picks, polished = [], []
             while todo and not any(r.success for r in polished):  # the best few; more while none solves
