@@ -25,8 +25,10 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
    (:meth:`vscmg.ocp.method.MultipleShooting.node_bounded`: the same compiled library), and the
    ``polish`` best distinct refined optima of the relaxation are solved on the full path-bounded grid,
    each from its relaxed optimum (the next ``polish`` when none of them solves; the screens refined,
-   interpolated, when no refinement solved); with a free duration each is solved at its relaxed
-   optimum's duration, then in the free NLP from there, the better of the two kept;
+   interpolated, when no refinement solved). A free duration is screened and refined on the
+   path-bounded NLP itself: relaxed and polished (in the free NLP, or at the relaxed optimum's duration,
+   then free, the better kept), the reference slew with no time weight over [4, 40] s ended at 31.35 s
+   with 5.91525 (5.93860 with the free polish alone), where the former rule reached 40 s with 5.41447;
 5. returns the best refined (or polished) optimum, with a :class:`SearchReport`: the distinct optima
    found (full grid, relaxed full grid and screen), how many starts reached each, and why the screening
    stopped.
@@ -110,7 +112,7 @@ class SearchSettings:
     refine_iter: int = 500  # IPOPT iterations per refinement
     durations: int = 3  # free duration: each start at this many durations (geometric in the bounds)
     free_screen: bool = False  # free duration: screen in the free NLP from each duration, not at fixed ones
-    relaxed: bool = True  # path-bounded NLP: screen and refine on the relaxed NLP (bounds at the nodes), then polish
+    relaxed: bool = True  # path-bounded NLP, fixed duration: screen and refine on the relaxed NLP, then polish
     polish: int = 2  # relaxed: distinct refined optima solved on the path-bounded NLP (more when none solves)
 
     def __post_init__(self):
@@ -323,11 +325,9 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     settings = settings or SearchSettings()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     t0 = time.perf_counter()
-    relaxed = settings.relaxed and method.substep_bounds
+    relaxed = settings.relaxed and method.substep_bounds and not problem.free_duration
     final = _Solver(method, problem)  # the problem's own NLP: the result is its optimum
     method.transcribe(problem)  # first: a compile is counted on the method itself
-    if relaxed and problem.free_duration:  # the polish's fixed-duration solves
-        method.transcribe(problem.fixed(problem.duration))
     if relaxed:  # screened and refined on the relaxed NLP, polished on the path-bounded one
         method = method.node_bounded()
     solver = _Solver(method, problem, final.stop) if relaxed else final
@@ -430,18 +430,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                 st, s = item
                 traj = s.trajectory if s.trajectory.u.shape[0] == problem.intervals else resample(s.trajectory,
                                                                                                   problem.intervals)
-                if not problem.free_duration:
-                    return final.run(problem, traj, st.name, settings.refine_iter, slot)
-                # a free duration: at the relaxed optimum's duration, then in the free NLP from there, the better
-                # of the two (as a stretched slew is refined: the free solve alone slid from the relaxed 40 s
-                # optimum of the reference slew with no time weight to an interior 31 s, at a higher cost)
-                at = final.run(problem.fixed(s.duration), traj, st.name, settings.refine_iter, slot)
-                free = final.run(_at(problem, s.duration), at.trajectory if at.success else traj, st.name,
-                                 settings.refine_iter, slot)
-                f_at = at.objective + w * s.duration
-                if at.success and (not free.success or f_at < free.objective):
-                    return dataclasses.replace(at, requested=problem, objective=f_at)
-                return free
+                return final.run(problem, traj, st.name, settings.refine_iter, slot)
 
             done_picks, polished = [], []
             while todo and not any(r.success for r in polished):  # the best few; more while none solves
