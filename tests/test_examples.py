@@ -19,7 +19,8 @@ def test_simulate_seed_example(tmp_path):
 
 def test_control_vs_optimum_example(tmp_path):
     """The steering chain against the optimum: the optimum is the one `vscmg slew` finds by default on
-    the reference slew (the global search: 6.86570172 N^2 m^2 s, docs/slew.md) and each flight of the
+    the reference slew (the global search reaches 6.72695714 N^2 m^2 s, the path-bounded NLP's optimum
+    that a direct full-grid solve of the steered starts gives: docs/slew.md), and each flight of the
     chain costs more and settles later (the optimum is the minimum of that cost, and reaches the target
     in its 20 s)."""
     import json
@@ -29,7 +30,7 @@ def test_control_vs_optimum_example(tmp_path):
     assert p.returncode == 0, p.stderr
     rows = json.loads(p.stdout.split("json: ")[1].splitlines()[0])
     opt = rows.pop("optimum (vscmg slew, 20 s)")
-    assert abs(opt["J"] - 6.86570172) < 1e-6 and opt["settle"] <= 20.0  # IPOPT's tolerance is 1e-8
+    assert abs(opt["J"] - 6.72695714) < 1e-6 and opt["settle"] <= 20.0  # IPOPT's tolerance is 1e-8
     assert len(rows) == 2
     for r in rows.values():
         assert r["J"] > opt["J"] and r["settle"] > opt["settle"]
