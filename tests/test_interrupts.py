@@ -84,16 +84,23 @@ def _wait_for(p: subprocess.Popen, condition, what: str, timeout: float = 240.0)
 
 
 def _interrupt(p: subprocess.Popen, sig: signal.Signals) -> tuple[int, str, float]:
-    """Send ``sig`` to the command's whole process group (what Ctrl-C at a terminal does) and wait."""
+    """Send ``sig`` to the command's whole process group (what Ctrl-C at a terminal does) and wait:
+    (exit status, stderr, seconds to the end); :func:`_interrupt_out` also gives stdout."""
+    status, _, err, took = _interrupt_out(p, sig)
+    return status, err, took
+
+
+def _interrupt_out(p: subprocess.Popen, sig: signal.Signals) -> tuple[int, str, str, float]:
+    """:func:`_interrupt`, with the command's stdout: (exit status, stdout, stderr, seconds to the end)."""
     t0 = time.monotonic()
     os.killpg(p.pid, sig)
     try:
-        _, err = p.communicate(timeout=EXIT_WITHIN)
+        out, err = p.communicate(timeout=EXIT_WITHIN)
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
         p.communicate()
         pytest.fail(f"still running {EXIT_WITHIN} s after {sig.name}")
-    return p.returncode, err, time.monotonic() - t0
+    return p.returncode, out, err, time.monotonic() - t0
 
 
 def _assert_stopped(status: int, err: str, sig: signal.Signals, command: str) -> None:

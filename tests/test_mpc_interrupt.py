@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from mpc_codegen_support import SHRINKING, small_scenario
-from test_interrupts import (EXIT_WITHIN, _assert_stopped, _descendant_named, _leftovers, _wait_for, needs_cc,
+from test_interrupts import (_assert_stopped, _descendant_named, _interrupt_out, _leftovers, _wait_for, needs_cc,
                              needs_proc)
 from toml_edit import edit
 from vscmg.model.scenario import load_scenario
@@ -107,17 +107,9 @@ def _wait_for_line(p: subprocess.Popen, line: str, timeout: float = 240.0) -> No
 def _check(p, sig, tmpdir: Path, outs: list[Path]) -> None:
     """Send ``sig`` to the command's process group; it stops in time, as the project's commands stop,
     and leaves nothing."""
-    t0 = time.monotonic()
-    os.killpg(p.pid, sig)
-    try:
-        out, err = p.communicate(timeout=EXIT_WITHIN)
-    except subprocess.TimeoutExpired:
-        os.killpg(p.pid, signal.SIGKILL)
-        p.communicate()
-        pytest.fail(f"still running {EXIT_WITHIN} s after {sig.name}")
-    took = time.monotonic() - t0
+    status, out, err, took = _interrupt_out(p, sig)
     lines = [ln for ln in err.splitlines() if ln != "warm-up" and not ln.startswith("call ")]
-    _assert_stopped(p.returncode, "\n".join(lines), sig, "simulate")
+    _assert_stopped(status, "\n".join(lines), sig, "simulate")
     assert took <= STOP_WITHIN, took
     assert out == ""  # no --json
     assert [o.name for o in outs if o.exists()] == []
