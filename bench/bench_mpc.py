@@ -93,7 +93,8 @@ def ours(sc, first_plan=None) -> dict:
     t0 = time.process_time()
     loop = MpcLoop(sc, compiled=True)
     if first_plan is not None:
-        loop._warm = lambda x: first_plan  # the loop calls _warm(x) once, for the first call's warm start
+        Y0 = np.zeros((loop.functions.sizes.ny, sc.mpc.intervals + 1))  # no multipliers known
+        loop._warm = lambda x: (*first_plan, Y0)  # the loop calls _warm(x) once, for the first call's warm start
     res = loop.run()
     s = res.summary()
     return {"torque_integral": s["torque_integral"], "settled_s": s["settled_s"],

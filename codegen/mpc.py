@@ -3,9 +3,9 @@
 For a scenario with an ``[mpc]`` table, ``vscmg codegen`` writes beside the model's C
 
 * ``<name>_mpc.c``: CasADi's C99 of the two Functions the caller gives (:class:`MpcCode`):
-  ``<name>_mpc_warm_up`` (x) -> (X_plan, U_plan) and ``<name>_mpc_step`` (x, X, U, k) -> (u, X_next,
-  U_next, status, mu, infeasibility, cost, X_plan, U_plan, qp_iterations), and the table ``<name>_mpc_state_index``
-  (where each prediction state sits in the model's state);
+  ``<name>_mpc_warm_up`` (x) -> (X_plan, U_plan, Y_plan) and ``<name>_mpc_step`` (x, X, U, k, Y) -> (u,
+  X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan, qp_iterations, Y_next, Y_plan), and the
+  table ``<name>_mpc_state_index`` (where each prediction state sits in the model's state);
 * ``<name>_mpc.h``: their prototypes, the prediction state's layout, the sizes, the work arrays of
   one call (``<NAME>_MPC_WORK_*``, the larger of the two functions', fixed when the C is generated)
   and the binding of the C API (``<NAME>_MPC``);
@@ -32,10 +32,11 @@ import casadi as cs
 from .functions import C_DIR
 
 MPC_API_FILES = ("vscmg_api_mpc.h", "vscmg_api_mpc.c")
-STEP_INPUTS = ("x", "X", "U", "k")
-STEP_OUTPUTS = ("u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan", "qp_iterations")
+STEP_INPUTS = ("x", "X", "U", "k", "Y")
+STEP_OUTPUTS = ("u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan", "qp_iterations",
+                "Y_next", "Y_plan")
 WARM_UP_INPUTS = ("x",)
-WARM_UP_OUTPUTS = ("X_plan", "U_plan")
+WARM_UP_OUTPUTS = ("X_plan", "U_plan", "Y_plan")
 SUFFIX = "mpc"
 """The MPC's unit is ``<name>_mpc.[ch]``, its functions ``<name>_mpc_step`` and ``<name>_mpc_warm_up``."""
 
@@ -76,9 +77,14 @@ class MpcCode:
         return self.step.size2_in(2)
 
     @property
+    def ny(self) -> int:
+        """Rows of the plan's multipliers Y (0 with the Gauss-Newton Hessian)."""
+        return self.step.size1_in(4)
+
+    @property
     def mem(self) -> int:
-        """Reals of a vscmg_api_mpc_memory's plan: (X, U) and their scratch copies."""
-        return 2 * (self.nx * (self.N + 1) + self.nu * self.N)
+        """Reals of a vscmg_api_mpc_memory's plan: (X, U, Y) and their scratch copies."""
+        return 2 * (self.nx * (self.N + 1) + self.nu * self.N + self.ny * (self.N + 1))
 
 
 def check_code(code: MpcCode, name: str, model_nx: int) -> None:
@@ -97,7 +103,9 @@ def check_code(code: MpcCode, name: str, model_nx: int) -> None:
               "step u": (code.step.sparsity_out(0).shape, (nu, 1)),
               "warm_up x": (code.warm_up.sparsity_in(0).shape, (nx, 1)),
               "warm_up X_plan": (code.warm_up.sparsity_out(0).shape, (nx, N + 1)),
-              "warm_up U_plan": (code.warm_up.sparsity_out(1).shape, (nu, N))}
+              "warm_up U_plan": (code.warm_up.sparsity_out(1).shape, (nu, N)),
+              "step Y": (code.step.sparsity_in(4).shape, (code.ny, N + 1)),
+              "warm_up Y_plan": (code.warm_up.sparsity_out(2).shape, (code.ny, N + 1))}
     for what, (got, want) in shapes.items():
         if tuple(got) != want:
             raise ValueError(f"the MPC's {what} is {got[0]}x{got[1]}, expected {want[0]}x{want[1]}")
@@ -173,14 +181,15 @@ def _doc(code: MpcCode, name: str, work: dict, float_: bool) -> str:
     L += [" *", f" * TORQUES u [{NAME}_MPC_NU = {nu}], N m: u_g (gimbal, per device), u_s (wheel, per device), the "
           "model's u",
           " *",
-          f" * PLAN (X, U): X [{nx}x{N + 1}] the states at the nodes, U [{nu}x{N}] the torques of the intervals "
-          "(column-major)",
+          f" * PLAN (X, U, Y): X [{nx}x{N + 1}] the states at the nodes, U [{nu}x{N}] the torques of the intervals, "
+          f"Y [{code.ny}x{N + 1}]",
+          " *   the multipliers (the exact Hessian's; no rows with Gauss-Newton), column-major",
           " *",
-          f" * {name}_mpc_warm_up: (x) -> (X_plan, U_plan): the first call's plan",
-          f" * {name}_mpc_step: (x, X, U, k) -> (u [{nu}], X_next, U_next (the new plan shifted by one interval:",
+          f" * {name}_mpc_warm_up: (x) -> (X_plan, U_plan, Y_plan): the first call's plan",
+          f" * {name}_mpc_step: (x, X, U, k, Y) -> (u [{nu}], X_next, U_next (the new plan shifted by one interval:",
           " *   the next call's warm start), status (0 converged, 1 QP iteration cap, 2 fallback: u and the plan",
           " *   are the previous plan's), mu, infeasibility, cost, X_plan, U_plan (the new plan unshifted),",
-          " *   qp_iterations (the QP iterations the call took);",
+          " *   qp_iterations (the QP iterations the call took), Y_next, Y_plan (the multipliers, shifted and not);",
           " *   k: the call's index (0 first)"]
     if code.bounds:
         L += [" *", " * BOUNDS kept: " + ", ".join(f"{k} = {v:g}" for k, v in code.bounds)]
@@ -193,6 +202,7 @@ def _constants(code: MpcCode, name: str, work: dict, c_number) -> str:
     NAME = name.upper()
     L = ["", f"/* ---- {name}: the MPC's sizes, state layout and the binding of vscmg_api_mpc.h ---- */",
          f"#define {NAME}_MPC_NX {code.nx}", f"#define {NAME}_MPC_NU {code.nu}", f"#define {NAME}_MPC_N {code.N}",
+         f"#define {NAME}_MPC_NY {code.ny}",
          f"#define {NAME}_MPC_MODEL_NX {max(code.state_index) + 1 if code.state_index else 0}"
          "  /* at least; the binding takes the model's NX */",
          f"#define {NAME}_MPC_PERIOD {c_number(code.period)}",
@@ -209,7 +219,8 @@ def _constants(code: MpcCode, name: str, work: dict, c_number) -> str:
     L += [f"extern const int {name}_mpc_state_index[{code.nx}];",
           f"#define {NAME}_MPC {{ \\",
           f"    .name = \"{name}\", .step = {name}_mpc_step, .warm_up = {name}_mpc_warm_up, \\",
-          f"    .nx = {NAME}_MPC_NX, .nu = {NAME}_MPC_NU, .N = {NAME}_MPC_N, .model_nx = {NAME}_NX, \\",
+          f"    .nx = {NAME}_MPC_NX, .nu = {NAME}_MPC_NU, .N = {NAME}_MPC_N, .ny = {NAME}_MPC_NY, \\",
+          f"    .model_nx = {NAME}_NX, \\",
           f"    .state_index = {name}_mpc_state_index, .period = {NAME}_MPC_PERIOD, \\",
           f"    .steps_per_period = {NAME}_MPC_STEPS_PER_PERIOD, .mem = {NAME}_MPC_MEM, \\",
           f"    .sz_arg = {NAME}_MPC_WORK_ARG, .sz_res = {NAME}_MPC_WORK_RES, .sz_iw = {NAME}_MPC_WORK_IW, \\",
@@ -238,7 +249,7 @@ def mpc_files(code: MpcCode, name: str, model_nx: int, c_number, to_float=None) 
         files[f] = (C_DIR / f).read_text()
     entry = {"form": code.form, "summary": code.summary, "period": code.period,
              "steps_per_period": code.steps_per_period, "sizes": {"nx": code.nx, "nu": code.nu, "N": code.N},
-             "state_index": list(code.state_index), "groups": {g: list(ps) for g, ps in code.groups},
+             "state_index": list(code.state_index), "ny": code.ny, "groups": {g: list(ps) for g, ps in code.groups},
              "functions": [f"{unit}_warm_up", f"{unit}_step"], "work": work, "mem": code.mem,
              "files": [f"{unit}.c", f"{unit}.h", *MPC_API_FILES], "bounds": dict(code.bounds)}
     return files, entry

@@ -482,7 +482,7 @@ def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls:
     gen_dir = Path(gen_dir)
     h = (gen_dir / f"{name}_mpc.h").read_text()
     NAME = name.upper()
-    nx, nu, N = (_header_int(h, f"{NAME}_MPC_{k}") for k in ("NX", "NU", "N"))
+    nx, nu, N, ny = (_header_int(h, f"{NAME}_MPC_{k}") for k in ("NX", "NU", "N", "NY"))
     mem = _header_int(h, f"{NAME}_MPC_MEM")
     wk = {k: _header_int(h, f"{NAME}_MPC_WORK_{k}") for k in ("ARG", "RES", "IW", "W")}
     with tempfile.TemporaryDirectory(prefix="vscmg-target-mpc-") as tmp:
@@ -497,25 +497,25 @@ def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls:
                 raise RuntimeError(f"the MPC harness failed in the emulator at {what} (code {_signed(r['r0'])})")
             return r
 
-        nX, nU = nx * (N + 1), nu * N
+        nX, nU, nY = nx * (N + 1), nu * N, ny * (N + 1)
         check(emu.call("harness_mpc_init"), "the warm-up")
         x0 = emu.read("harness_mpc_x", nx, real)
-        plan = emu.read("harness_mpc_reals", nX + nU, real)
-        X_vm, U_vm = (np.array(v) for v in warm_up(x0))
-        diffs = {"warm_up_plan": _rel(plan, np.concatenate([X_vm.ravel(order="F"), U_vm.ravel(order="F")]))}
+        plan = emu.read("harness_mpc_reals", nX + nU + nY, real)  # the memory's X, U, Y
+        diffs = {"warm_up_plan": _rel(plan, np.concatenate([np.array(v).ravel(order="F") for v in warm_up(x0)]))}
         per_call, worst_u, worst_plan, status = [], 0.0, 0.0, []
         for k in range(calls):
             X_in = plan[:nX].reshape((nx, N + 1), order="F")
-            U_in = plan[nX:].reshape((nu, N), order="F")
+            U_in = plan[nX:nX + nU].reshape((nu, N), order="F")
+            Y_in = plan[nX + nU:].reshape((ny, N + 1), order="F")
             r = check(emu.call("harness_mpc_call", count_blocks=True, count=count_each,
                                 watch=("vscmg_api_mpc_step",)), f"call {k}")
             x = emu.read("harness_mpc_x", nx, real)
             u = emu.read("harness_mpc_u", nu, real)
             info = emu.read("harness_mpc_info", 6, real)
-            plan = emu.read("harness_mpc_reals", nX + nU, real)
-            out = [np.array(v) for v in step(x, X_in, U_in, float(k))]
+            plan = emu.read("harness_mpc_reals", nX + nU + nY, real)
+            out = [np.array(v) for v in step(x, X_in, U_in, float(k), Y_in)]
             worst_u = max(worst_u, _rel(u, out[0].ravel()))
-            worst_plan = max(worst_plan, _rel(plan, np.concatenate([out[1].ravel(order="F"), out[2].ravel(order="F")])))
+            worst_plan = max(worst_plan, _rel(plan, np.concatenate([out[i].ravel(order="F") for i in (1, 2, 10)])))
             status.append(int(info[0]))
             per_call.append({"instructions": r["instructions_by_block"],
                              **({"instructions_each": r["instructions"]} if count_each else {}),

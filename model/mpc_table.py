@@ -162,8 +162,6 @@ def parse_mpc(source: str, table: Any, sc, dt: float) -> MpcConfig:
     if "hessian" in t:
         vals["hessian"] = validate.member(source, r.full_key("hessian"), Hessian, r.get("hessian", "str"))
     vals.update(read_schedule(r))
-    if vals.get("hessian") is Hessian.EXACT:
-        raise r.err("hessian", '"exact" is not offered yet: the MPC uses the Gauss-Newton Hessian (docs/mpc.md)')
     cfg = MpcConfig(**vals)
     _check_start(source, sc, cfg)
     return cfg

@@ -158,16 +158,16 @@ class MpcLoop:
         E0 = np.concatenate([np.ravel(np.array(v, dtype=float)) for v in self.plant["energy"](x, *self.plant.extra_args())])
         energies.append(E0)
         wall0, cpu0 = time.perf_counter(), time.process_time()
-        X = U = None
+        X = U = Y = None
         for call, t in enumerate(tk):
             xm = self.measure(x, x_dev)
             cpu = 0.0
             if X is None:
-                (X, U), cpu = timed_call(self._warm, xm)
-            out, c = timed_call(self._step, xm, X, U, call)
+                (X, U, Y), cpu = timed_call(self._warm, xm)
+            out, c = timed_call(self._step, xm, X, U, call, Y)
             log["cpu_s"].append(cpu + c)
             u = np.array(out[0], dtype=float).ravel()
-            X, U = out[1], out[2]
+            X, U, Y = out[1], out[2], out[10]
             for key, v in zip(("status", "mu", "infeasibility", "cost"), out[3:7]):
                 log[key].append(float(v))
             log["qp_iterations"].append(float(out[9]))

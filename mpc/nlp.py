@@ -41,14 +41,15 @@ import casadi as cs
 import numpy as np
 
 from vscmg.control.laws import sub_mrp
-from vscmg.model.build import Model, build_model
+from vscmg.model.build import Model, build_model, rk4_sum
 from vscmg.model.layout import Layout
-from vscmg.model.mpc_table import Form, MpcConfig
+from vscmg.model.mpc_table import Form, Hessian, MpcConfig
 from vscmg.model.params import Mode, Spacecraft
 from vscmg.ocp.interval import carried_states, embed, ode_functions
 from vscmg.ocp.path import HERMITE_SAMPLES, RATE_SAMPLES, hermite, sample_points
 from vscmg.ocp.problem import manipulability
 
+from .convexify import psd_projection
 from .qp import MU_STOP, QPShape, RiccatiIPM
 
 BIG = 1e9
@@ -62,6 +63,14 @@ USABLE_INFEASIBILITY = 1e-3
 """Largest violation of a linearised bound (in its units: N m, rad/s, -) of a QP solution still applied;
 the step's own nonlinearity moves the bounds by more."""
 STATUS = ("converged", "iteration cap", "fallback")
+EIGEN_FLOOR = 1e-6
+"""Smallest eigenvalue the exact-Hessian MPC leaves in a stage's (and the terminal's) Hessian of the
+Lagrangian (:mod:`vscmg.mpc.convexify`), in the QP's units (N^2 m^2 s per squared step): far below the
+torque block's 2 h of the cost, far above the torque regularisation (which the Gauss-Newton Hessian
+relies on)."""
+JACOBI_SWEEPS = 5
+"""Jacobi sweeps of the exact Hessian's projection: on the reference slew's stage Hessians (26 x 26) the
+projection is then the nearest positive definite one to about 1e-6 relative (docs/mpc.md)."""
 WARMUP_STEP = 0.5
 """Fraction of its step each warm-up SQP iteration after the first takes. The Gauss-Newton SQP's full steps
 overshoot on these slews: measured on the 10 deg test slew, an oscillating mode grows by about -2.2 per
@@ -84,6 +93,7 @@ class Sizes:
     N: int  # intervals
     m: int  # constraint rows per stage
     mN: int  # terminal constraint rows
+    ny: int  # rows of the plan's multipliers Y (nx + m with the exact Hessian, 0 with Gauss-Newton)
 
 
 class MpcFunctions:
@@ -99,8 +109,10 @@ class MpcFunctions:
         self.pos = {i: j for j, i in enumerate(self.states)}
         nx, nu, n = len(self.states), lay.nu, lay.n
         self._ode, self._ode_jac = ode_functions(self.model, f"{name}_pred", states=self.states)[:2]
+        self.exact = cfg.hessian is Hessian.EXACT
         self._build_stages(nx, nu, n)
-        self.sizes = Sizes(nx, nu, n, cfg.intervals, self.stage.size1_out(6), self.terminal.size1_out(3))
+        m = self.stage.size1_out(6)
+        self.sizes = Sizes(nx, nu, n, cfg.intervals, m, self.terminal.size1_out(3), nx + m if self.exact else 0)
         pt = self.patterns
         shape = QPShape(nx, nu, cfg.intervals, pt["H"], pt["C"], pt["HN"], pt["CN"], pt["A"])
         self.qp = RiccatiIPM(shape, cfg.qp_iterations, f"{name}_qp").function()
@@ -189,22 +201,71 @@ class MpcFunctions:
         self._row_kinds = [which for _, which in samples[1:]]
         rr, Jr = self.residual(x, u)
         reg = cs.DM(np.concatenate([np.zeros(nx), np.ones(nu)])) * TORQUE_REGULARISATION
-        H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * cs.diag(reg)
+        m = cons.numel()
+        yv = cs.MX.sym("y", nx + m if self.exact else 0)  # the stage's multipliers [pi_k; nu_k] (exact)
+        if self.exact:
+            H = cs.reshape(self._exact_hessian(nx, nu, m)(x, u, h, yv), nx + nu, nx + nu)
+        else:
+            H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * cs.diag(reg)
         g = 2 * h * cs.mtimes(Jr.T, rr) + 2 * reg * z
         cost = h * cs.sumsqr(rr)
         self.patterns = {"H": H.sparsity(), "C": C.sparsity(), "A": J[:, :nx].sparsity()}
-        self.stage = cs.Function(f"{self.name}_stage", [x, u, xb, h],
+        self.stage = cs.Function(f"{self.name}_stage", [x, u, xb, h, yv],
                                  [_nonzeros(H), g, _nonzeros(J[:, :nx]), cs.vec(cs.densify(J[:, nx:])),
                                   y - xb, _nonzeros(C), cons, cost],
-                                 ["x", "u", "x_next", "h"], ["H", "g", "A", "B", "c", "C", "cons", "cost"])
+                                 ["x", "u", "x_next", "h", "y"], ["H", "g", "A", "B", "c", "C", "cons", "cost"])
         xN = cs.MX.sym("x", nx)
         rNv, JN = self.residual_N(xN)
         consN, CN = self.bound_rows(xN)
-        HN = 2 * cs.mtimes(JN.T, JN)
+        yN = cs.MX.sym("y", consN.numel() if self.exact else 0)  # the terminal rows' multipliers (exact)
+        if self.exact:
+            lagN = cs.sumsqr(rNv) + cs.dot(yN, consN)
+            HN = psd_projection(nx, JACOBI_SWEEPS, EIGEN_FLOOR, f"{self.name}_project_N")(
+                cs.vec(cs.densify(cs.hessian(lagN, xN)[0])))
+            HN = cs.reshape(HN, nx, nx)
+        else:
+            HN = 2 * cs.mtimes(JN.T, JN)
         self.patterns.update({"HN": HN.sparsity(), "CN": CN.sparsity()})
-        self.terminal = cs.Function(f"{self.name}_terminal", [xN],
+        self.terminal = cs.Function(f"{self.name}_terminal", [xN, yN],
                                     [_nonzeros(HN), 2 * cs.mtimes(JN.T, rNv), _nonzeros(CN), consN, cs.sumsqr(rNv)],
-                                    ["x"], ["HN", "gN", "CN", "cons", "cost"])
+                                    ["x", "y"], ["HN", "gN", "CN", "cons", "cost"])
+
+    def _exact_hessian(self, nx: int, nu: int, m: int) -> cs.Function:
+        """(x, u, h, y) -> the stage's Hessian of the Lagrangian in (x, u), projected onto the positive
+        definite matrices (:mod:`vscmg.mpc.convexify`, eigenvalues >= EIGEN_FLOOR), column-major.
+
+        The Lagrangian of stage k: h |r(x, u)|^2 + pi' F(x, u) + nu' c(x, u) + the torque regularisation,
+        with F the interval's RK4 steps (the state at its end), c the stage's rows (the torques, the state
+        bounds at the node and at the path samples, as the stage Function holds them) and y = [pi; nu]
+        the multipliers of the interval's shooting gap and of the rows (the plan's Y). An MX graph of
+        calls to the ODE, the bound rows and the residual (SX Functions), differentiated by CasADi
+        (forward over reverse), so the C holds each derivative once."""
+        cfg, M = self.cfg, self.cfg.steps_per_interval
+        x, u, h = cs.MX.sym("x", nx), cs.MX.sym("u", nu), cs.MX.sym("h")
+        yv = cs.MX.sym("y", nx + m)
+        pi, nu_rows = yv[:nx], yv[nx:]
+        ode = self._ode
+        ends = [x]
+        for _ in range(M):
+            ends.append(ends[-1] + rk4_sum(ode, ends[-1], u, h / M, []))
+        slopes = [ode(e, u) for e in ends]
+        nrows = self.bound_rows.size1_out(0)
+        lin = nrows - (1 if cfg.manipulability_min is not None else 0)
+        rate_rows = list(range(lin)) if self.band_at_samples() else list(range(self.layout.n))
+        zero = cs.MX(1, 1)
+        samples = [((x, zero), list(range(nrows)))]
+        samples += _path_samples([(e, zero) for e in ends], [(f, zero) for f in slopes], h / M, M, rate_rows,
+                                 list(range(lin, nrows)))
+        rows = cs.vertcat(u, *[self.bound_rows(v)[0][which] for (v, _), which in samples])
+        assert rows.numel() == m, (rows.numel(), m)
+        z = cs.vertcat(x, u)
+        reg = cs.DM(np.concatenate([np.zeros(nx), np.ones(nu)])) * TORQUE_REGULARISATION
+        lag = h * cs.sumsqr(self.residual(x, u)[0]) + cs.dot(pi, ends[-1]) + cs.dot(nu_rows, rows) \
+            + cs.dot(reg, z * z)
+        Hx = cs.densify(cs.hessian(lag, z)[0])
+        proj = psd_projection(nx + nu, JACOBI_SWEEPS, EIGEN_FLOOR, f"{self.name}_project")
+        return cs.Function(f"{self.name}_exact_hessian", [x, u, h, yv], [proj(cs.vec(Hx))], ["x", "u", "h", "y"],
+                           ["H"])
 
     def band_at_samples(self) -> bool:
         """Whether the wheel-speed band is held at the path samples inside the intervals (as ``vscmg slew``
@@ -300,17 +361,20 @@ class MpcFunctions:
             self._sqp = self._sqp_update()
         return self._sqp
 
-    def _inputs(self) -> tuple[cs.MX, cs.MX, cs.MX, cs.MX]:
-        """The symbols of a call: the sample x, the plan (X, U), the call's index k."""
+    def _inputs(self) -> tuple[cs.MX, cs.MX, cs.MX, cs.MX, cs.MX]:
+        """The symbols of a call: the sample x, the plan (X, U), the call's index k, the plan's
+        multipliers Y (ny x (N + 1): column k < N [pi_k; nu_k], the multipliers of interval k's shooting
+        gap and of its rows; column N the terminal rows' in its first mN; no rows with Gauss-Newton)."""
         sz, N = self.sizes, self.cfg.intervals
-        return cs.MX.sym("x", sz.nx), cs.MX.sym("X", sz.nx, N + 1), cs.MX.sym("U", sz.nu, N), cs.MX.sym("k")
+        return (cs.MX.sym("x", sz.nx), cs.MX.sym("X", sz.nx, N + 1), cs.MX.sym("U", sz.nu, N), cs.MX.sym("k"),
+                cs.MX.sym("Y", sz.ny, N + 1))
 
     def _sqp_update(self) -> cs.Function:
         sz, N = self.sizes, self.cfg.intervals
-        x0, X, U, k = self._inputs()
+        x0, X, U, k, Y = self._inputs()
         h = self.lengths(k)
-        H, g, A, B, c, C, cons, cost = self.stage.map(N)(X[:, :N], U, X[:, 1:], h)
-        HN, gN, CN, consN, costN = self.terminal(X[:, N])
+        H, g, A, B, c, C, cons, cost = self.stage.map(N)(X[:, :N], U, X[:, 1:], h, Y[:, :N])
+        HN, gN, CN, consN, costN = self.terminal(X[:, N], Y[:sz.mN if self.exact else 0, N])
         sol = self.qp(H=H, g=g, A=A, B=B, c=c, C=C, lo=self.lo - cons, up=self.up - cons, HN=HN, gN=gN, CN=CN,
                       loN=self.loN - consN, upN=self.upN - consN, e0=x0 - X[:, 0])
         dZ, dxN = sol["z"], sol["xN"]
@@ -324,27 +388,66 @@ class MpcFunctions:
         keep = status < 2
         Xn = cs.if_else(keep, Xn, X)
         Un = cs.if_else(keep, Un, U)
-        return cs.Function(f"{self.name}_sqp", [x0, X, U, k],
-                           [Xn, Un, status, mu, infeas, cs.sum2(cost) + costN, qp_iterations], ["x", "X", "U", "k"],
-                           ["X_new", "U_new", "status", "mu", "infeasibility", "cost", "qp_iterations"])
+        Yn = Y
+        if self.exact:
+            Yn = cs.if_else(keep, self._multipliers(sol, H, g, A, C, HN, gN, CN), Y)
+        return cs.Function(f"{self.name}_sqp", [x0, X, U, k, Y],
+                           [Xn, Un, status, mu, infeas, cs.sum2(cost) + costN, qp_iterations, Yn],
+                           ["x", "X", "U", "k", "Y"],
+                           ["X_new", "U_new", "status", "mu", "infeasibility", "cost", "qp_iterations", "Y_new"])
+
+    def _multipliers(self, sol, H, g, A, C, HN, gN, CN) -> cs.MX:
+        """The QP's multipliers as the next plan's Y: the rows' nu = lambda_up - lambda_lo from the QP, the
+        shooting gaps' pi from its stationarity in the states, backwards from the end:
+        pi_{N-1} = H_N dx_N + g_N + C_N' nu_N and pi_{k-1} = [H_k dz_k + g_k + C_k' nu_k]_x + A_k' pi_k (the
+        Lagrangian f + sum pi_k' (F_k(z_k) - x_{k+1}) + nu' c, the convention of the exact Hessian)."""
+        sz, N, pt = self.sizes, self.cfg.intervals, self.patterns
+        nx, nz, m, mN = sz.nx, sz.nx + sz.nu, sz.m, sz.mN
+        lam, lamN = sol["lam"], sol["lamN"]
+        nu, nuN = lam[:m, :] - lam[m:, :], lamN[:mN] - lamN[mN:]
+        # SX pieces
+        hv, Hs = _sx(pt["H"], "H")
+        cv, Cs = _sx(pt["C"], "C")
+        av, As = _sx(pt["A"], "A")
+        hNv, HNs = _sx(pt["HN"], "HN")
+        cNv, CNs = _sx(pt["CN"], "CN")
+        p_next, gs, zs, ns = cs.SX.sym("pi", nx), cs.SX.sym("g", nz), cs.SX.sym("z", nz), cs.SX.sym("nu", m)
+        grad = cs.mtimes(Hs, zs) + gs + cs.mtimes(Cs.T, ns)
+        back = cs.Function(f"{self.name}_costate", [p_next, hv, gs, zs, cv, ns, av],
+                           [grad[:nx] + cs.mtimes(As.T, p_next)], {"cse": True})
+        gNs, xNs, nNs = cs.SX.sym("g", nx), cs.SX.sym("x", nx), cs.SX.sym("nu", mN)
+        last = cs.Function(f"{self.name}_costate_N", [hNv, gNs, xNs, cNv, nNs],
+                           [cs.mtimes(HNs, xNs) + gNs + cs.mtimes(CNs.T, nNs)], {"cse": True})
+        pi_last = last(HN, gN, sol["xN"], CN, nuN)
+        rev = list(range(N - 1, 0, -1))  # stages N-1 .. 1 give pi_{N-2} .. pi_0
+        Z = sol["z"]
+        if N > 1:
+            pis = back.mapaccum(f"{self.name}_costate_pass", N - 1)(pi_last, H[:, rev], g[:, rev], Z[:, rev], C[:, rev],
+                                                                    nu[:, rev], A[:, rev])
+            Pi = cs.horzcat(pis[:, list(range(N - 2, -1, -1))], pi_last)
+        else:
+            Pi = pi_last
+        terminal = cs.vertcat(nuN, cs.MX.zeros(sz.ny - mN))
+        return cs.horzcat(cs.vertcat(Pi, nu), terminal)
 
     def step(self) -> cs.Function:
-        """One MPC call: (x, X, U, k) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan,
-        qp_iterations).
+        """One MPC call: (x, X, U, k, Y) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan,
+        U_plan, qp_iterations, Y_next, Y_plan).
 
-        x: the sampled prediction state; (X, U): the warm start (the last call's X_next, U_next); k: the
-        call's index (0 at the first). u: the torques to hold over the period, within their bounds;
-        (X_next, U_next): the plan shifted by one interval, the next call's warm start; (X_plan, U_plan):
-        this call's plan; qp_iterations: the QP iterations the call took (over its SQP iterations; each QP
-        stops at convergence or at ``qp_iterations`` of the table). ``sqp_iterations`` SQP iterations (the
-        status and numbers of the last)."""
+        x: the sampled prediction state; (X, U, Y): the warm start (the last call's X_next, U_next,
+        Y_next; Y the multipliers, no rows with the Gauss-Newton Hessian); k: the call's index (0 at the
+        first). u: the torques to hold over the period, within their bounds; (X_next, U_next, Y_next): the
+        plan shifted by one interval, the next call's warm start; (X_plan, U_plan, Y_plan): this call's
+        plan; qp_iterations: the QP iterations the call took (over its SQP iterations; each QP stops at
+        convergence or at ``qp_iterations`` of the table). ``sqp_iterations`` SQP iterations (the status
+        and numbers of the last)."""
         cfg, sz, N = self.cfg, self.sizes, self.cfg.intervals
-        x0, X, U, k = self._inputs()
+        x0, X, U, k, Y = self._inputs()
         upd = self.sqp_update()
-        Xi, Ui = cs.horzcat(x0, X[:, 1:]), U
+        Xi, Ui, Yi = cs.horzcat(x0, X[:, 1:]), U, Y
         worst, qp_iterations = cs.MX(0), cs.MX(0)
         for _ in range(cfg.sqp_iterations):
-            Xi, Ui, status, mu, infeas, cost, taken = upd(x0, Xi, Ui, k)
+            Xi, Ui, status, mu, infeas, cost, taken, Yi = upd(x0, Xi, Ui, k, Yi)
             worst = cs.fmax(worst, status)
             qp_iterations = qp_iterations + taken
         status = cs.if_else(worst >= 2, 2, status)
@@ -357,38 +460,46 @@ class MpcFunctions:
         u = cs.fmin(cs.fmax(u, -umax), umax)
         Xs = cs.horzcat(Xi[:, 1:], Xi[:, N])
         Us = cs.horzcat(Ui[:, 1:], cs.DM.zeros(sz.nu, 1))
-        return cs.Function(f"{self.name}_step", [x0, X, U, k],
-                           [u, Xs, Us, status, mu, infeas, cost, Xi, Ui, qp_iterations], ["x", "X", "U", "k"],
+        Ys = cs.horzcat(Yi[:, 1:N], Yi[:, N - 1], Yi[:, N])  # the last interval's repeated, the terminal's kept
+        return cs.Function(f"{self.name}_step", [x0, X, U, k, Y],
+                           [u, Xs, Us, status, mu, infeas, cost, Xi, Ui, qp_iterations, Ys, Yi],
+                           ["x", "X", "U", "k", "Y"],
                            ["u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan",
-                            "qp_iterations"])
+                            "qp_iterations", "Y_next", "Y_plan"])
 
     def warm_up(self) -> cs.Function:
-        """The first call's start: (x) -> (X, U), ``warmup_iterations`` SQP iterations at k = 0 from the
-        constant guess (every node at x, no torque): the first a full step, the others ``WARMUP_STEP`` of
-        theirs. Its last plan is the first call's warm start."""
+        """The first call's start: (x) -> (X, U, Y), ``warmup_iterations`` SQP iterations at k = 0 from
+        the constant guess (every node at x, no torque, no multiplier): the first a full step, the
+        others ``WARMUP_STEP`` of theirs with the Gauss-Newton Hessian, full steps with the exact one (its
+        projected Hessian does not overshoot: docs/mpc.md). Its last plan is the first call's warm
+        start."""
         cfg, sz, N = self.cfg, self.sizes, self.cfg.intervals
         x0 = cs.MX.sym("x", sz.nx)
         X = cs.repmat(x0, 1, N + 1)
         U = cs.MX.zeros(sz.nu, N)
+        Y = cs.MX.zeros(sz.ny, N + 1)
         if cfg.warmup_iterations > 0:
             upd = self.sqp_update()
-            w = cs.MX.sym("w", sz.nx * (N + 1) + sz.nu * N)
-            Xw, Uw = self._unpack(w)
-            Xn, Un = upd(x0, Xw, Uw, 0)[:2]
-            damped = cs.Function("warm", [w, x0], [w + WARMUP_STEP * (self._pack(Xn, Un) - w)])
-            w = self._pack(*upd(x0, X, U, 0)[:2])
+            w = cs.MX.sym("w", self._pack(X, U, Y).numel())
+            Xw, Uw, Yw = self._unpack(w)
+            out = upd(x0, Xw, Uw, 0, Yw)
+            fraction = 1.0 if self.exact else WARMUP_STEP
+            damped = cs.Function("warm", [w, x0], [w + fraction * (self._pack(out[0], out[1], out[7]) - w)])
+            out = upd(x0, X, U, 0, Y)
+            w = self._pack(out[0], out[1], out[7])
             if cfg.warmup_iterations > 1:
                 w = damped.fold(cfg.warmup_iterations - 1)(w, x0)
-            X, U = self._unpack(w)
-        return cs.Function(f"{self.name}_warm_up", [x0], [X, U], ["x"], ["X_plan", "U_plan"])
+            X, U, Y = self._unpack(w)
+        return cs.Function(f"{self.name}_warm_up", [x0], [X, U, Y], ["x"], ["X_plan", "U_plan", "Y_plan"])
 
-    def _pack(self, X, U):
-        return cs.vertcat(cs.vec(X), cs.vec(U))
+    def _pack(self, X, U, Y):
+        return cs.vertcat(cs.vec(X), cs.vec(U), cs.vec(Y))
 
     def _unpack(self, w):
         sz, N = self.sizes, self.cfg.intervals
-        k = sz.nx * (N + 1)
-        return cs.reshape(w[:k], sz.nx, N + 1), cs.reshape(w[k:], sz.nu, N)
+        k, j = sz.nx * (N + 1), sz.nu * N
+        return (cs.reshape(w[:k], sz.nx, N + 1), cs.reshape(w[k:k + j], sz.nu, N),
+                cs.reshape(w[k + j:], sz.ny, N + 1))
 
 
 def _path_samples(ends: list, slopes: list, dt, M: int, rate_rows: list, floor_rows: list) -> list:
@@ -413,6 +524,12 @@ def _path_samples(ends: list, slopes: list, dt, M: int, rate_rows: list, floor_r
                      (slopes[j + 1][0] * dt, slopes[j + 1][1] * dt))
             out.append((tuple(sum(ci * t[i] for ci, t in zip(c, terms)) for i in range(2)), rows))
     return out
+
+
+def _sx(sp: cs.Sparsity, name: str) -> tuple[cs.SX, cs.SX]:
+    """A column of nonzeros and the SX matrix of pattern ``sp`` made of them."""
+    v = cs.SX.sym(name, sp.nnz())
+    return v, cs.SX(sp, v)
 
 
 def _nonzeros(M):

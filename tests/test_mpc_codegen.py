@@ -113,17 +113,21 @@ def test_the_generic_entry_checks_what_it_is_given(out):
     import casadi as cs
 
     x, X, U, k = cs.MX.sym("x", 2), cs.MX.sym("X", 2, 3), cs.MX.sym("U", 1, 2), cs.MX.sym("k")
-    outs = [U[:, 0], X, U, k, k, k, k, X, U, k]
-    names = ["u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan", "qp_iterations"]
-    step = cs.Function("t_mpc_step", [x, X, U, k], outs, ["x", "X", "U", "k"], names)
-    warm = cs.Function("t_mpc_warm_up", [x], [cs.repmat(x, 1, 3), cs.MX.zeros(1, 2)], ["x"], ["X_plan", "U_plan"])
+    Y = cs.MX.sym("Y", 0, 3)
+    outs = [U[:, 0], X, U, k, k, k, k, X, U, k, Y, Y]
+    names = ["u", "X_next", "U_next", "status", "mu", "infeasibility", "cost", "X_plan", "U_plan", "qp_iterations",
+             "Y_next", "Y_plan"]
+    step = cs.Function("t_mpc_step", [x, X, U, k, Y], outs, ["x", "X", "U", "k", "Y"], names)
+    warm = cs.Function("t_mpc_warm_up", [x], [cs.repmat(x, 1, 3), cs.MX.zeros(1, 2), cs.MX(0, 3)], ["x"],
+                       ["X_plan", "U_plan", "Y_plan"])
     good = MpcCode(step, warm, (0, 1), (("sigma_BN", (0, 1)),), 0.1, 10, "receding", "a test")
     check_code(good, "t", 4)
     with pytest.raises(ValueError, match="named"):
         check_code(good, "other", 4)
     with pytest.raises(ValueError, match="state_index"):
         check_code(MpcCode(step, warm, (0, 9), good.groups, 0.1, 10, "receding", "a test"), "t", 4)
-    bad_warm = cs.Function("t_mpc_warm_up", [x], [cs.repmat(x, 1, 2), cs.MX.zeros(1, 2)], ["x"], ["X_plan", "U_plan"])
+    bad_warm = cs.Function("t_mpc_warm_up", [x], [cs.repmat(x, 1, 2), cs.MX.zeros(1, 2), cs.MX(0, 3)], ["x"],
+                           ["X_plan", "U_plan", "Y_plan"])
     with pytest.raises(ValueError, match="X_plan"):
         check_code(MpcCode(step, bad_warm, (0, 1), good.groups, 0.1, 10, "receding", "a test"), "t", 4)
 

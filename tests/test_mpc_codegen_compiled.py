@@ -89,18 +89,22 @@ def test_compiled_calls_equal_casadi_call_for_call(built, functions):
     status and the QP's numbers."""
     got = _parse(built[4])
     code = functions
-    nX = code.nx * (code.N + 1)
+    nX, nXU = code.nx * (code.N + 1), code.nx * (code.N + 1) + code.nu * code.N
     x0 = got["x 0"]
-    X, U = (np.array(v) for v in code.warm_up(x0))
+    X, U, Y = (np.array(v) for v in code.warm_up(x0))
     _close(got["plan0"][:nX], X, "warm-up X")
-    _close(got["plan0"][nX:], U, "warm-up U")
+    _close(got["plan0"][nX:nXU], U, "warm-up U")
+    assert got["plan0"][nXU:].size == Y.size
     statuses = []
     for k in range(CALLS):
-        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k))]
+        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
         u, X, U, status, mu, infeasibility, cost = out[:7]
+        Y = out[10]
         _close(got[f"u {k}"], u, f"call {k}: u")
         _close(got[f"plan {k}"][:nX], X, f"call {k}: X_next")
-        _close(got[f"plan {k}"][nX:], U, f"call {k}: U_next")
+        _close(got[f"plan {k}"][nX:nXU], U, f"call {k}: U_next")
+        if Y.size:
+            _close(got[f"plan {k}"][nXU:], Y, f"call {k}: Y_next")
         info = got[f"info {k}"]
         assert info[0] == status.item() and info[4] == k + 1
         _close(info[1:4], [mu.item(), infeasibility.item(), cost.item()], f"call {k}: mu, infeasibility, cost")
@@ -136,13 +140,14 @@ def test_the_example_equals_the_python_closed_loop(built, functions):
     lay, code, ex = model.layout, functions, built[3]
     x = model_initial_state(model, scn.spacecraft)
     idx = list(code.state_index)
-    X, U = (np.array(v) for v in code.warm_up(x[idx]))
+    X, U, Y = (np.array(v) for v in code.warm_up(x[idx]))
     steps, spp, dt = scn.integrator.steps, code.steps_per_period, scn.integrator.dt
     integral, done, k = 0.0, 0, 0
     rk4 = model["rk4_step"]
     while done < steps:
-        out = code.step(x[idx], X, U, float(k))
+        out = code.step(x[idx], X, U, float(k), Y)
         u, X, U = (np.array(v) for v in out[:3])
+        Y = np.array(out[10])
         n = min(spp, steps - done)
         integral += float(np.sum(u ** 2)) * n * dt
         for _ in range(n):
@@ -196,8 +201,8 @@ def test_the_comparison_catches_another_mpc(built):
     other = dataclasses.replace(scn, mpc=dataclasses.replace(scn.mpc, Q_sigma=2 * scn.mpc.Q_sigma))
     code = mpc_code(other, build_model(other.spacecraft), "vscmg")
     got = _parse(built[4])
-    X, U = (np.array(v) for v in code.warm_up(got["x 0"]))
-    u = np.array(code.step(got["x 0"], X, U, 0.0)[0]).ravel()
+    X, U, Y = (np.array(v) for v in code.warm_up(got["x 0"]))
+    u = np.array(code.step(got["x 0"], X, U, 0.0, Y)[0]).ravel()
     assert np.abs(got["u 0"] - u).max() > 1e-6 * np.abs(u).max()
 
 

@@ -42,7 +42,6 @@ CASES = {
     "qp_iterations_zero": bad(SHRINKING, "mpc.qp_iterations", "0", "qp_iterations"),
     "hold_longer_than_horizon": bad(SHRINKING, "mpc.hold_intervals", "101", "hold_intervals"),
     "unknown_hessian": bad(SHRINKING, "mpc.hessian", '"bfgs"', "unknown hessian"),
-    "exact_hessian_not_offered": bad(SHRINKING, "mpc.hessian", '"exact"', "not offered"),
     "unknown_schedule": bad(SHRINKING, "mpc.schedule", '"fsw_last"', "unknown schedule"),
     "synchronous_fsw_first": (edit(edit(SHRINKING, "mpc", "sampling", '"synchronous"'), "mpc", "schedule",
                                    '"fsw_first"'), "mpc.sampling", "fsw_first"),
@@ -79,3 +78,10 @@ def test_the_defaults(tmp_path):
         Form.RECEDING, Hessian.GAUSS_NEWTON, 1, Schedule.DYN_FIRST, Sampling.BASILISK)
     assert (c.terminal_sigma, c.terminal_omega, c.steps_per_period) == (c.Q_sigma, c.Q_omega, 250)
     assert c.manipulability_min is None
+
+
+def test_the_exact_hessian_is_read(tmp_path):
+    """hessian = "exact" selects the exact Hessian of the Lagrangian (docs/mpc.md)."""
+    f = tmp_path / "exact.toml"
+    f.write_text(RECEDING.replace("[mpc]", '[mpc]\nhessian = "exact"', 1))
+    assert load_scenario(f).mpc.hessian is Hessian.EXACT

@@ -56,7 +56,7 @@ def test_the_first_step_from_the_slew_optimum_is_the_slew_optimum(slew_and_mpc):
     U = np.array(sol.trajectory.u).T
     assert np.abs(X[mf.slices["gammaDot"]]).max() > 0.999 * sc.mpc.gammaDot_max  # the bound is active
     x0 = mf.prediction_state(model_initial_state(mf.model, mf.spacecraft))
-    out = mf.step()(x0, X, U, 0)
+    out = mf.step()(x0, X, U, 0, np.zeros((mf.sizes.ny, mf.cfg.intervals + 1)))
     assert STATUS[int(out[3])] == "converged"
     assert np.abs(np.array(out[0]).ravel() - U[:, 0]).max() < 1e-5
     assert np.abs(np.array(out[8]) - U).max() < 1e-4
@@ -70,7 +70,7 @@ def test_a_wrong_prediction_moves_the_first_step(slew_and_mpc):
     X = np.array(sol.trajectory.x)[:, list(other.states)].T
     U = np.array(sol.trajectory.u).T
     x0 = other.prediction_state(model_initial_state(other.model, other.spacecraft))
-    out = other.step()(x0, X, U, 0)
+    out = other.step()(x0, X, U, 0, np.zeros((other.sizes.ny, other.cfg.intervals + 1)))
     assert np.abs(np.array(out[0]).ravel() - U[:, 0]).max() > 1e-3
 
 
@@ -85,7 +85,7 @@ def test_a_failed_qp_takes_the_fallback(slew_and_mpc):
     U = np.clip(np.array(sol.trajectory.u).T, -1e-3, 1e-3)
     x0 = mf.prediction_state(model_initial_state(mf.model, mf.spacecraft))
     x0[mf.slices["gammaDot"][0]] = 5.0
-    out = [np.array(v, dtype=float) for v in mf.step()(x0, X, U, 0)]
+    out = [np.array(v, dtype=float) for v in mf.step()(x0, X, U, 0, np.zeros((mf.sizes.ny, mf.cfg.intervals + 1)))]
     assert STATUS[int(out[3].item())] == "fallback"
     assert np.array_equal(out[0].ravel(), U[:, 0])
     assert np.array_equal(out[2], np.hstack([U[:, 1:], np.zeros((U.shape[0], 1))]))

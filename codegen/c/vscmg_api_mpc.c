@@ -4,8 +4,8 @@
 #include <math.h>
 #include <stddef.h>
 
-#define STEP_INPUTS 4
-#define STEP_OUTPUTS 9
+#define STEP_INPUTS 5
+#define STEP_OUTPUTS 12
 
 static int finite_vector(const vscmg_api_real *v, int n)
 {
@@ -21,14 +21,15 @@ static int finite_vector(const vscmg_api_real *v, int n)
 int vscmg_api_mpc_bind(vscmg_api_mpc_memory *mem, const vscmg_api_mpc *mpc, vscmg_api_real *reals, int n_reals,
                        vscmg_api_work work)
 {
-    int nX, nU;
+    int nX, nU, nY;
     if (mem == NULL || mpc == NULL || reals == NULL || mpc->step == NULL || mpc->warm_up == NULL
-        || mpc->state_index == NULL || mpc->nx < 1 || mpc->nu < 1 || mpc->N < 1) {
+        || mpc->state_index == NULL || mpc->nx < 1 || mpc->nu < 1 || mpc->N < 1 || mpc->ny < 0) {
         return VSCMG_API_ERR_ARGUMENT;
     }
     nX = mpc->nx * (mpc->N + 1);
     nU = mpc->nu * mpc->N;
-    if (mpc->mem < 2 * (nX + nU) || n_reals < mpc->mem || work.arg == NULL || work.res == NULL
+    nY = mpc->ny * (mpc->N + 1);
+    if (mpc->mem < 2 * (nX + nU + nY) || n_reals < mpc->mem || work.arg == NULL || work.res == NULL
         || work.iw == NULL || work.w == NULL || work.n_arg < mpc->sz_arg || work.n_res < mpc->sz_res
         || work.n_iw < mpc->sz_iw || work.n_w < mpc->sz_w || mpc->sz_arg < STEP_INPUTS
         || mpc->sz_res < STEP_OUTPUTS) {
@@ -37,8 +38,10 @@ int vscmg_api_mpc_bind(vscmg_api_mpc_memory *mem, const vscmg_api_mpc *mpc, vscm
     mem->mpc = mpc;
     mem->X = reals;
     mem->U = mem->X + nX;
-    mem->X_next = mem->U + nU;
+    mem->Y = mem->U + nU;
+    mem->X_next = mem->Y + nY;
     mem->U_next = mem->X_next + nX;
+    mem->Y_next = mem->U_next + nU;
     mem->calls = 0;
     mem->fallbacks = 0;
     mem->ready = 0;
@@ -49,7 +52,7 @@ int vscmg_api_mpc_bind(vscmg_api_mpc_memory *mem, const vscmg_api_mpc *mpc, vscm
 int vscmg_api_mpc_init(vscmg_api_mpc_memory *mem, const vscmg_api_real *x0)
 {
     vscmg_api_work *w;
-    int i, nX, nU;
+    int i, nX, nU, nY;
     if (mem == NULL || mem->mpc == NULL || x0 == NULL) {
         return VSCMG_API_ERR_ARGUMENT;
     }
@@ -60,17 +63,22 @@ int vscmg_api_mpc_init(vscmg_api_mpc_memory *mem, const vscmg_api_real *x0)
     w->arg[0] = x0;
     w->res[0] = mem->X_next;
     w->res[1] = mem->U_next;
+    w->res[2] = mem->Y_next;
     if (mem->mpc->warm_up(w->arg, w->res, w->iw, w->w, 0) != 0) {
         return VSCMG_API_ERR_MODEL;
     }
     /* the plan is replaced only once the warm-up has succeeded */
     nX = mem->mpc->nx * (mem->mpc->N + 1);
     nU = mem->mpc->nu * mem->mpc->N;
+    nY = mem->mpc->ny * (mem->mpc->N + 1);
     for (i = 0; i < nX; ++i) {
         mem->X[i] = mem->X_next[i];
     }
     for (i = 0; i < nU; ++i) {
         mem->U[i] = mem->U_next[i];
+    }
+    for (i = 0; i < nY; ++i) {
+        mem->Y[i] = mem->Y_next[i];
     }
     mem->calls = 0;
     mem->fallbacks = 0;
@@ -84,7 +92,7 @@ int vscmg_api_mpc_step(vscmg_api_mpc_memory *mem, const vscmg_api_real *x, vscmg
     const vscmg_api_mpc *mpc;
     vscmg_api_work *w;
     vscmg_api_real k, status, mu, infeasibility, cost, qp_iterations;
-    int i, nX, nU, code;
+    int i, nX, nU, nY, code;
     if (mem == NULL || mem->mpc == NULL || x == NULL || u_out == NULL) {
         return VSCMG_API_ERR_ARGUMENT;
     }
@@ -97,12 +105,14 @@ int vscmg_api_mpc_step(vscmg_api_mpc_memory *mem, const vscmg_api_real *x, vscmg
     }
     nX = mpc->nx * (mpc->N + 1);
     nU = mpc->nu * mpc->N;
+    nY = mpc->ny * (mpc->N + 1);
     w = &mem->work;
     k = (vscmg_api_real) mem->calls;
     w->arg[0] = x;
     w->arg[1] = mem->X;
     w->arg[2] = mem->U;
     w->arg[3] = &k;
+    w->arg[4] = mem->Y;
     w->res[0] = u_out;
     w->res[1] = mem->X_next;
     w->res[2] = mem->U_next;
@@ -113,6 +123,8 @@ int vscmg_api_mpc_step(vscmg_api_mpc_memory *mem, const vscmg_api_real *x, vscmg
     w->res[7] = NULL; /* X_plan, U_plan: the unshifted plan, not kept */
     w->res[8] = NULL;
     w->res[9] = &qp_iterations;
+    w->res[10] = mem->Y_next;
+    w->res[11] = NULL; /* Y_plan, not kept */
     if (mpc->step(w->arg, w->res, w->iw, w->w, 0) != 0) {
         return VSCMG_API_ERR_MODEL;
     }
@@ -121,6 +133,9 @@ int vscmg_api_mpc_step(vscmg_api_mpc_memory *mem, const vscmg_api_real *x, vscmg
     }
     for (i = 0; i < nU; ++i) {
         mem->U[i] = mem->U_next[i];
+    }
+    for (i = 0; i < nY; ++i) {
+        mem->Y[i] = mem->Y_next[i];
     }
     code = status >= 2 ? VSCMG_API_MPC_FALLBACK : (status >= 1 ? VSCMG_API_MPC_ITERATION_CAP : VSCMG_API_MPC_CONVERGED);
     mem->calls += 1;

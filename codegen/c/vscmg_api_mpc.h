@@ -4,12 +4,13 @@
  * Hand-written, the same for every generated MPC (`vscmg codegen` of a scenario with an [mpc] table
  * writes it beside vscmg_api.h, with the generated <name>_mpc.c and <name>_mpc.h). The generated
  * functions are
- *     <name>_mpc_warm_up: (x) -> (X_plan, U_plan)            the first call's start
- *     <name>_mpc_step:    (x, X, U, k) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan,
- *                         qp_iterations)
+ *     <name>_mpc_warm_up: (x) -> (X_plan, U_plan, Y_plan)      the first call's start
+ *     <name>_mpc_step:    (x, X, U, k, Y) -> (u, X_next, U_next, status, mu, infeasibility, cost, X_plan,
+ *                         U_plan, qp_iterations, Y_next, Y_plan)
  * with x the prediction state (its layout: <NAME>_MPC_X_* in <name>_mpc.h; vscmg_api_mpc_sample picks
  * it from the model's state), (X, U) the plan (states at the N + 1 nodes, torques of the N intervals,
- * column-major) and k the call's index. This API keeps the plan between calls in the caller's memory:
+ * column-major), Y its multipliers (ny x (N + 1); the exact-Hessian MPC's, none with Gauss-Newton: ny = 0)
+ * and k the call's index. This API keeps the plan between calls in the caller's memory:
  * vscmg_api_mpc_init runs the warm-up from x0, and each vscmg_api_mpc_step takes the sampled state,
  * solves from the shifted plan of the previous call, returns the torques to hold over the period
  * (within their bounds) and keeps the new plan, shifted, for the next call.
@@ -49,10 +50,11 @@ extern "C" {
 /* What the API needs to know about one generated MPC: initialise with <NAME>_MPC. */
 typedef struct {
     const char *name;
-    vscmg_api_fn step;      /* (x, X, U, k) -> u, X_next, U_next, status, mu, infeasibility, cost, X_plan, U_plan,
-                                qp_iterations */
-    vscmg_api_fn warm_up;   /* (x) -> X_plan, U_plan */
+    vscmg_api_fn step;      /* (x, X, U, k, Y) -> u, X_next, U_next, status, mu, infeasibility, cost, X_plan,
+                                U_plan, qp_iterations, Y_next, Y_plan */
+    vscmg_api_fn warm_up;   /* (x) -> X_plan, U_plan, Y_plan */
     int nx, nu, N;          /* prediction states, torques, intervals of the horizon */
+    int ny;                 /* rows of the plan's multipliers Y (0: the Gauss-Newton Hessian carries none) */
     int model_nx;           /* size of the model's state that state_index refers to */
     const int *state_index; /* [nx] index in the model's state of each prediction state */
     vscmg_api_real period;  /* [s] MPC sampling period (= the prediction's interval) */
@@ -71,8 +73,10 @@ typedef struct {
     const vscmg_api_mpc *mpc;
     vscmg_api_real *X;       /* [nx x (N+1)] the plan's states, shifted: the next call's warm start */
     vscmg_api_real *U;       /* [nu x N] the plan's torques, shifted */
+    vscmg_api_real *Y;       /* [ny x (N+1)] the plan's multipliers, shifted */
     vscmg_api_real *X_next;  /* [nx x (N+1)] scratch (a call's outputs may not overlap its inputs) */
     vscmg_api_real *U_next;  /* [nu x N] scratch */
+    vscmg_api_real *Y_next;  /* [ny x (N+1)] scratch */
     long calls;              /* vscmg_api_mpc_step calls since vscmg_api_mpc_init (the next call's k) */
     long fallbacks;          /* calls of status VSCMG_API_MPC_FALLBACK since vscmg_api_mpc_init */
     int ready;               /* 1 once vscmg_api_mpc_init has run */

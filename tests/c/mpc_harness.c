@@ -7,7 +7,7 @@
  * 3. the closed loop of CALLS calls (the generated model as the plant between them), printed for the
  *    test to redo in CasADi: "plan0 = " the warm-up's plan, then per call k "x k = " the sampled
  *    prediction state, "u k = ", "info k = " status mu infeasibility cost calls fallbacks, "plan k = "
- *    the plan kept (X then U), 17 significant digits.
+ *    the plan kept (X, U, then Y), 17 significant digits.
  */
 #include <math.h>
 #include <stdio.h>
@@ -31,7 +31,7 @@
         printf("%s: ok\n", name); \
     } while (0)
 
-#define NPLAN (VSCMG_MPC_NX * (VSCMG_MPC_N + 1) + VSCMG_MPC_NU * VSCMG_MPC_N)
+#define NPLAN ((VSCMG_MPC_NX + VSCMG_MPC_NY) * (VSCMG_MPC_N + 1) + VSCMG_MPC_NU * VSCMG_MPC_N)
 
 typedef struct {
     vscmg_api_real reals[VSCMG_MPC_MEM], w[VSCMG_MPC_WORK_W];
