@@ -204,7 +204,9 @@ class MpcFunctions:
         m = cons.numel()
         yv = cs.MX.sym("y", nx + m if self.exact else 0)  # the stage's multipliers [pi_k; nu_k] (exact)
         if self.exact:
-            H = cs.reshape(self._exact_hessian(nx, nu, m)(x, u, h, yv), nx + nu, nx + nu)
+            self.lagrangian_hessian = self._lagrangian_hessian(nx, nu, m)
+            proj = psd_projection(nx + nu, JACOBI_SWEEPS, EIGEN_FLOOR, f"{self.name}_project")
+            H = cs.reshape(proj(self.lagrangian_hessian(x, u, h, yv)), nx + nu, nx + nu)
         else:
             H = 2 * h * cs.mtimes(Jr.T, Jr) + 2 * cs.diag(reg)
         g = 2 * h * cs.mtimes(Jr.T, rr) + 2 * reg * z
@@ -230,9 +232,10 @@ class MpcFunctions:
                                     [_nonzeros(HN), 2 * cs.mtimes(JN.T, rNv), _nonzeros(CN), consN, cs.sumsqr(rNv)],
                                     ["x", "y"], ["HN", "gN", "CN", "cons", "cost"])
 
-    def _exact_hessian(self, nx: int, nu: int, m: int) -> cs.Function:
-        """(x, u, h, y) -> the stage's Hessian of the Lagrangian in (x, u), projected onto the positive
-        definite matrices (:mod:`vscmg.mpc.convexify`, eigenvalues >= EIGEN_FLOOR), column-major.
+    def _lagrangian_hessian(self, nx: int, nu: int, m: int) -> cs.Function:
+        """(x, u, h, y) -> the stage's Hessian of the Lagrangian in (x, u) (nz x nz, column-major); the
+        stage Function projects it onto the positive definite matrices (:mod:`vscmg.mpc.convexify`,
+        eigenvalues >= EIGEN_FLOOR).
 
         The Lagrangian of stage k: h |r(x, u)|^2 + pi' F(x, u) + nu' c(x, u) + the torque regularisation,
         with F the interval's RK4 steps (the state at its end), c the stage's rows (the torques, the state
@@ -256,15 +259,17 @@ class MpcFunctions:
         samples = [((x, zero), list(range(nrows)))]
         samples += _path_samples([(e, zero) for e in ends], [(f, zero) for f in slopes], h / M, M, rate_rows,
                                  list(range(lin, nrows)))
-        rows = cs.vertcat(u, *[self.bound_rows(v)[0][which] for (v, _), which in samples])
+        # the rows and the residual without their Jacobians (CasADi would differentiate those too)
+        xs, us = cs.SX.sym("x", nx), cs.SX.sym("u", nu)
+        row_values = cs.Function(f"{self.name}_bound_rows_values", [xs], [self.bound_rows(xs)[0]], {"cse": True})
+        residual = cs.Function(f"{self.name}_residual_values", [xs, us], [self.residual(xs, us)[0]], {"cse": True})
+        rows = cs.vertcat(u, *[row_values(v)[which] for (v, _), which in samples])
         assert rows.numel() == m, (rows.numel(), m)
         z = cs.vertcat(x, u)
         reg = cs.DM(np.concatenate([np.zeros(nx), np.ones(nu)])) * TORQUE_REGULARISATION
-        lag = h * cs.sumsqr(self.residual(x, u)[0]) + cs.dot(pi, ends[-1]) + cs.dot(nu_rows, rows) \
-            + cs.dot(reg, z * z)
+        lag = h * cs.sumsqr(residual(x, u)) + cs.dot(pi, ends[-1]) + cs.dot(nu_rows, rows) + cs.dot(reg, z * z)
         Hx = cs.densify(cs.hessian(lag, z)[0])
-        proj = psd_projection(nx + nu, JACOBI_SWEEPS, EIGEN_FLOOR, f"{self.name}_project")
-        return cs.Function(f"{self.name}_exact_hessian", [x, u, h, yv], [proj(cs.vec(Hx))], ["x", "u", "h", "y"],
+        return cs.Function(f"{self.name}_lagrangian_hessian", [x, u, h, yv], [cs.vec(Hx)], ["x", "u", "h", "y"],
                            ["H"])
 
     def band_at_samples(self) -> bool:
