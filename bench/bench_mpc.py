@@ -1,7 +1,7 @@
 """The onboard MPC against what users fly today, side by side in one run (docs/mpc.md).
 
-    python bench/bench_mpc.py [--no-acados] [--no-optimum] [--no-reference] [--no-seed3 | --only-seed3]
-                              [--json OUT.json]
+    python bench/bench_mpc.py [--no-acados] [--no-optimum] [--no-reference] [--no-exact]
+                              [--no-seed3 | --only-seed3] [--json OUT.json]
 
 1. The reference slew (60 deg about b1, 4-VSCMG pyramid), three ways: our MPC (shrinking horizon to the
    slew's 20 s end, examples/mpc/pyramid_slew60_shrinking.toml), Basilisk's FSW chain
@@ -13,7 +13,10 @@
 2. The receding-horizon NMPC of 40 intervals of 0.25 s (3 RK4 steps each) against acados (SQP-RTI,
    HPIPM, Gauss-Newton; bench/acados_peer.py, in a virtual environment of its own): CPU per call, and
    the closed loop on the same plant (the model at dt = 0.01 s, sampled as the peer's loop samples it:
-   the whole state at the sample, ``sampling = "synchronous"``).
+   the whole state at the sample, ``sampling = "synchronous"``). Each with the Gauss-Newton Hessian and
+   with the exact one (ours: ``hessian = "exact"``, the stage Hessians projected onto the positive
+   definite matrices; acados: EXACT with its PROJECT regularisation). The exact Hessian is also flown on
+   the reference slew's shrinking horizon.
 3. The second closed-loop case of examples/control/, seed3_slew30 (the seed's 3 VSCMGs, 30 deg about
    (1,1,1)/sqrt(3), 120 s): our MPC shrinking to a 30 s end (examples/mpc/seed3_slew30_shrinking.toml:
    from its warm-up, and from vscmg slew's optimum of the same problem as its first plan) and receding
@@ -76,6 +79,21 @@ def _perturbed(sc, coupled: bool, error: bool):
                                   omega_BN_BInit=(0.0, 0.0, 1e-3))
         sp = dataclasses.replace(sp, hub=hub)
     return dataclasses.replace(sc, spacecraft=sp)
+
+
+def _exact(sc):
+    """``sc`` with its MPC on the exact Hessian."""
+    from vscmg.model.mpc_table import Hessian
+
+    return dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, hessian=Hessian.EXACT))
+
+
+def _acados_row(acados_peer, res: dict) -> dict:
+    s = acados_peer.summary(res)
+    rti = 1e3 * (np.asarray(res["cpu_prep"]) + np.asarray(res["cpu_feedback"]))
+    return {"torque_integral": s["torque_integral"], "settled_s": s["settle_s"], "manipulability_min": s["manipulability"],
+            "peak_gammaDot": s["peak_gammaDot"], "bound_excess": s["bound_excess"], "cpu_ms_median": s["median_ms"],
+            "cpu_ms_max": float(rti.max()), "fallbacks": s["qp_failures"]}
 
 
 def _settled(t: np.ndarray, err_deg: np.ndarray) -> float | None:
@@ -209,6 +227,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-optimum", action="store_true", help="leave the open-loop optimum out (its search: ~1 min)")
     ap.add_argument("--no-reference", action="store_true", help="only the receding-horizon comparison")
     ap.add_argument("--no-seed3", action="store_true", help="leave the seed3_slew30 comparison out")
+    ap.add_argument("--no-exact", action="store_true", help="leave the exact-Hessian MPCs out (each compiles for "
+                    "about 5 minutes)")
     ap.add_argument("--only-seed3", action="store_true", help="only the seed3_slew30 comparison (about 20 minutes "
                     "with its two compiles)")
     ap.add_argument("--json", metavar="FILE")
@@ -225,8 +245,10 @@ def main(argv=None) -> int:
     cases = () if a.no_reference else (("balanced plant", False, False),
                                        ("fully coupled plant, 1 deg and 1e-3 rad/s initial error", True, True))
     for label, coupled, error in cases:
-        rows = {"MPC, shrinking horizon": ours(_perturbed(shr, coupled, error)),
-                "Basilisk's FSW chain": chain(_perturbed(ctl, coupled, error), shr.mpc)}
+        rows = {"MPC, shrinking horizon": ours(_perturbed(shr, coupled, error))}
+        if not a.no_exact:
+            rows["MPC, shrinking, exact Hessian"] = ours(_exact(_perturbed(shr, coupled, error)))
+        rows["Basilisk's FSW chain"] = chain(_perturbed(ctl, coupled, error), shr.mpc)
         if not a.no_optimum:
             rows["vscmg slew optimum + servo"] = optimum_flown(problem, coupled)
         out[label] = rows
@@ -238,28 +260,27 @@ def main(argv=None) -> int:
     from vscmg.model.control_table import Sampling
 
     rec = dataclasses.replace(rec, mpc=dataclasses.replace(rec.mpc, sampling=Sampling.SYNCHRONOUS))
-    rows = {"vscmg MPC (Riccati IPM, generated C)": ours(rec)}
-    if not a.no_acados:
-        import acados_peer
+    pairs = [("vscmg MPC (Riccati IPM, generated C)", "acados SQP-RTI + HPIPM", False)]
+    if not a.no_exact:
+        pairs.append(("vscmg MPC, exact Hessian", "acados SQP-RTI + HPIPM, exact Hessian", True))
+    rows = {}
+    for name, peer, exact in pairs:
+        rows[name] = ours(_exact(rec) if exact else rec)
+        if not a.no_acados:
+            import acados_peer
 
-        res = acados_peer.run_acados(acados_peer.reference_spec())
-        if "unavailable" in res:
-            print(f"\nacados: {res['unavailable']}")
-        else:
-            s = acados_peer.summary(res)
-            rti = 1e3 * (np.asarray(res["cpu_prep"]) + np.asarray(res["cpu_feedback"]))
-            rows["acados SQP-RTI + HPIPM"] = {"torque_integral": s["torque_integral"], "settled_s": s["settle_s"],
-                                              "manipulability_min": s["manipulability"],
-                                              "peak_gammaDot": s["peak_gammaDot"], "bound_excess": s["bound_excess"],
-                                              "cpu_ms_median": s["median_ms"], "cpu_ms_max": float(rti.max()),
-                                              "fallbacks": s["qp_failures"]}
+            res = acados_peer.run_acados(acados_peer.reference_spec(exact_hessian=exact))
+            if "unavailable" in res:
+                print(f"\nacados: {res['unavailable']}")
+            else:
+                rows[peer] = _acados_row(acados_peer, res)
     out["receding"] = rows
     print(f"\nReceding horizon, 40 intervals of 0.25 s (3 RK4 steps), plant at dt = 0.01 s, 60 s:\n{HEAD}")
     for name, r in rows.items():
         print(_row(name, r))
-    if "acados SQP-RTI + HPIPM" in rows:
-        ratio = rows["vscmg MPC (Riccati IPM, generated C)"]["cpu_ms_median"] / rows["acados SQP-RTI + HPIPM"]["cpu_ms_median"]
-        print(f"\nCPU per call, ours / acados: {ratio:.2f}")
+    for name, peer, _ in pairs:
+        if peer in rows:
+            print(f"CPU per call, {name} / {peer}: {rows[name]['cpu_ms_median'] / rows[peer]['cpu_ms_median']:.2f}")
     if not a.no_seed3:
         out["seed3_slew30"] = seed3(a)
     if a.json:

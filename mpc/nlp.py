@@ -68,9 +68,12 @@ EIGEN_FLOOR = 1e-6
 Lagrangian (:mod:`vscmg.mpc.convexify`), in the QP's units (N^2 m^2 s per squared step): far below the
 torque block's 2 h of the cost, far above the torque regularisation (which the Gauss-Newton Hessian
 relies on)."""
-JACOBI_SWEEPS = 5
-"""Jacobi sweeps of the exact Hessian's projection: on the reference slew's stage Hessians (26 x 26) the
-projection is then the nearest positive definite one to about 1e-6 relative (docs/mpc.md)."""
+JACOBI_SWEEPS = 3
+"""Jacobi sweeps of the exact Hessian's projection. Measured on the reference receding MPC's stage
+Hessians (26 x 26, after its warm-up), the largest error against the nearest positive definite matrix
+(relative to the largest entry) after 2, 3, 4, 5 and 6 sweeps: 7e-3, 1.8e-4, 1.5e-5, 2.6e-6, 3.4e-7; the
+projection is positive definite after any number. Flown (docs/mpc.md), 3 and 5 sweeps give torque
+integrals within 0.6 % of each other; 3 take 40 % fewer instructions."""
 WARMUP_STEP = 0.5
 """Fraction of its step each warm-up SQP iteration after the first takes. The Gauss-Newton SQP's full steps
 overshoot on these slews: measured on the 10 deg test slew, an oscillating mode grows by about -2.2 per
