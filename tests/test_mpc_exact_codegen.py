@@ -1,0 +1,110 @@
+"""The exact-Hessian MPC's generated C (hessian = "exact"), compiled: through the C API it equals
+CasADi's evaluation of the same Functions call for call, the multipliers it carries in the memory
+included, and its objects allocate nothing and hold no writable data.
+
+The small MPC of tests/mpc_codegen_support.py with the exact Hessian, built as
+tests/test_mpc_codegen_compiled.py builds the Gauss-Newton one (the example's ``make mpc`` at -O1, the
+harness tests/c/mpc_harness.c). Tolerance: 1e-12 of each output's largest entry, as there (the same IEEE
+operations in the same order).
+"""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from vscmg.cli.main import main
+from vscmg.codegen.build import find_compiler
+from vscmg.model.scenario import load_scenario
+
+from codegen_support import EXAMPLE_DIR, ROOT, STRICT, run_checked
+from mpc_codegen_support import small_scenario
+
+TOL = 1e-12
+CALLS = 4
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """(scenario path, generated folder, the harness's output)."""
+    base = tmp_path_factory.mktemp("mpc-exact-c")
+    scn = small_scenario(base, duration=2.0)
+    scn.write_text(scn.read_text().replace("[mpc]\n", '[mpc]\nhessian = "exact"\n', 1))
+    gen = base / "gen"
+    assert main(["codegen", str(scn), "-o", str(gen), "--no-jacobians"]) == 0
+    build = gen / "build"
+    run_checked(["make", "-s", "-j2", "-C", str(EXAMPLE_DIR), "mpc", f"GEN={gen}", f"BUILD={build}", "OPT=-O1",
+                 f"CC={find_compiler()}"])
+    harness = base / "mpc_harness"
+    run_checked([find_compiler(), *STRICT, "-O1", f"-I{gen}", f"-DCALLS={CALLS}", str(ROOT / "tests" / "c" / "mpc_harness.c"),
+                 *(str(build / f"{o}.o") for o in ("vscmg", "vscmg_api", "vscmg_mpc", "vscmg_api_mpc")), "-o",
+                 str(harness), "-lm"])
+    res = subprocess.run([str(harness)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return scn, gen, res.stdout
+
+
+def _parse(text: str) -> dict[str, np.ndarray]:
+    out = {}
+    for line in text.splitlines():
+        key, sep, vals = line.partition(" = ")
+        if sep:
+            out[key] = np.array([float(v) for v in vals.split()])
+    return out
+
+
+def _close(got, want, what):
+    want = np.asarray(want, dtype=float).ravel(order="F")
+    got = np.asarray(got, dtype=float).ravel()
+    assert got.size == want.size, what
+    scale = max(float(np.abs(want).max()), 1e-300)
+    err = float(np.abs(got - want).max())
+    assert err <= TOL * scale, f"{what}: {err:.3e} of {scale:.3e}"
+
+
+def test_the_compiled_exact_mpc_equals_casadi_call_for_call(built):
+    """The warm-up, then CALLS calls of the closed loop: torques, the plan and its multipliers Y (which
+    the memory carries from call to call), status and the QP's numbers. The multipliers are not zero
+    (the check would pass trivially on an MPC that carried none)."""
+    from vscmg.codegen.cli import mpc_code
+    from vscmg.model.build import build_model
+
+    scn = load_scenario(built[0])
+    code = mpc_code(scn, build_model(scn.spacecraft), "vscmg")
+    got = _parse(built[2])
+    nX, nU = code.nx * (code.N + 1), code.nu * code.N
+    assert code.ny > code.nx  # [pi_k; nu_k]: the gap's and the rows' multipliers
+    X, U, Y = (np.array(v) for v in code.warm_up(got["x 0"]))
+    plan = got["plan0"]
+    _close(plan[:nX], X, "warm-up X")
+    _close(plan[nX:nX + nU], U, "warm-up U")
+    _close(plan[nX + nU:], Y, "warm-up Y")
+    assert np.abs(Y).max() > 0
+    for k in range(CALLS):
+        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
+        u, X, U, status, mu, infeasibility, cost = out[:7]
+        Y = out[10]
+        _close(got[f"u {k}"], u, f"call {k}: u")
+        plan = got[f"plan {k}"]
+        _close(plan[:nX], X, f"call {k}: X_next")
+        _close(plan[nX:nX + nU], U, f"call {k}: U_next")
+        _close(plan[nX + nU:], Y, f"call {k}: Y_next")
+        info = got[f"info {k}"]
+        assert info[0] == status.item() and info[0] in (0, 1)
+        _close(info[1:4], [mu.item(), infeasibility.item(), cost.item()], f"call {k}: mu, infeasibility, cost")
+
+
+def test_the_exact_mpc_objects_allocate_nothing_and_hold_no_writable_data(built):
+    """As the Gauss-Newton MPC's (tests/test_mpc_codegen_compiled.py): no allocation or I/O function
+    referred to, no writable symbol, .data and .bss empty."""
+    from test_codegen_generate import ALLOCATION, _symbols
+
+    path = built[1] / "build" / "vscmg_mpc.o"
+    syms = _symbols(path)
+    assert not {n for n, k in syms if k == "U"} & (ALLOCATION | {"printf", "fprintf", "puts", "fopen", "fwrite"})
+    assert [(n, k) for n, k in syms if k in "DdBbCGgSsVv"] == []
+    sections = subprocess.run(["size", "-A", str(path)], capture_output=True, text=True, check=True).stdout
+    sizes = {p[0]: int(p[1]) for p in (ln.split() for ln in sections.splitlines()) if len(p) >= 2 and p[1].isdigit()}
+    assert sizes.get(".data", 0) == 0 and sizes.get(".bss", 0) == 0
