@@ -17,6 +17,12 @@ The bounds are those of a slew problem's ``[slew]`` table, with the same keys an
 holds them; the prediction holds the state bounds (gimbal rate, wheel band, manipulability floor)
 ``bound_margin`` inside them, the margin that absorbs what one real-time iteration leaves of the
 nonlinearity between two calls (docs/mpc.md measures it).
+
+The first call's plan (``warm_start``): the warm-up from the constant guess (``"warm-up"``, the
+default), the ground optimum of the shrinking form's slew computed before the flight (``"slew"``: what
+``vscmg slew`` gives for the same problem), or such an optimum read from a ``vscmg slew --out`` file
+(``.npz`` or ``.csv``, a path relative to the scenario file). The file is only named here; what it
+holds is checked against the MPC's problem where it is read (``vscmg.mpc.plan``).
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from . import validate
@@ -46,6 +53,21 @@ class Hessian(enum.Enum):
     """The Lagrangian's Hessian (cost, shooting gaps and path constraints with the QP's multipliers),
     its torque block kept positive definite."""
 
+
+class WarmStart(enum.Enum):
+    """Where the first call's plan comes from (``[mpc] warm_start``)."""
+
+    WARM_UP = "warm-up"
+    """``warmup_iterations`` SQP iterations from the constant guess (every node at the start, no torque)."""
+    SLEW = "slew"
+    """The ground optimum of the shrinking form's slew (``vscmg slew``'s global search of the same problem),
+    computed before the flight."""
+    FILE = "file"
+    """A ``vscmg slew --out`` solution file of the same slew (``MpcConfig.warm_start_file``)."""
+
+
+PLAN_SUFFIXES = (".npz", ".csv")
+"""The files ``vscmg slew --out`` writes: a plan is read from either."""
 
 MAX_INTERVALS = 10_000
 MAX_ITERATIONS = 1000
@@ -84,6 +106,8 @@ class MpcConfig:
     warmup_iterations: int = 20  # SQP iterations of the first call, from the constant guess
     schedule: Schedule = Schedule.DYN_FIRST
     sampling: Sampling = Sampling.BASILISK
+    warm_start: WarmStart = WarmStart.WARM_UP  # the first call's plan (not a part of the MPC's Functions)
+    warm_start_file: str | None = None  # WarmStart.FILE: the solution file, as a path from the working folder
 
     @property
     def steps_per_fsw(self) -> int:
@@ -107,7 +131,7 @@ class MpcConfig:
 REQUIRED = ("form", "sigma_RN", "period", "intervals", "steps_per_interval", *BOUND_KEYS)
 OPTIONAL = ("manipulability_min", "bound_margin", "wheel_torque_weight", "terminal_weight", "hold_intervals", "Q_sigma", "Q_omega",
             "R_g", "R_s", "Q_sigma_N", "Q_omega_N", "hessian", "sqp_iterations", "qp_iterations",
-            "warmup_iterations", "schedule", "sampling")
+            "warmup_iterations", "schedule", "sampling", "warm_start")
 ONLY = {"shrinking": ("wheel_torque_weight", "terminal_weight", "hold_intervals"),
         "receding": ("Q_sigma", "Q_omega", "R_g", "R_s", "Q_sigma_N", "Q_omega_N")}
 
@@ -162,9 +186,37 @@ def parse_mpc(source: str, table: Any, sc, dt: float) -> MpcConfig:
     if "hessian" in t:
         vals["hessian"] = validate.member(source, r.full_key("hessian"), Hessian, r.get("hessian", "str"))
     vals.update(read_schedule(r))
+    if "warm_start" in t:
+        vals["warm_start"], vals["warm_start_file"] = _read_warm_start(r, form)
     cfg = MpcConfig(**vals)
     _check_start(source, sc, cfg)
     return cfg
+
+
+def _read_warm_start(r: Reader, form: Form) -> tuple[WarmStart, str | None]:
+    """``warm_start``: "warm-up", "slew" or the path of a ``vscmg slew --out`` file (relative to the
+    scenario file's folder). A ground plan is a slew to the end time: the shrinking form only."""
+    value = r.get("warm_start", "str")
+    words = {w.value for w in WarmStart if w is not WarmStart.FILE}
+    if value in words:
+        kind, path = WarmStart(value), None
+    elif Path(value).suffix.lower() in PLAN_SUFFIXES:
+        kind = WarmStart.FILE
+        path = Path(value)
+        if not path.is_absolute():
+            path = Path(r.source).parent / path
+        if path.is_dir():
+            raise r.err("warm_start", f"{str(path)!r} is a directory, not a vscmg slew solution file")
+        if not path.is_file():
+            raise r.err("warm_start", f"the vscmg slew solution file {str(path)!r} is not found")
+        path = str(path)
+    else:
+        raise r.err("warm_start", f'unknown warm start {value!r}: "warm-up", "slew" or a vscmg slew --out file '
+                                  f'({", ".join(PLAN_SUFFIXES)})')
+    if kind is not WarmStart.WARM_UP and form is not Form.SHRINKING:
+        raise r.err("warm_start", f"{value!r} is a ground plan of the slew to the end time: only with "
+                                  f'form = "shrinking" (the receding form starts from its warm-up)')
+    return kind, path
 
 
 def _check_start(source: str, sc, cfg: MpcConfig) -> None:

@@ -15,6 +15,7 @@ def run_scenario(args, scenario, log_every: int, notice) -> int:
     from vscmg.sim import NonFiniteState
 
     from .loop import simulate_mpc
+    from .plan import GroundPlanFailed
 
     calls = scenario.integrator.steps // scenario.mpc.steps_per_period + 2
     if args.out:
@@ -25,6 +26,9 @@ def run_scenario(args, scenario, log_every: int, notice) -> int:
         res = simulate_mpc(scenario, args.backend, log_every=log_every, notice=notice)
     except NonFiniteState as exc:
         print(f"vscmg simulate: error: {one_line(scenario.source)}: {one_line(exc)}; nothing written", file=sys.stderr)
+        return 1
+    except GroundPlanFailed as exc:
+        print(f"vscmg simulate: error: {one_line(exc)}; nothing written", file=sys.stderr)
         return 1
     if args.out:
         write_results(check_output_path(args.out), res.columns,
@@ -54,6 +58,9 @@ def _print_summary(scenario, res, s: dict) -> None:
     print(f"  MPC calls: {m['calls']} ({m['converged']} converged, {m['iteration cap']} at the QP's iteration cap, "
           f"{m['fallback']} fallbacks); CPU per call median {m['cpu_ms_median']:.3g} ms, max {m['cpu_ms_max']:.3g} ms; "
           f"QP iterations per call median {m['qp_iterations_median']:.3g}, max {m['qp_iterations_max']}")
+    fp = m["first_plan"]
+    print("  first plan: the warm-up" if fp["cost"] is None else
+          f"  first plan: {'the ground slew' if fp['from'] == 'slew' else fp['from']} ({fp['cost']:.6g} N^2 m^2 s)")
     err = s["attitude_error_deg"]
     settled = "never" if s["settled_s"] is None else f"{s['settled_s']:.6g} s"
     print(f"  attitude error {err['final']:.6g} deg (peak {err['peak']:.6g}); below 0.01 deg from {settled}")

@@ -6,7 +6,7 @@ schedules; the devices one dynamics step stale unless ``sampling = "synchronous"
 (:meth:`vscmg.mpc.nlp.MpcFunctions.step`) and the torques it returns are held over the RK4 steps of
 the model's ``rk4_step`` until the next call (the model conditions them once per step, as Basilisk's
 effector does). The first call starts from the warm-up plan (``warmup_iterations`` SQP iterations from
-the sampled start). The plant is the scenario's model in its own modes; the MPC predicts with the
+the sampled start), or from a plan made on the ground (``warm_start``: :mod:`vscmg.mpc.plan`). The plant is the scenario's model in its own modes; the MPC predicts with the
 balanced one.
 
 Every call of the MPC and every hold runs on a worker thread that the loop waits for
@@ -40,6 +40,7 @@ from vscmg.sim.closed_loop import attitude_error_deg
 from vscmg.sim.simulator import NonFiniteState, SimResult, energy_dict
 
 from .nlp import STATUS, MpcFunctions
+from .plan import GroundPlan, first_plan, without_warm_start
 
 SETTLED_DEG = 0.01
 """[deg] the attitude error the result's settling time is measured to."""
@@ -55,6 +56,7 @@ class MpcResult(SimResult):
     # qp_iterations, cpu_s
     flown: dict[str, float] = field(default_factory=dict)  # figures of the fine-step trajectory
     sigma_BR_final: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    first_plan: dict = field(default_factory=lambda: {"from": "warm-up", "cost": None})  # GroundPlan.summary()
 
     def summary(self) -> dict:
         out = super().summary()
@@ -66,6 +68,7 @@ class MpcResult(SimResult):
             "cpu_ms_max": float(1e3 * np.max(self.mpc["cpu_s"])) if st.size else 0.0,
             "qp_iterations_median": float(np.median(self.mpc["qp_iterations"])) if st.size else 0.0,
             "qp_iterations_max": int(np.max(self.mpc["qp_iterations"])) if st.size else 0,
+            "first_plan": self.first_plan,
         }
         out.update(self.flown)
         return out
@@ -102,6 +105,9 @@ class MpcLoop:
         self.plant: Model = plant
         self.dt = scenario.integrator.dt
         self.compile_seconds = 0.0
+        # before any compile: a plan file is checked, a ground slew solved (vscmg.mpc.plan)
+        self.first_plan: GroundPlan | None = first_plan(
+            scenario, self.functions, Backend.COMPILED if compiled else Backend.CASADI, notice)
         self._step, self._warm = self.functions.step(), self.functions.warm_up()
         if compiled:
             self._compile(notice, cache_dir)
@@ -113,7 +119,7 @@ class MpcLoop:
         step, warm = self._step, self._warm
         lib = compile_functions(lambda: [_renamed(step, f"{name}_step"), _renamed(warm, f"{name}_warm")],
                                 name, cache_dir, notice=notice, folder="mpc", what="the MPC's step and warm-up",
-                                depends_on={"kind": "mpc", "config": repr(self.cfg), "prediction": f.model.hash,
+                                depends_on={"kind": "mpc", "config": repr(without_warm_start(self.cfg)), "prediction": f.model.hash,
                                             "sources": _sources_digest()},
                                 names=[f"{name}_step", f"{name}_warm"])
         self._step, self._warm = lib.functions[f"{name}_step"], lib.functions[f"{name}_warm"]
@@ -122,7 +128,7 @@ class MpcLoop:
     def tag(self) -> str:
         """A name unique to this MPC: its configuration and its prediction model (whose Functions do not
         depend on the initial state, so a new start reuses the compiled MPC)."""
-        h = hashlib.sha256(repr((self.cfg, self.functions.model.hash)).encode())
+        h = hashlib.sha256(repr((without_warm_start(self.cfg), self.functions.model.hash)).encode())
         return h.hexdigest()[:16]
 
     def hold(self, steps: int) -> cs.Function:
@@ -162,7 +168,9 @@ class MpcLoop:
         for call, t in enumerate(tk):
             xm = self.measure(x, x_dev)
             cpu = 0.0
-            if X is None:
+            if X is None and self.first_plan is not None:  # a plan from the ground: no warm-up
+                X, U, Y = self.first_plan.X, self.first_plan.U, self.first_plan.Y
+            elif X is None:
                 (X, U, Y), cpu = timed_call(self._warm, xm)
             out, c = timed_call(self._step, xm, X, U, call, Y)
             log["cpu_s"].append(cpu + c)
@@ -197,6 +205,8 @@ class MpcLoop:
                         mpc={k: np.array(v, dtype=float) for k, v in log.items()})
         res.sigma_BR_final = _sigma_BR(x[lay.sigma_BN], cfg.sigma_RN)
         res.flown = figures.result(n_steps)
+        if self.first_plan is not None:
+            res.first_plan = self.first_plan.summary()
         res.meta["scenario"] = sc.source
         res.meta["cpu_s"] = cpu
         return res

@@ -112,6 +112,36 @@ def test_compiled_calls_equal_casadi_call_for_call(built, functions):
     assert statuses and all(s in (0, 1) for s in statuses)  # no fallback on the reference start
 
 
+def test_compiled_calls_from_a_given_plan_equal_casadi(built, functions, tmp_path):
+    """vscmg_api_mpc_init_plan: started from a plan (here the warm-up's states with half its torques,
+    a plan no warm-up gives), CALLS calls of the closed loop equal CasADi's step from the same plan call
+    for call; a plan with a NaN or an infinity is refused and leaves the memory as it was (the harness's
+    checks). The first torques differ from the warm-up's start by far: the plan is what the calls use."""
+    code, got0 = functions, _parse(built[4])
+    nX, nXU = code.nx * (code.N + 1), code.nx * (code.N + 1) + code.nu * code.N
+    X, U, Y = (np.array(v) for v in code.warm_up(got0["x 0"]))
+    U = 0.5 * U
+    plan = tmp_path / "plan.txt"
+    numbers = np.concatenate([X.ravel(order="F"), U.ravel(order="F"), Y.ravel(order="F")])
+    plan.write_text(" ".join(f"{v:.17g}" for v in numbers) + "\n")
+    res = subprocess.run([str(built[0].parent / "mpc_harness"), str(plan)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    for check in ("init plan null", "non-finite plan refused", "non-finite plan leaves the plan", "init plan",
+                  "closed loop from the plan"):
+        assert f"{check}: ok" in res.stdout, res.stdout
+    got = _parse(res.stdout)
+    for k in range(CALLS):
+        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
+        u, X, U, Y = out[0], out[1], out[2], out[10]
+        _close(got[f"u {k}"], u, f"call {k}: u")
+        _close(got[f"plan {k}"][:nX], X, f"call {k}: X_next")
+        _close(got[f"plan {k}"][nX:nXU], U, f"call {k}: U_next")
+        if Y.size:
+            _close(got[f"plan {k}"][nXU:], Y, f"call {k}: Y_next")
+        assert got[f"info {k}"][0] == out[3].item() and got[f"info {k}"][4] == k + 1
+    assert np.abs(got["u 0"] - got0["u 0"]).max() > 1e-3 * np.abs(got0["u 0"]).max()
+
+
 def test_the_example_flies_the_slew_within_the_bounds(built):
     """The example's closed loop (2 s of the 60 deg slew): every period one call, the torques within
     their bounds, no fallback, the attitude error falling from 60 deg and the spacecraft turning

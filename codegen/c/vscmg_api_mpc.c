@@ -86,6 +86,34 @@ int vscmg_api_mpc_init(vscmg_api_mpc_memory *mem, const vscmg_api_real *x0)
     return VSCMG_API_OK;
 }
 
+int vscmg_api_mpc_init_plan(vscmg_api_mpc_memory *mem, const vscmg_api_real *X, const vscmg_api_real *U,
+                            const vscmg_api_real *Y)
+{
+    int i, nX, nU, nY;
+    if (mem == NULL || mem->mpc == NULL || X == NULL || U == NULL) {
+        return VSCMG_API_ERR_ARGUMENT;
+    }
+    nX = mem->mpc->nx * (mem->mpc->N + 1);
+    nU = mem->mpc->nu * mem->mpc->N;
+    nY = mem->mpc->ny * (mem->mpc->N + 1);
+    if (!finite_vector(X, nX) || !finite_vector(U, nU) || (Y != NULL && !finite_vector(Y, nY))) {
+        return VSCMG_API_ERR_NONFINITE;
+    }
+    for (i = 0; i < nX; ++i) {
+        mem->X[i] = X[i];
+    }
+    for (i = 0; i < nU; ++i) {
+        mem->U[i] = U[i];
+    }
+    for (i = 0; i < nY; ++i) {
+        mem->Y[i] = Y != NULL ? Y[i] : 0;
+    }
+    mem->calls = 0;
+    mem->fallbacks = 0;
+    mem->ready = 1;
+    return VSCMG_API_OK;
+}
+
 int vscmg_api_mpc_step(vscmg_api_mpc_memory *mem, const vscmg_api_real *x, vscmg_api_real *u_out,
                        vscmg_api_mpc_info *info_out)
 {

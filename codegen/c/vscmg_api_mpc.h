@@ -11,7 +11,8 @@
  * it from the model's state), (X, U) the plan (states at the N + 1 nodes, torques of the N intervals,
  * column-major), Y its multipliers (ny x (N + 1); the exact-Hessian MPC's, none with Gauss-Newton: ny = 0)
  * and k the call's index. This API keeps the plan between calls in the caller's memory:
- * vscmg_api_mpc_init runs the warm-up from x0, and each vscmg_api_mpc_step takes the sampled state,
+ * vscmg_api_mpc_init runs the warm-up from x0 (or vscmg_api_mpc_init_plan starts from a plan made on the
+ * ground, e.g. `vscmg slew`'s optimum of the same slew), and each vscmg_api_mpc_step takes the sampled state,
  * solves from the shifted plan of the previous call, returns the torques to hold over the period
  * (within their bounds) and keeps the new plan, shifted, for the next call.
  *
@@ -33,6 +34,7 @@
  *     vscmg_api_mpc_memory mem;
  *     vscmg_api_mpc_bind(&mem, &mpc, reals, MYSC_MPC_MEM, work);
  *     vscmg_api_mpc_sample(&mpc, x_model, x);  vscmg_api_mpc_init(&mem, x);      (before the first period)
+ *         or, from a plan made on the ground: vscmg_api_mpc_init_plan(&mem, X_ground, U_ground, NULL);
  *     every period: vscmg_api_mpc_sample(&mpc, x_model, x); vscmg_api_mpc_step(&mem, x, u, &info);
  *                   then hold u over the period (MYSC_MPC_STEPS_PER_PERIOD steps of vscmg_api_step)
  */
@@ -98,7 +100,7 @@ typedef struct {
 #define VSCMG_API_MPC_ITERATION_CAP 1
 #define VSCMG_API_MPC_FALLBACK 2
 
-/* Return code (besides vscmg_api.h's): vscmg_api_mpc_step before vscmg_api_mpc_init. */
+/* Return code (besides vscmg_api.h's): vscmg_api_mpc_step before vscmg_api_mpc_init or _init_plan. */
 #define VSCMG_API_ERR_MPC (-7)
 
 /* Bind mem to mpc, its plan in reals [n_reals >= mpc->mem] and its work (sizes checked). */
@@ -108,6 +110,16 @@ int vscmg_api_mpc_bind(vscmg_api_mpc_memory *mem, const vscmg_api_mpc *mpc, vscm
 /* The warm-up from the prediction state x0 [nx]: the first call's plan; calls = fallbacks = 0.
  * A non-finite x0 is refused (VSCMG_API_ERR_NONFINITE) and nothing changes. */
 int vscmg_api_mpc_init(vscmg_api_mpc_memory *mem, const vscmg_api_real *x0);
+
+/* Start from a given plan instead of the warm-up: X [nx x (N+1)] the states at the N + 1 nodes (the
+ * prediction state's layout, column-major: node j at X + j nx), U [nu x N] the torques of the N intervals
+ * (interval j at U + j nu), e.g. `vscmg slew`'s optimum of the shrinking form's slew resampled onto the
+ * MPC's intervals (docs/mpc.md, [mpc] warm_start), and Y [ny x (N+1)] its multipliers (NULL: zero, what
+ * a plan from the ground has; nothing with the Gauss-Newton Hessian, ny = 0). The first call starts from
+ * it as from the warm-up's plan (its first node replaced by the sampled state); calls = fallbacks = 0.
+ * A plan with a NaN or an infinity is refused (VSCMG_API_ERR_NONFINITE) and nothing changes. */
+int vscmg_api_mpc_init_plan(vscmg_api_mpc_memory *mem, const vscmg_api_real *X, const vscmg_api_real *U,
+                            const vscmg_api_real *Y);
 
 /* One MPC call at the sampled prediction state x [nx]: u_out [nu] = [u_g, u_s], the torques to hold
  * over the period; info_out (may be NULL) what the call did. The plan is replaced by the new one,

@@ -7,7 +7,10 @@
  * 3. the closed loop of CALLS calls (the generated model as the plant between them), printed for the
  *    test to redo in CasADi: "plan0 = " the warm-up's plan, then per call k "x k = " the sampled
  *    prediction state, "u k = ", "info k = " status mu infeasibility cost calls fallbacks, "plan k = "
- *    the plan kept (X, U, then Y), 17 significant digits.
+ *    the plan kept (X, U, then Y), 17 significant digits;
+ * 4. with a file named as its argument (NPLAN numbers: a plan's X, U, then Y, column-major), only the
+ *    start from that plan (vscmg_api_mpc_init_plan): a non-finite plan refused with nothing changed,
+ *    then the closed loop of CALLS calls from it, printed as in 3. ("x k", "u k", "info k", "plan k").
  */
 #include <math.h>
 #include <stdio.h>
@@ -64,7 +67,70 @@ static void print_vec(const char *key, int k, const vscmg_api_real *v, int n)
     printf("\n");
 }
 
-int main(void)
+/* 4.: the closed loop from the plan in the file `path` */
+static int from_plan(const char *path)
+{
+    static const vscmg_api_real x_model0[VSCMG_NX] = VSCMG_SCENARIO_X0;
+    static const vscmg_api_model model = VSCMG_MODEL;
+    static const vscmg_api_real *arg[VSCMG_WORK_ARG];
+    static vscmg_api_real *res[VSCMG_WORK_RES];
+    static vscmg_api_int iw[VSCMG_WORK_IW];
+    static vscmg_api_real w[VSCMG_WORK_W], dx[VSCMG_NX], xm[VSCMG_NX], x_low[VSCMG_NX];
+    static vscmg_api_real plan[NPLAN], bad[NPLAN], keep[NPLAN];
+    const vscmg_api_real *X = plan, *U = plan + VSCMG_MPC_NX * (VSCMG_MPC_N + 1);
+    const vscmg_api_real *Y = U + VSCMG_MPC_NU * VSCMG_MPC_N;
+    vscmg_api_work work = VSCMG_API_WORK(arg, res, iw, w, dx);
+    vscmg_api_sim sim;
+    vscmg_api_real x[VSCMG_MPC_NX], u[VSCMG_MPC_NU];
+    vscmg_api_mpc_info info;
+    double v;
+    int i, k, rc;
+    FILE *fh = fopen(path, "r");
+    if (fh == NULL) {
+        printf("plan file: FAILED (cannot open %s)\n", path);
+        return 1;
+    }
+    for (i = 0; i < NPLAN && fscanf(fh, "%lf", &v) == 1; ++i) {
+        plan[i] = (vscmg_api_real) v;
+    }
+    fclose(fh);
+    CHECK("plan file", i == NPLAN);
+    CHECK("bind", bind(&one) == VSCMG_API_OK);
+    CHECK("sample", vscmg_api_mpc_sample(&mpc, x_model0, x) == VSCMG_API_OK);
+    CHECK("init plan null", vscmg_api_mpc_init_plan(&one.mem, NULL, U, Y) == VSCMG_API_ERR_ARGUMENT);
+    memcpy(bad, plan, sizeof bad);
+    bad[(Y - plan) - 1] = INFINITY; /* the last torque */
+    CHECK("non-finite plan refused", vscmg_api_mpc_init_plan(&one.mem, bad, bad + (U - plan), bad + (Y - plan))
+                                     == VSCMG_API_ERR_NONFINITE && !one.mem.ready);
+    CHECK("init", vscmg_api_mpc_init(&one.mem, x) == VSCMG_API_OK);
+    memcpy(keep, one.reals, sizeof keep);
+    bad[(Y - plan) - 1] = plan[(Y - plan) - 1];
+    bad[1] = NAN; /* a state */
+    CHECK("non-finite plan leaves the plan", vscmg_api_mpc_init_plan(&one.mem, bad, bad + (U - plan), bad + (Y - plan))
+                                             == VSCMG_API_ERR_NONFINITE && memcmp(keep, one.reals, sizeof keep) == 0);
+    CHECK("init plan", vscmg_api_mpc_init_plan(&one.mem, X, U, Y) == VSCMG_API_OK && one.mem.ready
+                       && one.mem.calls == 0 && memcmp(plan, one.reals, sizeof plan) == 0);
+    rc = vscmg_api_init(&sim, &model, NULL, xm, x_low, x_model0, work);
+    for (k = 0; rc == VSCMG_API_OK && k < CALLS; ++k) {
+        rc = vscmg_api_mpc_sample(&mpc, sim.x, x);
+        if (rc == VSCMG_API_OK) {
+            rc = vscmg_api_mpc_step(&one.mem, x, u, &info);
+        }
+        if (rc != VSCMG_API_OK) {
+            break;
+        }
+        print_vec("x", k, x, VSCMG_MPC_NX);
+        print_vec("u", k, u, VSCMG_MPC_NU);
+        printf("info %d = %d %.17g %.17g %.17g %ld %ld\n", k, info.status, (double) info.mu,
+               (double) info.infeasibility, (double) info.cost, info.calls, info.fallbacks);
+        print_vec("plan", k, one.reals, NPLAN);
+        rc = vscmg_api_run(&sim, u, VSCMG_SCENARIO_DT, VSCMG_MPC_STEPS_PER_PERIOD);
+    }
+    CHECK("closed loop from the plan", rc == VSCMG_API_OK);
+    return 0;
+}
+
+int main(int argc, char **argv)
 {
     static const vscmg_api_real x_model0[VSCMG_NX] = VSCMG_SCENARIO_X0;
     static const vscmg_api_model model = VSCMG_MODEL;
@@ -78,6 +144,10 @@ int main(void)
     vscmg_api_mpc_info info, info2;
     mpc_storage small;
     int k, rc;
+
+    if (argc > 1) {
+        return from_plan(argv[1]);
+    }
 
     /* 1. error codes */
     CHECK("bind", bind(&one) == VSCMG_API_OK);
