@@ -19,7 +19,9 @@
    the reference slew's shrinking horizon.
 3. The second closed-loop case of examples/control/, seed3_slew30 (the seed's 3 VSCMGs, 30 deg about
    (1,1,1)/sqrt(3), 120 s): our MPC shrinking to a 30 s end (examples/mpc/seed3_slew30_shrinking.toml:
-   from its warm-up, and from vscmg slew's optimum of the same problem as its first plan) and receding
+   from its warm-up; with ``warm_start = "slew"``, from vscmg slew's optimum of the same problem solved
+   before the flight; and from a vscmg slew file of the best optimum known, that of the search without
+   the relaxed screens) and receding
    (examples/mpc/seed3_slew30_receding.toml), Basilisk's FSW chain (examples/control/seed3_slew30.toml)
    and the optimum of examples/problems/seed3_slew30.toml flown with the servo.
 
@@ -103,16 +105,12 @@ def _settled(t: np.ndarray, err_deg: np.ndarray) -> float | None:
     return None if above[-1] == err_deg.size - 1 else float(t[above[-1] + 1])
 
 
-def ours(sc, first_plan=None) -> dict:
-    """The MPC of ``sc`` flown on compiled C. ``first_plan``: (X, U), the plan the first call starts from
-    in place of the warm-up's (the MPC started from a plan made on the ground)."""
+def ours(sc) -> dict:
+    """The MPC of ``sc`` flown on compiled C (its first plan as its ``warm_start`` says)."""
     from vscmg.mpc.loop import MpcLoop
 
     t0 = time.process_time()
     loop = MpcLoop(sc, compiled=True)
-    if first_plan is not None:
-        Y0 = np.zeros((loop.functions.sizes.ny, sc.mpc.intervals + 1))  # no multipliers known
-        loop._warm = lambda x: (*first_plan, Y0)  # the loop calls _warm(x) once, for the first call's warm start
     res = loop.run()
     s = res.summary()
     return {"torque_integral": s["torque_integral"], "settled_s": s["settled_s"],
@@ -122,7 +120,7 @@ def ours(sc, first_plan=None) -> dict:
             "cpu_ms_first": 1e3 * float(res.mpc["cpu_s"][0]),
             "cpu_ms_max_after_first": 1e3 * float(np.max(res.mpc["cpu_s"][1:], initial=0.0)),
             "qp_iterations_median": s["mpc"]["qp_iterations_median"], "qp_iterations_max": s["mpc"]["qp_iterations_max"],
-            "run_cpu_s": time.process_time() - t0}
+            "first_plan": s["mpc"]["first_plan"], "run_cpu_s": time.process_time() - t0}
 
 
 def chain(sc, bounds) -> dict:
@@ -179,12 +177,13 @@ def optimum_flown(problem_path: Path | None, coupled: bool, found=None) -> dict:
             "bound_excess": rep.largest_bound_excess()[1], "objective": sol.objective, "search_cpu_s": cpu}
 
 
-def plan_of(sc, sol):
-    """The optimum ``sol`` of the MPC's own problem (the same grid) as the MPC's plan (X, U)."""
-    from vscmg.mpc.nlp import MpcFunctions
+def warm_started(sc, value: str):
+    """``sc`` with ``[mpc] warm_start = value`` (a word, or a path: a vscmg slew --out file)."""
+    from vscmg.model.mpc_table import WarmStart
 
-    mf = MpcFunctions(sc.spacecraft, sc.mpc)
-    return np.array(sol.trajectory.x)[:, list(mf.states)].T, np.array(sol.trajectory.u).T
+    kind = WarmStart(value) if value in ("warm-up", "slew") else WarmStart.FILE
+    return dataclasses.replace(sc, mpc=dataclasses.replace(sc.mpc, warm_start=kind,
+                                                           warm_start_file=value if kind is WarmStart.FILE else None))
 
 
 def seed3(a) -> dict:
@@ -195,8 +194,21 @@ def seed3(a) -> dict:
     shr = _scenario(mpc / "seed3_slew30_shrinking.toml")
     rows = {"MPC, shrinking horizon (to 30 s)": ours(shr)}
     if not a.no_optimum:
-        found = optimum(ROOT / "examples" / "problems" / "seed3_slew30.toml")
-        rows["MPC, shrinking horizon, first plan = the optimum"] = ours(shr, plan_of(shr, found[1]))
+        import tempfile
+
+        from vscmg.ocp import MultipleShooting, load_problem
+        from vscmg.ocp.output import write_solution
+        from vscmg.ocp.search import SearchSettings, global_search
+
+        problem_path = ROOT / "examples" / "problems" / "seed3_slew30.toml"
+        found = optimum(problem_path)
+        rows['MPC, shrinking horizon, warm_start = "slew"'] = ours(warm_started(shr, "slew"))
+        best = global_search(MultipleShooting(), load_problem(problem_path), SearchSettings(relaxed=False),
+                             progress=False)
+        with tempfile.TemporaryDirectory() as tmp:
+            write_solution(best, f"{tmp}/best.npz")
+            rows[f"MPC, shrinking horizon, warm_start = a file of {best.objective:.4f} (search, relaxed = false)"] = \
+                ours(warm_started(shr, f"{tmp}/best.npz"))
     rows["MPC, receding horizon (10 s ahead)"] = ours(_scenario(mpc / "seed3_slew30_receding.toml"))
     rows["Basilisk's FSW chain"] = chain(_scenario(ROOT / "examples" / "control" / "seed3_slew30.toml"), shr.mpc)
     if not a.no_optimum:
