@@ -9,7 +9,8 @@ For a scenario with an ``[mpc]`` table, ``vscmg codegen`` writes beside the mode
 * ``<name>_mpc.h``: their prototypes, the prediction state's layout, the sizes, the work arrays of
   one call (``<NAME>_MPC_WORK_*``, the larger of the two functions', fixed when the C is generated)
   and the binding of the C API (``<NAME>_MPC``);
-* the hand-written ``vscmg_api_mpc.[ch]`` (``vscmg_api_mpc_init``, ``vscmg_api_mpc_step``).
+* the hand-written ``vscmg_api_mpc.[ch]`` (``vscmg_api_mpc_init``, ``vscmg_api_mpc_init_plan``,
+  ``vscmg_api_mpc_step``).
 
 Like the model's C: no heap, no writable static data, no I/O, reentrant (CasADi's code keeps
 everything in the caller's work arrays; the tests check the objects' symbols).

@@ -228,3 +228,19 @@ def test_the_checked_plan_file_is_accepted(tmp_path):
     z = np.load(tmp_path / name)
     assert np.array_equal(plan.X, z["x"][:, list(mf.states)].T) and np.array_equal(plan.U, z["u"].T)
     assert plan.cost == 0.0
+
+
+def test_vscmg_simulate_says_where_the_first_plan_came_from(tmp_path):
+    """--json: mpc.first_plan names the file and the plan's torque cost; the summary prints it."""
+    import json
+
+    from cli_support import run_main
+
+    name = _plan_file(tmp_path, "plan.npz")
+    f = _write(tmp_path, "ok.toml", edit(edit(SMALL, "mpc", "warm_start", f'"{name}"'), "integrator", "duration", "0.6"))
+    status, out, err = run_main(["simulate", str(f), "--backend", "casadi", "--json", "--no-progress"])
+    assert status == 0, err
+    s = json.loads(out)
+    assert s["mpc"]["first_plan"] == {"from": str(tmp_path / name), "cost": 0.0} and s["mpc"]["calls"] == 3
+    status, out, err = run_main(["simulate", str(f), "--backend", "casadi", "--no-progress"])
+    assert status == 0 and f"first plan: {tmp_path / name} (0 N^2 m^2 s)" in out, out + err
