@@ -244,3 +244,24 @@ def test_vscmg_simulate_says_where_the_first_plan_came_from(tmp_path):
     assert s["mpc"]["first_plan"] == {"from": str(tmp_path / name), "cost": 0.0} and s["mpc"]["calls"] == 3
     status, out, err = run_main(["simulate", str(f), "--backend", "casadi", "--no-progress"])
     assert status == 0 and f"first plan: {tmp_path / name} (0 N^2 m^2 s)" in out, out + err
+
+
+def test_a_ground_slew_without_a_solution_stops_the_run(tmp_path, monkeypatch):
+    """A ground slew the search cannot solve (its diagnosis, as vscmg slew reports it) stops the run before
+    the flight: one line naming the scenario and the key, exit status 1, nothing written. (The search
+    itself is replaced: a real infeasible search of the seed3 slew takes a minute.)"""
+    import types
+
+    import vscmg.ocp.search
+
+    from cli_support import run_main
+
+    failed = types.SimpleNamespace(diagnosis="infeasible: these limits need at least 41.2 s", success=False,
+                                   status="Infeasible_Problem_Detected")
+    monkeypatch.setattr(vscmg.ocp.search, "global_search", lambda *a, **k: failed)
+    f = _write(tmp_path, "slew.toml", edit(SMALL, "mpc", "warm_start", '"slew"'))
+    out = tmp_path / "traj.csv"
+    status, stdout, stderr = run_main(["simulate", str(f), "--backend", "casadi", "--out", str(out), "--no-progress"])
+    assert status == 1 and stdout == "" and len(stderr.strip().splitlines()) == 1, (status, stderr)
+    assert str(f) in stderr and "mpc.warm_start" in stderr and "at least 41.2 s" in stderr
+    assert not out.exists()
