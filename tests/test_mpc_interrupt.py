@@ -1,6 +1,7 @@
 """``vscmg simulate`` of an ``[mpc]`` scenario stopped by SIGINT (Ctrl-C) or SIGTERM in each of its
-phases: the compile of the MPC's C, the warm-up (the first call: seconds on the CasADi VM, one call
-into CasADi during which Python runs no signal handler), the loop. It ends within
+phases: the ground slew of ``warm_start = "slew"`` (vscmg slew's search), the compile of the MPC's C,
+the warm-up (the first call: seconds on the CasADi VM, one call into CasADi during which Python runs no
+signal handler), the loop. It ends within
 :data:`STOP_WITHIN`, with exit status 130 or 143 and one line, and leaves nothing: no ``--out``,
 ``--plot`` or ``--json`` output, nothing in $TMPDIR, no temporary cache entry.
 
@@ -37,11 +38,19 @@ WARMUP_ITERATIONS = 300
 """The warm-up of the reference shrinking slew made long (30 in the example: 10 s on the VM, so 300 is
 minutes): the signal 0.5 s into it lands in it even on a much faster machine or MPC."""
 
-# the command line's main(), announcing on stderr (one write, flushed) when a phase begins: "warm-up"
-# when the first call starts, "call k" when the k-th call of the loop starts
+# the command line's main(), announcing on stderr (one write, flushed) when a phase begins: "ground slew"
+# when the search of warm_start = "slew" starts, "warm-up" when the first call starts, "call k" when the
+# k-th call of the loop starts
 DRIVER = """
 import sys
 import vscmg.mpc.loop as loop
+import vscmg.ocp.search as search
+found = search.global_search
+def searched(*a, **k):
+    sys.stderr.write("ground slew\\n")
+    sys.stderr.flush()
+    return found(*a, **k)
+search.global_search = searched
 init = loop.MpcLoop.__init__
 def announced(self, *a, **k):
     init(self, *a, **k)
@@ -108,7 +117,7 @@ def _check(p, sig, tmpdir: Path, outs: list[Path]) -> None:
     """Send ``sig`` to the command's process group; it stops in time, as the project's commands stop,
     and leaves nothing."""
     status, out, err, took = _interrupt_out(p, sig)
-    lines = [ln for ln in err.splitlines() if ln != "warm-up" and not ln.startswith("call ")]
+    lines = [ln for ln in err.splitlines() if ln not in ("warm-up", "ground slew") and not ln.startswith("call ")]
     _assert_stopped(status, "\n".join(lines), sig, "simulate")
     assert took <= STOP_WITHIN, took
     assert out == ""  # no --json
@@ -128,6 +137,19 @@ def test_a_signal_during_the_warm_up_stops_the_run_at_once(tmp_path, sig):
     time.sleep(0.5)
     assert p.poll() is None
     _check(p, sig, tmpdir, outs)
+
+
+def test_a_signal_during_the_ground_slew_stops_the_run_at_once(tmp_path):
+    """warm_start = "slew": the seed3 example's ground slew (vscmg slew's search, 10 to 20 s on the VM)
+    stopped by SIGINT half a second into it: the run stops at once and writes nothing."""
+    seed3 = Path(__file__).resolve().parents[1] / "examples" / "mpc" / "seed3_slew30_shrinking.toml"
+    scn = tmp_path / "seed3.toml"
+    scn.write_text(edit(seed3.read_text(), "mpc", "warm_start", '"slew"'))
+    p, tmpdir, outs = _start(tmp_path, scn, "casadi", tmp_path / "cache")
+    _wait_for_line(p, "ground slew")
+    time.sleep(0.5)
+    assert p.poll() is None
+    _check(p, signal.SIGINT, tmpdir, outs)
 
 
 @pytest.fixture(scope="module")
