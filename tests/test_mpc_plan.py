@@ -50,6 +50,7 @@ def ground(tmp_path_factory):
     assert sol.success
     folder = tmp_path_factory.mktemp("ground")
     write_solution(sol, str(folder / "seed3.npz"))
+    write_solution(sol, str(folder / "seed3.csv"))
     return sol, folder
 
 
@@ -100,6 +101,18 @@ def test_slew_poses_the_problem_of_the_slew_file(ground, flown):
     assert solved.cost == pytest.approx(sol.objective, rel=1e-9)
     for a, b in ((solved.X, by_file.X), (solved.U, by_file.U)):
         assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+
+
+def test_the_csv_file_gives_the_npz_files_plan(ground, flown):
+    """vscmg slew --out writes either; the CSV's numbers (17 significant digits) are the NPZ's."""
+    from vscmg.mpc.nlp import MpcFunctions
+    from vscmg.mpc.plan import read_plan
+
+    sol, folder = ground
+    sc = flown[0]
+    mf = MpcFunctions(sc.spacecraft, sc.mpc)
+    a, b = read_plan(sc, mf, str(folder / "seed3.npz")), read_plan(sc, mf, str(folder / "seed3.csv"))
+    assert np.array_equal(a.X, b.X) and np.array_equal(a.U, b.U) and a.cost == b.cost
 
 
 def test_a_solution_on_another_grid_is_resampled():
