@@ -6,8 +6,8 @@ schedules; the devices one dynamics step stale unless ``sampling = "synchronous"
 (:meth:`vscmg.mpc.nlp.MpcFunctions.step`) and the torques it returns are held over the RK4 steps of
 the model's ``rk4_step`` until the next call (the model conditions them once per step, as Basilisk's
 effector does). The first call starts from the warm-up plan (``warmup_iterations`` SQP iterations from
-the sampled start), or from a plan made on the ground (``warm_start``: :mod:`vscmg.mpc.plan`). The plant is the scenario's model in its own modes; the MPC predicts with the
-balanced one.
+the sampled start), or from a plan made on the ground (``warm_start``: :mod:`vscmg.mpc.plan`). The
+plant is the scenario's model in its own modes; the MPC predicts with the balanced one.
 
 Every call of the MPC and every hold runs on a worker thread that the loop waits for
 (:mod:`vscmg.codegen.calls`): SIGINT and SIGTERM stop the run at once, mid-call (the warm-up takes
@@ -119,8 +119,8 @@ class MpcLoop:
         step, warm = self._step, self._warm
         lib = compile_functions(lambda: [_renamed(step, f"{name}_step"), _renamed(warm, f"{name}_warm")],
                                 name, cache_dir, notice=notice, folder="mpc", what="the MPC's step and warm-up",
-                                depends_on={"kind": "mpc", "config": repr(without_warm_start(self.cfg)), "prediction": f.model.hash,
-                                            "sources": _sources_digest()},
+                                depends_on={"kind": "mpc", "config": repr(without_warm_start(self.cfg)),
+                                            "prediction": f.model.hash, "sources": _sources_digest()},
                                 names=[f"{name}_step", f"{name}_warm"])
         self._step, self._warm = lib.functions[f"{name}_step"], lib.functions[f"{name}_warm"]
         self.compile_seconds = lib.seconds

@@ -107,8 +107,7 @@ def solve_plan(scenario: Scenario, functions: MpcFunctions, backend: Backend = B
     if sol.diagnosis or not sol.success:
         why = sol.diagnosis or f"IPOPT status {sol.status}"
         raise GroundPlanFailed(f'{scenario.source}: {KEY} = "slew": the ground slew has no solution ({why})')
-    lay = sol.layout
-    return _plan(functions, scenario, sol.t, sol.x, sol.u, lay.state_names(), "slew")
+    return _plan(functions, scenario, sol.t, sol.x, sol.u, "slew")
 
 
 def read_plan(scenario: Scenario, functions: MpcFunctions, path: str) -> GroundPlan:
@@ -140,7 +139,7 @@ def read_plan(scenario: Scenario, functions: MpcFunctions, path: str) -> GroundP
     if miss > TARGET_DEG:
         raise bad(f"the slew ends {miss:.4g} deg from mpc.sigma_RN: a slew to another target")
     _check_bounds(bad, cfg, lay, nodes.x, nodes.u)
-    return _plan(functions, scenario, nodes.t, nodes.x, nodes.u, names, path)
+    return _plan(functions, scenario, nodes.t, nodes.x, nodes.u, path)
 
 
 def _check_bounds(bad, cfg, lay, x: np.ndarray, u: np.ndarray) -> None:
@@ -158,7 +157,8 @@ def _check_bounds(bad, cfg, lay, x: np.ndarray, u: np.ndarray) -> None:
                   f"mpc.Omega_max] = [{cfg.Omega_min:g}, {cfg.Omega_max:g}]: a slew with other bounds")
 
 
-def _plan(functions: MpcFunctions, scenario: Scenario, t, x, u, names, source: str) -> GroundPlan:
+def _plan(functions: MpcFunctions, scenario: Scenario, t, x, u, source: str) -> GroundPlan:
+    """The nodes (t, x in the balanced model's layout, u) resampled onto the MPC's grid as the plan."""
     cfg = scenario.mpc
     tau = cfg.period * np.arange(cfg.intervals + 1)
     tau[-1] = cfg.end_time

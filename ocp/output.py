@@ -104,8 +104,8 @@ def _read_npz(p: Path) -> NodeTable:
         t, x, u = (np.array(arrays[k], dtype=float) for k in ("t", "x", "u"))
     except (TypeError, ValueError):
         raise ValueError("its t, x or u are not numbers") from None
-    names = tuple(str(s) for s in np.ravel(arrays["state_names"])), tuple(str(s) for s in np.ravel(arrays["control_names"]))
-    return NodeTable(np.ravel(t), np.atleast_2d(x), np.atleast_2d(u), *names)
+    states, controls = (tuple(str(v) for v in np.ravel(arrays[k])) for k in ("state_names", "control_names"))
+    return NodeTable(np.ravel(t), np.atleast_2d(x), np.atleast_2d(u), states, controls)
 
 
 def _read_csv(p: Path) -> NodeTable:

@@ -250,7 +250,8 @@ def test_vscmg_simulate_says_where_the_first_plan_came_from(tmp_path):
     from cli_support import run_main
 
     name = _plan_file(tmp_path, "plan.npz")
-    f = _write(tmp_path, "ok.toml", edit(edit(SMALL, "mpc", "warm_start", f'"{name}"'), "integrator", "duration", "0.6"))
+    text = edit(edit(SMALL, "mpc", "warm_start", f'"{name}"'), "integrator", "duration", "0.6")
+    f = _write(tmp_path, "ok.toml", text)
     status, out, err = run_main(["simulate", str(f), "--backend", "casadi", "--json", "--no-progress"])
     assert status == 0, err
     s = json.loads(out)
