@@ -96,6 +96,36 @@ def test_the_compiled_exact_mpc_equals_casadi_call_for_call(built):
         _close(info[1:4], [mu.item(), infeasibility.item(), cost.item()], f"call {k}: mu, infeasibility, cost")
 
 
+def test_the_compiled_exact_mpc_from_a_given_plan_equals_casadi(built, tmp_path):
+    """vscmg_api_mpc_init_plan with multipliers (the warm-up's X and Y, half its torques): CALLS calls
+    from it equal CasADi's step from the same plan, Y included (the memory takes the given Y: the calls
+    would differ from the first on with another); a non-finite plan is refused (the harness's checks)."""
+    from vscmg.codegen.cli import mpc_code
+    from vscmg.model.build import build_model
+
+    scn = load_scenario(built[0])
+    code = mpc_code(scn, build_model(scn.spacecraft), "vscmg")
+    nX, nU = code.nx * (code.N + 1), code.nu * code.N
+    X, U, Y = (np.array(v) for v in code.warm_up(_parse(built[2])["x 0"]))
+    U = 0.5 * U
+    assert np.abs(Y).max() > 0
+    plan = tmp_path / "plan.txt"
+    numbers = np.concatenate([X.ravel(order="F"), U.ravel(order="F"), Y.ravel(order="F")])
+    plan.write_text(" ".join(f"{v:.17g}" for v in numbers) + "\n")
+    res = subprocess.run([str(built[0].parent / "mpc_harness"), str(plan)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    for check in ("non-finite plan refused", "non-finite plan leaves the plan", "init plan", "closed loop from the plan"):
+        assert f"{check}: ok" in res.stdout, res.stdout
+    got = _parse(res.stdout)
+    for k in range(CALLS):
+        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
+        u, X, U, Y = out[0], out[1], out[2], out[10]
+        _close(got[f"u {k}"], u, f"call {k}: u")
+        _close(got[f"plan {k}"][:nX], X, f"call {k}: X_next")
+        _close(got[f"plan {k}"][nX:nX + nU], U, f"call {k}: U_next")
+        _close(got[f"plan {k}"][nX + nU:], Y, f"call {k}: Y_next")
+
+
 def test_the_exact_mpc_objects_allocate_nothing_and_hold_no_writable_data(built):
     """As the Gauss-Newton MPC's (tests/test_mpc_codegen_compiled.py): no allocation or I/O function
     referred to, no writable symbol, .data and .bss empty."""
