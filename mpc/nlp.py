@@ -477,10 +477,14 @@ class MpcFunctions:
 
     def warm_up(self) -> cs.Function:
         """The first call's start: (x) -> (X, U, Y), ``warmup_iterations`` SQP iterations at k = 0 from
-        the constant guess (every node at x, no torque, no multiplier): the first a full step, the
-        others ``WARMUP_STEP`` of theirs with the Gauss-Newton Hessian, full steps with the exact one (its
-        projected Hessian does not overshoot: docs/mpc.md). Its last plan is the first call's warm
-        start."""
+        the constant guess (every node at x, no torque, no multipliers), the first a full step. With the
+        Gauss-Newton Hessian, and with the exact one on the shrinking horizon, the others take
+        ``WARMUP_STEP`` of theirs and no multipliers (the exact Hessian's iterations are then on the
+        cost's Hessian: far from the optimum the shooting gaps' multipliers, which the shrinking
+        horizon's stiff end penalty makes large, give Hessians whose projection stalls the SQP: measured
+        in docs/mpc.md). With the exact Hessian on the receding horizon they take full steps with the
+        multipliers (its projected Hessian does not overshoot; it converges from the constant guess).
+        Its last plan, with the last QP's multipliers, is the first call's warm start."""
         cfg, sz, N = self.cfg, self.sizes, self.cfg.intervals
         x0 = cs.MX.sym("x", sz.nx)
         X = cs.repmat(x0, 1, N + 1)
@@ -490,9 +494,13 @@ class MpcFunctions:
             upd = self.sqp_update()
             w = cs.MX.sym("w", self._pack(X, U, Y).numel())
             Xw, Uw, Yw = self._unpack(w)
-            out = upd(x0, Xw, Uw, 0, Yw)
-            fraction = 1.0 if self.exact else WARMUP_STEP
-            damped = cs.Function("warm", [w, x0], [w + fraction * (self._pack(out[0], out[1], out[7]) - w)])
+            if self.exact and cfg.form is Form.RECEDING:  # full steps with the multipliers
+                out = upd(x0, Xw, Uw, 0, Yw)
+                damped = cs.Function("warm", [w, x0], [self._pack(out[0], out[1], out[7])])
+            else:  # WARMUP_STEP of each step, no multipliers (the exact Hessian's with Y = 0: the cost's)
+                out = upd(x0, Xw, Uw, 0, Y)
+                Xn, Un = Xw + WARMUP_STEP * (out[0] - Xw), Uw + WARMUP_STEP * (out[1] - Uw)
+                damped = cs.Function("warm", [w, x0], [self._pack(Xn, Un, out[7])])
             out = upd(x0, X, U, 0, Y)
             w = self._pack(out[0], out[1], out[7])
             if cfg.warmup_iterations > 1:
