@@ -18,17 +18,19 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
 3. **refines** the ``refine`` best distinct screened optima on the full grid, each from its coarse
    solution interpolated onto the full grid (states linear between the coarse nodes, torques held);
    with a free duration screened at fixed durations, the best screen of each duration is among them,
-   and the best refined slew is stretched to each other screened duration, solved at it, then in the
-   free NLP from there, the better of the two kept;
+   and the best refined slew is stretched to each other screened duration and solved at it (on the
+   NLP bounded at the nodes only, or with ``relaxed=False``: refined in the free NLP, and the stretch
+   solved at its duration, then in the free NLP from there, the better of the two kept);
 4. on the path-bounded NLP (``MultipleShooting(substep_bounds=True)``, the default), **polishes**: steps
    1 to 3 run on its relaxation, the same NLP with the path bounds held at the nodes only
    (:meth:`vscmg.ocp.method.MultipleShooting.node_bounded`: the same compiled library), and the
    ``polish`` best distinct refined optima of the relaxation are solved on the full path-bounded grid,
    each from its relaxed optimum (the next ``polish`` when none of them solves; the screens refined,
-   interpolated, when no refinement solved). A free duration is screened and refined on the
-   path-bounded NLP itself: relaxed and polished (in the free NLP, or at the relaxed optimum's duration,
-   then free, the better kept), the reference slew with no time weight over [4, 40] s ended at 31.35 s
-   with 5.91525 (5.93860 with the free polish alone), where the former rule reached 40 s with 5.41447;
+   interpolated, when no refinement solved). A free duration screened at fixed durations is refined at
+   fixed durations too (each screen at its own, each stretch at its), each of the ``polish`` best
+   relaxed optima polished at its duration, and the best polished slew solved once more in the free
+   NLP from there, the better of the two kept (a slew at a duration within the bounds is a slew of the
+   free problem);
 5. returns the best refined (or polished) optimum, with a :class:`SearchReport`: the distinct optima
    found (full grid, relaxed full grid and screen), how many starts reached each, and why the screening
    stopped.
@@ -56,6 +58,19 @@ slew, 60 deg about b1 in 20 s, and on 45 deg about b3 in 12 s, the reference spa
 * relaxed screens get 300 iterations (``relaxed_iter``), not 150: at 150 the b3 slew's steered
   quintic starts with null gains +4 and +6 stopped unsolved, at 300 they solve (in about 195
   iterations) to 42.134, its best screen by far (the next, 49.46).
+
+A free duration is refined and polished at fixed durations because the free NLP's solves slide to
+interior stationary durations. On the reference slew with no time weight over [4, 40] s (whose
+torque cost cannot rise with the duration in continuous time: a slew that ends early can rest), refined in the free
+relaxed NLP the three best screens (all at 18.57 s) slid to 22.1, 21.2 and 23.1 s; the best of them
+(6.22699) stretched to 40 s slid again, in its free solve, to 31.35 s (5.53096), and polished there it
+ended at 5.91525. Refined at its screened duration instead, the best screen (6.76158, the steered
+quintic with null gain -2) stretched to 40 s solves there to 3.15018 with the bounds at the nodes and
+polishes at 40 s to 3.79750; the free solve from that slides to 36.66 s and 3.91855, so the fixed one is
+kept. The former rule (screened and refined on the path-bounded NLP, refined in the free NLP) reached
+40 s with 5.41447 in 147 s of CPU; this one 3.79750 in 51 s. With ``time_weight = 0.1`` the free polish
+moves the 40 s slew to 35.12 s (7.50723, against 7.79750 at 40 s); the former rule stopped at 20.44 s
+with 8.77494 (176 s of CPU; this rule 72 s).
 
 A fixed duration no screened start can meet is diagnosed, not left to IPOPT's iteration limit: the
 minimum time under the limits is solved (:func:`minimum_time`) and, when it exceeds the duration, the
@@ -112,7 +127,8 @@ class SearchSettings:
     refine_iter: int = 500  # IPOPT iterations per refinement
     durations: int = 3  # free duration: each start at this many durations (geometric in the bounds)
     free_screen: bool = False  # free duration: screen in the free NLP from each duration, not at fixed ones
-    relaxed: bool = True  # path-bounded NLP, fixed duration: screen and refine on the relaxed NLP, then polish
+    relaxed: bool = True  # path-bounded NLP: screen and refine on the relaxed NLP, then polish (a free duration
+    # too, when screened at fixed durations: refined and polished at fixed durations, then polished free)
     polish: int = 2  # relaxed: distinct refined optima solved on the path-bounded NLP (more when none solves)
 
     def __post_init__(self):
@@ -325,17 +341,22 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     settings = settings or SearchSettings()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     t0 = time.perf_counter()
-    relaxed = settings.relaxed and method.substep_bounds and not problem.free_duration
+    fixed_screens = problem.free_duration and not settings.free_screen
+    # relaxed: screened and refined on the relaxed NLP, polished on the path-bounded one; a free duration
+    # screened at fixed durations is refined and polished at fixed durations, then polished free (_FreePolish)
+    relaxed = settings.relaxed and method.substep_bounds and (not problem.free_duration or fixed_screens)
     final = _Solver(method, problem)  # the problem's own NLP: the result is its optimum
     method.transcribe(problem)  # first: a compile is counted on the method itself
-    if relaxed:  # screened and refined on the relaxed NLP, polished on the path-bounded one
+    if relaxed and fixed_screens:  # the polish's fixed-duration solves
+        method.transcribe(problem.fixed(problem.duration))
+    if relaxed:
         method = method.node_bounded()
     solver = _Solver(method, problem, final.stop) if relaxed else final
     coarse = problem.replace(intervals=coarse_intervals(problem, settings))
     plan = search_starts(problem, settings)
-    fixed_screens = problem.free_duration and not settings.free_screen
     method.transcribe(coarse)
-    method.transcribe(problem)
+    if not (relaxed and fixed_screens):  # relaxed, a free duration is refined at fixed durations only
+        method.transcribe(problem)
     for d in sorted({st.duration for st in plan if st.duration is not None and fixed_screens}):  # not in the threads
         method.transcribe(problem.fixed(d).replace(intervals=coarse_intervals(problem, settings, d)))
     if fixed_screens:  # the stretches' fixed-duration solves (_stretches)
@@ -396,8 +417,18 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                              construction)
         picks = _picks(solved, screen_optima, settings.refine, fixed_screens)
 
+        def at_fixed(sv: _Solver, duration: float, guess: Trajectory, name: str, slot: int) -> SlewSolution:
+            """Solved at a fixed ``duration``, as a solution of the free problem (valued by its objective)."""
+            sol = sv.run(problem.fixed(duration), guess, name, settings.refine_iter, slot)
+            return dataclasses.replace(sol, requested=problem, objective=sol.objective + w * duration)
+
         def refine(item, slot: int) -> SlewSolution:
             st, s = item
+            if relaxed and fixed_screens:  # at the screen's (or the stretch's) duration: the free NLP's
+                # refinements slide to interior stationary durations (module docstring)
+                guess = stretched(s, st.duration) if st.spec.kind == "given" else resample(s.trajectory,
+                                                                                          problem.intervals)
+                return at_fixed(solver, st.duration, guess, st.name, slot)
             if st.spec.kind == "given":  # a refined slew stretched to the start's duration (_stretches):
                 # solved at that duration, then in the free NLP from there; the better of the two (a slew
                 # at a duration within the bounds is a slew of the free problem: on the reference slew the
@@ -430,6 +461,8 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                 st, s = item
                 traj = s.trajectory if s.trajectory.u.shape[0] == problem.intervals else resample(s.trajectory,
                                                                                                   problem.intervals)
+                if fixed_screens:  # at the relaxed optimum's duration (then free from the best: below)
+                    return at_fixed(final, s.duration, traj, st.name, slot)
                 return final.run(problem, traj, st.name, settings.refine_iter, slot)
 
             done_picks, polished = [], []
@@ -437,6 +470,14 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                 batch, todo = todo[:settings.polish], todo[settings.polish:]
                 done_picks += batch
                 polished += pool.map(polish, batch)
+            ok = [k for k, r in enumerate(polished) if r.success]
+            if fixed_screens and ok:  # the best polished slew solved free from there (a local move in T)
+                k_best = min(ok, key=lambda k: polished[k].objective)
+                best = polished[k_best]
+                spec = StartSpec(f"the best polished slew ({best.duration:.4g} s), duration free", "given", "free")
+                done_picks.append((SearchStart(spec, best.duration), done_picks[k_best][1]))
+                polished += pool.map(lambda item, slot: final.run(_at(problem, best.duration), best.trajectory,
+                                                                  spec.name, settings.refine_iter, slot), [None])
             if polished:
                 return _result(problem, done_picks, polished, screened, screen_optima, stop, coarse.intervals,
                                construction, cpu0, wall0, refined_count=len(refined),
