@@ -12,7 +12,7 @@ Problems (the reference spacecraft and limits of examples/problems/slew_pyramid.
 
 Each is solved by ``vscmg.ocp.search.global_search`` with its defaults (``vscmg slew``'s), on the
 path-bounded NLP (``vscmg slew``'s default: screened and refined on the NLP bounded at the nodes,
-polished on the path-bounded one), on the NLP bounded at the nodes only, or both. The table
+polished on the path-bounded one; a free duration at fixed durations, then polished free), on the NLP bounded at the nodes only, or both. The table
 prints the objective (and the duration found), the starts screened, why the screening stopped, and the
 CPU seconds of the process over the search (every thread: on a shared machine the wall clock waits for
 other jobs, the CPU seconds are the work) beside the wall seconds. The NLPs are built (and their
@@ -31,7 +31,7 @@ import numpy as np
 from vscmg.codegen import Backend
 from vscmg.ocp import MultipleShooting, load_problem
 from vscmg.ocp.problem import manipulability_bound
-from vscmg.ocp.search import SearchSettings, coarse_intervals, global_search
+from vscmg.ocp.search import SearchSettings, coarse_intervals, global_search, search_starts
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ("ref", "b3", "d75", "mm0.3", "free")
@@ -72,6 +72,10 @@ def main() -> None:
                 m.transcribe(p)
                 if not p.free_duration:
                     m.transcribe(p.replace(intervals=coarse_intervals(p, SearchSettings())))
+                    continue
+                m.transcribe(p.fixed(p.duration))  # a free duration: refined and polished at fixed durations
+                for d in {st.duration for st in search_starts(p, SearchSettings())}:  # and screened at them
+                    m.transcribe(p.fixed(d).replace(intervals=coarse_intervals(p, SearchSettings(), d)))
             c0, w0 = time.process_time(), time.perf_counter()
             sol = global_search(method, p, progress=False)
             cpu, wall = time.process_time() - c0, time.perf_counter() - w0
