@@ -18,9 +18,11 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
 3. **refines** the ``refine`` best distinct screened optima on the full grid, each from its coarse
    solution interpolated onto the full grid (states linear between the coarse nodes, torques held);
    with a free duration screened at fixed durations, the best screen of each duration is among them,
-   and the best refined slew is stretched to each other screened duration and solved at it (on the
-   NLP bounded at the nodes only, or with ``relaxed=False``: refined in the free NLP, and the stretch
-   solved at its duration, then in the free NLP from there, the better of the two kept);
+   and the best refined slew is stretched to each other screened duration and solved at it: each
+   refinement at its fixed duration, and on the NLP bounded at the nodes only (``MultipleShooting(
+   substep_bounds=False)``) the best refined slew solved once more in the free NLP from there, the
+   better of the two kept (with ``relaxed=False`` on the path-bounded NLP, the former rule: refined in
+   the free NLP, each stretch solved at its duration and then free, the better kept);
 4. on the path-bounded NLP (``MultipleShooting(substep_bounds=True)``, the default), **polishes**: steps
    1 to 3 run on its relaxation, the same NLP with the path bounds held at the nodes only
    (:meth:`vscmg.ocp.method.MultipleShooting.node_bounded`: the same compiled library), and the
@@ -343,8 +345,9 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     t0 = time.perf_counter()
     fixed_screens = problem.free_duration and not settings.free_screen
     # relaxed: screened and refined on the relaxed NLP, polished on the path-bounded one; a free duration
-    # screened at fixed durations is refined and polished at fixed durations, then polished free (_FreePolish)
+    # screened at fixed durations is refined (and polished) at fixed durations, then solved free from the best
     relaxed = settings.relaxed and method.substep_bounds and (not problem.free_duration or fixed_screens)
+    fixed_refine = fixed_screens and (relaxed or not method.substep_bounds)  # not the former rule (relaxed=False)
     final = _Solver(method, problem)  # the problem's own NLP: the result is its optimum
     method.transcribe(problem)  # first: a compile is counted on the method itself
     if relaxed and fixed_screens:  # the polish's fixed-duration solves
@@ -355,7 +358,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     coarse = problem.replace(intervals=coarse_intervals(problem, settings))
     plan = search_starts(problem, settings)
     method.transcribe(coarse)
-    if not (relaxed and fixed_screens):  # relaxed, a free duration is refined at fixed durations only
+    if not fixed_refine:  # a free duration refined at fixed durations: the free NLP is the final one's only
         method.transcribe(problem)
     for d in sorted({st.duration for st in plan if st.duration is not None and fixed_screens}):  # not in the threads
         method.transcribe(problem.fixed(d).replace(intervals=coarse_intervals(problem, settings, d)))
@@ -424,7 +427,7 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
 
         def refine(item, slot: int) -> SlewSolution:
             st, s = item
-            if relaxed and fixed_screens:  # at the screen's (or the stretch's) duration: the free NLP's
+            if fixed_refine:  # at the screen's (or the stretch's) duration: the free NLP's
                 # refinements slide to interior stationary durations (module docstring)
                 guess = stretched(s, st.duration) if st.spec.kind == "given" else resample(s.trajectory,
                                                                                           problem.intervals)
@@ -443,6 +446,20 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                 return free
             p = _at(problem, s.duration)
             return solver.run(p, resample(s.trajectory, problem.intervals), st.name, settings.refine_iter, slot)
+
+        def free_polish(picks_: list, sols: list) -> None:
+            """The best of ``sols`` (solved at fixed durations) solved in the free NLP from there, appended
+            (a local move in the duration; the better of the two is kept, in _result)."""
+            ok = [k for k, r in enumerate(sols) if r.success]
+            if not ok:
+                return
+            k_best = min(ok, key=lambda k: sols[k].objective)
+            best = sols[k_best]
+            what = "polished" if relaxed else "refined"
+            spec = StartSpec(f"the best {what} slew ({best.duration:.4g} s), duration free", "given", "free")
+            picks_.append((SearchStart(spec, best.duration), picks_[k_best][1]))
+            sols += pool.map(lambda item, slot: final.run(_at(problem, best.duration), best.trajectory, spec.name,
+                                                          settings.refine_iter, slot), [None])
 
         refined = pool.map(refine, picks)
         if fixed_screens:  # the best refined slew stretched to the other screened durations, refined again
@@ -470,18 +487,14 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
                 batch, todo = todo[:settings.polish], todo[settings.polish:]
                 done_picks += batch
                 polished += pool.map(polish, batch)
-            ok = [k for k, r in enumerate(polished) if r.success]
-            if fixed_screens and ok:  # the best polished slew solved free from there (a local move in T)
-                k_best = min(ok, key=lambda k: polished[k].objective)
-                best = polished[k_best]
-                spec = StartSpec(f"the best polished slew ({best.duration:.4g} s), duration free", "given", "free")
-                done_picks.append((SearchStart(spec, best.duration), done_picks[k_best][1]))
-                polished += pool.map(lambda item, slot: final.run(_at(problem, best.duration), best.trajectory,
-                                                                  spec.name, settings.refine_iter, slot), [None])
+            if fixed_screens:
+                free_polish(done_picks, polished)
             if polished:
                 return _result(problem, done_picks, polished, screened, screen_optima, stop, coarse.intervals,
                                construction, cpu0, wall0, refined_count=len(refined),
                                relaxed_optima=relaxed_optima, label="bounds at the nodes")
+        if fixed_refine and not relaxed:  # the NLP bounded at the nodes: the best refined slew solved free
+            free_polish(picks, refined)
     finally:
         pool.close()
         line.close()
