@@ -89,9 +89,13 @@ def weighted():
     return p.replace(time_weight=1e-3, duration_max=200.0, duration=40.0)
 
 
-def test_a_time_weight_moves_the_duration_off_the_screened_ones(method, weighted):
-    """The free polish: the optimum is interior, at none of the screened durations."""
+@pytest.mark.parametrize("path_bounds", [True, False])
+def test_a_time_weight_moves_the_duration_off_the_screened_ones(method, weighted, path_bounds):
+    """The free solve from the best fixed-duration slew (polished, or refined with the bounds at the nodes
+    only): the optimum is interior, at none of the screened durations."""
+    method = method if path_bounds else method.node_bounded()
     sol = global_search(method, weighted, progress=False)
+    assert any("duration free" in r.name for r in sol.starts)
     T_ref = discrete_optimum(weighted.intervals, weighted.time_weight)
     screened = sorted({st.duration for st in search_starts(weighted, SearchSettings())})
     assert all(abs(d - T_ref) > 0.1 * T_ref for d in screened)  # the screens alone cannot land on it
