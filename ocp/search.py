@@ -70,7 +70,7 @@ ended at 5.91525. Refined at its screened duration instead, the best screen (6.7
 quintic with null gain -2) stretched to 40 s solves there to 3.15018 with the bounds at the nodes and
 polishes at 40 s to 3.79750; the free solve from that slides to 36.66 s and 3.91855, so the fixed one is
 kept. The former rule (screened and refined on the path-bounded NLP, refined in the free NLP) reached
-40 s with 5.41447 in 147 s of CPU; this one 3.79750 in 51 to 76 s. With ``time_weight = 0.1`` the free polish
+40 s with 5.41447 in 147 s of CPU; this one 3.79750 in 50 to 76 s. With ``time_weight = 0.1`` the free polish
 moves the 40 s slew to 35.12 s (7.50723, against 7.79750 at 40 s); the former rule stopped at 20.44 s
 with 8.77494 (176 s of CPU; this rule 72 s).
 
