@@ -63,16 +63,17 @@ slew, 60 deg about b1 in 20 s, and on 45 deg about b3 in 12 s, the reference spa
 
 A free duration is refined and polished at fixed durations because the free NLP's solves slide to
 interior stationary durations. On the reference slew with no time weight over [4, 40] s (whose
-torque cost cannot rise with the duration in continuous time: a slew that ends early can rest), refined in the free
-relaxed NLP the three best screens (all at 18.57 s) slid to 22.1, 21.2 and 23.1 s; the best of them
+torque cost cannot rise with the duration in continuous time: a slew that ends early can rest),
+refined in the free relaxed NLP the three best screens (all at 18.57 s) slid to 22.1, 21.2 and 23.1 s;
+the best of them
 (6.22699) stretched to 40 s slid again, in its free solve, to 31.35 s (5.53096), and polished there it
 ended at 5.91525. Refined at its screened duration instead, the best screen (6.76158, the steered
 quintic with null gain -2) stretched to 40 s solves there to 3.15018 with the bounds at the nodes and
 polishes at 40 s to 3.79750; the free solve from that slides to 36.66 s and 3.91855, so the fixed one is
 kept. The former rule (screened and refined on the path-bounded NLP, refined in the free NLP) reached
-40 s with 5.41447 in 147 s of CPU; this one 3.79750 in 50 to 76 s. With ``time_weight = 0.1`` the free polish
-moves the 40 s slew to 35.12 s (7.50723, against 7.79750 at 40 s); the former rule stopped at 20.44 s
-with 8.77494 (176 s of CPU; this rule 72 s).
+40 s with 5.41447 in 147 s of CPU; this one 3.79750 in 50 to 76 s. With ``time_weight = 0.1`` the
+free polish moves the 40 s slew to 35.12 s (7.50723, against 7.79750 at 40 s); the former rule stopped
+at 20.44 s with 8.77494 (176 s of CPU; this rule 72 s).
 
 A fixed duration no screened start can meet is diagnosed, not left to IPOPT's iteration limit: the
 minimum time under the limits is solved (:func:`minimum_time`) and, when it exceeds the duration, the
@@ -520,7 +521,8 @@ def _picks(solved: list, screen_optima: tuple[Optimum, ...], count: int, by_dura
 def _stretches(refined: list, plan: list) -> list:
     """(start, solution) pairs that refine the best refined slew stretched
     (:func:`vscmg.ocp.continuation.stretched`) to each screened duration more than 5 % from its own
-    (solved at that duration, then in the free NLP from there: ``refine`` in :func:`global_search`).
+    (solved at that duration; by the former rule, then in the free NLP from there too: ``refine`` in
+    :func:`global_search`).
     The fixed-duration screens do not rank well across durations, and a slew refined from a long
     screen can land well above the longer slews a good shorter one stretches to: on the reference
     slew with no time weight over [4, 40] s (the former rule, on the path-bounded NLP) the refinements
