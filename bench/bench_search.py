@@ -12,8 +12,8 @@ Problems (the reference spacecraft and limits of examples/problems/slew_pyramid.
 
 Each is solved by ``vscmg.ocp.search.global_search`` with its defaults (``vscmg slew``'s), on the
 path-bounded NLP (``vscmg slew``'s default: screened and refined on the NLP bounded at the nodes,
-polished on the path-bounded one; a free duration at fixed durations, then polished free), on the NLP bounded at the nodes only, or both. The table
-prints the objective (and the duration found), the starts screened, why the screening stopped, and the
+polished on the path-bounded one; a free duration at fixed durations, then polished free), on the
+NLP bounded at the nodes only, or both. The table prints the objective (and the duration found), the starts screened, why the screening stopped, and the
 CPU seconds of the process over the search (every thread: on a shared machine the wall clock waits for
 other jobs, the CPU seconds are the work) beside the wall seconds. The NLPs are built (and their
 libraries compiled or found in the cache) before the clock starts. docs/slew.md has the figures.
