@@ -300,7 +300,8 @@ def _print_summary(problem, sol, flown, args, fine, parts) -> None:
             f"{problem.time_weight:g}" if problem.free_duration else f"in {problem.duration:g} s")
     print(f"{problem.source}: {angle:.2f} deg rest-to-rest slew {when}, {problem.intervals} "
           f"intervals x {problem.steps_per_interval} RK4 steps, {sol.backend}")
-    print(f"  status                        {sol.status} ({sol.iterations} iterations, from the {sol.guess} guess)")
+    guess = sol.guess if sol.guess.startswith("the ") else f"the {sol.guess}"  # "the best refined slew ..."
+    print(f"  status                        {sol.status} ({sol.iterations} iterations, from {guess} guess)")
     print(f"  objective                     {sol.objective:.12g} N^2 m^2 s")
     if sol.free_duration and sol.requested.minimum_time:
         print(f"  minimum time                  {sol.duration:.9g} s (the torque cost as tie-break: "
