@@ -26,7 +26,10 @@ small regularisation), so the slew's end time stays fixed to the last period; fr
 end conditions are held ``hold_intervals`` periods ahead (a receding hold at the target).
 
 A step (:meth:`MpcFunctions.step`) linearises every stage at the warm start (the previous plan, shifted),
-solves the QP with :mod:`vscmg.mpc.qp` and takes the full step (real-time iteration). Its status:
+solves the QP with :mod:`vscmg.mpc.qp` and takes the full step (real-time iteration). The stage Hessians
+are the cost's Gauss-Newton ones, or (``hessian = "exact"``) the Hessians of the stages' Lagrangians with
+the previous QP's multipliers, which the plan then carries (Y), projected onto the positive definite
+matrices (:mod:`vscmg.mpc.convexify`). Its status:
 0 converged, 1 the QP's iteration cap reached with a usable (finite, feasible) step, 2 failed. On 2
 the torque applied is the previous plan's for this period and the next warm start is that plan shifted:
 the fallback, counted by the caller; never a NaN.
@@ -113,6 +116,7 @@ class MpcFunctions:
         nx, nu, n = len(self.states), lay.nu, lay.n
         self._ode, self._ode_jac = ode_functions(self.model, f"{name}_pred", states=self.states)[:2]
         self.exact = cfg.hessian is Hessian.EXACT
+        self.lagrangian_hessian: cs.Function | None = None  # the exact Hessian's, before its projection
         self._build_stages(nx, nu, n)
         m = self.stage.size1_out(6)
         self.sizes = Sizes(nx, nu, n, cfg.intervals, m, self.terminal.size1_out(3), nx + m if self.exact else 0)
