@@ -18,12 +18,11 @@ import subprocess
 import numpy as np
 import pytest
 
-from vscmg.cli.main import main
 from vscmg.codegen.build import find_compiler
 from vscmg.model.scenario import load_scenario
 
-from codegen_support import EXAMPLE_DIR, ROOT, STRICT, run_checked
-from mpc_codegen_support import small_scenario
+from codegen_support import EXAMPLE_DIR, STRICT, run_checked
+from mpc_codegen_support import assert_clean_object, assert_close, build_mpc_c, parse_harness, small_scenario
 
 TOL = 1e-12
 CALLS = 4
@@ -34,37 +33,18 @@ def built(tmp_path_factory):
     """(scenario path, generated folder, its manifest, the example's output, the harness's output)."""
     base = tmp_path_factory.mktemp("mpc-c")
     scn = small_scenario(base, duration=2.0)
-    gen = base / "gen"
-    assert main(["codegen", str(scn), "-o", str(gen), "--no-jacobians"]) == 0
-    build = gen / "build"
-    run_checked(["make", "-s", "-j2", "-C", str(EXAMPLE_DIR), "mpc", f"GEN={gen}", f"BUILD={build}", "OPT=-O1",
-                 f"CC={find_compiler()}"])
-    example = json.loads(run_checked([str(build / "mpc_example")]).stdout)
-    harness = base / "mpc_harness"
-    run_checked([find_compiler(), *STRICT, "-O1", f"-I{gen}", f"-DCALLS={CALLS}", str(ROOT / "tests" / "c" / "mpc_harness.c"),
-                 *(str(build / f"{o}.o") for o in ("vscmg", "vscmg_api", "vscmg_mpc", "vscmg_api_mpc")), "-o",
-                 str(harness), "-lm"])
-    res = subprocess.run([str(harness)], capture_output=True, text=True)
-    assert res.returncode == 0, res.stdout + res.stderr
+    gen, harness = build_mpc_c(scn, base, CALLS)
+    example = json.loads(run_checked([str(gen / "build" / "mpc_example")]).stdout)
     manifest = json.loads((gen / "vscmg_manifest.json").read_text())
-    return scn, gen, manifest, example, res.stdout
+    return scn, gen, manifest, example, harness
 
 
 def _parse(text: str) -> dict[str, np.ndarray]:
-    out = {}
-    for line in text.splitlines():
-        key, sep, vals = line.partition(" = ")
-        if sep:
-            out[key] = np.array([float(v) for v in vals.split()])
-    return out
+    return parse_harness(text)
 
 
 def _close(got, want, what):
-    want = np.asarray(want, dtype=float).ravel(order="F")
-    got = np.asarray(got, dtype=float).ravel()
-    scale = max(float(np.abs(want).max()), 1e-300)
-    err = float(np.abs(got - want).max())
-    assert err <= TOL * scale, f"{what}: {err:.3e} of {scale:.3e}"
+    assert_close(got, want, what, TOL)
 
 
 @pytest.fixture(scope="module")
@@ -193,15 +173,7 @@ def test_the_example_equals_the_python_closed_loop(built, functions):
 def test_objects_allocate_nothing_and_hold_no_writable_data(built, obj):
     """The checks of the model's objects (tests/test_codegen_generate.py) on the MPC's: no allocation
     function referred to, no writable symbol, .data and .bss empty."""
-    from test_codegen_generate import ALLOCATION, _symbols
-
-    path = built[1] / "build" / f"{obj}.o"
-    syms = _symbols(path)
-    assert not {n for n, k in syms if k == "U"} & (ALLOCATION | {"printf", "fprintf", "puts", "fopen", "fwrite"})
-    assert [(n, k) for n, k in syms if k in "DdBbCGgSsVv"] == []
-    sections = subprocess.run(["size", "-A", str(path)], capture_output=True, text=True, check=True).stdout
-    sizes = {p[0]: int(p[1]) for p in (ln.split() for ln in sections.splitlines()) if len(p) >= 2 and p[1].isdigit()}
-    assert sizes.get(".data", 0) == 0 and sizes.get(".bss", 0) == 0
+    assert_clean_object(built[1] / "build" / f"{obj}.o")
 
 
 def test_api_compiles_with_the_strictest_flags(built, tmp_path):

@@ -68,6 +68,17 @@ static void print_vec(const char *key, int k, const vscmg_api_real *v, int n)
 }
 
 /* 4.: the closed loop from the plan in the file `path` */
+/* One call of the closed loop, for the test to redo in CasADi: the sampled state, the torques, the info
+ * and the plan kept (of memory one). */
+static void print_call(int k, const vscmg_api_real *x, const vscmg_api_real *u, const vscmg_api_mpc_info *info)
+{
+    print_vec("x", k, x, VSCMG_MPC_NX);
+    print_vec("u", k, u, VSCMG_MPC_NU);
+    printf("info %d = %d %.17g %.17g %.17g %ld %ld\n", k, info->status, (double) info->mu,
+           (double) info->infeasibility, (double) info->cost, info->calls, info->fallbacks);
+    print_vec("plan", k, one.reals, NPLAN);
+}
+
 static int from_plan(const char *path)
 {
     static const vscmg_api_real x_model0[VSCMG_NX] = VSCMG_SCENARIO_X0;
@@ -119,11 +130,7 @@ static int from_plan(const char *path)
         if (rc != VSCMG_API_OK) {
             break;
         }
-        print_vec("x", k, x, VSCMG_MPC_NX);
-        print_vec("u", k, u, VSCMG_MPC_NU);
-        printf("info %d = %d %.17g %.17g %.17g %ld %ld\n", k, info.status, (double) info.mu,
-               (double) info.infeasibility, (double) info.cost, info.calls, info.fallbacks);
-        print_vec("plan", k, one.reals, NPLAN);
+        print_call(k, x, u, &info);
         rc = vscmg_api_run(&sim, u, VSCMG_SCENARIO_DT, VSCMG_MPC_STEPS_PER_PERIOD);
     }
     CHECK("closed loop from the plan", rc == VSCMG_API_OK);
@@ -191,11 +198,7 @@ int main(int argc, char **argv)
             printf("interleaved: FAILED at call %d\n", k);
             return 1;
         }
-        print_vec("x", k, x, VSCMG_MPC_NX);
-        print_vec("u", k, u, VSCMG_MPC_NU);
-        printf("info %d = %d %.17g %.17g %.17g %ld %ld\n", k, info.status, (double) info.mu,
-               (double) info.infeasibility, (double) info.cost, info.calls, info.fallbacks);
-        print_vec("plan", k, one.reals, NPLAN);
+        print_call(k, x, u, &info);
         rc = vscmg_api_run(&sim, u, VSCMG_SCENARIO_DT, VSCMG_MPC_STEPS_PER_PERIOD);
     }
     CHECK("closed loop", rc == VSCMG_API_OK);
