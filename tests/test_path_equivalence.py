@@ -15,7 +15,7 @@ Tolerances, and why:
   perturbation of the start moves their end by less than 1e-11, docs/verification.md), so 1000 steps
   stay within 1e-13.
 * the C API example: 1e-13 for the same reason (the API adds its increment with a compensated sum).
-* the MPC's closed loop (its step and warm-up compiled and the plant compiled, against both on the VM):
+* the MPC's closed loop, with either Hessian (its step and warm-up compiled and the plant compiled, against both on the VM):
   1e-11 of each quantity's largest entry, the torques of every call and every logged state group. One
   call of the compiled MPC equals the VM's to 1e-12 from the same inputs (tests/test_mpc_codegen_compiled.py:
   the same IEEE operations in the same order, room for the last bits), the plant's steps to 1e-13
@@ -343,3 +343,45 @@ def test_the_mpc_comparison_catches_another_mpc(mpc_flights):
     assert res.summary()["mpc"]["fallback"] == 0
     d = _mpc_differences(res, runs[Backend.COMPILED])
     assert d["u"] > 1e6 * MPC_TOL and d["sigma_BN"] > 1e5 * MPC_TOL, d
+
+
+EXACT_AMPLIFICATION = 1e-9
+"""Largest change of the exact-Hessian MPC's torques (relative) that a 1e-13 rad/s change of the initial
+rate may make over the 2 s: 6.1e-11 measured, 600 times the Gauss-Newton loop's (the multipliers the plan
+carries follow the QP's interior point); the bound leaves a factor 16."""
+
+
+@pytest.fixture(scope="module")
+def exact_mpc_flights(tmp_path_factory):
+    """The same small MPC with hessian = "exact", flown for 2 s on both backends."""
+    from vscmg.mpc.loop import simulate_mpc
+
+    from mpc_codegen_support import small_scenario
+
+    path = small_scenario(tmp_path_factory.mktemp("mpc-exact"), duration=2.0)
+    path.write_text(path.read_text().replace("[mpc]\n", '[mpc]\nhessian = "exact"\n', 1))
+    sc = load_scenario(path)
+    return sc, {b: simulate_mpc(sc, b) for b in (Backend.COMPILED, Backend.CASADI)}
+
+
+def test_the_exact_mpc_closed_loop_on_both_backends(exact_mpc_flights):
+    """As the Gauss-Newton loop above, with the exact Hessian (its multipliers carried from call to call
+    in the plan): the same calls, status and QP iterations, torques and flown states within MPC_TOL (equal
+    to the bit, measured). Its amplification of a 1e-13 perturbation is larger than Gauss-Newton's (below
+    EXACT_AMPLIFICATION); the backends' agreement does not rest on it."""
+    import dataclasses
+
+    from vscmg.mpc.loop import simulate_mpc
+
+    sc, runs = exact_mpc_flights
+    c, v = runs[Backend.COMPILED], runs[Backend.CASADI]
+    assert c.steps == v.steps == 2000 and len(v.mpc_t) == 9
+    for k in ("status", "qp_iterations"):
+        np.testing.assert_array_equal(c.mpc[k], v.mpc[k], err_msg=k)
+    assert v.summary()["mpc"]["fallback"] == 0 and np.abs(v.mpc["u"]).max() > 0
+    for k, d in _mpc_differences(c, v).items():
+        assert d <= MPC_TOL, f"the exact MPC's closed loop, compiled C against the VM: {k} differs by {d:.3e}"
+    hub = dataclasses.replace(sc.spacecraft.hub, omega_BN_BInit=(1e-13, 0.0, 0.0))
+    moved = simulate_mpc(dataclasses.replace(sc, spacecraft=dataclasses.replace(sc.spacecraft, hub=hub)), "casadi")
+    amplified = _mpc_differences(moved, v)
+    assert 0 < amplified["u"] <= EXACT_AMPLIFICATION, amplified
