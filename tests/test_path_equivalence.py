@@ -16,8 +16,8 @@ Tolerances, and why:
   stay within 1e-13.
 * the C API example: 1e-13 for the same reason (the API adds its increment with a compensated sum).
 * the MPC's closed loop, with either Hessian (its step and warm-up compiled and the plant compiled,
-  against both on the VM): 1e-11 of each quantity's largest entry, the torques of every call and every logged state group. One
-  call of the compiled MPC equals the VM's to 1e-12 from the same inputs (tests/test_mpc_codegen_compiled.py:
+  against both on the VM): 1e-11 of each quantity's largest entry, the torques of every call and every
+  logged state group. One call of the compiled MPC equals the VM's to 1e-12 from the same inputs (tests/test_mpc_codegen_compiled.py:
   the same IEEE operations in the same order, room for the last bits), the plant's steps to 1e-13
   (above); the closed loop feeds each difference back through the next sample, and on this flight it
   amplifies a perturbation of its state by less than 10 (a 1e-13 rad/s change of the start rate moves
