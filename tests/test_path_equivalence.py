@@ -282,15 +282,25 @@ MPC_TOL = 1e-11
 MPC_GROUPS = ("sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega")
 
 
-@pytest.fixture(scope="module")
-def mpc_flights(tmp_path_factory):
+EXACT_AMPLIFICATION = 1e-9
+"""With the exact Hessian: the largest change of the torques (relative) that a 1e-13 rad/s change of the
+initial rate may make over the 2 s: 6.1e-11 measured, 600 times the Gauss-Newton loop's (the multipliers
+the plan carries follow the QP's interior point); the bound leaves a factor 16. The backends' agreement
+does not rest on it (equal to the bit, measured)."""
+
+
+@pytest.fixture(scope="module", params=["gauss-newton", "exact"])
+def mpc_flights(request, tmp_path_factory):
     """The small MPC of the MPC's codegen tests (the reference pyramid tracking 60 deg with a 5-interval
-    horizon, tests/mpc_codegen_support.py) flown for 2 s (9 calls, 2000 RK4 steps) on both backends."""
+    horizon, tests/mpc_codegen_support.py), with either Hessian, flown for 2 s (9 calls, 2000 RK4 steps)
+    on both backends."""
     from vscmg.mpc.loop import simulate_mpc
 
     from mpc_codegen_support import small_scenario
 
-    sc = load_scenario(small_scenario(tmp_path_factory.mktemp("mpc"), duration=2.0))
+    path = small_scenario(tmp_path_factory.mktemp("mpc"), duration=2.0)
+    path.write_text(path.read_text().replace("[mpc]\n", f'[mpc]\nhessian = "{request.param}"\n', 1))
+    sc = load_scenario(path)
     return sc, {b: simulate_mpc(sc, b) for b in (Backend.COMPILED, Backend.CASADI)}
 
 
@@ -309,7 +319,8 @@ def _mpc_differences(a, b) -> dict[str, float]:
 def test_the_mpc_closed_loop_on_both_backends(mpc_flights):
     """The compiled MPC flying the compiled plant, and the VM flying the VM: the same calls at the same
     times with the same status and QP iterations, the torques of every call and the flown states within
-    MPC_TOL; and the closed loop's amplification of a perturbation, the tolerance's premise, small."""
+    MPC_TOL; and the closed loop's amplification of a perturbation, the tolerance's premise, small (with
+    the exact Hessian larger: EXACT_AMPLIFICATION)."""
     import dataclasses
 
     from vscmg.mpc.loop import simulate_mpc
@@ -327,7 +338,7 @@ def test_the_mpc_closed_loop_on_both_backends(mpc_flights):
     hub = dataclasses.replace(sc.spacecraft.hub, omega_BN_BInit=(1e-13, 0.0, 0.0))
     moved = simulate_mpc(dataclasses.replace(sc, spacecraft=dataclasses.replace(sc.spacecraft, hub=hub)), "casadi")
     amplified = _mpc_differences(moved, v)
-    assert 0 < amplified["u"] <= MPC_TOL, amplified
+    assert 0 < amplified["u"] <= (EXACT_AMPLIFICATION if sc.mpc.hessian.value == "exact" else MPC_TOL), amplified
 
 
 def test_the_mpc_comparison_catches_another_mpc(mpc_flights):
@@ -344,44 +355,3 @@ def test_the_mpc_comparison_catches_another_mpc(mpc_flights):
     d = _mpc_differences(res, runs[Backend.COMPILED])
     assert d["u"] > 1e6 * MPC_TOL and d["sigma_BN"] > 1e5 * MPC_TOL, d
 
-
-EXACT_AMPLIFICATION = 1e-9
-"""Largest change of the exact-Hessian MPC's torques (relative) that a 1e-13 rad/s change of the initial
-rate may make over the 2 s: 6.1e-11 measured, 600 times the Gauss-Newton loop's (the multipliers the plan
-carries follow the QP's interior point); the bound leaves a factor 16."""
-
-
-@pytest.fixture(scope="module")
-def exact_mpc_flights(tmp_path_factory):
-    """The same small MPC with hessian = "exact", flown for 2 s on both backends."""
-    from vscmg.mpc.loop import simulate_mpc
-
-    from mpc_codegen_support import small_scenario
-
-    path = small_scenario(tmp_path_factory.mktemp("mpc-exact"), duration=2.0)
-    path.write_text(path.read_text().replace("[mpc]\n", '[mpc]\nhessian = "exact"\n', 1))
-    sc = load_scenario(path)
-    return sc, {b: simulate_mpc(sc, b) for b in (Backend.COMPILED, Backend.CASADI)}
-
-
-def test_the_exact_mpc_closed_loop_on_both_backends(exact_mpc_flights):
-    """As the Gauss-Newton loop above, with the exact Hessian (its multipliers carried from call to call
-    in the plan): the same calls, status and QP iterations, torques and flown states within MPC_TOL (equal
-    to the bit, measured). Its amplification of a 1e-13 perturbation is larger than Gauss-Newton's (below
-    EXACT_AMPLIFICATION); the backends' agreement does not rest on it."""
-    import dataclasses
-
-    from vscmg.mpc.loop import simulate_mpc
-
-    sc, runs = exact_mpc_flights
-    c, v = runs[Backend.COMPILED], runs[Backend.CASADI]
-    assert c.steps == v.steps == 2000 and len(v.mpc_t) == 9
-    for k in ("status", "qp_iterations"):
-        np.testing.assert_array_equal(c.mpc[k], v.mpc[k], err_msg=k)
-    assert v.summary()["mpc"]["fallback"] == 0 and np.abs(v.mpc["u"]).max() > 0
-    for k, d in _mpc_differences(c, v).items():
-        assert d <= MPC_TOL, f"the exact MPC's closed loop, compiled C against the VM: {k} differs by {d:.3e}"
-    hub = dataclasses.replace(sc.spacecraft.hub, omega_BN_BInit=(1e-13, 0.0, 0.0))
-    moved = simulate_mpc(dataclasses.replace(sc, spacecraft=dataclasses.replace(sc.spacecraft, hub=hub)), "casadi")
-    amplified = _mpc_differences(moved, v)
-    assert 0 < amplified["u"] <= EXACT_AMPLIFICATION, amplified
