@@ -8,7 +8,8 @@ Problems (the reference spacecraft and limits of examples/problems/slew_pyramid.
 * ``b3``: 45 deg about b3 in 12 s;
 * ``d75``: 75 deg about (0.3, -0.5, 0.8) in 20 s;
 * ``mm0.3``: the reference slew with ``manipulability_min = 0.3``;
-* ``free``: the reference slew with a free duration over [4, 40] s and no time weight.
+* ``free``: the reference slew with a free duration over [4, 40] s and no time weight;
+* ``seed3``: examples/problems/seed3_slew30.toml (the seed's three devices, 30 deg in 30 s).
 
 Each is solved by ``vscmg.ocp.search.global_search`` with its defaults (``vscmg slew``'s), on the
 path-bounded NLP (``vscmg slew``'s default: screened and refined on the NLP bounded at the nodes,
@@ -34,10 +35,12 @@ from vscmg.ocp.problem import manipulability_bound
 from vscmg.ocp.search import SearchSettings, coarse_intervals, global_search, search_starts
 
 ROOT = Path(__file__).resolve().parents[1]
-PROBLEMS = ("ref", "b3", "d75", "mm0.3", "free")
+PROBLEMS = ("ref", "b3", "d75", "mm0.3", "free", "seed3")
 
 
 def problem(name: str):
+    if name == "seed3":
+        return load_problem(ROOT / "examples" / "problems" / "seed3_slew30.toml")
     p = load_problem(ROOT / "examples" / "problems" / "slew_pyramid.toml")
     if name == "b3":
         return p.replace(sigma_BN_final=(0.0, 0.0, math.tan(math.radians(45.0) / 4)), duration=12.0)
@@ -53,7 +56,7 @@ def problem(name: str):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--problems", default="ref,b3,d75,mm0.3", help=f"comma-separated, of {', '.join(PROBLEMS)}")
+    ap.add_argument("--problems", default="ref,b3,d75,mm0.3,seed3", help=f"comma-separated, of {', '.join(PROBLEMS)}")
     ap.add_argument("--nlp", choices=("path", "nodes", "both"), default="path")
     ap.add_argument("--opt", default="-O2")
     args = ap.parse_args()
@@ -79,8 +82,11 @@ def main() -> None:
             c0, w0 = time.process_time(), time.perf_counter()
             sol = global_search(method, p, progress=False)
             cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-            print(f"| {name} | {kind} | {sol.objective:.8g} | {sol.duration:.4g} | {sol.search.screened} | "
-                  f"{sol.search.stop} | {cpu:.1f} | {wall:.1f} |", flush=True)
+            r = sol.search
+            screened = f"{r.screened}" if r.path_search is None else f"{r.screened} + {r.path_search.screened}"
+            stop = r.stop if r.path_search is None else f"{r.stop}; then {r.path_search.stop}"
+            print(f"| {name} | {kind} | {sol.objective:.8g} | {sol.duration:.4g} | {screened} | "
+                  f"{stop} | {cpu:.1f} | {wall:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -274,21 +274,32 @@ def _print_search(s, free: bool = False) -> None:
     grid = "at fixed durations on coarse grids" if free else f"on {s.screen_intervals} intervals"
     nodes = " with the bounds at the nodes" if s.relaxed else ""
     polished = f", {s.polished} polished with the bounds along the path" if s.relaxed else ""
+    second = s.path_search
+    cpu = f"; {s.cpu_s:.1f} s CPU" if second is None else ""
     print(f"  search                        {s.screened} starts screened {grid}{nodes} "
-          f"({s.screen_failed} not solved), {s.refined} refined on {s.intervals}{polished}; {s.cpu_s:.1f} s CPU")
+          f"({s.screen_failed} not solved), {s.refined} refined on {s.intervals}{polished}{cpu}")
     print(f"  stopped                       {s.stop}")
+    if second is not None:
+        print(f"  then                          {second.screened} starts screened on {second.screen_intervals} "
+              f"intervals with the bounds along the path ({second.screen_failed} not solved), {second.refined} "
+              f"refined on {second.intervals}; {s.cpu_s:.1f} s CPU in all")
+        print(f"  stopped                       {second.stop}")
 
     def line(o) -> str:
         more = f" and {o.count - 1} more" if o.count > 1 else ""
         value = f"T = {o.duration:.7g} s, torque cost {o.torque_cost:.7g}" if free else f"{o.objective:.10g}"
         return f"{value} reached {o.count}x (first: {o.starts[0]}{more})"
 
-    rows = (("optima (full grid)", s.optima),) + ((("optima (bounds at nodes)", s.relaxed_optima),) if s.relaxed else ())
-    for label, optima in rows + (("optima (screen)", s.screen_optima[:6]),):
-        for k, o in enumerate(optima):
+    rows = (("optima (full grid)", s.optima, None),) + ((("optima (bounds at nodes)", s.relaxed_optima, None),)
+                                                         if s.relaxed else ())
+    rows += (("optima (screen)" if second is None else "optima (screen, nodes)", s.screen_optima, 6),)
+    if second is not None:
+        rows += (("optima (screen, path)", second.screen_optima, 3),)
+    for label, optima, most in rows:
+        for k, o in enumerate(optima[:most]):
             print(f"  {label if k == 0 else '':<30}{line(o)}")
-    if len(s.screen_optima) > 6:
-        print(f"  {'':<30}... {len(s.screen_optima) - 6} more distinct screened optima")
+        if most is not None and len(optima) > most:
+            print(f"  {'':<30}... {len(optima) - most} more distinct screened optima")
 
 
 def _print_summary(problem, sol, flown, args, fine, parts) -> None:

@@ -35,7 +35,11 @@ reference problem, 55 to 80 s for a start that never converges) and so can affor
    free problem);
 5. returns the best refined (or polished) optimum, with a :class:`SearchReport`: the distinct optima
    found (full grid, relaxed full grid and screen), how many starts reached each, and why the screening
-   stopped.
+   stopped;
+6. on the path-bounded NLP with a fixed duration (``SearchSettings.path_screen``, the default), then
+   **searches again** by the former rule, screened and refined on the path-bounded NLP itself (steps 1
+   to 3, ``path_refine`` refined), and keeps the better of the two searches (the first on a tie); the
+   report is the first's, with the second's as ``path_search`` and both searches' full-grid optima.
 
 The coarse grid's optima are not the full grid's, but neighbours of them: ranked on the coarse grid
 and refined, the best few hold the full grid's best (docs/slew.md measures this). That held for the
@@ -60,6 +64,16 @@ slew, 60 deg about b1 in 20 s, and on 45 deg about b3 in 12 s, the reference spa
 * relaxed screens get 300 iterations (``relaxed_iter``), not 150: at 150 the b3 slew's steered
   quintic starts with null gains +4 and +6 stopped unsolved, at 300 they solve (in about 195
   iterations) to 42.134, its best screen by far (the next, 49.46).
+
+Neither screen ranks well on every problem, which is why the search runs both (step 6). On the seed's
+three devices (examples/problems/seed3_slew30.toml, 30 deg in 30 s) the relaxed search stops at
+0.68918 and its screen never reaches the basin of the best known optimum: every one of its 48 starts
+screened with the bounds at the nodes, refined and polished, the best is 0.41900; the path-bounded
+screen of the steered quintic with null gain +4 (the 14th start) is 0.41000 and refines to 0.39720,
+the best of an exhaustive run (every start by nine routes: both screens, both NLPs solved directly
+on the full grid, the refinements and polishes of each). On the reference slew the second search
+(13 screened, 2 refined) finds 6.86570 and the relaxed one's 6.72696 is kept. The second search
+costs about as much as the first (the reference: 26 s of CPU, then 23 s more).
 
 A free duration is refined and polished at fixed durations because the free NLP's solves slide to
 interior stationary durations. On the reference slew with no time weight over [4, 40] s (whose
@@ -133,10 +147,13 @@ class SearchSettings:
     relaxed: bool = True  # path-bounded NLP: screen and refine on the relaxed NLP, then polish (a free duration
     # too, when screened at fixed durations: refined and polished at fixed durations, then polished free)
     polish: int = 2  # relaxed: distinct refined optima solved on the path-bounded NLP (more when none solves)
+    path_screen: bool = True  # relaxed, fixed duration: then a second search screened and refined on the
+    # path-bounded NLP itself (the former rule, path_refine refined), the better of the two kept
+    path_refine: int = 2  # the second search's refinements
 
     def __post_init__(self):
         for name in ("coarse", "screen_iter", "relaxed_iter", "screen_min", "screen_max", "patience", "watch", "refine",
-                     "refine_iter", "durations", "polish"):
+                     "refine_iter", "durations", "polish", "path_refine"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"SearchSettings.{name} must be a whole number >= 1, got {v!r}")
@@ -190,6 +207,8 @@ class SearchReport:
     relaxed: bool = False  # screened and refined on the relaxed NLP (path bounds at the nodes only), then polished
     polished: int = 0  # relaxed: the refined optima solved on the path-bounded NLP
     relaxed_optima: tuple[Optimum, ...] = ()  # relaxed: the distinct refined optima of the relaxed NLP, best first
+    path_search: SearchReport | None = None  # the second search's report (screened and refined on the
+    # path-bounded NLP: SearchSettings.path_screen); then ``optima`` are both searches', the CPU and wall both
 
     def as_dict(self) -> dict:
         return {"screened": self.screened, "screen_intervals": self.screen_intervals, "refined": self.refined,
@@ -197,7 +216,8 @@ class SearchReport:
                 "screen_optima": [o.as_dict() for o in self.screen_optima], "screen_failed": self.screen_failed,
                 "cpu_s": self.cpu_s, "wall_s": self.wall_s, "minimum_time": self.minimum_time,
                 "relaxed": self.relaxed, "polished": self.polished,
-                "relaxed_optima": [o.as_dict() for o in self.relaxed_optima]}
+                "relaxed_optima": [o.as_dict() for o in self.relaxed_optima],
+                "path_search": self.path_search.as_dict() if self.path_search is not None else None}
 
 
 def search_starts(problem: SlewProblem, settings: SearchSettings) -> list[SearchStart]:
@@ -339,9 +359,50 @@ def global_search(method, problem: SlewProblem, settings: SearchSettings | None 
     """The best optimum of ``problem`` the search finds (module docstring), with ``solution.search`` (a
     :class:`SearchReport`) and ``solution.starts`` (one report per refined start). ``method`` is a
     :class:`vscmg.ocp.MultipleShooting`; ``workers`` threads (default one per core)."""
+    settings = settings or SearchSettings()
+    first = _search(method, problem, settings, workers, progress)
+    second_too = (settings.path_screen and settings.relaxed and method.substep_bounds and not problem.free_duration
+                  and first.diagnosis is None and first.search.screen_optima)
+    if not second_too:
+        return first
+    second = _search(method, problem, dataclasses.replace(settings, relaxed=False, refine=settings.path_refine),
+                     workers, progress)
+    return _merged(first, second)
+
+
+def _merged(first: SlewSolution, second: SlewSolution) -> SlewSolution:
+    """The better of the relaxed search ``first`` and the path-bounded one ``second`` (the first on a tie),
+    with ``first``'s report gaining ``second``'s as ``path_search``, both searches' optima and starts, and
+    their CPU and wall seconds together."""
+    take_second = second.success and (not first.success or second.objective < first.objective)
+    best = second if take_second else first
+    a, b = first.search, second.search
+    groups: list[list] = []  # both searches' full-grid optima, merged to DISTINCT_RTOL
+    for o in sorted(a.optima + b.optima, key=lambda o: o.objective):
+        f0 = groups[-1][0].objective if groups else None
+        if groups and abs(o.objective - f0) <= DISTINCT_RTOL * max(1.0, abs(f0)):
+            groups[-1].append(o)
+        else:
+            groups.append([o])
+    optima = tuple(Optimum(g[0].objective, g[0].duration, g[0].torque_cost, sum(o.count for o in g),
+                           tuple(n for o in g for n in o.starts)) for g in groups)
+    f = best.objective
+    starts = tuple(dataclasses.replace(r, best=r.best and (mine is best),
+                                       reached_best=bool(r.success and best.success and
+                                                         abs(r.objective - f) <= DISTINCT_RTOL * max(1.0, abs(f))))
+                   for mine in (first, second) for r in mine.starts)
+    report = dataclasses.replace(a, optima=optima, cpu_s=a.cpu_s + b.cpu_s, wall_s=a.wall_s + b.wall_s, path_search=b)
+    return dataclasses.replace(best, starts=starts, search=report,
+                               construction_s=first.construction_s + second.construction_s,
+                               compile_s=first.compile_s + second.compile_s,
+                               solve_s=first.solve_s + second.solve_s)
+
+
+def _search(method, problem: SlewProblem, settings: SearchSettings, workers: int | None,
+            progress: bool | None) -> SlewSolution:
+    """One search (module docstring, steps 1 to 5) of ``problem`` by ``settings``."""
     from .progress import StartsLine
 
-    settings = settings or SearchSettings()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     t0 = time.perf_counter()
     fixed_screens = problem.free_duration and not settings.free_screen

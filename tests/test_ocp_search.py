@@ -14,6 +14,12 @@ Reference values (none is this search's own output):
   6.7269571430 N^2 m^2 s, the steered cubic and sine starts with null-motion gain -3 solved directly on
   the full grid (500 iterations; docs/slew.md). The search screens and refines on the NLP bounded at the
   nodes and polishes on this one; it may find a lower optimum, never a higher one.
+* the seed's three devices (examples/problems/seed3_slew30.toml, 30 deg about (1, 1, 1) in 30 s):
+  0.39720275 N^2 m^2 s, the best of an exhaustive run (0.397202746): every one of the search's 48 starts taken by
+  nine routes (screened on the coarse grid with the bounds at the nodes and along the path, solved
+  directly on the full grid on both NLPs, each screen refined on both and the relaxed refinements
+  polished); only the path-bounded screens of the steered quintic with null gains +4 and +6, refined,
+  reach it. The search's screen with the bounds at the nodes alone stops at 0.6892.
 * minimum time: the reaction-wheel problem's bang-bang time sqrt(4 theta I / tau_max) (closed form,
   tests/test_ocp_free_time.py), and for the reference slew the issue's fixed 6.55 s slew that solves
   (so the minimum is at most 6.55 s, below the weighted objective's 6.5686 s).
@@ -40,6 +46,8 @@ needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler: t
 BEST_KNOWN = 6.5596806087  # [N^2 m^2 s] issue 20: 32 starts on the full grid
 OTHER_BEST = 9.0983041  # [N^2 m^2 s] the exhaustive run's best of the problem not in the repository
 PATH_BEST = 6.7269571430  # [N^2 m^2 s] the path-bounded NLP: two starts solved directly on the full grid
+SEED3 = ROOT / "examples" / "problems" / "seed3_slew30.toml"
+SEED3_BEST = 0.39720275  # [N^2 m^2 s] the exhaustive run's best (module docstring), rounded up
 PATH_RTOL = 1e-7  # relative: IPOPT's tolerance is 1e-8, and the tests' -O1 build may land a few ulps apart
 RW = ROOT / "examples" / "problems" / "reaction_wheel_mintime.toml"
 T_BANG = math.sqrt(4 * math.radians(30.0) * 20.1 / 0.1)  # [s] tests/test_ocp_free_time.py
@@ -105,16 +113,33 @@ def test_the_path_bounded_search_reaches_the_best_known_optimum(path_found):
 @needs_cc
 def test_the_path_bounded_report_names_the_relaxed_and_the_polished_optima(path_found):
     s = path_found.search
-    assert s.relaxed and s.polished == len(path_found.starts) >= SearchSettings().polish
+    second = s.path_search
+    assert s.relaxed and s.polished >= SearchSettings().polish
+    assert second is not None and not second.relaxed and 1 <= second.refined <= SearchSettings().path_refine
+    assert len(path_found.starts) == s.polished + second.refined
     assert s.optima[0].objective == path_found.objective
     assert sum(o.count for o in s.optima) == sum(r.success for r in path_found.starts)
+    assert sum(o.count for o in second.screen_optima) + second.screen_failed == second.screened
+    assert sum(r.best for r in path_found.starts) == 1 and s.cpu_s > second.cpu_s > 0
     assert 1 <= len(s.relaxed_optima) <= s.refined <= SearchSettings().refine
     assert [o.objective for o in s.relaxed_optima] == sorted(o.objective for o in s.relaxed_optima)
     assert sum(o.count for o in s.screen_optima) + s.screen_failed == s.screened
     assert path_found.guess in s.optima[0].starts
     d = path_found.summary()["search"]
     assert d["relaxed"] is True and d["polished"] == s.polished and len(d["relaxed_optima"]) == len(s.relaxed_optima)
+    assert d["path_search"]["screened"] == second.screened and d["path_search"]["path_search"] is None
     assert json.dumps(d)
+
+
+@needs_cc
+def test_the_seed_spacecraft_reaches_the_exhaustive_runs_best():
+    """The second search, screened on the path-bounded NLP, finds what the relaxed screen misses."""
+    sol = global_search(MultipleShooting(Backend.COMPILED, opt=TEST_OPT), load_problem(SEED3), progress=False)
+    assert sol.success and sol.objective <= SEED3_BEST * (1 + PATH_RTOL)
+    assert max(sol.bound_excess().values()) <= 1e-8 and sol.substep_excess <= 1e-8
+    s = sol.search
+    assert sol.guess in s.path_search.optima[0].starts  # the second search's
+    assert s.relaxed_optima[0].objective > sol.objective * 1.5  # the relaxed screen's best is far off
 
 
 @needs_cc
