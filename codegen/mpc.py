@@ -10,7 +10,12 @@ For a scenario with an ``[mpc]`` table, ``vscmg codegen`` writes beside the mode
   one call (``<NAME>_MPC_WORK_*``, the larger of the two functions', fixed when the C is generated)
   and the binding of the C API (``<NAME>_MPC``);
 * the hand-written ``vscmg_api_mpc.[ch]`` (``vscmg_api_mpc_init``, ``vscmg_api_mpc_init_plan``,
-  ``vscmg_api_mpc_step``).
+  ``vscmg_api_mpc_step``);
+* when the scenario's first plan is made on the ground (``[mpc] warm_start`` "slew" or a file:
+  :class:`MpcPlan`), that plan as constant arrays in ``<name>_mpc.c`` (``<name>_mpc_plan_X``, ``_U`` and,
+  with the exact Hessian's multipliers, ``_Y``), their sizes and ``<NAME>_MPC_INIT_GROUND_PLAN(mem)`` in
+  the header. Without one (the warm-up) nothing of it is written: the files are those of an MPC that
+  has no plan.
 
 Like the model's C: no heap, no writable static data, no I/O, reentrant (CasADi's code keeps
 everything in the caller's work arrays; the tests check the objects' symbols).
@@ -21,6 +26,7 @@ This module knows nothing of how the MPC is built: the command line builds its F
 
 from __future__ import annotations
 
+import hashlib
 import re
 import shutil
 import tempfile
@@ -29,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as cs
+import numpy as np
 
 from .functions import C_DIR
 
@@ -44,6 +51,29 @@ SUFFIX = "mpc"
 _SZ = re.compile(r"#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)")
 FLOAT_MAX = 3.4028234663852886e38
 _LITERAL_F = re.compile(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][-+]?\d+)?|\d+[eE][-+]?\d+)f(?![\w.])")
+
+
+@dataclass(frozen=True, eq=False)
+class MpcPlan:
+    """A first plan made on the ground, for the generated C to carry: X (nx x (N + 1)) the states at the
+    nodes in the prediction state's layout, U (nu x N) the torques of the intervals, Y (ny x (N + 1)) the
+    multipliers (zero from the ground; no rows with Gauss-Newton); where it came from (``"slew"`` or the
+    file's name) and its torque cost [N^2 m^2 s]."""
+
+    X: np.ndarray
+    U: np.ndarray
+    Y: np.ndarray
+    source: str
+    cost: float
+
+    def digest(self) -> str:
+        """SHA-256 of the plan's numbers (X, U, Y as IEEE doubles, column-major) and shapes."""
+        h = hashlib.sha256()
+        for a in (self.X, self.U, self.Y):
+            a = np.asarray(a, dtype="<f8")
+            h.update(repr(a.shape).encode())
+            h.update(a.ravel(order="F").tobytes())
+        return h.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -64,6 +94,7 @@ class MpcCode:
     summary: str  # one line: what the MPC does (the header's and the manifest's)
     bounds: tuple[tuple[str, float], ...] = ()  # (name, value) of the bounds it keeps, for the header
     sigma_RN: tuple[float, float, float] | None = None  # the target attitude (MRP), for the programs' error
+    plan: MpcPlan | None = None  # the first plan made on the ground ([mpc] warm_start), carried by the C
 
     @property
     def nx(self) -> int:
@@ -115,6 +146,15 @@ def check_code(code: MpcCode, name: str, model_nx: int) -> None:
     covered = sorted(p for _, ps in code.groups for p in ps)
     if covered != list(range(nx)):
         raise ValueError("the MPC's groups must cover its prediction state once")
+    if code.plan is not None:
+        for what, a, want in (("X", code.plan.X, (nx, N + 1)), ("U", code.plan.U, (nu, N)),
+                              ("Y", code.plan.Y, (code.ny, N + 1))):
+            a = np.asarray(a, dtype=float)
+            if a.shape != want:
+                raise ValueError(f"the ground plan's {what} is {'x'.join(map(str, a.shape))}, "
+                                 f"expected {want[0]}x{want[1]}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"the ground plan's {what} holds a NaN or an infinity")
 
 
 def _casadi_text(code: MpcCode, unit: str, float_: bool) -> tuple[str, str]:
@@ -194,6 +234,18 @@ def _doc(code: MpcCode, name: str, work: dict, float_: bool) -> str:
           " *   k: the call's index (0 first)"]
     if code.bounds:
         L += [" *", " * BOUNDS kept: " + ", ".join(f"{k} = {v:g}" for k, v in code.bounds)]
+    if code.plan is not None:
+        p = code.plan
+        L += [" *", f" * GROUND PLAN ([mpc] warm_start: {p.source}; torque cost {p.cost:.6g} N^2 m^2 s): the first "
+              "call's plan made",
+              f" *   before the flight: {name}_mpc_plan_X [{NAME}_MPC_PLAN_X_SIZE], {name}_mpc_plan_U "
+              f"[{NAME}_MPC_PLAN_U_SIZE]" + ("," if code.ny else ""),
+              *([f" *   {name}_mpc_plan_Y [{NAME}_MPC_PLAN_Y_SIZE] (zero: the ground slew's multipliers are not "
+                 "the MPC's)"] if code.ny else []),
+              " *   in the plan's layout above" + ("" if code.ny else " (no multipliers with Gauss-Newton)")
+              + f"; {NAME}_MPC_HAS_PLAN is defined.",
+              f" *   {NAME}_MPC_INIT_GROUND_PLAN(mem) starts a memory from it (vscmg_api_mpc_init_plan) in place",
+              " *   of the warm-up (vscmg_api_mpc_init)."]
     L += [" *", f" * WORK of one call (the larger function's): SZ_ARG {work['sz_arg']}, SZ_RES {work['sz_res']}, "
           f"SZ_IW {work['sz_iw']}, SZ_W {work['sz_w']}", " */"]
     return "\n".join(L) + "\n"
@@ -217,7 +269,10 @@ def _constants(code: MpcCode, name: str, work: dict, c_number) -> str:
     L += [f"#define {NAME}_MPC_MEM {code.mem}  /* reals of a vscmg_api_mpc_memory's plan */",
           "/* work arrays of one vscmg_api_mpc call, at least 1 */"]
     L += [f"#define {NAME}_MPC_WORK_{k[3:].upper()} {v}" for k, v in work.items()]
-    L += [f"extern const int {name}_mpc_state_index[{code.nx}];",
+    L += [f"extern const int {name}_mpc_state_index[{code.nx}];"]
+    if code.plan is not None:
+        L += _plan_constants(code, name)
+    L += [
           f"#define {NAME}_MPC {{ \\",
           f"    .name = \"{name}\", .step = {name}_mpc_step, .warm_up = {name}_mpc_warm_up, \\",
           f"    .nx = {NAME}_MPC_NX, .nu = {NAME}_MPC_NU, .N = {NAME}_MPC_N, .ny = {NAME}_MPC_NY, \\",
@@ -226,6 +281,38 @@ def _constants(code: MpcCode, name: str, work: dict, c_number) -> str:
           f"    .steps_per_period = {NAME}_MPC_STEPS_PER_PERIOD, .mem = {NAME}_MPC_MEM, \\",
           f"    .sz_arg = {NAME}_MPC_WORK_ARG, .sz_res = {NAME}_MPC_WORK_RES, .sz_iw = {NAME}_MPC_WORK_IW, \\",
           f"    .sz_w = {NAME}_MPC_WORK_W }}"]
+    return "\n".join(L) + "\n"
+
+
+def _plan_constants(code: MpcCode, name: str) -> list[str]:
+    NAME, nY = name.upper(), code.ny * (code.N + 1)
+    y = f"{name}_mpc_plan_Y" if nY else "NULL"
+    return [f"/* the first call's plan made on the ground ([mpc] warm_start): {name}_mpc_plan_X, _U"
+            + (", _Y" if nY else "") + ", column-major */",
+            f"#define {NAME}_MPC_HAS_PLAN 1",
+            f"#define {NAME}_MPC_PLAN_X_SIZE {code.nx * (code.N + 1)}  /* {NAME}_MPC_NX x ({NAME}_MPC_N + 1) */",
+            f"#define {NAME}_MPC_PLAN_U_SIZE {code.nu * code.N}  /* {NAME}_MPC_NU x {NAME}_MPC_N */",
+            f"#define {NAME}_MPC_PLAN_Y_SIZE {nY}  /* {NAME}_MPC_NY x ({NAME}_MPC_N + 1)"
+            + ("" if nY else ": no multipliers, no array") + " */",
+            f"extern const casadi_real {name}_mpc_plan_X[{NAME}_MPC_PLAN_X_SIZE];",
+            f"extern const casadi_real {name}_mpc_plan_U[{NAME}_MPC_PLAN_U_SIZE];",
+            *([f"extern const casadi_real {name}_mpc_plan_Y[{NAME}_MPC_PLAN_Y_SIZE];"] if nY else []),
+            "/* start a vscmg_api_mpc_memory from it instead of the warm-up (with vscmg_api_mpc.h): */",
+            f"#define {NAME}_MPC_INIT_GROUND_PLAN(mem) \\",
+            f"    vscmg_api_mpc_init_plan((mem), {name}_mpc_plan_X, {name}_mpc_plan_U, {y})"]
+
+
+def _plan_arrays(code: MpcCode, name: str, c_number) -> str:
+    p, unit = code.plan, f"{name}_{SUFFIX}"
+    L = [f"\n/* ---- written by vscmg: the first call's plan made on the ground ({unit}.h; [mpc] warm_start: "
+         f"{p.source}) ---- */"]
+    for what, a in (("X", p.X), ("U", p.U), ("Y", p.Y)):
+        vals = [c_number(float(v)) for v in np.asarray(a, dtype=float).ravel(order="F")]
+        if not vals:
+            continue
+        L.append(f"CASADI_SYMBOL_EXPORT const casadi_real {name}_mpc_plan_{what}[{len(vals)}] = {{")
+        L += ["    " + ", ".join(vals[i:i + 4]) + ("," if i + 4 < len(vals) else "") for i in range(0, len(vals), 4)]
+        L.append("};")
     return "\n".join(L) + "\n"
 
 
@@ -242,6 +329,8 @@ def mpc_files(code: MpcCode, name: str, model_nx: int, c_number, to_float=None) 
     table = ", ".join(str(i) for i in code.state_index)
     c_text += (f"\n/* ---- written by vscmg: index in the model's state of each prediction state ({unit}.h) ---- */\n"
                f"CASADI_SYMBOL_EXPORT const int {name}_mpc_state_index[{code.nx}] = {{ {table} }};\n")
+    if code.plan is not None:
+        c_text += _plan_arrays(code, name, c_number)
     guard = f"{unit.upper()}_H_INCLUDED"
     header = (_doc(code, name, work, float_) + f"#ifndef {guard}\n#define {guard}\n\n#include \"{name}.h\"\n\n"
               + h_text + _constants(code, name, work, c_number) + f"\n#endif /* {guard} */\n")
@@ -253,4 +342,7 @@ def mpc_files(code: MpcCode, name: str, model_nx: int, c_number, to_float=None) 
              "state_index": list(code.state_index), "ny": code.ny, "groups": {g: list(ps) for g, ps in code.groups},
              "functions": [f"{unit}_warm_up", f"{unit}_step"], "work": work, "mem": code.mem,
              "files": [f"{unit}.c", f"{unit}.h", *MPC_API_FILES], "bounds": dict(code.bounds)}
+    if code.plan is not None:
+        entry["plan"] = {"from": code.plan.source, "cost": code.plan.cost, "sha256": code.plan.digest(),
+                         "arrays": [f"{unit}_plan_{k}" for k in ("X", "U", "Y") if k != "Y" or code.ny]}
     return files, entry

@@ -35,10 +35,10 @@ def small_scenario(folder: Path, source: Path = RECEDING, duration: float = 1.0,
     return path
 
 
-def build_mpc_c(scn: Path, base: Path, calls: int) -> tuple[Path, str]:
-    """``vscmg codegen`` of the MPC scenario ``scn`` into ``base/gen``, the example's ``make mpc`` at -O1 (its
-    objects in ``gen/build``) and the harness tests/c/mpc_harness.c linked to them (``base/mpc_harness``,
-    ``calls`` calls), run: (the generated folder, the harness's output)."""
+def build_mpc_c(scn: Path, base: Path, calls: int, opt: str = "-O1") -> tuple[Path, str]:
+    """``vscmg codegen`` of the MPC scenario ``scn`` into ``base/gen``, the example's ``make mpc`` at ``opt``
+    (its objects in ``gen/build``) and the harness tests/c/mpc_harness.c linked to them
+    (``base/mpc_harness``, ``calls`` calls), run: (the generated folder, the harness's output)."""
     import subprocess
 
     from vscmg.cli.main import main
@@ -49,10 +49,10 @@ def build_mpc_c(scn: Path, base: Path, calls: int) -> tuple[Path, str]:
     gen = base / "gen"
     assert main(["codegen", str(scn), "-o", str(gen), "--no-jacobians"]) == 0
     build = gen / "build"
-    run_checked(["make", "-s", "-j2", "-C", str(EXAMPLE_DIR), "mpc", f"GEN={gen}", f"BUILD={build}", "OPT=-O1",
+    run_checked(["make", "-s", "-j2", "-C", str(EXAMPLE_DIR), "mpc", f"GEN={gen}", f"BUILD={build}", f"OPT={opt}",
                  f"CC={find_compiler()}"])
     harness = base / "mpc_harness"
-    run_checked([find_compiler(), *STRICT, "-O1", f"-I{gen}", f"-DCALLS={calls}", str(ROOT / "tests" / "c" / "mpc_harness.c"),
+    run_checked([find_compiler(), *STRICT, opt, f"-I{gen}", f"-DCALLS={calls}", str(ROOT / "tests" / "c" / "mpc_harness.c"),
                  *(str(build / f"{o}.o") for o in ("vscmg", "vscmg_api", "vscmg_mpc", "vscmg_api_mpc")), "-o",
                  str(harness), "-lm"])
     res = subprocess.run([str(harness)], capture_output=True, text=True)

@@ -10,7 +10,12 @@
  *    the plan kept (X, U, then Y), 17 significant digits;
  * 4. with a file named as its argument (NPLAN numbers: a plan's X, U, then Y, column-major), only the
  *    start from that plan (vscmg_api_mpc_init_plan): a non-finite plan refused with nothing changed,
- *    then the closed loop of CALLS calls from it, printed as in 3. ("x k", "u k", "info k", "plan k").
+ *    then the closed loop of CALLS calls from it, printed as in 3. ("x k", "u k", "info k", "plan k");
+ *    with "null-y" after the file, the plan's Y is not given (Y = NULL) and the memory's multipliers,
+ *    non-zero before (the warm-up's, with the exact Hessian), must be zero after;
+ * 5. with "ground" as its argument, the start from the plan the generated code carries
+ *    (VSCMG_MPC_INIT_GROUND_PLAN: `vscmg codegen` of a scenario whose [mpc] warm_start is a ground plan),
+ *    the memory checked to hold the generated arrays, then the closed loop as in 4.
  */
 #include <math.h>
 #include <stdio.h>
@@ -79,7 +84,8 @@ static void print_call(int k, const vscmg_api_real *x, const vscmg_api_real *u, 
     print_vec("plan", k, one.reals, NPLAN);
 }
 
-static int from_plan(const char *path)
+/* The closed loop of CALLS calls from memory one as it is (started from a plan), printed as in 3. */
+static int loop_from_plan(void)
 {
     static const vscmg_api_real x_model0[VSCMG_NX] = VSCMG_SCENARIO_X0;
     static const vscmg_api_model model = VSCMG_MODEL;
@@ -87,15 +93,67 @@ static int from_plan(const char *path)
     static vscmg_api_real *res[VSCMG_WORK_RES];
     static vscmg_api_int iw[VSCMG_WORK_IW];
     static vscmg_api_real w[VSCMG_WORK_W], dx[VSCMG_NX], xm[VSCMG_NX], x_low[VSCMG_NX];
-    static vscmg_api_real plan[NPLAN], bad[NPLAN], keep[NPLAN];
-    const vscmg_api_real *X = plan, *U = plan + VSCMG_MPC_NX * (VSCMG_MPC_N + 1);
-    const vscmg_api_real *Y = U + VSCMG_MPC_NU * VSCMG_MPC_N;
     vscmg_api_work work = VSCMG_API_WORK(arg, res, iw, w, dx);
     vscmg_api_sim sim;
     vscmg_api_real x[VSCMG_MPC_NX], u[VSCMG_MPC_NU];
     vscmg_api_mpc_info info;
+    int k, rc;
+    rc = vscmg_api_init(&sim, &model, NULL, xm, x_low, x_model0, work);
+    for (k = 0; rc == VSCMG_API_OK && k < CALLS; ++k) {
+        rc = vscmg_api_mpc_sample(&mpc, sim.x, x);
+        if (rc == VSCMG_API_OK) {
+            rc = vscmg_api_mpc_step(&one.mem, x, u, &info);
+        }
+        if (rc != VSCMG_API_OK) {
+            break;
+        }
+        print_call(k, x, u, &info);
+        rc = vscmg_api_run(&sim, u, VSCMG_SCENARIO_DT, VSCMG_MPC_STEPS_PER_PERIOD);
+    }
+    CHECK("closed loop from the plan", rc == VSCMG_API_OK);
+    return 0;
+}
+
+/* 5.: the closed loop from the ground plan the generated code carries */
+static int from_ground_plan(void)
+{
+#if VSCMG_MPC_HAS_PLAN
+    static const vscmg_api_real x_model0[VSCMG_NX] = VSCMG_SCENARIO_X0;
+    vscmg_api_real x[VSCMG_MPC_NX];
+    int i, same = 1;
+    CHECK("bind", bind(&one) == VSCMG_API_OK);
+    CHECK("sample", vscmg_api_mpc_sample(&mpc, x_model0, x) == VSCMG_API_OK);
+    CHECK("init", vscmg_api_mpc_init(&one.mem, x) == VSCMG_API_OK); /* the warm-up's plan, replaced next */
+    CHECK("init ground plan", VSCMG_MPC_INIT_GROUND_PLAN(&one.mem) == VSCMG_API_OK && one.mem.ready
+                              && one.mem.calls == 0);
+    for (i = 0; i < VSCMG_MPC_PLAN_X_SIZE; ++i) {
+        same = same && one.mem.X[i] == vscmg_mpc_plan_X[i];
+    }
+    for (i = 0; i < VSCMG_MPC_PLAN_U_SIZE; ++i) {
+        same = same && one.mem.U[i] == vscmg_mpc_plan_U[i];
+    }
+    for (i = 0; i < VSCMG_MPC_NY * (VSCMG_MPC_N + 1); ++i) {
+        same = same && one.mem.Y[i] == 0; /* a plan from the ground has zero multipliers */
+    }
+    CHECK("the memory holds the ground plan", same && VSCMG_MPC_PLAN_Y_SIZE == VSCMG_MPC_NY * (VSCMG_MPC_N + 1));
+    print_vec("ground plan", -1, one.reals, NPLAN);
+    return loop_from_plan();
+#else
+    printf("ground plan: FAILED (the generated code carries none: VSCMG_MPC_HAS_PLAN undefined)\n");
+    return 1;
+#endif
+}
+
+/* 4.: the closed loop from the plan in the file `path` (null_y: its Y not given) */
+static int from_plan(const char *path, int null_y)
+{
+    static const vscmg_api_real x_model0[VSCMG_NX] = VSCMG_SCENARIO_X0;
+    static vscmg_api_real plan[NPLAN], bad[NPLAN], keep[NPLAN];
+    const vscmg_api_real *X = plan, *U = plan + VSCMG_MPC_NX * (VSCMG_MPC_N + 1);
+    const vscmg_api_real *Y = U + VSCMG_MPC_NU * VSCMG_MPC_N;
+    vscmg_api_real x[VSCMG_MPC_NX];
     double v;
-    int i, k, rc;
+    int i, nonzero = 0, zero = 1;
     FILE *fh = fopen(path, "r");
     if (fh == NULL) {
         printf("plan file: FAILED (cannot open %s)\n", path);
@@ -119,22 +177,23 @@ static int from_plan(const char *path)
     bad[1] = NAN; /* a state */
     CHECK("non-finite plan leaves the plan", vscmg_api_mpc_init_plan(&one.mem, bad, bad + (U - plan), bad + (Y - plan))
                                              == VSCMG_API_ERR_NONFINITE && memcmp(keep, one.reals, sizeof keep) == 0);
-    CHECK("init plan", vscmg_api_mpc_init_plan(&one.mem, X, U, Y) == VSCMG_API_OK && one.mem.ready
-                       && one.mem.calls == 0 && memcmp(plan, one.reals, sizeof plan) == 0);
-    rc = vscmg_api_init(&sim, &model, NULL, xm, x_low, x_model0, work);
-    for (k = 0; rc == VSCMG_API_OK && k < CALLS; ++k) {
-        rc = vscmg_api_mpc_sample(&mpc, sim.x, x);
-        if (rc == VSCMG_API_OK) {
-            rc = vscmg_api_mpc_step(&one.mem, x, u, &info);
+    if (null_y) {
+        for (i = 0; i < VSCMG_MPC_NY * (VSCMG_MPC_N + 1); ++i) {
+            nonzero += one.mem.Y[i] != 0; /* the warm-up's multipliers (none with Gauss-Newton) */
         }
-        if (rc != VSCMG_API_OK) {
-            break;
+        printf("multipliers before = %d\n", nonzero);
+        CHECK("init plan null y", vscmg_api_mpc_init_plan(&one.mem, X, U, NULL) == VSCMG_API_OK && one.mem.ready
+                                  && one.mem.calls == 0
+                                  && memcmp(plan, one.reals, (size_t) (Y - plan) * sizeof *plan) == 0);
+        for (i = 0; i < VSCMG_MPC_NY * (VSCMG_MPC_N + 1); ++i) {
+            zero = zero && one.mem.Y[i] == 0;
         }
-        print_call(k, x, u, &info);
-        rc = vscmg_api_run(&sim, u, VSCMG_SCENARIO_DT, VSCMG_MPC_STEPS_PER_PERIOD);
+        CHECK("null y gives zero multipliers", zero);
+    } else {
+        CHECK("init plan", vscmg_api_mpc_init_plan(&one.mem, X, U, Y) == VSCMG_API_OK && one.mem.ready
+                           && one.mem.calls == 0 && memcmp(plan, one.reals, sizeof plan) == 0);
     }
-    CHECK("closed loop from the plan", rc == VSCMG_API_OK);
-    return 0;
+    return loop_from_plan();
 }
 
 int main(int argc, char **argv)
@@ -152,8 +211,11 @@ int main(int argc, char **argv)
     mpc_storage small;
     int k, rc;
 
+    if (argc > 1 && strcmp(argv[1], "ground") == 0) {
+        return from_ground_plan();
+    }
     if (argc > 1) {
-        return from_plan(argv[1]);
+        return from_plan(argv[1], argc > 2 && strcmp(argv[2], "null-y") == 0);
     }
 
     /* 1. error codes */

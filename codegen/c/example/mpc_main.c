@@ -3,8 +3,13 @@
  * (vscmg_api_mpc.h) is called every period at the plant's state (sampled at the period's start) and
  * its torques are held over the period's steps, for the scenario's duration.
  *
- * Prints one JSON object: the final sigma_BN, omega_BN_B and gammaDot, the attitude error to the
- * target (attitude_error_deg: final and peak over the calls), torque_integral (the integral of
+ * The first call starts from the plan made on the ground when the generated code carries one
+ * (K(_MPC_HAS_PLAN): the scenario's [mpc] warm_start is "slew" or a `vscmg slew` file;
+ * K(_MPC_INIT_GROUND_PLAN)), else from the warm-up (vscmg_api_mpc_init).
+ *
+ * Prints one JSON object: the first plan (first_plan: "ground" or "warm-up"), the final sigma_BN,
+ * omega_BN_B and gammaDot, the attitude error to the target (attitude_error_deg: final and peak over
+ * the calls), torque_integral (the integral of
  * |u_g|^2 + |u_s|^2 of the torques applied, N^2 m^2 s), the peak torques and gimbal rate, the calls
  * with their statuses (converged, iteration_cap, fallbacks), steps, and the time per call on this
  * machine (ms_per_call: mean and max, CPU clock).
@@ -20,6 +25,16 @@
 
 #include "vscmg_example_util.h" /* MODEL's generated header, K() and F() */
 #include STR(CAT(MODEL, _mpc).h)
+
+/* The first call's plan: the generated ground plan when there is one (K(_MPC_HAS_PLAN) is 0 in #if
+ * when the header defines none), else the warm-up. */
+#if K(_MPC_HAS_PLAN)
+#define FIRST_PLAN "ground"
+#define MPC_START(mem, x) K(_MPC_INIT_GROUND_PLAN)(mem)
+#else
+#define FIRST_PLAN "warm-up"
+#define MPC_START(mem, x) vscmg_api_mpc_init((mem), (x))
+#endif
 
 /* The MPC's memory and work: large (K(_MPC_WORK_W) reals), so static, not on the stack. */
 static vscmg_api_real mpc_reals[K(_MPC_MEM)], mpc_w[K(_MPC_WORK_W)];
@@ -97,7 +112,7 @@ int main(void)
         rc = vscmg_api_mpc_sample(&mpc, sim.x, x);
     }
     if (rc == VSCMG_API_OK) {
-        rc = vscmg_api_mpc_init(&mem, x);
+        rc = MPC_START(&mem, x);
     }
     while (rc == VSCMG_API_OK && done < K(_SCENARIO_STEPS)) {
         peak_of(&peak_gd, vscmg_api_view_of(&sim).gammaDot, n);
@@ -135,7 +150,7 @@ int main(void)
     v = vscmg_api_view_of(&sim);
     peak_of(&peak_gd, v.gammaDot, n);
     err = angle_deg(v.sigma_BN, sigma_RN);
-    printf("{");
+    printf("{\"first_plan\": \"%s\", ", FIRST_PLAN);
     print_list("sigma_BN", v.sigma_BN, 3, ", ");
     print_list("omega_BN_B", v.omega_BN_B, 3, ", ");
     print_list("gammaDot", v.gammaDot, n, ", ");
