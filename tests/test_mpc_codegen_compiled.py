@@ -101,15 +101,11 @@ def test_compiled_calls_from_a_given_plan_equal_casadi(built, functions, tmp_pat
     nX, nXU = code.nx * (code.N + 1), code.nx * (code.N + 1) + code.nu * code.N
     X, U, Y = (np.array(v) for v in code.warm_up(got0["x 0"]))
     U = 0.5 * U
-    plan = tmp_path / "plan.txt"
-    numbers = np.concatenate([X.ravel(order="F"), U.ravel(order="F"), Y.ravel(order="F")])
-    plan.write_text(" ".join(f"{v:.17g}" for v in numbers) + "\n")
-    res = subprocess.run([str(built[0].parent / "mpc_harness"), str(plan)], capture_output=True, text=True)
-    assert res.returncode == 0, res.stdout + res.stderr
+    text = _run_from_plan(built, tmp_path, X, U, Y)
     for check in ("init plan null", "non-finite plan refused", "non-finite plan leaves the plan", "init plan",
                   "closed loop from the plan"):
-        assert f"{check}: ok" in res.stdout, res.stdout
-    got = _parse(res.stdout)
+        assert f"{check}: ok" in text, text
+    got = _parse(text)
     for k in range(CALLS):
         out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
         u, X, U, Y = out[0], out[1], out[2], out[10]
@@ -122,6 +118,38 @@ def test_compiled_calls_from_a_given_plan_equal_casadi(built, functions, tmp_pat
     assert np.abs(got["u 0"] - got0["u 0"]).max() > 1e-3 * np.abs(got0["u 0"]).max()
 
 
+def _run_from_plan(built, tmp_path, X, U, Y, *extra) -> str:
+    """The harness's run from the plan (X, U, Y) written to a file (its 4.), with ``extra`` arguments."""
+    plan = tmp_path / "plan.txt"
+    numbers = np.concatenate([X.ravel(order="F"), U.ravel(order="F"), Y.ravel(order="F")])
+    plan.write_text(" ".join(f"{v:.17g}" for v in numbers) + "\n")
+    res = subprocess.run([str(built[0].parent / "mpc_harness"), str(plan), *extra], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return res.stdout
+
+
+def test_a_given_plan_without_multipliers_needs_none(built, functions, tmp_path):
+    """vscmg_api_mpc_init_plan(mem, X, U, NULL), the header's Y = NULL: with Gauss-Newton (ny = 0) there is
+    nothing to give. From the warm-up's states and half its torques with Y NULL, CALLS calls of the
+    closed loop equal CasADi's step from the same plan call for call (1e-12), and they are the calls
+    from the same plan with its (empty) Y given, bit for bit."""
+    code, got0 = functions, _parse(built[4])
+    assert code.ny == 0
+    nXU = code.nx * (code.N + 1) + code.nu * code.N
+    X, U, Y = (np.array(v) for v in code.warm_up(got0["x 0"]))
+    U = 0.5 * U
+    text = _run_from_plan(built, tmp_path, X, U, Y, "null-y")
+    for check in ("init plan null y", "null y gives zero multipliers", "closed loop from the plan"):
+        assert f"{check}: ok" in text, text
+    got, given = _parse(text), _parse(_run_from_plan(built, tmp_path, X, U, Y))
+    for k in range(CALLS):
+        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
+        u, X, U, Y = out[0], out[1], out[2], out[10]
+        _close(got[f"u {k}"], u, f"call {k}: u")
+        _close(got[f"plan {k}"][:nXU], np.concatenate([X.ravel(order="F"), U.ravel(order="F")]), f"call {k}: plan")
+        assert np.array_equal(got[f"u {k}"], given[f"u {k}"]) and np.array_equal(got[f"plan {k}"], given[f"plan {k}"])
+
+
 def test_the_example_flies_the_slew_within_the_bounds(built):
     """The example's closed loop (2 s of the 60 deg slew): every period one call, the torques within
     their bounds, no fallback, the attitude error falling from 60 deg and the spacecraft turning
@@ -129,6 +157,7 @@ def test_the_example_flies_the_slew_within_the_bounds(built):
     scn = load_scenario(built[0])
     cfg, ex = scn.mpc, built[3]
     steps = scn.integrator.steps
+    assert ex["first_plan"] == "warm-up"  # no ground plan in a receding scenario's C
     assert ex["steps"] == steps and ex["mpc_calls"] == -(-steps // cfg.steps_per_period)
     assert ex["fallbacks"] == 0 and ex["converged"] + ex["iteration_cap"] == ex["mpc_calls"]
     assert ex["peak_gimbal_torque"] <= cfg.u_g_max and ex["peak_wheel_torque"] <= cfg.u_s_max

@@ -14,7 +14,8 @@ level, tests/test_mpc_codegen_compiled.py's CMake check).
 Tolerances: 1e-12 of the largest entry for one call of the C against the same call in CasADi's VM (the
 same IEEE double operations in the same order, tests/test_mpc_codegen_compiled.py); 1e-9 relative for the
 example's closed loop against mpc/loop.py's over 2000 RK4 steps (the C plant's compensated sum against
-plain addition, as there); the plan's numbers exactly (printed with 17 significant digits, a double's
+plain addition, as there), of each state group's largest value over the flight (at the end the rates
+are a hundredth of the slew's); the plan's numbers exactly (printed with 17 significant digits, a double's
 round trip).
 """
 
@@ -128,20 +129,23 @@ def test_the_compiled_mpc_from_the_generated_plan_flies_as_the_python_loop(built
                      f"call {k}: the plan kept", TOL)
         assert got[f"info {k}"][0] == out[3].item() and got[f"info {k}"][0] in (0, 1)
     assert example["first_plan"] == "ground" and example["mpc_calls"] == CALLS == res.summary()["mpc"]["calls"] - 1
-    lay, x = loop.plant.layout, res.x[-1]
+    lay = loop.plant.layout
     for g in ("sigma_BN", "omega_BN_B", "gammaDot", "Omega"):
-        want = x[getattr(lay, g)]
-        assert np.abs(np.array(example[g]) - want).max() <= 1e-9 * np.abs(want).max(), g
+        want, scale = res.x[-1, getattr(lay, g)], np.abs(res.x[:, getattr(lay, g)]).max()
+        assert np.abs(np.array(example[g]) - want).max() <= 1e-9 * scale, g
     assert example["torque_integral"] == pytest.approx(res.summary()["torque_integral"], rel=1e-9)
 
 
 def test_the_first_call_starts_from_the_ground_plan_not_the_warm_up(built, python_loop):
-    """What the generated plan is for: the first call from it differs by far from the first call from
-    the warm-up (the same compiled MPC through vscmg_api_mpc_init); the ground plan's flight costs about
-    the plan's torque cost (the MPC keeps to the optimum it was given: within 10 %)."""
+    """The first call from the generated plan is not the first call from the warm-up (the same compiled
+    MPC through vscmg_api_mpc_init): on this short, easy slew the warm-up's 3 SQP iterations end near the
+    same optimum (the torques within about 3e-4 of their size), which is still 1e7 times the tolerance
+    the comparisons above hold: had the example or the harness started from the warm-up, they would
+    fail. The ground plan's flight costs about the plan's torque cost (within 10 %: the MPC keeps to
+    the optimum it was given)."""
     _, _, warm, text, example = built
     u_ground, u_warm = parse_harness(text)["u 0"], warm["u 0"]
-    assert np.abs(u_ground - u_warm).max() > 1e-2 * np.abs(u_ground).max()
+    assert np.abs(u_ground - u_warm).max() > 1e-5 * np.abs(u_ground).max()
     loop = python_loop[0]
     assert example["torque_integral"] == pytest.approx(loop.first_plan.cost, rel=0.1)
 

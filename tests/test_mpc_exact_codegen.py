@@ -103,6 +103,41 @@ def test_the_compiled_exact_mpc_from_a_given_plan_equals_casadi(built, tmp_path)
         _close(got[f"plan {k}"][nX + nU:], Y, f"call {k}: Y_next")
 
 
+def test_a_given_plan_without_multipliers_starts_them_at_zero(built, tmp_path):
+    """vscmg_api_mpc_init_plan(mem, X, U, NULL) with the exact Hessian: the header promises zero
+    multipliers (what a plan from the ground has). Over a memory holding the warm-up's non-zero
+    multipliers, the plan's X and U are taken and its Y is zero (the harness's checks), and CALLS calls
+    from it equal CasADi's step from (X, U, Y = 0) call for call (1e-12); they are not the calls from the
+    multipliers the memory held or the file gave (the warm-up's: the first torques differ by far)."""
+    from vscmg.codegen.cli import mpc_code
+    from vscmg.model.build import build_model
+
+    scn = load_scenario(built[0])
+    code = mpc_code(scn, build_model(scn.spacecraft), "vscmg")
+    nX, nU = code.nx * (code.N + 1), code.nu * code.N
+    X, U, Y_warm = (np.array(v) for v in code.warm_up(_parse(built[2])["x 0"]))
+    U = 0.5 * U
+    plan = tmp_path / "plan.txt"
+    numbers = np.concatenate([X.ravel(order="F"), U.ravel(order="F"), Y_warm.ravel(order="F")])
+    plan.write_text(" ".join(f"{v:.17g}" for v in numbers) + "\n")
+    res = subprocess.run([str(built[0].parent / "mpc_harness"), str(plan), "null-y"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    for check in ("init plan null y", "null y gives zero multipliers", "closed loop from the plan"):
+        assert f"{check}: ok" in res.stdout, res.stdout
+    got = _parse(res.stdout)
+    assert got["multipliers before"][0] > 0  # the memory held multipliers: the zero check can fail
+    u_warm = np.array(code.step(got["x 0"], X, U, 0.0, Y_warm)[0]).ravel()
+    Y = np.zeros_like(Y_warm)
+    for k in range(CALLS):
+        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
+        u, X, U, Y = out[0], out[1], out[2], out[10]
+        _close(got[f"u {k}"], u, f"call {k}: u")
+        _close(got[f"plan {k}"][:nX], X, f"call {k}: X_next")
+        _close(got[f"plan {k}"][nX:nX + nU], U, f"call {k}: U_next")
+        _close(got[f"plan {k}"][nX + nU:], Y, f"call {k}: Y_next")
+    assert np.abs(got["u 0"] - u_warm).max() > 1e-3 * np.abs(u_warm).max()
+
+
 def test_the_exact_mpc_objects_allocate_nothing_and_hold_no_writable_data(built):
     """As the Gauss-Newton MPC's (tests/test_mpc_codegen_compiled.py): no allocation or I/O function
     referred to, no writable symbol, .data and .bss empty."""
