@@ -184,6 +184,8 @@ def resample(t: np.ndarray, x: np.ndarray, u: np.ndarray, tau: np.ndarray) -> tu
 
 
 def without_warm_start(cfg):
-    """``cfg`` with the warm start at its default: what the MPC's Functions (and their compiled C) depend
-    on; the first plan is data of a run."""
+    """``cfg`` with the warm start at its default: what the MPC's Functions (and the simulator's compiled C
+    of them, cached on this) depend on; the first plan is data of a run, given to its first call. (The
+    flight C of ``vscmg codegen`` carries a ground plan too, ``vscmg.codegen.mpc.MpcPlan``: that text is
+    written anew by every run, never cached, so no key has to hold the plan.)"""
     return replace(cfg, warm_start=WarmStart.WARM_UP, warm_start_file=None)

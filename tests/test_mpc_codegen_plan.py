@@ -139,10 +139,11 @@ def test_the_compiled_mpc_from_the_generated_plan_flies_as_the_python_loop(built
 def test_the_first_call_starts_from_the_ground_plan_not_the_warm_up(built, python_loop):
     """The first call from the generated plan is not the first call from the warm-up (the same compiled
     MPC through vscmg_api_mpc_init): on this short, easy slew the warm-up's 3 SQP iterations end near the
-    same optimum (the torques within about 3e-4 of their size), which is still 1e7 times the tolerance
-    the comparisons above hold: had the example or the harness started from the warm-up, they would
-    fail. The ground plan's flight costs about the plan's torque cost (within 10 %: the MPC keeps to
-    the optimum it was given)."""
+    same optimum (the torques within about 3e-4 of their size; asked: beyond 1e-5), far beyond the 1e-12
+    the comparisons above hold: had the harness started from the warm-up, they would fail (the
+    example started from it misses mpc/loop.py's end state by 8e-7 of its size). The ground plan's
+    flight costs about the plan's torque cost (within 10 %: the MPC keeps to the optimum it was
+    given)."""
     _, _, warm, text, example = built
     u_ground, u_warm = parse_harness(text)["u 0"], warm["u 0"]
     assert np.abs(u_ground - u_warm).max() > 1e-5 * np.abs(u_ground).max()
