@@ -269,11 +269,10 @@ def _constants(code: MpcCode, name: str, work: dict, c_number) -> str:
     L += [f"#define {NAME}_MPC_MEM {code.mem}  /* reals of a vscmg_api_mpc_memory's plan */",
           "/* work arrays of one vscmg_api_mpc call, at least 1 */"]
     L += [f"#define {NAME}_MPC_WORK_{k[3:].upper()} {v}" for k, v in work.items()]
-    L += [f"extern const int {name}_mpc_state_index[{code.nx}];"]
+    L.append(f"extern const int {name}_mpc_state_index[{code.nx}];")
     if code.plan is not None:
         L += _plan_constants(code, name)
-    L += [
-          f"#define {NAME}_MPC {{ \\",
+    L += [f"#define {NAME}_MPC {{ \\",
           f"    .name = \"{name}\", .step = {name}_mpc_step, .warm_up = {name}_mpc_warm_up, \\",
           f"    .nx = {NAME}_MPC_NX, .nu = {NAME}_MPC_NU, .N = {NAME}_MPC_N, .ny = {NAME}_MPC_NY, \\",
           f"    .model_nx = {NAME}_NX, \\",

@@ -4,6 +4,7 @@ binding), the manifest's entry, and the command lines it refuses (one line, exit
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 from vscmg.cli.main import main
-from vscmg.codegen.mpc import MpcCode, beyond_float, check_code
+from vscmg.codegen.mpc import MpcCode, MpcPlan, beyond_float, check_code
 from vscmg.model.build import build_model
 from vscmg.model.scenario import load_scenario
 
@@ -108,8 +109,8 @@ def test_fmu_alone_is_refused(tmp_path, capsys):
 
 
 def test_the_generic_entry_checks_what_it_is_given(out):
-    """codegen's entry takes any CasADi Functions: it refuses a misnamed one, a wrong shape and an
-    index table outside the model's state."""
+    """codegen's entry takes any CasADi Functions: it refuses a misnamed one, a wrong shape, an index
+    table outside the model's state and a ground plan of another shape or with a NaN."""
     import casadi as cs
 
     x, X, U, k = cs.MX.sym("x", 2), cs.MX.sym("X", 2, 3), cs.MX.sym("U", 1, 2), cs.MX.sym("k")
@@ -130,6 +131,12 @@ def test_the_generic_entry_checks_what_it_is_given(out):
                            ["X_plan", "U_plan", "Y_plan"])
     with pytest.raises(ValueError, match="X_plan"):
         check_code(MpcCode(step, bad_warm, (0, 1), good.groups, 0.1, 10, "receding", "a test"), "t", 4)
+    plan = MpcPlan(np.ones((2, 3)), np.zeros((1, 2)), np.zeros((0, 3)), "slew", 0.0)
+    check_code(dataclasses.replace(good, plan=plan), "t", 4)
+    with pytest.raises(ValueError, match="ground plan's X is 3x2, expected 2x3"):
+        check_code(dataclasses.replace(good, plan=dataclasses.replace(plan, X=np.ones((3, 2)))), "t", 4)
+    with pytest.raises(ValueError, match="ground plan's U holds a NaN"):
+        check_code(dataclasses.replace(good, plan=dataclasses.replace(plan, U=np.array([[0.0, np.nan]]))), "t", 4)
 
 
 def test_float_literals_beyond_float_become_infinity():
