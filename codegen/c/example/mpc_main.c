@@ -9,10 +9,10 @@
  *
  * Prints one JSON object: the first plan (first_plan: "ground" or "warm-up"), the final sigma_BN,
  * omega_BN_B and gammaDot, the attitude error to the target (attitude_error_deg: final and peak over
- * the calls), torque_integral (the integral of
- * |u_g|^2 + |u_s|^2 of the torques applied, N^2 m^2 s), the peak torques and gimbal rate, the calls
- * with their statuses (converged, iteration_cap, fallbacks), steps, and the time per call on this
- * machine (ms_per_call: mean and max, CPU clock).
+ * the calls), torque_integral (the integral of |u_g|^2 + |u_s|^2 of the torques applied,
+ * N^2 m^2 s), the peak torques and gimbal rate, the calls with their statuses (converged,
+ * iteration_cap, fallbacks), steps, and the time per call on this machine (ms_per_call: mean and
+ * max, CPU clock).
  *
  * Build with the Makefile beside this file:  make mpc GEN=DIR [NAME=vscmg]
  */
