@@ -203,12 +203,16 @@ def seed3(a) -> dict:
         problem_path = ROOT / "examples" / "problems" / "seed3_slew30.toml"
         found = optimum(problem_path)
         rows['MPC, shrinking horizon, warm_start = "slew"'] = ours(warm_started(shr, "slew"))
-        best = global_search(MultipleShooting(), load_problem(problem_path), SearchSettings(relaxed=False),
-                             progress=False)
+        # a worse plan: the search without its second, path-bounded screen (SearchSettings.path_screen)
+        worse = global_search(MultipleShooting(), load_problem(problem_path), SearchSettings(path_screen=False),
+                              progress=False)
         with tempfile.TemporaryDirectory() as tmp:
-            write_solution(best, f"{tmp}/best.npz")
-            rows[f"MPC, shrinking horizon, warm_start = a file of {best.objective:.4f} (search, relaxed = false)"] = \
-                ours(warm_started(shr, f"{tmp}/best.npz"))
+            write_solution(found[1], f"{tmp}/found.npz")
+            rows[f"MPC, shrinking horizon, warm_start = a file of the same {found[1].objective:.4f} optimum"] = \
+                ours(warm_started(shr, f"{tmp}/found.npz"))
+            write_solution(worse, f"{tmp}/worse.npz")
+            rows[f"MPC, shrinking horizon, warm_start = a file of {worse.objective:.4f} (path_screen = false)"] = \
+                ours(warm_started(shr, f"{tmp}/worse.npz"))
     rows["MPC, receding horizon (10 s ahead)"] = ours(_scenario(mpc / "seed3_slew30_receding.toml"))
     rows["Basilisk's FSW chain"] = chain(_scenario(ROOT / "examples" / "control" / "seed3_slew30.toml"), shr.mpc)
     if not a.no_optimum:

@@ -60,6 +60,10 @@ def register(sub) -> None:
                     help="plain multi-start: solve from the first K guesses on the full grid and keep the best "
                          "(default: the problem's slew.starts, else the global search, which screens many starts "
                          "on a coarse grid and refines the best; 1 = the documented guess alone)")
+    ap.add_argument("--quick", action="store_true",
+                    help="the global search's first part only: screened with the bounds at the nodes, polished "
+                         "with them along the path, not searched again with them along the path (about half the "
+                         "CPU; it can miss the best optimum: docs/slew.md)")
     ap.add_argument("--solver", default=None, metavar="NAME",
                     help="NLP solver: ipopt or fatrop (default: the problem's slew.solver, else ipopt)")
     ap.add_argument("--workers", type=int, default=None, metavar="N",
@@ -86,6 +90,8 @@ def _check_args(args) -> None:
         validate.integer(args.problem, "--starts", args.starts, 1, MAX_STARTS)
     if args.workers is not None:
         validate.integer(args.problem, "--workers", args.workers, 1)
+    if args.quick and args.starts is not None:
+        raise InputError(args.problem, "--quick", "is the global search's; --starts runs a plain multi-start instead")
     if args.solver is not None and args.solver not in SOLVERS:
         raise InputError(args.problem, "--solver", f"unknown solver {args.solver!r}: one of {', '.join(SOLVERS)}")
     t = args.singular_threshold
@@ -229,9 +235,10 @@ def _solve(args, problem):
         with contextlib.redirect_stdout(sys.stderr):
             return method.solve(problem, progress=progress, verbose=True, starts=1)
     if starts is None:
-        from .search import global_search
+        from .search import SearchSettings, global_search
 
-        return global_search(method, problem, workers=args.workers, progress=progress)
+        return global_search(method, problem, SearchSettings(path_screen=not args.quick), workers=args.workers,
+                             progress=progress)
     return method.solve(problem, progress=progress, verbose=args.verbose, starts=starts, workers=args.workers)
 
 

@@ -75,6 +75,10 @@ def test_bad_option_exits_2_before_solving(flag, value):
     assert_refused(*run_cli(["slew", str(PROBLEM), *QUICK, flag, value]), flag, str(PROBLEM))
 
 
+def test_quick_and_starts_together_are_refused():
+    assert_refused(*run_cli(["slew", str(PROBLEM), *QUICK, "--quick", "--starts", "4"]), "--quick", str(PROBLEM))
+
+
 @pytest.mark.parametrize("flag, name", [("--out", "traj.txt"), ("--plot", "plot.gif")])
 def test_bad_output_path_exits_2_before_solving(tmp_path, flag, name):
     status, _, err = run_cli(["slew", str(PROBLEM), flag, str(tmp_path / name), *FAST])
@@ -119,6 +123,7 @@ def test_json_summary(json_run):
     assert len(starts) > 1 and search["screened"] > len(starts) and search["stop"]
     assert s["objective"] == min(r["objective"] for r in starts) and 1 <= s["starts_reached_best"] <= len(starts)
     assert search["optima"][0]["objective"] == s["objective"] and search["screen_optima"]
+    assert search["path_search"]["screened"] >= 1 and search["path_search"]["refined"] >= 1  # searched twice
     assert sum(r["best"] for r in starts) == 1
     sing = s["singularity"]  # the optimum flies through a singular array: reported from the flown samples
     assert sing["singular"] and sing["time_below"] > 1.0 and sing["manipulability_min"] < 1e-6
@@ -160,6 +165,15 @@ def test_text_summary_and_csv(tmp_path):
     assert data.shape == (101, len(header)) and data[-1, 0] == pytest.approx(20.0)
     i = header.index("sigma_BN[0]")
     assert data[-1, i] == pytest.approx(0.2679491924311227, abs=1e-12)
+
+
+@needs_cc
+def test_quick_searches_once():
+    """--quick: the first search alone (screened with the bounds at the nodes), no second search."""
+    status, out, _ = run_cli(["slew", str(PROBLEM), "--json", "--no-replay", "--quick", *QUICK])
+    s = json.loads(out)
+    assert status == 0 and s["search"]["relaxed"] and s["search"]["path_search"] is None
+    assert len(s["starts"]) == s["search"]["polished"]
 
 
 @needs_cc
