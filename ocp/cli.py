@@ -184,15 +184,15 @@ def run(args) -> int:
     if why is not None:
         print(f"vscmg slew: error: {problem.source}: {why}; nothing written", file=sys.stderr)
         return 1
-    summary = {"problem": problem.source, **sol.summary(args.singular_threshold, fine)}
+    summary = {"problem": problem.source, **sol.summary(args.singular_threshold, fine), "rk4_check": fine.rk4}
     if flown:
         summary["replay"] = flown[0].summary()
         if args.coupled:
             summary["replay_coupled"] = flown[1].summary()
     parts["replay"] = time.perf_counter() - t0
-    warning = sol.singularity_warning(args.singular_threshold, fine)
-    if warning:
-        print(f"vscmg slew: warning: {warning}", file=sys.stderr)
+    for warning in (sol.singularity_warning(args.singular_threshold, fine), _rk4_warning(sol, fine.rk4)):
+        if warning:
+            print(f"vscmg slew: warning: {warning}", file=sys.stderr)
     if args.out:
         from .output import write_solution
 
@@ -260,6 +260,23 @@ def _failed(args, problem, sol) -> bool:
             print_json(summary)
         return True
     return False
+
+
+RK4_WORDS = {"sigma_BN": "attitude", "omega_BN_B": "body rates", "gamma": "gimbal angles",
+             "gammaDot": "gimbal rates", "Omega": "wheel speeds"}
+
+
+def _rk4_warning(sol, check: dict) -> str | None:
+    """One line when the plan's RK4 steps are too coarse for its motion (vscmg.ocp.replay.rk4_error)."""
+    from .replay import RK4_WARN
+
+    if not check["warn"]:
+        return None
+    step = sol.problem.interval / sol.problem.steps_per_interval
+    return (f"the plan's RK4 steps ({step:.3g} s) are too coarse for this slew: integrated on {check['dt']:.3g} s "
+            f"steps an interval ends {100 * check['value']:.2g} % of the range of the {RK4_WORDS[check['largest']]} "
+            f"from the next node (the check warns above {100 * RK4_WARN:g} %), and the plan's figures and its flight "
+            f"part ways; raise slew.steps_per_interval or slew.intervals (docs/slew.md)")
 
 
 def _fly(args, sol):
@@ -345,6 +362,11 @@ def _print_summary(problem, sol, flown, args, fine, parts) -> None:
           f"loading and the rest {max(other, 0.0):.3f} s")
     print(f"  final attitude error          {sol.final_attitude_error():.3e} rad")
     print(f"  largest constraint violation  {worst:.3e} ({kind})")
+    from .replay import RK4_WARN
+
+    rk4 = fine.rk4
+    print(f"  RK4 check                     intervals on {rk4['dt']:.3g} s steps end within {rk4['value']:.2e} of the "
+          f"range of the {RK4_WORDS[rk4['largest']]} from the next node (warned above {RK4_WARN:g})")
     sing = sol.singularity(args.singular_threshold, fine)
     where = "flown" if flown else "fine-step plan"
     print(f"  smallest manipulability       {sing['manipulability_min']:.3e} det(A A^T) at t = {sing['t_min']:.3g} s "

@@ -39,6 +39,15 @@ from .solution import SlewSolution
 
 BLOCK_STEPS = 2000  # steps per call (as the simulator): keeps the per-call overhead negligible
 COUPLED_STEPS_PER_TURN = 16  # fully coupled replays: at least this many steps per wheel revolution
+RK4_GROUPS = ("sigma_BN", "omega_BN_B", "gamma", "gammaDot", "Omega")  # the states the RK4 check compares
+RK4_WARN = 5e-3
+"""The RK4 check's threshold (:func:`rk4_error`): an interval integrated on the fine step ending more than
+this fraction of a state group's range along the plan from the next node. The plan's own RK4 steps are
+then too coarse for the motion, and its figures and its flight part ways. Measured (20 fine steps per
+interval): the reference optimum (60 deg in 20 s, 0.1 s steps) 4.7e-4, the gimbal rates the largest;
+flown with the servo it ends 5.2e-5 rad from the target. The same slew's free-duration optimum at 40 s
+(0.2 s steps) 1.4e-2, and it ends 3.3e-3 rad from the target with a gimbal feedback peak of 35 % of the
+feedforward's."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +97,7 @@ class ReplayResult:
     gains: dict
     wall_s: float  # seconds integrating
     meta: dict = field(default_factory=dict)
+    rk4: dict = field(default_factory=dict)  # :func:`rk4_error` of the plan on the replay's fine step
 
     @property
     def u(self) -> np.ndarray:
@@ -181,6 +191,7 @@ class FinePlan:
     t: np.ndarray
     x: np.ndarray
     meta: dict = field(default_factory=dict)
+    rk4: dict = field(default_factory=dict)  # :func:`rk4_error` on the same fine step
 
     def manipulability(self) -> np.ndarray:
         if "manipulability" not in self.meta:
@@ -190,8 +201,9 @@ class FinePlan:
 
 def fine_plan(problem: SlewProblem, solution: SlewSolution, substeps: int = 20) -> FinePlan:
     """The optimum sampled on ``substeps`` fine steps per interval (:class:`FinePlan`)."""
-    x = reference(problem, solution, substeps, build_model(problem.spacecraft))
-    return FinePlan(problem, np.linspace(0.0, problem.duration, x.shape[0]), x)
+    x, ends = _fine(problem, solution, substeps, build_model(problem.spacecraft))
+    return FinePlan(problem, np.linspace(0.0, problem.duration, x.shape[0]), x,
+                    rk4=_rk4_error(solution.layout, solution.x, ends, substeps, problem.interval))
 
 
 def _rms(a: np.ndarray) -> float:
@@ -201,6 +213,33 @@ def _rms(a: np.ndarray) -> float:
 def reference(problem: SlewProblem, solution: SlewSolution, substeps: int, model: Model) -> np.ndarray:
     """The optimal trajectory on the fine step, (N substeps + 1, nx): each interval integrated with
     RK4 on xdot from its node with its torque (all intervals in one mapped call)."""
+    return _fine(problem, solution, substeps, model)[0]
+
+
+def rk4_error(problem: SlewProblem, solution: SlewSolution, substeps: int = 20, model: Model | None = None) -> dict:
+    """The plan's RK4 check: each interval integrated from its node with its torque on ``substeps`` fine
+    RK4 steps (the replay's), against the next node, for each state group of :data:`RK4_GROUPS`: the
+    largest gap over the intervals relative to the group's range along the plan (at least 1e-9). The
+    NLP's shooting gaps are closed on its own, coarser, RK4 steps, so this is their discretisation
+    error, which a flight inherits. ``{"groups": {name: relative gap}, "largest": name, "value": gap,
+    "substeps": substeps, "dt": fine step [s], "warn": value > RK4_WARN}``."""
+    _, ends = _fine(problem, solution, substeps, model or build_model(problem.spacecraft))
+    return _rk4_error(solution.layout, solution.x, ends, substeps, problem.interval)
+
+
+def _rk4_error(layout: Layout, X: np.ndarray, ends: np.ndarray, substeps: int, interval: float) -> dict:
+    groups = {}
+    for name in RK4_GROUPS:
+        idx = getattr(layout, name)
+        span = float(np.max(np.ptp(X[:, idx], axis=0)))
+        groups[name] = float(np.max(np.abs(ends[:, idx] - X[1:, idx]))) / max(span, 1e-9)
+    largest = max(groups, key=groups.get)
+    return {"groups": groups, "largest": largest, "value": groups[largest], "substeps": int(substeps),
+            "dt": interval / substeps, "warn": groups[largest] > RK4_WARN}
+
+
+def _fine(problem: SlewProblem, solution: SlewSolution, substeps: int, model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """(:func:`reference`'s trajectory, each interval's fine-step end (N, nx))."""
     lay = model.layout
     nx, nu, N = lay.nx, lay.nu, problem.intervals
     x = cs.SX.sym("x", nx)
@@ -219,7 +258,7 @@ def reference(problem: SlewProblem, solution: SlewSolution, substeps: int, model
         ref[k * substeps] = X[k]
         ref[k * substeps + 1:(k + 1) * substeps] = R[:, k * substeps:(k + 1) * substeps - 1].T
     ref[-1] = R[:, -1]
-    return ref
+    return ref, R[:, substeps - 1::substeps].T
 
 
 def closed_loop_step(model: Model, gains: tuple[np.ndarray, np.ndarray, np.ndarray], servo: bool) -> cs.Function:
@@ -257,7 +296,7 @@ def replay(problem: SlewProblem, solution: SlewSolution, gains: ServoGains = Ser
         om = float(np.max(np.abs(solution.series("Omega"))))
         per_turn = problem.interval * om / (2 * math.pi) * COUPLED_STEPS_PER_TURN
         substeps = max(substeps, int(math.ceil(per_turn)))
-    ref = reference(problem, solution, substeps, balanced)
+    ref, ends = _fine(problem, solution, substeps, balanced)
     fly_sc = sc.with_devices(mode=Mode.JITTER_FULLY_COUPLED) if coupled else sc
     if model is None:
         model = build_model(fly_sc) if coupled else balanced
@@ -290,4 +329,5 @@ def replay(problem: SlewProblem, solution: SlewSolution, gains: ServoGains = Ser
         done += m
     xall = np.vstack([x0[None, :]] + xs)
     return ReplayResult(problem, lay, np.linspace(0.0, problem.duration, K + 1), xall, ref, uff, np.vstack(fbs), dt,
-                        servo, coupled, gains.as_dict(sc) if servo else {}, wall)
+                        servo, coupled, gains.as_dict(sc) if servo else {}, wall,
+                        rk4=_rk4_error(solution.layout, solution.x, ends, substeps, problem.interval))

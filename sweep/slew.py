@@ -103,7 +103,8 @@ def slew_figures(task, store) -> dict:
     from vscmg.ocp.replay import fine_plan
 
     # the singularity figures from the optimum on the replay's fine step (the nodes miss the dips between them)
-    s = sol.summary(flown=fine_plan(sol.problem, sol) if sol.success else None)
+    fine = fine_plan(sol.problem, sol) if sol.success else None
+    s = sol.summary(flown=fine)
     out = {
         "slew.status": s["status"], "slew.success": 1.0 if s["success"] else 0.0,
         "slew.objective": float(s["objective"]), "slew.iterations": float(s["iterations"]),
@@ -111,6 +112,7 @@ def slew_figures(task, store) -> dict:
         "slew.max_violation": float(s["max_violation"]), "slew.max_violation_kind": s["max_violation_kind"],
         "slew.manipulability_min": float(s["manipulability_min"]),
         "slew.singular_time": float(s["singularity"]["time_below"]),
+        "slew.rk4_error": float(fine.rk4["value"]) if fine is not None else float("nan"),
         "slew.starts": float(max(len(s["starts"]), 1)), "slew.starts_reached_best": float(s["starts_reached_best"]),
         "slew.solve_s": float(s["solve_s"]), "slew.construction_s": float(s["construction_s"]),
         "slew.compile_s": float(s["compile_s"]),
