@@ -15,7 +15,11 @@ Tolerances: 1e-12 of the largest entry for one call of the C against the same ca
 same IEEE double operations in the same order, tests/test_mpc_codegen_compiled.py); 1e-9 relative for the
 example's closed loop against mpc/loop.py's over 2000 RK4 steps (the C plant's compensated sum against
 plain addition, as there), of each state group's largest value over the flight (at the end the rates
-are a hundredth of the slew's); the plan's numbers exactly (printed with 17 significant digits, a double's
+are a hundredth of the slew's), with the Gauss-Newton Hessian; 1e-7 with the exact Hessian, whose loop
+amplifies the plants' rounding: on this flight its largest difference is 5.2e-9 (the wheel speeds),
+against 1.9e-13 for the Gauss-Newton loop on the same plan, 2.8e4 times (tests/test_path_equivalence.py
+measures a 600-fold amplification on another flight); each call still equals CasADi's to 1e-12. The
+plan's numbers exactly (printed with 17 significant digits, a double's
 round trip).
 """
 
@@ -38,6 +42,7 @@ from mpc_codegen_support import SHRINKING, assert_close, build_mpc_c, parse_harn
 from toml_edit import edit
 
 TOL = 1e-12
+FLIGHT_RTOL = {"gauss-newton": 1e-9, "exact": 1e-7}  # the example's flight against the loop's (docstring)
 CALLS = 5
 SLEW_DEG = 2.0
 HESSIANS = ("gauss-newton", "exact")
@@ -106,7 +111,7 @@ def test_the_compiled_mpc_from_the_generated_plan_flies_as_the_python_loop(built
     resampled and checked by vscmg.mpc.plan), its multipliers zero; the first call's torques are the
     loop's first call's (1e-12), each later call equals CasADi's step from the state the C sampled
     (1e-12), and the example, started from the same generated plan, ends where the loop ends (final
-    state and torque integral, 1e-9 relative)."""
+    state and torque integral, FLIGHT_RTOL relative)."""
     scn, gen, _, text, example = built
     loop, res = python_loop
     for check in ("init ground plan", "the memory holds the ground plan", "closed loop from the plan"):
@@ -130,10 +135,11 @@ def test_the_compiled_mpc_from_the_generated_plan_flies_as_the_python_loop(built
         assert got[f"info {k}"][0] == out[3].item() and got[f"info {k}"][0] in (0, 1)
     assert example["first_plan"] == "ground" and example["mpc_calls"] == CALLS == res.summary()["mpc"]["calls"] - 1
     lay = loop.plant.layout
+    rtol = FLIGHT_RTOL[load_scenario(scn).mpc.hessian.value]
     for g in ("sigma_BN", "omega_BN_B", "gammaDot", "Omega"):
         want, scale = res.x[-1, getattr(lay, g)], np.abs(res.x[:, getattr(lay, g)]).max()
-        assert np.abs(np.array(example[g]) - want).max() <= 1e-9 * scale, g
-    assert example["torque_integral"] == pytest.approx(res.summary()["torque_integral"], rel=1e-9)
+        assert np.abs(np.array(example[g]) - want).max() <= rtol * scale, g
+    assert example["torque_integral"] == pytest.approx(res.summary()["torque_integral"], rel=rtol)
 
 
 def test_the_first_call_starts_from_the_ground_plan_not_the_warm_up(built, python_loop):
