@@ -269,9 +269,10 @@ def _constants(code: MpcCode, name: str, work: dict, c_number) -> str:
     L += [f"#define {NAME}_MPC_MEM {code.mem}  /* reals of a vscmg_api_mpc_memory's plan */",
           "/* work arrays of one vscmg_api_mpc call, at least 1 */"]
     L += [f"#define {NAME}_MPC_WORK_{k[3:].upper()} {v}" for k, v in work.items()]
-    L.append(f"extern const int {name}_mpc_state_index[{code.nx}];")
+    objects = [f"extern const int {name}_mpc_state_index[{code.nx}];"]
     if code.plan is not None:
-        L += _plan_constants(code, name)
+        objects += _plan_constants(code, name)
+    L += c_linkage(objects)
     L += [f"#define {NAME}_MPC {{ \\",
           f"    .name = \"{name}\", .step = {name}_mpc_step, .warm_up = {name}_mpc_warm_up, \\",
           f"    .nx = {NAME}_MPC_NX, .nu = {NAME}_MPC_NU, .N = {NAME}_MPC_N, .ny = {NAME}_MPC_NY, \\",
@@ -281,6 +282,17 @@ def _constants(code: MpcCode, name: str, work: dict, c_number) -> str:
           f"    .sz_arg = {NAME}_MPC_WORK_ARG, .sz_res = {NAME}_MPC_WORK_RES, .sz_iw = {NAME}_MPC_WORK_IW, \\",
           f"    .sz_w = {NAME}_MPC_WORK_W }}"]
     return "\n".join(L) + "\n"
+
+
+EXTERN_C_BEGIN = ("#ifdef __cplusplus", 'extern "C" {', "#endif")
+EXTERN_C_END = ("#ifdef __cplusplus", '} /* extern "C" */', "#endif")
+
+
+def c_linkage(lines: list[str]) -> list[str]:
+    """Header lines declaring objects of the C unit, given C linkage under C++ (a C compiler sees only
+    the guard lines more): without it a C++ compiler of the MSVC ABI names them as C++ objects, which
+    the C objects do not define (docs/embedding.md, "From C++")."""
+    return [*EXTERN_C_BEGIN, *lines, *EXTERN_C_END]
 
 
 def _plan_constants(code: MpcCode, name: str) -> list[str]:

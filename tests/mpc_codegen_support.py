@@ -35,6 +35,23 @@ def small_scenario(folder: Path, source: Path = RECEDING, duration: float = 1.0,
     return path
 
 
+PLAN_SLEW_DEG = 2.0
+
+
+def plan_scenario_text(folder: Path, hessian: str, warm_start: str) -> str:
+    """The MPC scenario of the ground plan's tests (tests/test_mpc_codegen_plan.py): the small shrinking
+    MPC of :func:`small_scenario` on a 2 deg slew about b1 in 5 periods of 0.4 s, sampled synchronously,
+    flown 2 s, with this Hessian and ``warm_start`` (TOML text: '"slew"', '"plan.npz"', '"warm-up"')."""
+    import math
+
+    from toml_edit import edit
+
+    text = small_scenario(folder, SHRINKING, duration=2.0, name="probe.toml").read_text()
+    text = edit(text, "mpc", "sigma_RN", f"[{math.tan(math.radians(PLAN_SLEW_DEG) / 4)!r}, 0.0, 0.0]")
+    text = edit(edit(text, "mpc", "period", "0.4"), "mpc", "sampling", '"synchronous"')
+    return edit(edit(text, "mpc", "hessian", f'"{hessian}"'), "mpc", "warm_start", warm_start)
+
+
 def build_mpc_c(scn: Path, base: Path, calls: int, opt: str = "-O1") -> tuple[Path, str]:
     """``vscmg codegen`` of the MPC scenario ``scn`` into ``base/gen``, the example's ``make mpc`` at ``opt``
     (its objects in ``gen/build``) and the harness tests/c/mpc_harness.c linked to them

@@ -26,7 +26,6 @@ round trip).
 from __future__ import annotations
 
 import json
-import math
 import re
 import subprocess
 from pathlib import Path
@@ -38,21 +37,12 @@ from vscmg.codegen import Backend
 from vscmg.model.scenario import load_scenario
 
 from codegen_support import run_checked
-from mpc_codegen_support import SHRINKING, assert_close, build_mpc_c, parse_harness, small_scenario
-from toml_edit import edit
+from mpc_codegen_support import assert_close, build_mpc_c, parse_harness, plan_scenario_text
 
 TOL = 1e-12
 FLIGHT_RTOL = {"gauss-newton": 1e-9, "exact": 1e-7}  # the example's flight against the loop's (docstring)
 CALLS = 5
-SLEW_DEG = 2.0
 HESSIANS = ("gauss-newton", "exact")
-
-
-def _scenario_text(folder: Path, hessian: str, warm_start: str) -> str:
-    text = small_scenario(folder, SHRINKING, duration=2.0, name="probe.toml").read_text()
-    text = edit(text, "mpc", "sigma_RN", f"[{math.tan(math.radians(SLEW_DEG) / 4)!r}, 0.0, 0.0]")
-    text = edit(edit(text, "mpc", "period", "0.4"), "mpc", "sampling", '"synchronous"')
-    return edit(edit(text, "mpc", "hessian", f'"{hessian}"'), "mpc", "warm_start", warm_start)
 
 
 def _ground_file(folder: Path) -> str:
@@ -64,7 +54,7 @@ def _ground_file(folder: Path) -> str:
     from vscmg.ocp.output import write_solution
     from vscmg.ocp.search import global_search
 
-    (folder / "s.toml").write_text(_scenario_text(folder, "gauss-newton", '"warm-up"'))
+    (folder / "s.toml").write_text(plan_scenario_text(folder, "gauss-newton", '"warm-up"'))
     sc = load_scenario(folder / "s.toml")
     sol = global_search(MultipleShooting(Backend.CASADI), slew_problem(sc, MpcFunctions(sc.spacecraft, sc.mpc)),
                         progress=False)
@@ -88,7 +78,7 @@ def built(request, ground):
     base.mkdir()
     (base / name).write_bytes((folder / name).read_bytes())
     scn = base / "s.toml"
-    scn.write_text(_scenario_text(base, request.param, f'"{name}"'))
+    scn.write_text(plan_scenario_text(base, request.param, f'"{name}"'))
     gen, warm = build_mpc_c(scn, base, CALLS, opt="-O0")
     res = subprocess.run([str(base / "mpc_harness"), "ground"], capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
@@ -163,7 +153,7 @@ def _generated(scn: Path, hessian: str, warm_start: str) -> dict[str, str]:
     from vscmg.codegen.generate import Options, render
     from vscmg.model.build import build_model
 
-    scn.write_text(_scenario_text(scn.parent, hessian, warm_start))
+    scn.write_text(plan_scenario_text(scn.parent, hessian, warm_start))
     sc = load_scenario(scn)
     model = build_model(sc.spacecraft)
     return render(model, Options("vscmg", jacobians=False), sc, mpc=mpc_code(sc, model, "vscmg", Backend.CASADI))
@@ -223,7 +213,7 @@ def test_slew_generates_the_plan_the_simulator_starts_from(tmp_path):
     from vscmg.mpc.loop import MpcLoop
 
     scn = tmp_path / "s.toml"
-    scn.write_text(_scenario_text(tmp_path, "gauss-newton", '"slew"'))
+    scn.write_text(plan_scenario_text(tmp_path, "gauss-newton", '"slew"'))
     sc = load_scenario(scn)
     code = mpc_code(sc, build_model(sc.spacecraft), "vscmg", Backend.CASADI)
     want = MpcLoop(sc).first_plan
@@ -242,7 +232,7 @@ def test_codegen_refuses_a_bad_plan_file_before_writing(tmp_path, ground):
     z["t"] = z["t"] * 1.5  # another end time
     np.savez(tmp_path / "other.npz", **z)
     scn = tmp_path / "s.toml"
-    scn.write_text(_scenario_text(tmp_path, "gauss-newton", '"other.npz"'))
+    scn.write_text(plan_scenario_text(tmp_path, "gauss-newton", '"other.npz"'))
     out = tmp_path / "gen"
     status, stdout, stderr = run_main(["codegen", str(scn), "-o", str(out), "--no-jacobians"])
     assert status == 2 and len(stderr.strip().splitlines()) == 1, (status, stderr)
@@ -264,7 +254,7 @@ def test_codegen_stops_on_a_ground_slew_without_a_solution(tmp_path, monkeypatch
                                    status="Infeasible_Problem_Detected")
     monkeypatch.setattr(vscmg.ocp.search, "global_search", lambda *a, **k: failed)
     scn = tmp_path / "s.toml"
-    scn.write_text(_scenario_text(tmp_path, "gauss-newton", '"slew"'))
+    scn.write_text(plan_scenario_text(tmp_path, "gauss-newton", '"slew"'))
     out = tmp_path / "gen"
     status, stdout, stderr = run_main(["codegen", str(scn), "-o", str(out), "--no-jacobians"])
     assert status == 1 and len(stderr.strip().splitlines()) == 1, (status, stderr)
