@@ -351,7 +351,7 @@ def _measure_mpc_target(code, out: Path, args, target) -> dict:
     print(f"vscmg codegen: measuring the MPC on {target.name} (its C cross-compiled, the closed loop emulated, "
           "the instructions of its calls counted: minutes for a large MPC)", file=sys.stderr)
     try:
-        return measure_mpc_target(out, args.name, target, code.step, code.warm_up)
+        return measure_mpc_target(out, args.name, target, code.step, code.warm_up, plan=code.plan)
     except TargetUnavailable as exc:
         raise InputError(SOURCE, "--target", str(exc)) from None
 
@@ -367,5 +367,10 @@ def mpc_target_summary(m: dict) -> str:
         f"2..{len(calls)}; max {m['instructions_per_call_max']}), about {m['ms_per_call_at_clock']:.1f} ms at "
         f"{m['clock_mhz']:g} MHz; first call {m['instructions_first_call']} ({m['ms_first_call_at_clock']:.1f} ms); "
         f"stack {m['stack_call_bytes']} B",
-        f"  status of the calls {[c['status'] for c in calls]}; against CasADi's VM from the same states: u "
-        f"{d['u']:.1e}, plan {d['plan']:.1e}, warm-up {d['warm_up_plan']:.1e} (relative to the largest entry)"])
+        f"  first plan: {FIRST_PLAN_TEXT[m['first_plan']]}; status of the calls {[c['status'] for c in calls]}",
+        f"  against CasADi's VM from the same states: u {d['u']:.1e}, plan {d['plan']:.1e}, first plan "
+        f"{d['first_plan']:.1e} (relative to the largest entry)"])
+
+
+FIRST_PLAN_TEXT = {"ground": "the ground plan the generated C carries ([mpc] warm_start)",
+                   "warm-up": "the warm-up"}

@@ -471,14 +471,19 @@ def build_mpc(gen_dir: Path, name: str, target: Target, work: Path) -> dict:
 
 
 def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls: int = MPC_CALLS,
-                       count_each: bool = False) -> dict:
+                       count_each: bool = False, plan=None) -> dict:
     """The MPC of a generated folder on ``target`` (emulated): its flash, the static memory its plan and
     work take, and for ``calls`` calls of the closed loop (the plant between them), the instructions
     and the stack of each ``vscmg_api_mpc_step``, with the emulated results against the same
     Functions in CasADi's virtual machine (``step``, ``warm_up``: the Functions the C was generated
     from), each call from the state and plan the emulated one had. The instructions are counted per
     translated block (``count_each``: also per instruction, as the model's step is, ``instructions_each``
-    of each call: the same number, tens of times slower)."""
+    of each call: the same number, tens of times slower).
+
+    The harness starts the MPC as the generated code says (``first_plan``): from the ground plan it
+    carries (``<NAME>_MPC_HAS_PLAN``; ``plan``, the :class:`vscmg.codegen.mpc.MpcPlan` it was generated
+    with, is what the memory must then hold) or by the warm-up (``warm_up`` of the state it sampled);
+    ``rel_diff_vs_casadi["first_plan"]``: the memory's plan after the start against that."""
     gen_dir = Path(gen_dir)
     h = (gen_dir / f"{name}_mpc.h").read_text()
     NAME = name.upper()
@@ -498,10 +503,19 @@ def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls:
             return r
 
         nX, nU, nY = nx * (N + 1), nu * N, ny * (N + 1)
-        check(emu.call("harness_mpc_init"), "the warm-up")
+        ground = struct.unpack("<i", bytes(emu.uc.mem_read(emu.symbol("harness_mpc_first_plan"), 4)))[0] == 1
+        if ground != (f"#define {NAME}_MPC_HAS_PLAN 1" in h):
+            raise RuntimeError("the MPC harness started otherwise than the generated header says")
+        if ground and plan is None:
+            raise ValueError("the generated MPC carries a ground plan: give measure_mpc_target the plan")
+        first = "ground" if ground else "warm-up"
+        check(emu.call("harness_mpc_init"), f"the start ({first})")
         x0 = emu.read("harness_mpc_x", nx, real)
-        plan = emu.read("harness_mpc_reals", nX + nU + nY, real)  # the memory's X, U, Y
-        diffs = {"warm_up_plan": _rel(plan, np.concatenate([np.array(v).ravel(order="F") for v in warm_up(x0)]))}
+        got = emu.read("harness_mpc_reals", nX + nU + nY, real)  # the memory's X, U, Y
+        start = (np.concatenate([np.asarray(a, dtype=float).ravel(order="F") for a in (plan.X, plan.U, plan.Y)])
+                 if ground else np.concatenate([np.array(v).ravel(order="F") for v in warm_up(x0)]))
+        diffs = {"first_plan": _rel(got, start)}
+        plan = got
         per_call, worst_u, worst_plan, status = [], 0.0, 0.0, []
         for k in range(calls):
             X_in = plan[:nX].reshape((nx, N + 1), order="F")
@@ -530,7 +544,7 @@ def measure_mpc_target(gen_dir, name: str, target: Target, step, warm_up, calls:
         ram = (mem + wk["W"]) * size + wk["IW"] * 8 + (wk["ARG"] + wk["RES"]) * POINTER_BYTES
         return {
             "target": target.name, "part": target.part, "precision": real, "flags": b["flags"],
-            "sizes": {"nx": nx, "nu": nu, "N": N},
+            "sizes": {"nx": nx, "nu": nu, "N": N}, "first_plan": first,
             "flash_bytes": {"mpc": sum(sizes[f"{name}_mpc"].values()), "api": sum(sizes["vscmg_api_mpc"].values()),
                             "image": sum(flash_bytes(read_elf(b["image"])).values())},
             "flash_detail": {k: v for k, v in sizes.items() if k in (f"{name}_mpc", "vscmg_api_mpc")},

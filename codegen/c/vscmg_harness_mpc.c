@@ -2,11 +2,14 @@
  * runs (an ARM core in an emulator).
  *
  * The scenario's closed loop in parts: harness_mpc_init() starts the plant (the generated model, the
- * scenario's initial state) and runs the MPC's warm-up; harness_mpc_call() makes one MPC call at the
- * plant's state (the emulator counts its instructions and measures its stack); harness_mpc_hold()
+ * scenario's initial state) and the MPC's memory: from the plan made on the ground when the generated
+ * code carries one (K(_MPC_HAS_PLAN): the scenario's [mpc] warm_start is "slew" or a `vscmg slew` file;
+ * K(_MPC_INIT_GROUND_PLAN)), else by the warm-up (vscmg_api_mpc_init), as example/mpc_main.c starts;
+ * harness_mpc_first_plan says which (1 the ground plan, 0 the warm-up). harness_mpc_call() makes one
+ * MPC call at the plant's state (the emulator counts its instructions and measures its stack); harness_mpc_hold()
  * holds its torques over the period's RK4 steps. What a call saw and did is left in harness_mpc_x
  * (the sampled prediction state), harness_mpc_u, harness_mpc_info (status, mu, infeasibility, cost,
- * calls, fallbacks) and the plan in harness_mpc_reals (X, U), which the emulator reads. main() flies
+ * calls, fallbacks) and the plan in harness_mpc_reals (X, U, Y), which the emulator reads. main() flies
  * the scenario's steps (unused by the emulator, which calls the functions above directly: no C
  * start-up code runs; the static data below is zero-initialised or constant).
  *
@@ -17,6 +20,16 @@
 #include "vscmg_api_mpc.h"
 #include "vscmg_example_util.h" /* MODEL's generated header, K() and F() */
 #include STR(CAT(MODEL, _mpc).h)
+
+/* The first call's plan: the generated ground plan when there is one (K(_MPC_HAS_PLAN) is 0 in #if
+ * when the header defines none), else the warm-up. */
+#if K(_MPC_HAS_PLAN)
+#define FIRST_PLAN_GROUND 1
+#define MPC_START(mem, x) K(_MPC_INIT_GROUND_PLAN)(mem)
+#else
+#define FIRST_PLAN_GROUND 0
+#define MPC_START(mem, x) vscmg_api_mpc_init((mem), (x))
+#endif
 
 long harness_mpc_init(void);
 long harness_mpc_call(void);
@@ -29,6 +42,7 @@ vscmg_api_real harness_mpc_x[K(_MPC_NX)];
 vscmg_api_real harness_mpc_u[K(_MPC_NU)];
 vscmg_api_real harness_mpc_info[6];
 vscmg_api_real harness_mpc_reals[K(_MPC_MEM)];
+const int harness_mpc_first_plan = FIRST_PLAN_GROUND; /* 1: the ground plan, 0: the warm-up */
 static vscmg_api_real x_low[K(_NX)], w[K(_WORK_W)], dx[K(_NX)];
 static const vscmg_api_real *arg[K(_WORK_ARG)];
 static vscmg_api_real *res[K(_WORK_RES)];
@@ -53,7 +67,7 @@ long harness_mpc_init(void)
     if (rc == VSCMG_API_OK) {
         rc = vscmg_api_mpc_sample(&mpc, harness_x, harness_mpc_x);
     }
-    return rc == VSCMG_API_OK ? vscmg_api_mpc_init(&mem, harness_mpc_x) : rc;
+    return rc == VSCMG_API_OK ? MPC_START(&mem, harness_mpc_x) : rc;
 }
 
 long harness_mpc_call(void)
