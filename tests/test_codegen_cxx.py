@@ -154,6 +154,49 @@ def test_the_hand_written_headers_declare_with_c_linkage():
         assert _outside_c_linkage(h.read_text()) == [], h.name
 
 
+def _msvc_cxx() -> list[str] | None:
+    """A C++ compiler for the MSVC ABI: clang++, else the clang inside ziglang (the embedded extra)."""
+    import importlib.util
+    import sys
+
+    if shutil.which("clang++"):
+        return [shutil.which("clang++"), "--target=x86_64-pc-windows-msvc"]
+    return [sys.executable, "-m", "ziglang", "c++", "-target", "x86_64-windows-msvc"] if importlib.util.find_spec(
+        "ziglang") else None
+
+
+FUNCTIONS = {"mpc": ("vscmg_mpc_step", "vscmg_mpc_warm_up", "vscmg_api_mpc_step", "vscmg_api_mpc_init_plan"),
+             "control": ("vscmg_fsw_chain", "vscmg_control_period", "vscmg_api_control_step")}
+
+
+@pytest.mark.skipif(_msvc_cxx() is None, reason="needs clang++ or ziglang")
+def test_the_msvc_abi_names_them_as_c(generated):
+    """A compiler of the MSVC ABI (clang++ for x86_64-pc-windows-msvc; compile only) names a C++ variable
+    or function otherwise than C (?vscmg_mpc_state_index@@3QBHB): a program referring to every object
+    the headers declare (found in them: the MPC's table and plan arrays) and to functions of each unit
+    refers to each by its C name, and to nothing by a C++ one."""
+    case, gen, base = generated
+    headers = sorted(gen.glob("*.h"))
+    objects = sorted({m for h in headers for m in re.findall(r"\bextern\s+const\s+\w+\s+(\w+)\s*\[", h.read_text())})
+    assert bool(objects) == (case != "control")
+    assert ("vscmg_mpc_plan_Y" in objects) == (case == "plan")
+    functions = ("vscmg_rk4_run", "vscmg_rk4_step", "vscmg_api_step", *FUNCTIONS["control" if case == "control" else "mpc"])
+    includes = ["vscmg_api.h", "vscmg.h"] + (["vscmg_api_control.h"] if case == "control" else
+                                              ["vscmg_api_mpc.h", "vscmg_mpc.h"])
+    probe = base / "probe.cpp"
+    probe.write_text("".join(f'#include "{h}"\n' for h in includes)
+                     + "extern void (*const functions[])() = {\n"
+                     + "".join(f"    reinterpret_cast<void (*)()>(&{f}),\n" for f in functions) + "};\n"
+                     + "extern const void *const objects[] = {\n"
+                     + "".join(f"    static_cast<const void *>({o}),\n" for o in objects) + "    nullptr};\n")
+    asm = base / "probe.s"
+    run_checked([*_msvc_cxx(), "-std=c++20", "-Wall", "-Werror", f"-I{gen}", "-S", "-o", str(asm), str(probe)])
+    text = asm.read_text()
+    for name in (*functions, *objects):
+        assert re.search(rf"(?<![\w?@]){name}(?![\w@])", text), name
+        assert not re.search(rf"\?{name}@@", text), name
+
+
 def test_a_cxx_program_links_and_computes_what_the_c_one_does(built):
     """The C++ build links and prints exactly what the C build of the same program prints: the scenario's
     first RK4 step (the generated runner and the API's step agree), the closed loop's first period, the
