@@ -82,7 +82,6 @@ def test_the_compiled_exact_mpc_from_a_given_plan_equals_casadi(built, tmp_path)
 
     scn = load_scenario(built[0])
     code = mpc_code(scn, build_model(scn.spacecraft), "vscmg")
-    nX, nU = code.nx * (code.N + 1), code.nu * code.N
     X, U, Y = (np.array(v) for v in code.warm_up(_parse(built[2])["x 0"]))
     U = 0.5 * U
     assert np.abs(Y).max() > 0
@@ -94,13 +93,7 @@ def test_the_compiled_exact_mpc_from_a_given_plan_equals_casadi(built, tmp_path)
     for check in ("non-finite plan refused", "non-finite plan leaves the plan", "init plan", "closed loop from the plan"):
         assert f"{check}: ok" in res.stdout, res.stdout
     got = _parse(res.stdout)
-    for k in range(CALLS):
-        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
-        u, X, U, Y = out[0], out[1], out[2], out[10]
-        _close(got[f"u {k}"], u, f"call {k}: u")
-        _close(got[f"plan {k}"][:nX], X, f"call {k}: X_next")
-        _close(got[f"plan {k}"][nX:nX + nU], U, f"call {k}: U_next")
-        _close(got[f"plan {k}"][nX + nU:], Y, f"call {k}: Y_next")
+    _calls_equal(code, got, X, U, Y)
 
 
 def test_a_given_plan_without_multipliers_starts_them_at_zero(built, tmp_path):
@@ -114,7 +107,6 @@ def test_a_given_plan_without_multipliers_starts_them_at_zero(built, tmp_path):
 
     scn = load_scenario(built[0])
     code = mpc_code(scn, build_model(scn.spacecraft), "vscmg")
-    nX, nU = code.nx * (code.N + 1), code.nu * code.N
     X, U, Y_warm = (np.array(v) for v in code.warm_up(_parse(built[2])["x 0"]))
     U = 0.5 * U
     plan = tmp_path / "plan.txt"
@@ -128,13 +120,7 @@ def test_a_given_plan_without_multipliers_starts_them_at_zero(built, tmp_path):
     assert got["multipliers before"][0] > 0  # the memory held multipliers: the zero check can fail
     u_warm = np.array(code.step(got["x 0"], X, U, 0.0, Y_warm)[0]).ravel()
     Y = np.zeros_like(Y_warm)
-    for k in range(CALLS):
-        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
-        u, X, U, Y = out[0], out[1], out[2], out[10]
-        _close(got[f"u {k}"], u, f"call {k}: u")
-        _close(got[f"plan {k}"][:nX], X, f"call {k}: X_next")
-        _close(got[f"plan {k}"][nX:nX + nU], U, f"call {k}: U_next")
-        _close(got[f"plan {k}"][nX + nU:], Y, f"call {k}: Y_next")
+    _calls_equal(code, got, X, U, Y)
     assert np.abs(got["u 0"] - u_warm).max() > 1e-3 * np.abs(u_warm).max()
 
 
@@ -142,3 +128,16 @@ def test_the_exact_mpc_objects_allocate_nothing_and_hold_no_writable_data(built)
     """As the Gauss-Newton MPC's (tests/test_mpc_codegen_compiled.py): no allocation or I/O function
     referred to, no writable symbol, .data and .bss empty."""
     assert_clean_object(built[1] / "build" / "vscmg_mpc.o")
+
+
+def _calls_equal(code, got: dict, X, U, Y) -> None:
+    """The harness's CALLS calls from the plan (X, U, Y) equal CasADi's step call for call (1e-12): the
+    torques and the plan each call keeps."""
+    nX, nU = code.nx * (code.N + 1), code.nu * code.N
+    for k in range(CALLS):
+        out = [np.array(v) for v in code.step(got[f"x {k}"], X, U, float(k), Y)]
+        u, X, U, Y = out[0], out[1], out[2], out[10]
+        _close(got[f"u {k}"], u, f"call {k}: u")
+        _close(got[f"plan {k}"][:nX], X, f"call {k}: X_next")
+        _close(got[f"plan {k}"][nX:nX + nU], U, f"call {k}: U_next")
+        _close(got[f"plan {k}"][nX + nU:], Y, f"call {k}: Y_next")
